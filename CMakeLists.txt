@@ -1,0 +1,56 @@
+cmake_minimum_required(VERSION 3.18)
+
+# C is enabled because Debian's ITK config runs FindHDF5, which needs it.
+project(ctdic
+  VERSION 0.1.0
+  DESCRIPTION "X-ray CT direct shear toolkit: volume I/O, DVC, strain, DEM"
+  LANGUAGES C CXX)
+
+option(CTDIC_BUILD_TESTS "Build the GoogleTest suite (run by CTest)" ON)
+option(CTDIC_BUILD_BENCH "Build the Google Benchmark programs in tests/bench" ON)
+option(CTDIC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(CTDIC_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+option(CTDIC_NATIVE "Optimise for the building machine (-march=native)" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(TIFF REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(ITK REQUIRED COMPONENTS ITKCommon ITKIOImageBase ITKIOMeta ITKIONRRD ITKIONIFTI)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+# Compile options shared by every target of the project.
+add_library(ctdic_build_flags INTERFACE)
+target_compile_features(ctdic_build_flags INTERFACE cxx_std_17)
+target_compile_options(ctdic_build_flags INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
+)
+if(CTDIC_NATIVE)
+  target_compile_options(ctdic_build_flags INTERFACE -march=native)
+endif()
+if(CTDIC_FUZZ)
+  # Coverage instrumentation for every library the fuzz targets link; the targets add -fsanitize=fuzzer.
+  target_compile_options(ctdic_build_flags INTERFACE -fsanitize=fuzzer-no-link,address,undefined
+    -fno-omit-frame-pointer)
+  target_link_options(ctdic_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
+if(CTDIC_SANITIZE)
+  target_compile_options(ctdic_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+    -fno-sanitize-recover=undefined)
+  target_link_options(ctdic_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+add_subdirectory(libdic)
+add_subdirectory(libdem)
+add_subdirectory(tools)
+
+if(CTDIC_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The main job on the bundled synthetic data, end to end, with what ct-dic can do today.
+#   data_synthetic/run-demo.sh CT_DIC_BINARY OUT_DIR
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+ctdic="${1:?usage: run-demo.sh CT_DIC_BINARY OUT_DIR}"
+out="${2:?usage: run-demo.sh CT_DIC_BINARY OUT_DIR}"
+pair="$here/granular-pair"
+rm -rf "$out"
+mkdir -p "$out"
+
+echo "== ct-dic info: reference scan"
+"$ctdic" info "$pair/reference.tif"
+echo
+echo "== ct-dic info: deformed scan (grains moved by 1.3, -0.4, 0.25 voxels)"
+"$ctdic" info --bins 8 "$pair/deformed.tif"
+echo
+echo "== ct-dic convert: reference to MetaImage (ParaView) and to a folder of 16-bit slices (Fiji)"
+"$ctdic" convert "$pair/reference.tif" "$out/reference.mha"
+"$ctdic" convert --slices --type uint16 "$pair/reference.tif" "$out/reference-slices"
+"$ctdic" info --json "$out/reference-slices" >"$out/reference-slices.json"
+echo
+echo "demo finished: outputs in $out"

@@ -1,0 +1,22 @@
+add_library(ctdic_dic
+  src/volume.cpp
+  src/volume_io.cpp
+  src/io_util.cpp
+  src/tiff_reader.cpp
+  src/tiff_writer.cpp
+  src/itk_io.cpp
+)
+add_library(ctdic::dic ALIAS ctdic_dic)
+target_include_directories(ctdic_dic
+  PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(ctdic_dic
+  PUBLIC ctdic_build_flags
+  PRIVATE TIFF::TIFF ZLIB::ZLIB ${ITK_LIBRARIES} OpenMP::OpenMP_CXX)
+# ITK's headers are used only inside itk_io.cpp.
+target_include_directories(ctdic_dic SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})
+
+# Internal headers (src/detail) for the fuzz target and white-box tests.
+add_library(ctdic_dic_internal INTERFACE)
+target_include_directories(ctdic_dic_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(ctdic_dic_internal INTERFACE ctdic_dic)

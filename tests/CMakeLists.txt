@@ -1,0 +1,34 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_library(ctdic_test_support STATIC support/test_support.cpp)
+target_include_directories(ctdic_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(ctdic_test_support PUBLIC ctdic::dic TIFF::TIFF ctdic_build_flags)
+target_compile_definitions(ctdic_test_support PUBLIC
+  CTDIC_BINARY="$<TARGET_FILE:ct-dic>"
+  CTDIC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  CTDIC_REAL_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data/real")
+
+add_executable(ctdic_tests
+  test_natural_sort.cpp
+  test_volume.cpp
+  test_tiff_io.cpp
+  test_itk_io.cpp
+  test_bad_input.cpp
+  test_tiff_mutation.cpp
+  test_real_data.cpp
+  test_cli.cpp
+  test_phantom.cpp
+  test_bundled_data.cpp
+)
+target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::dem
+  GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF ctdic_build_flags)
+add_dependencies(ctdic_tests ct-dic)
+gtest_discover_tests(ctdic_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+if(CTDIC_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(CTDIC_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -1,0 +1,3 @@
+find_package(benchmark REQUIRED)
+add_executable(bench_volume_io bench_volume_io.cpp)
+target_link_libraries(bench_volume_io PRIVATE ctdic::dic ctdic::dem benchmark::benchmark ctdic_build_flags)

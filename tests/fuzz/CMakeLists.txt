@@ -1,0 +1,7 @@
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "CTDIC_FUZZ needs clang: configure with -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang")
+endif()
+add_executable(fuzz_tiff_loader fuzz_tiff_loader.cpp)
+target_link_libraries(fuzz_tiff_loader PRIVATE ctdic_dic_internal ctdic_build_flags)
+target_compile_options(fuzz_tiff_loader PRIVATE -fsanitize=fuzzer)
+target_link_options(fuzz_tiff_loader PRIVATE -fsanitize=fuzzer)

@@ -1,0 +1,11 @@
+add_executable(ct-dic
+  ct-dic/main.cpp
+  ct-dic/cli_common.cpp
+  ct-dic/cmd_info.cpp
+  ct-dic/cmd_convert.cpp
+  ct-dic/cmd_phantom.cpp
+)
+target_include_directories(ct-dic PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ct-dic)
+target_link_libraries(ct-dic PRIVATE ctdic::dic ctdic::dem CLI11::CLI11 nlohmann_json::nlohmann_json
+  OpenMP::OpenMP_CXX ctdic_build_flags)
+target_compile_definitions(ct-dic PRIVATE CTDIC_VERSION="${PROJECT_VERSION}")

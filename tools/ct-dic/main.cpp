@@ -1,0 +1,54 @@
+// ct-dic: X-ray CT direct shear toolkit. One binary, one subcommand per job.
+//
+// Exit codes: 0 success; 2 bad input, bad usage or a failed job, with one line on stderr.
+#include <omp.h>
+
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <exception>
+#include <new>
+#include <vector>
+
+#include "cli_common.hpp"
+
+namespace {
+
+constexpr int kExitFailure = 2;
+
+int Fail(const std::string& message) {
+  std::fprintf(stderr, "ct-dic: error: %s\n", message.c_str());
+  return kExitFailure;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"ct-dic: X-ray CT direct shear experiments on granular soils (volume I/O, DVC, strain, DEM)"};
+  app.set_version_flag("--version", std::string("ct-dic ") + CTDIC_VERSION);
+  app.require_subcommand(1);
+  int threads = 0;
+  app.add_option("--threads", threads, "worker threads (default: all cores); results do not depend on it")
+      ->check(CLI::Range(1, 1024));
+  app.fallthrough();
+
+  const std::vector<ctdic::Command> commands = {ctdic::AddInfo(app), ctdic::AddConvert(app),
+                                                ctdic::AddPhantom(app)};
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : kExitFailure;
+  }
+  if (threads > 0) omp_set_num_threads(threads);
+
+  try {
+    for (const ctdic::Command& command : commands) {
+      if (command.parser->parsed()) command.run();
+    }
+  } catch (const std::bad_alloc&) {
+    return Fail("out of memory");
+  } catch (const std::exception& e) {
+    return Fail(e.what());
+  }
+  return 0;
+}
