@@ -22,6 +22,19 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(TIFF REQUIRED)
 find_package(ZLIB REQUIRED)
+
+if(CTDIC_FUZZ)
+  # A fuzz build holds only the libFuzzer targets: they are built with clang, and Debian's ITK
+  # headers accept only GCC, so the ITK-based parts of libdic are left out of it.
+  add_library(ctdic_build_flags INTERFACE)
+  target_compile_features(ctdic_build_flags INTERFACE cxx_std_17)
+  target_compile_options(ctdic_build_flags INTERFACE -Wall -Wextra -fno-omit-frame-pointer
+    -fsanitize=fuzzer-no-link,address,undefined)
+  target_link_options(ctdic_build_flags INTERFACE -fsanitize=address,undefined)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
+
 find_package(ITK REQUIRED COMPONENTS ITKCommon ITKIOImageBase ITKIOMeta ITKIONRRD ITKIONIFTI)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
@@ -33,12 +46,6 @@ target_compile_options(ctdic_build_flags INTERFACE -Wall -Wextra -Wpedantic -Wsh
 )
 if(CTDIC_NATIVE)
   target_compile_options(ctdic_build_flags INTERFACE -march=native)
-endif()
-if(CTDIC_FUZZ)
-  # Coverage instrumentation for every library the fuzz targets link; the targets add -fsanitize=fuzzer.
-  target_compile_options(ctdic_build_flags INTERFACE -fsanitize=fuzzer-no-link,address,undefined
-    -fno-omit-frame-pointer)
-  target_link_options(ctdic_build_flags INTERFACE -fsanitize=address,undefined)
 endif()
 if(CTDIC_SANITIZE)
   target_compile_options(ctdic_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer

@@ -1,7 +1,7 @@
 add_library(ctdic_dic
   src/volume.cpp
   src/volume_io.cpp
-  src/io_util.cpp
+  src/io_common.cpp
   src/tiff_reader.cpp
   src/tiff_writer.cpp
   src/itk_io.cpp

@@ -24,11 +24,13 @@ add_executable(ctdic_tests
 target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::dem
   GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF ctdic_build_flags)
 add_dependencies(ctdic_tests ct-dic)
-gtest_discover_tests(ctdic_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+set(ctdic_test_environment "")
+if(CTDIC_SANITIZE)
+  set(ctdic_test_environment
+    "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer/lsan.supp;UBSAN_OPTIONS=print_stacktrace=1")
+endif()
+gtest_discover_tests(ctdic_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 ENVIRONMENT "${ctdic_test_environment}")
 
 if(CTDIC_BUILD_BENCH)
   add_subdirectory(bench)
-endif()
-if(CTDIC_FUZZ)
-  add_subdirectory(fuzz)
 endif()

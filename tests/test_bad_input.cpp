@@ -114,6 +114,55 @@ TEST(BadInput, TruncatedStack) {
   }
 }
 
+// An 8-bit single-page TIFF laid out as ImageJ writes them: directory first, pixels after it.
+std::vector<uint8_t> DirectoryFirstTiff(uint16_t width, uint16_t height) {
+  std::vector<uint8_t> b = {'I', 'I', 42, 0, 8, 0, 0, 0};
+  const auto put16 = [&b](uint32_t v) {
+    b.push_back(static_cast<uint8_t>(v));
+    b.push_back(static_cast<uint8_t>(v >> 8));
+  };
+  const auto put32 = [&](uint32_t v) {
+    put16(v & 0xffff);
+    put16(v >> 16);
+  };
+  const uint32_t entries = 8;
+  const uint32_t data_offset = 8 + 2 + entries * 12 + 4;
+  const auto entry = [&](uint16_t tag, uint16_t type, uint32_t value) {
+    put16(tag);
+    put16(type);
+    put32(1);
+    if (type == 3) {
+      put16(value);
+      put16(0);
+    } else {
+      put32(value);
+    }
+  };
+  put16(entries);
+  entry(256, 3, width);
+  entry(257, 3, height);
+  entry(258, 3, 8);
+  entry(259, 3, 1);
+  entry(262, 3, 1);
+  entry(273, 4, data_offset);
+  entry(278, 3, height);
+  entry(279, 4, uint32_t{width} * height);
+  put32(0);
+  for (uint32_t i = 0; i < uint32_t{width} * height; ++i) b.push_back(static_cast<uint8_t>(i));
+  return b;
+}
+
+TEST(BadInput, TruncatedDirectoryFirstTiffSaysWhereTheDataEnds) {
+  TempDir tmp;
+  std::vector<uint8_t> bytes = DirectoryFirstTiff(100, 80);
+  ctdic_test::WriteFileBytes(tmp.file("whole.tif"), bytes);
+  const dic::Volume v = dic::LoadVolume(tmp.file("whole.tif"));
+  EXPECT_EQ(v(99, 79, 0), static_cast<float>((99 + 100 * 79) % 256));
+  bytes.resize(bytes.size() - 3000);
+  ctdic_test::WriteFileBytes(tmp.file("cut.tif"), bytes);
+  ExpectLoadError(tmp.file("cut.tif"), "runs to byte 8110 but the file has 5110 bytes");
+}
+
 TEST(BadInput, TruncatedAtTheLastPagesPixels) {
   TempDir tmp;
   TiffSpec spec;

@@ -6,22 +6,24 @@
 set -euo pipefail
 seconds="${1:-60}"
 root="$(cd "$(dirname "$0")/.." && pwd)"
+"$root/tools/setup.sh"   # the regular build: its ct-dic writes the seed corpus
 "$root/tools/setup.sh" --deps-only clang libclang-rt-14-dev libomp-14-dev
+ctdic="${BUILD_DIR:-$root/build}/bin/ct-dic"
 build="$root/build-fuzz"
 cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCTDIC_FUZZ=ON \
   -DCTDIC_BUILD_BENCH=OFF >/dev/null
-cmake --build "$build" --target fuzz_tiff_loader ct-dic -j "$(nproc)"
+cmake --build "$build" --target fuzz_tiff_loader -j "$(nproc)"
 
 corpus="$build/corpus-tiff"
 mkdir -p "$corpus"
 if [ -z "$(ls -A "$corpus")" ]; then
   tmp="$(mktemp -d)"
   trap 'rm -rf "$tmp"' EXIT
-  "$build/bin/ct-dic" phantom "$tmp/p.tif" --size 24 20 6 --seed 5 >/dev/null
+  "$ctdic" phantom "$tmp/p.tif" --size 24 20 8 --seed 5 >/dev/null
   for type in uint8 uint16 float32; do
     for compression in none deflate lzw; do
-      "$build/bin/ct-dic" convert --type "$type" --compression "$compression" "$tmp/p.tif" \
+      "$ctdic" convert --type "$type" --compression "$compression" "$tmp/p.tif" \
         "$corpus/seed-$type-$compression.tif" >/dev/null
     done
   done

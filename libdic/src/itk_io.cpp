@@ -11,7 +11,7 @@
 #include <mutex>
 #include <sstream>
 
-#include "detail/io_util.hpp"
+#include "detail/io_common.hpp"
 #include "dic/volume_io.hpp"
 
 namespace dic {

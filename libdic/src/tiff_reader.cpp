@@ -11,7 +11,7 @@
 #include <sstream>
 #include <system_error>
 
-#include "detail/io_util.hpp"
+#include "detail/io_common.hpp"
 #include "detail/tiff_internal.hpp"
 #include "dic/volume_io.hpp"
 
@@ -83,14 +83,18 @@ class TiffHandle {
     std::ifstream in(path, std::ios::binary);
     in.read(reinterpret_cast<char*>(magic), 4);
     CheckMagic(magic, static_cast<std::size_t>(in.gcount()));
+    std::error_code ec;
+    file_size_ = fs::file_size(path, ec);
     Options options(&messages_);
-    tif_ = TIFFOpenExt(path.c_str(), "r", options.get());
+    // "m": read with read(2) instead of mapping the file, so the file is not counted twice in memory.
+    tif_ = TIFFOpenExt(path.c_str(), "rm", options.get());
     if (tif_ == nullptr) Fail("not a readable TIFF: " + LastError("libtiff could not open it"));
   }
 
   TiffHandle(const uint8_t* data, std::size_t size, const std::string& name) : name_(name) {
     memory_.data = data;
     memory_.size = size;
+    file_size_ = size;
     CheckMagic(data, size);
     Options options(&messages_);
     tif_ = TIFFClientOpenExt(name.c_str(), "rm", &memory_, MemRead, MemWrite, MemSeek, MemClose, MemSize,
@@ -106,6 +110,7 @@ class TiffHandle {
 
   TIFF* get() const { return tif_; }
   const std::string& name() const { return name_; }
+  uint64_t file_size() const { return file_size_; }
 
   [[noreturn]] void Fail(const std::string& reason) const { throw VolumeIoError(name_, reason); }
 
@@ -159,6 +164,7 @@ class TiffHandle {
   std::string name_;
   TiffMessages messages_;
   MemoryFile memory_;
+  uint64_t file_size_ = 0;
   TIFF* tif_ = nullptr;
 };
 
@@ -398,6 +404,20 @@ struct StackLayout {
   std::vector<bool> skip;  // per directory: reduced-resolution (thumbnail) pages are skipped
 };
 
+// Every strip or tile of the current page must lie inside the file: a truncated file is refused
+// before the volume is allocated.
+void CheckPageInsideFile(const TiffHandle& tiff, int64_t page) {
+  TIFF* tif = tiff.get();
+  const uint32_t count = TIFFIsTiled(tif) ? TIFFNumberOfTiles(tif) : TIFFNumberOfStrips(tif);
+  for (uint32_t i = 0; i < count; ++i) {
+    const uint64_t end = TIFFGetStrileOffset(tif, i) + TIFFGetStrileByteCount(tif, i);
+    if (end > tiff.file_size()) {
+      tiff.Fail("page " + std::to_string(page + 1) + ": its pixel data runs to byte " + std::to_string(end) +
+                " but the file has " + std::to_string(tiff.file_size()) + " bytes (truncated file?)");
+    }
+  }
+}
+
 bool IsReducedImage(TIFF* tif) {
   uint32_t subfile = 0;
   return TIFFGetField(tif, TIFFTAG_SUBFILETYPE, &subfile) == 1 && (subfile & FILETYPE_REDUCEDIMAGE) != 0;
@@ -414,6 +434,7 @@ StackLayout ScanPages(TiffHandle& tiff) {
     ++directory;
     if (skip) continue;
     const PageFormat f = ReadPageFormat(tiff, layout.pages);
+    CheckPageInsideFile(tiff, layout.pages);
     if (layout.pages == 0) {
       layout.format = f;
     } else if (!f.SameLayout(layout.format)) {
@@ -504,6 +525,7 @@ Volume LoadTiffSliceFolder(const std::string& directory, const LoadOptions& opti
       if (!tiff.NextPage(0)) tiff.Fail("holds no full-resolution image");
     }
     const PageFormat f = ReadPageFormat(tiff, 0);
+    CheckPageInsideFile(tiff, 0);
     if (z == 0) {
       first = f;
       const Dims dims{f.width, f.height, nz};

@@ -10,7 +10,7 @@
 #include <sstream>
 #include <system_error>
 
-#include "detail/io_util.hpp"
+#include "detail/io_common.hpp"
 #include "dic/volume_io.hpp"
 
 namespace dic {

@@ -1,4 +1,4 @@
-#include "detail/io_util.hpp"
+#include "detail/io_common.hpp"
 
 #include <unistd.h>
 
@@ -11,7 +11,86 @@
 #include <sstream>
 #include <system_error>
 
-namespace dic::detail {
+namespace dic {
+
+VolumeIoError::VolumeIoError(const std::string& path, const std::string& reason)
+    : std::runtime_error(path + ": " + reason), path_(path), reason_(reason) {}
+
+const char* ToString(TiffCompression compression) {
+  switch (compression) {
+    case TiffCompression::kNone: return "none";
+    case TiffCompression::kDeflate: return "deflate";
+    case TiffCompression::kLzw: return "lzw";
+  }
+  return "unknown";
+}
+
+bool TiffCompressionFromString(const std::string& name, TiffCompression* compression) {
+  if (name == "none") {
+    *compression = TiffCompression::kNone;
+  } else if (name == "deflate" || name == "zip") {
+    *compression = TiffCompression::kDeflate;
+  } else if (name == "lzw") {
+    *compression = TiffCompression::kLzw;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+bool NaturalLess(const std::string& a, const std::string& b) {
+  std::size_t i = 0;
+  std::size_t j = 0;
+  while (i < a.size() && j < b.size()) {
+    const auto ca = static_cast<unsigned char>(a[i]);
+    const auto cb = static_cast<unsigned char>(b[j]);
+    if (std::isdigit(ca) && std::isdigit(cb)) {
+      // Compare digit runs by value: skip leading zeros, then longer is larger, then lexically.
+      std::size_t ia = i;
+      std::size_t jb = j;
+      while (ia < a.size() && a[ia] == '0') ++ia;
+      while (jb < b.size() && b[jb] == '0') ++jb;
+      std::size_t ea = ia;
+      std::size_t eb = jb;
+      while (ea < a.size() && std::isdigit(static_cast<unsigned char>(a[ea]))) ++ea;
+      while (eb < b.size() && std::isdigit(static_cast<unsigned char>(b[eb]))) ++eb;
+      if (ea - ia != eb - jb) return ea - ia < eb - jb;
+      const int c = a.compare(ia, ea - ia, b, jb, eb - jb);
+      if (c != 0) return c < 0;
+      i = ea;
+      j = eb;
+      continue;
+    }
+    const int la = std::tolower(ca);
+    const int lb = std::tolower(cb);
+    if (la != lb) return la < lb;
+    ++i;
+    ++j;
+  }
+  if ((a.size() - i) != (b.size() - j)) return (a.size() - i) < (b.size() - j);
+  return a < b;
+}
+
+bool ParseSpacing(const std::string& text, std::array<double, 3>* spacing_mm) {
+  std::string s = text;
+  for (char& c : s) {
+    if (c == ',' || c == 'x' || c == 'X') c = ' ';
+  }
+  std::istringstream is(s);
+  std::vector<double> values;
+  double v = 0.0;
+  while (is >> v) values.push_back(v);
+  if (!is.eof()) return false;
+  if (values.size() == 1) values.assign(3, values[0]);
+  if (values.size() != 3) return false;
+  for (double x : values) {
+    if (!std::isfinite(x) || x <= 0.0) return false;
+  }
+  *spacing_mm = {values[0], values[1], values[2]};
+  return true;
+}
+
+namespace detail {
 
 namespace fs = std::filesystem;
 
@@ -128,4 +207,5 @@ void ApplySpacingOverride(const LoadOptions& options, Volume* volume) {
   volume->spacing_source = SpacingSource::kUser;
 }
 
-}  // namespace dic::detail
+}  // namespace detail
+}  // namespace dic

@@ -1,4 +1,6 @@
-// Helpers shared by the volume readers and writers (internal).
+// Helpers shared by the volume readers and writers (internal); io_common.cpp also holds the small
+// public pieces every reader needs (VolumeIoError, NaturalLess, ParseSpacing) so that the TIFF reader
+// builds without ITK (the fuzz target is built with clang, which Debian's ITK headers refuse).
 #pragma once
 
 #include <cstdint>
