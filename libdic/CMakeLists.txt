@@ -5,6 +5,12 @@ add_library(ctdic_dic
   src/tiff_reader.cpp
   src/tiff_writer.cpp
   src/itk_io.cpp
+  src/bspline.cpp
+  src/fft_search.cpp
+  src/icgn.cpp
+  src/rigid_offset.cpp
+  src/correlation.cpp
+  src/field_io.cpp
 )
 add_library(ctdic::dic ALIAS ctdic_dic)
 target_include_directories(ctdic_dic
@@ -12,7 +18,7 @@ target_include_directories(ctdic_dic
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ctdic_dic
   PUBLIC ctdic_build_flags
-  PRIVATE TIFF::TIFF ZLIB::ZLIB ${ITK_LIBRARIES} OpenMP::OpenMP_CXX)
+  PRIVATE TIFF::TIFF ZLIB::ZLIB ${ITK_LIBRARIES} PkgConfig::FFTW3F Eigen3::Eigen OpenMP::OpenMP_CXX)
 # ITK's headers are used only inside itk_io.cpp.
 target_include_directories(ctdic_dic SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})
 

@@ -20,6 +20,7 @@ add_executable(ctdic_tests
   test_cli.cpp
   test_phantom.cpp
   test_bundled_data.cpp
+  test_correlation.cpp
 )
 target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::dem
   GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF ctdic_build_flags)

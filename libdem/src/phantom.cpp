@@ -9,8 +9,8 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kWavesPerGrain = 6;
-constexpr int kSupersample = 4;                 // per axis, for voxels cut by a grain surface
-constexpr double kHalfDiagonal = 0.8660254038;  // half the diagonal of a unit voxel
+// A voxel's own integration over its cube, as a Gaussian of the same variance (1/12 per axis).
+constexpr double kVoxelVariance = 1.0 / 12.0;
 
 uint64_t SplitMix64(uint64_t x) {
   x += 0x9e3779b97f4a7c15ull;
@@ -28,12 +28,21 @@ struct Wave {
   std::array<double, 3> k;  // radians per voxel
   double phase;
   double amplitude;
-  double box_factor;  // prod_i sinc(k_i / 2): the wave's mean over a unit cube relative to its centre value
+  double blur_factor;  // exp(-|k|^2 sigma^2 / 2): the wave's gain through the Gaussian point spread
 };
 
-double Sinc(double x) { return std::abs(x) < 1e-8 ? 1.0 : std::sin(x) / x; }
+// A ball of radius r convolved with an isotropic Gaussian of standard deviation sigma, at distance d
+// from its centre (exact).
+double BlurredBall(double r, double sigma, double d) {
+  const double s2 = std::sqrt(2.0) * sigma;
+  const double inside = 0.5 * (std::erf((r - d) / s2) + std::erf((r + d) / s2));
+  if (d < 1e-9) return inside - 2.0 * r / (std::sqrt(2.0 * kPi) * sigma) * std::exp(-r * r / (2.0 * sigma * sigma));
+  const double a = (r - d) / sigma;
+  const double b = (r + d) / sigma;
+  return inside - sigma / (d * std::sqrt(2.0 * kPi)) * (std::exp(-0.5 * a * a) - std::exp(-0.5 * b * b));
+}
 
-std::array<Wave, kWavesPerGrain> MakeTexture(uint64_t seed, double rms) {
+std::array<Wave, kWavesPerGrain> MakeTexture(uint64_t seed, double rms, double sigma) {
   std::array<Wave, kWavesPerGrain> waves{};
   const double amplitude = rms * std::sqrt(2.0 / kWavesPerGrain);
   for (int w = 0; w < kWavesPerGrain; ++w) {
@@ -47,56 +56,18 @@ std::array<Wave, kWavesPerGrain> MakeTexture(uint64_t seed, double rms) {
     wave.k = {k * sin_theta * std::cos(azimuth), k * sin_theta * std::sin(azimuth), k * cos_theta};
     wave.phase = 2.0 * kPi * Uniform(seed, base + 3);
     wave.amplitude = amplitude;
-    wave.box_factor = Sinc(wave.k[0] / 2) * Sinc(wave.k[1] / 2) * Sinc(wave.k[2] / 2);
+    wave.blur_factor = std::exp(-0.5 * k * k * sigma * sigma);
   }
   return waves;
 }
 
-// Grey level of the grain at q (relative to its centre); `box` gives the voxel-cube average.
-double Texture(const std::array<Wave, kWavesPerGrain>& waves, double qx, double qy, double qz, bool box) {
+// Texture of the grain through the point spread function, at q (relative to the grain centre).
+double Texture(const std::array<Wave, kWavesPerGrain>& waves, double qx, double qy, double qz) {
   double g = 0.0;
   for (const Wave& w : waves) {
-    const double c = std::cos(w.k[0] * qx + w.k[1] * qy + w.k[2] * qz + w.phase);
-    g += w.amplitude * (box ? w.box_factor * c : c);
+    g += w.amplitude * w.blur_factor * std::cos(w.k[0] * qx + w.k[1] * qy + w.k[2] * qz + w.phase);
   }
   return g;
-}
-
-void GaussianBlurAxis(dic::Volume* volume, int axis, double sigma) {
-  const int radius = static_cast<int>(std::ceil(3.0 * sigma));
-  std::vector<double> kernel(static_cast<std::size_t>(2 * radius + 1));
-  double sum = 0.0;
-  for (int i = -radius; i <= radius; ++i) {
-    kernel[static_cast<std::size_t>(i + radius)] = std::exp(-0.5 * i * i / (sigma * sigma));
-    sum += kernel[static_cast<std::size_t>(i + radius)];
-  }
-  for (double& k : kernel) k /= sum;
-
-  const int64_t n[3] = {volume->nx(), volume->ny(), volume->nz()};
-  const int64_t stride[3] = {1, n[0], n[0] * n[1]};
-  const int a1 = axis == 0 ? 1 : 0;
-  const int a2 = axis == 2 ? 1 : 2;
-  const int64_t len = n[axis];
-  float* data = volume->data();
-#pragma omp parallel
-  {
-    std::vector<float> line(static_cast<std::size_t>(len));
-#pragma omp for schedule(static)
-    for (int64_t j2 = 0; j2 < n[a2]; ++j2) {
-      for (int64_t j1 = 0; j1 < n[a1]; ++j1) {
-        float* start = data + j1 * stride[a1] + j2 * stride[a2];
-        for (int64_t i = 0; i < len; ++i) line[static_cast<std::size_t>(i)] = start[i * stride[axis]];
-        for (int64_t i = 0; i < len; ++i) {
-          double acc = 0.0;
-          for (int t = -radius; t <= radius; ++t) {
-            const int64_t s = std::clamp<int64_t>(i + t, 0, len - 1);
-            acc += kernel[static_cast<std::size_t>(t + radius)] * line[static_cast<std::size_t>(s)];
-          }
-          start[i * stride[axis]] = static_cast<float>(acc);
-        }
-      }
-    }
-  }
 }
 
 }  // namespace
@@ -111,61 +82,120 @@ bool PhantomOptions::IsValid(std::string* why) const {
   if (!(tire_chip_fraction >= 0.0 && tire_chip_fraction <= 1.0)) return fail("tire_chip_fraction must be in 0..1");
   if (!(blur_sigma >= 0.0) || !(noise_sigma >= 0.0)) return fail("blur and noise must be >= 0");
   if (max_grains < 0) return fail("max_grains must be >= 0");
+  if (!(solid_fraction > 0.0 && solid_fraction <= 0.7)) return fail("solid_fraction must be in (0, 0.7]");
   return true;
 }
 
 std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
-  std::vector<PhantomGrain> grains;
-  const double cell = 2.0 * o.radius_max;
-  const int64_t cx = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(o.dims.nx / cell)));
-  const int64_t cy = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(o.dims.ny / cell)));
-  const int64_t cz = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(o.dims.nz / cell)));
-  std::vector<std::vector<int>> cells(static_cast<std::size_t>(cx * cy * cz));
-  const auto cell_of = [&](double v, int64_t count) {
-    return std::clamp<int64_t>(static_cast<int64_t>(v / cell), 0, count - 1);
-  };
   const uint64_t key = SplitMix64(o.seed);
-  constexpr int kMaxFailures = 3000;
-  int failures = 0;
-  for (uint64_t attempt = 0; failures < kMaxFailures && static_cast<int>(grains.size()) < o.max_grains; ++attempt) {
-    const uint64_t b = attempt * 8;
+  // Centres fill the field of view extended by the largest radius on every side, so that the packing
+  // is as dense at the faces as inside (grains there are cut by the field of view).
+  const double margin = o.radius_max;
+  const double lo = -0.5 - margin;
+  const double box[3] = {static_cast<double>(o.dims.nx) + 2 * margin, static_cast<double>(o.dims.ny) + 2 * margin,
+                         static_cast<double>(o.dims.nz) + 2 * margin};
+  const double target = o.solid_fraction * box[0] * box[1] * box[2];
+  std::vector<PhantomGrain> grains;
+  double solid = 0.0;
+  for (uint64_t i = 0; solid < target && static_cast<int>(grains.size()) < o.max_grains; ++i) {
+    const uint64_t b = i * 8;
     PhantomGrain g;
-    g.centre = {Uniform(key, b) * o.dims.nx - 0.5, Uniform(key, b + 1) * o.dims.ny - 0.5,
-                Uniform(key, b + 2) * o.dims.nz - 0.5};
+    g.centre = {lo + Uniform(key, b) * box[0], lo + Uniform(key, b + 1) * box[1], lo + Uniform(key, b + 2) * box[2]};
     g.radius = o.radius_min + (o.radius_max - o.radius_min) * Uniform(key, b + 3);
-    const int64_t ix = cell_of(g.centre[0], cx);
-    const int64_t iy = cell_of(g.centre[1], cy);
-    const int64_t iz = cell_of(g.centre[2], cz);
-    bool overlaps = false;
-    for (int64_t z = std::max<int64_t>(0, iz - 1); z <= std::min(cz - 1, iz + 1) && !overlaps; ++z) {
-      for (int64_t y = std::max<int64_t>(0, iy - 1); y <= std::min(cy - 1, iy + 1) && !overlaps; ++y) {
-        for (int64_t x = std::max<int64_t>(0, ix - 1); x <= std::min(cx - 1, ix + 1) && !overlaps; ++x) {
-          for (int other : cells[static_cast<std::size_t>(x + cx * (y + cy * z))]) {
-            const PhantomGrain& h = grains[static_cast<std::size_t>(other)];
-            const double dx = g.centre[0] - h.centre[0];
-            const double dy = g.centre[1] - h.centre[1];
-            const double dz = g.centre[2] - h.centre[2];
-            // A gap of one voxel keeps grains apart after blur, as pores separate real grains.
-            const double min_distance = g.radius + h.radius + 1.0;
-            if (dx * dx + dy * dy + dz * dz < min_distance * min_distance) {
-              overlaps = true;
-              break;
+    g.phase = Uniform(key, b + 4) < o.tire_chip_fraction ? PhantomPhase::kTireChip : PhantomPhase::kSand;
+    g.texture_seed = SplitMix64(key ^ (b + 5));
+    solid += 4.0 / 3.0 * kPi * g.radius * g.radius * g.radius;
+    grains.push_back(g);
+  }
+
+  // Collective rearrangement on a cell grid (cells of the largest diameter).
+  const double cell = 2.0 * o.radius_max;
+  int64_t cells[3];
+  for (int a = 0; a < 3; ++a) cells[a] = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(box[a] / cell)));
+  std::vector<std::vector<int>> grid(static_cast<std::size_t>(cells[0] * cells[1] * cells[2]));
+  const auto cell_index = [&](const std::array<double, 3>& c, int a) {
+    return std::clamp<int64_t>(static_cast<int64_t>((c[static_cast<std::size_t>(a)] - lo) / cell), 0, cells[a] - 1);
+  };
+  double scale = 0.6;
+  constexpr int kSweeps = 1500;
+  for (int sweep = 0; sweep < kSweeps; ++sweep) {
+    scale = std::min(1.0, scale * 1.01);
+    for (auto& c : grid) c.clear();
+    for (std::size_t g = 0; g < grains.size(); ++g) {
+      const auto& c = grains[g].centre;
+      grid[static_cast<std::size_t>(cell_index(c, 0) + cells[0] * (cell_index(c, 1) + cells[1] * cell_index(c, 2)))]
+          .push_back(static_cast<int>(g));
+    }
+    double worst = 0.0;
+    for (std::size_t g = 0; g < grains.size(); ++g) {
+      PhantomGrain& p = grains[g];
+      const int64_t ix = cell_index(p.centre, 0);
+      const int64_t iy = cell_index(p.centre, 1);
+      const int64_t iz = cell_index(p.centre, 2);
+      for (int64_t z = std::max<int64_t>(0, iz - 1); z <= std::min(cells[2] - 1, iz + 1); ++z) {
+        for (int64_t y = std::max<int64_t>(0, iy - 1); y <= std::min(cells[1] - 1, iy + 1); ++y) {
+          for (int64_t x = std::max<int64_t>(0, ix - 1); x <= std::min(cells[0] - 1, ix + 1); ++x) {
+            for (int other : grid[static_cast<std::size_t>(x + cells[0] * (y + cells[1] * z))]) {
+              if (other <= static_cast<int>(g)) continue;
+              PhantomGrain& q = grains[static_cast<std::size_t>(other)];
+              double d[3];
+              double dist2 = 0.0;
+              for (int a = 0; a < 3; ++a) {
+                d[a] = q.centre[static_cast<std::size_t>(a)] - p.centre[static_cast<std::size_t>(a)];
+                dist2 += d[a] * d[a];
+              }
+              const double dist = std::sqrt(dist2);
+              // A small margin so that the final check (no overlap at all) keeps every grain.
+              const double overlap = scale * (p.radius + q.radius) + 0.05 - dist;
+              if (overlap <= 0.0) continue;
+              worst = std::max(worst, overlap);
+              const double push = 0.5 * overlap / std::max(dist, 1e-9);
+              for (int a = 0; a < 3; ++a) {
+                const double dx = dist > 1e-9 ? d[a] * push : (a == 0 ? 0.5 * overlap : 0.0);
+                p.centre[static_cast<std::size_t>(a)] -= dx;
+                q.centre[static_cast<std::size_t>(a)] += dx;
+              }
             }
           }
         }
       }
     }
-    if (overlaps) {
-      ++failures;
-      continue;
+    for (PhantomGrain& p : grains) {
+      for (int a = 0; a < 3; ++a) {
+        p.centre[static_cast<std::size_t>(a)] = std::clamp(p.centre[static_cast<std::size_t>(a)], lo, lo + box[a]);
+      }
     }
-    failures = 0;
-    g.phase = Uniform(key, b + 4) < o.tire_chip_fraction ? PhantomPhase::kTireChip : PhantomPhase::kSand;
-    g.texture_seed = SplitMix64(key ^ (b + 5));
-    cells[static_cast<std::size_t>(ix + cx * (iy + cy * iz))].push_back(static_cast<int>(grains.size()));
-    grains.push_back(g);
+    if (scale >= 1.0 && worst < 0.04) break;
   }
-  return grains;
+  // Drop grains that still overlap another (first come, first kept).
+  std::vector<PhantomGrain> kept;
+  for (const PhantomGrain& g : grains) {
+    bool clear = true;
+    for (const PhantomGrain& h : kept) {
+      double dist2 = 0.0;
+      for (int a = 0; a < 3; ++a) {
+        const double d = g.centre[static_cast<std::size_t>(a)] - h.centre[static_cast<std::size_t>(a)];
+        dist2 += d * d;
+      }
+      if (dist2 < (g.radius + h.radius) * (g.radius + h.radius)) {
+        clear = false;
+        break;
+      }
+    }
+    if (clear) kept.push_back(g);
+  }
+  // Grains that do not reach into the field of view are not needed.
+  const double n[3] = {static_cast<double>(o.dims.nx), static_cast<double>(o.dims.ny), static_cast<double>(o.dims.nz)};
+  kept.erase(std::remove_if(kept.begin(), kept.end(),
+                            [&n](const PhantomGrain& g) {
+                              for (int a = 0; a < 3; ++a) {
+                                const double c = g.centre[static_cast<std::size_t>(a)];
+                                if (c + g.radius < -0.5 || c - g.radius > n[a] - 0.5) return true;
+                              }
+                              return false;
+                            }),
+             kept.end());
+  return kept;
 }
 
 dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const PhantomOptions& o, const GrainMotion& motion,
@@ -176,6 +206,8 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
     double mean;
     std::array<Wave, kWavesPerGrain> waves;
   };
+  // The whole point spread: the optics' Gaussian and the voxel's own integration.
+  const double sigma = std::sqrt(o.blur_sigma * o.blur_sigma + kVoxelVariance);
   std::vector<Placed> placed;
   placed.reserve(grains.size());
   for (const PhantomGrain& g : grains) {
@@ -187,7 +219,7 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
     }
     p.radius = g.radius;
     p.mean = g.phase == PhantomPhase::kSand ? o.grey_sand : o.grey_tire_chip;
-    p.waves = MakeTexture(g.texture_seed, o.texture_amplitude);
+    p.waves = MakeTexture(g.texture_seed, o.texture_amplitude, sigma);
     placed.push_back(p);
   }
 
@@ -199,7 +231,7 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
 #pragma omp parallel for schedule(dynamic, 1)
   for (int64_t z = 0; z < nz; ++z) {
     for (const Placed& g : placed) {
-      const double reach = g.radius + kHalfDiagonal;
+      const double reach = g.radius + 5.0 * sigma;
       if (std::abs(static_cast<double>(z) - g.centre[2]) > reach) continue;
       const int64_t y0 = std::max<int64_t>(0, static_cast<int64_t>(std::floor(g.centre[1] - reach)));
       const int64_t y1 = std::min<int64_t>(ny - 1, static_cast<int64_t>(std::ceil(g.centre[1] + reach)));
@@ -211,30 +243,11 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
         for (int64_t x = x0; x <= x1; ++x) {
           const double qx = static_cast<double>(x) - g.centre[0];
           const double d = std::sqrt(qx * qx + qy * qy + qz * qz);
-          if (d >= g.radius + kHalfDiagonal) continue;
-          double grey = 0.0;
-          double fraction = 1.0;
-          if (d <= g.radius - kHalfDiagonal) {
-            grey = g.mean + Texture(g.waves, qx, qy, qz, true);
-          } else {
-            int inside = 0;
-            double sum = 0.0;
-            for (int k = 0; k < kSupersample; ++k) {
-              const double sz = qz + (k + 0.5) / kSupersample - 0.5;
-              for (int j = 0; j < kSupersample; ++j) {
-                const double sy = qy + (j + 0.5) / kSupersample - 0.5;
-                for (int i = 0; i < kSupersample; ++i) {
-                  const double sx = qx + (i + 0.5) / kSupersample - 0.5;
-                  if (sx * sx + sy * sy + sz * sz >= g.radius * g.radius) continue;
-                  ++inside;
-                  sum += g.mean + Texture(g.waves, sx, sy, sz, false);
-                }
-              }
-            }
-            if (inside == 0) continue;
-            fraction = static_cast<double>(inside) / (kSupersample * kSupersample * kSupersample);
-            grey = sum / inside;
-          }
+          if (d >= reach) continue;
+          // The grain's share of the voxel through the point spread function: exact for the grain's
+          // outline, a smooth function of the voxel's position relative to the grain.
+          const double fraction = BlurredBall(g.radius, sigma, d);
+          const double grey = g.mean + Texture(g.waves, qx, qy, qz);
           volume(x, y, z) += static_cast<float>(grey * fraction);
           covered(x, y, z) += static_cast<float>(fraction);
         }
@@ -249,10 +262,6 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
     v[i] += static_cast<float>(o.grey_air * std::max(0.0, 1.0 - f[i]));
   }
   covered = dic::Volume();
-
-  if (o.blur_sigma > 0.0) {
-    for (int axis = 0; axis < 3; ++axis) GaussianBlurAxis(&volume, axis, o.blur_sigma);
-  }
   const uint64_t noise_key = SplitMix64(o.seed ^ SplitMix64(0x6e6f697365ull + noise_stream));
 #pragma omp parallel for schedule(static)
   for (int64_t i = 0; i < count; ++i) {

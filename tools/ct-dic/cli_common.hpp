@@ -69,5 +69,6 @@ struct Command {
 Command AddInfo(CLI::App& app);
 Command AddConvert(CLI::App& app);
 Command AddPhantom(CLI::App& app);
+Command AddCorrelate(CLI::App& app);
 
 }  // namespace ctdic

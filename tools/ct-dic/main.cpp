@@ -31,8 +31,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1024));
   app.fallthrough();
 
-  const std::vector<ctdic::Command> commands = {ctdic::AddInfo(app), ctdic::AddConvert(app),
-                                                ctdic::AddPhantom(app)};
+  const std::vector<ctdic::Command> commands = {ctdic::AddInfo(app), ctdic::AddConvert(app), ctdic::AddPhantom(app),
+                                                ctdic::AddCorrelate(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

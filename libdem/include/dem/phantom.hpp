@@ -6,10 +6,14 @@
 // Gaussian noise. The deformed state is rendered anew from the moved grains (never by resampling
 // the reference scan), so a correlation test measures the correlator, not a resampler.
 //
-// Texture: a sum of plane waves in the grain's own frame, g(p) = m + a * sum_k cos(k_k . q + phi_k)
-// with q = p - c the position relative to the grain centre. Interior voxels take the exact
-// average of g over the voxel's cube (each wave's average is its centre value times
-// prod_i sinc(k_i / 2)); voxels cut by a grain surface are supersampled (4^3 points).
+// Image formation, evaluated in closed form at every voxel centre: the scene convolved with the point
+// spread function, a Gaussian of variance blur_sigma^2 + 1/12 per axis (the optics and the voxel's own
+// integration). A grain's outline becomes the exact Gaussian-blurred ball,
+//   I(d) = (erf((r-d)/(s sqrt2)) + erf((r+d)/(s sqrt2)))/2 - s/(d sqrt(2 pi)) (e^{-(r-d)^2/2s^2} - e^{-(r+d)^2/2s^2}),
+// and its texture, a sum of plane waves fixed to the grain, g(q) = m + sum_k a_k cos(k_k . q + phi_k)
+// with q = p - c, passes each wave with gain exp(-|k|^2 s^2 / 2). The value of a voxel is therefore a
+// smooth function of its position relative to the grains: a grain moved by a sub-voxel amount gives
+// exactly the moved, sampled image (no resampling, no supersampling staircase). Gaussian noise follows.
 // All random numbers come from a counter-based hash (splitmix64) of the seed, so a phantom is the
 // same on every machine and for every thread count.
 #pragma once
@@ -37,21 +41,24 @@ struct PhantomOptions {
   double radius_min = 7.5;        // voxels (grain diameters 15-25 voxels)
   double radius_max = 12.5;       // voxels
   double tire_chip_fraction = 0.2;  // share of grains that are tire chips, 0..1
+  double solid_fraction = 0.55;     // target share of the field of view inside grains (sand: 0.55-0.65)
   int max_grains = 100000;
   double grey_air = 30.0;
   double grey_sand = 190.0;
   double grey_tire_chip = 110.0;
-  double texture_amplitude = 18.0;  // grey levels per wave
-  double blur_sigma = 0.7;          // voxels, Gaussian point spread function
+  double texture_amplitude = 25.0;  // grey levels, RMS of the texture inside a grain
+  double blur_sigma = 0.7;          // voxels, Gaussian point spread function (besides the voxel's 1/12)
   double noise_sigma = 3.0;         // grey levels (1.5% of a 0-200 range)
   uint64_t seed = 1;
 
   bool IsValid(std::string* why) const;
 };
 
-// Places non-overlapping grains by random sequential addition until no more fit
-// (about 35-40 % solid) or max_grains is reached. Centres may lie near the faces: grains are cut
-// by the field of view as in a real scan.
+// Packs non-overlapping grains to about `solid_fraction` of the field of view by collective
+// rearrangement: random centres with shrunken radii, then sweeps that push overlapping pairs apart
+// while the radii grow back to full size (the idea of radius expansion in DEM packing). Grains that
+// still overlap at the end are dropped. Centres fill the field of view and a margin of one radius_max
+// around it, so grains are cut by its faces as in a real scan and the packing is as dense there.
 std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& options);
 
 // Displacement (voxels) of the grain whose reference centre is `centre`.

@@ -1,0 +1,601 @@
+// The correlation of a grid of points: seeds, reliability-guided waves, statuses.
+#include "dic/correlation.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <sstream>
+#include <stdexcept>
+
+#include "detail/bspline.hpp"
+#include "detail/fft_search.hpp"
+#include "detail/icgn.hpp"
+#include "detail/rigid_offset.hpp"
+
+namespace dic {
+namespace {
+
+using detail::FftSearch;
+using detail::ReferenceSubset;
+using detail::Refinement;
+using detail::ShapeParameters;
+using detail::VoxelReader;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr int kRetryRadius = 3;  // voxels: FFT search around a neighbour's guess that failed to refine
+
+const char* kStatusNames[kPointStatusCount] = {"converged",    "max_iterations",   "low_texture",
+                                               "out_of_bounds", "outside_specimen", "low_correlation"};
+
+using Clock = std::chrono::steady_clock;
+double SecondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// Otsu's threshold from a histogram over [lo, hi].
+double OtsuThreshold(const std::vector<int64_t>& histogram, double lo, double hi) {
+  const auto bins = static_cast<int>(histogram.size());
+  double total = 0.0;
+  double weighted = 0.0;
+  for (int b = 0; b < bins; ++b) {
+    total += static_cast<double>(histogram[static_cast<std::size_t>(b)]);
+    weighted += b * static_cast<double>(histogram[static_cast<std::size_t>(b)]);
+  }
+  double w0 = 0.0;
+  double sum0 = 0.0;
+  double best = -1.0;
+  int best_bin = bins / 2;
+  for (int b = 0; b < bins - 1; ++b) {
+    w0 += static_cast<double>(histogram[static_cast<std::size_t>(b)]);
+    sum0 += b * static_cast<double>(histogram[static_cast<std::size_t>(b)]);
+    const double w1 = total - w0;
+    if (w0 <= 0.0 || w1 <= 0.0) continue;
+    const double m0 = sum0 / w0;
+    const double m1 = (weighted - sum0) / w1;
+    const double between = w0 * w1 * (m0 - m1) * (m0 - m1);
+    if (between > best) {
+      best = between;
+      best_bin = b;
+    }
+  }
+  return lo + (hi - lo) * (best_bin + 1) / bins;
+}
+
+// Standard deviation of the scan's noise, from the residual of a voxel against the mean of its 6
+// neighbours, r = f - mean6 (var r = 7/6 sigma^2 for white noise), sampled on a sparse lattice. Air
+// (all 7 voxels below `air_below`) is flat but for noise, so only air is used where there is enough
+// of it; the median of |r| keeps what edges remain from inflating the estimate.
+double EstimateNoise(const VoxelReader& reader, double air_below) {
+  const Volume& v = *reader.volume;
+  std::vector<float> air;
+  std::vector<float> all;
+  for (int64_t z = 1; z + 1 < v.nz(); z += 2) {
+    for (int64_t y = 1; y + 1 < v.ny(); y += 2) {
+      for (int64_t x = 1 + (y + z) % 2; x + 1 < v.nx(); x += 2) {
+        const float n6[6] = {reader(x - 1, y, z), reader(x + 1, y, z), reader(x, y - 1, z),
+                             reader(x, y + 1, z), reader(x, y, z - 1), reader(x, y, z + 1)};
+        const float c = reader(x, y, z);
+        double mean6 = 0.0;
+        bool is_air = c < air_below;
+        for (float n : n6) {
+          mean6 += n / 6.0;
+          is_air = is_air && n < air_below;
+        }
+        const auto r = static_cast<float>(std::abs(c - mean6));
+        all.push_back(r);
+        if (is_air) air.push_back(r);
+      }
+    }
+  }
+  std::vector<float>& residuals = air.size() >= 1000 ? air : all;
+  if (residuals.empty()) return 0.0;
+  auto middle = residuals.begin() + static_cast<std::ptrdiff_t>(residuals.size() / 2);
+  std::nth_element(residuals.begin(), middle, residuals.end());
+  return 1.4826 * static_cast<double>(*middle) / std::sqrt(7.0 / 6.0);
+}
+
+// Grey level above which a voxel is specimen material (any solid phase, not air): halfway between the
+// air peak (the histogram's mode below the Otsu threshold) and the Otsu threshold. With sand, tire
+// chips and air, Otsu alone splits the solids; halfway to the air peak keeps both solid phases.
+double SpecimenThreshold(const VolumeStats& stats) {
+  if (stats.histogram.empty() || !(stats.max > stats.min)) return stats.max;
+  const double otsu = OtsuThreshold(stats.histogram, stats.min, stats.max);
+  const double width = (stats.max - stats.min) / static_cast<double>(stats.histogram.size());
+  std::size_t mode = 0;
+  for (std::size_t b = 0; b < stats.histogram.size(); ++b) {
+    if (stats.min + width * static_cast<double>(b + 1) > otsu) break;
+    if (stats.histogram[b] > stats.histogram[mode]) mode = b;
+  }
+  const double air = stats.min + width * (static_cast<double>(mode) + 0.5);
+  return 0.5 * (air + otsu);
+}
+
+double Percentile(const std::vector<int64_t>& histogram, double lo, double hi, double fraction) {
+  int64_t total = 0;
+  for (int64_t c : histogram) total += c;
+  const auto target = static_cast<int64_t>(fraction * static_cast<double>(total));
+  int64_t running = 0;
+  for (std::size_t b = 0; b < histogram.size(); ++b) {
+    running += histogram[b];
+    if (running > target) return lo + (hi - lo) * (static_cast<double>(b) + 0.5) / static_cast<double>(histogram.size());
+  }
+  return hi;
+}
+
+// Per-thread state: FFT plans and buffers, the reference subset, IC-GN scratch.
+struct Workspace {
+  Workspace(int subset, int radius) : full(subset, radius), retry(subset, kRetryRadius) {}
+  FftSearch full;
+  FftSearch retry;
+  ReferenceSubset reference;
+  std::vector<double> scratch;
+};
+
+// Everything the point solver reads; shared, read-only while points are solved.
+struct Problem {
+  const CorrelationOptions* options = nullptr;
+  VoxelReader reference;
+  VoxelReader deformed;
+  const detail::BSplineVolume* spline = nullptr;
+  double min_stddev = 0.0;
+  double noise_sigma = 0.0;
+  std::array<double, 3> rigid_offset{};
+  // Coarse levels (2x and 4x) for seeds that fail at full resolution; built on first use.
+  std::once_flag pyramid_once;
+  std::vector<std::pair<Volume, Volume>> pyramid;
+  std::atomic<int64_t> fft_searches{0};
+  std::atomic<int64_t> multiresolution_searches{0};
+};
+
+bool IsGood(const Refinement& r, double zncc) { return r.status == PointStatus::kConverged && r.zncc >= zncc; }
+
+// The better of two refinements: converged before anything else, then the higher ZNCC.
+const Refinement& Better(const Refinement& a, const Refinement& b) {
+  const bool ca = a.status == PointStatus::kConverged;
+  const bool cb = b.status == PointStatus::kConverged;
+  if (ca != cb) return ca ? a : b;
+  return b.zncc > a.zncc ? b : a;
+}
+
+enum class GuessKind { kSeed, kNeighbour, kIndependent };
+
+class PointSolver {
+ public:
+  explicit PointSolver(Problem* problem) : problem_(problem) {}
+
+  PointResult Solve(const std::array<int64_t, 3>& centre, const ShapeParameters& guess, GuessKind kind, Workspace* ws) {
+    PointResult result;
+    result.position = {static_cast<double>(centre[0]), static_cast<double>(centre[1]), static_cast<double>(centre[2])};
+    const CorrelationOptions& o = *problem_->options;
+    PointStatus prepared = detail::PrepareReference(problem_->reference, centre, o.subset, problem_->min_stddev,
+                                                    problem_->noise_sigma, &ws->reference);
+    result.predicted_error = prepared == PointStatus::kConverged ? ws->reference.predicted_error : kNaN;
+    if (prepared == PointStatus::kConverged && ws->reference.predicted_error > o.max_predicted_error) {
+      prepared = PointStatus::kLowTexture;
+    }
+    if (prepared != PointStatus::kConverged) {
+      Invalidate(&result, prepared);
+      return result;
+    }
+    Refinement best;
+    best.status = PointStatus::kOutOfBounds;
+    bool have = false;
+    const auto refine = [&](const ShapeParameters& start) {
+      const Refinement r =
+          detail::RefineIcgn(ws->reference, *problem_->spline, start, o.max_iterations, o.convergence, &ws->scratch);
+      best = have ? Better(best, r) : r;
+      have = true;
+      return IsGood(best, o.propagation_zncc);
+    };
+    const auto search = [&](FftSearch& fft, const std::array<double, 3>& around) {
+      ++problem_->fft_searches;
+      const detail::SearchPeak peak = fft.Search(problem_->reference, problem_->deformed, centre, around);
+      if (!peak.found) return false;
+      ShapeParameters start{};
+      start[0] = peak.displacement[0];
+      start[4] = peak.displacement[1];
+      start[8] = peak.displacement[2];
+      return refine(start);
+    };
+    const std::array<double, 3> guessed = {guess[0], guess[4], guess[8]};
+    bool done = false;
+    if (kind == GuessKind::kNeighbour) {
+      done = refine(guess) || search(ws->retry, guessed) || search(ws->full, guessed);
+    } else {
+      done = search(ws->full, guessed);
+      if (!done && kind == GuessKind::kSeed) done = SearchCoarse(centre, guessed, ws, search);
+    }
+    (void)done;
+    Finish(best, o, &result);
+    return result;
+  }
+
+ private:
+  // Multi-resolution search: the same subset and window on 4x, then 2x downsampled scans, each level
+  // refining the last, then a short full-resolution search.
+  template <typename Search>
+  bool SearchCoarse(const std::array<int64_t, 3>& centre, std::array<double, 3> guess, Workspace* ws, Search& search) {
+    std::call_once(problem_->pyramid_once, [this] { BuildPyramid(); });
+    ++problem_->multiresolution_searches;
+    const CorrelationOptions& o = *problem_->options;
+    for (int level = static_cast<int>(problem_->pyramid.size()); level >= 1; --level) {
+      const double f = std::pow(2.0, level);
+      const auto& [ref, def] = problem_->pyramid[static_cast<std::size_t>(level - 1)];
+      std::array<int64_t, 3> c{};
+      std::array<double, 3> g{};
+      for (int a = 0; a < 3; ++a) {
+        c[a] = static_cast<int64_t>(std::lround(static_cast<double>(centre[a]) / f));
+        g[a] = guess[a] / f;
+      }
+      const int64_t n[3] = {ref.nx(), ref.ny(), ref.nz()};
+      bool fits = true;
+      for (int a = 0; a < 3; ++a) fits = fits && c[a] - o.subset / 2 >= 0 && c[a] + o.subset / 2 < n[a];
+      if (!fits) continue;
+      const detail::SearchPeak peak = ws->full.Search(VoxelReader{&ref, 0.0f}, VoxelReader{&def, 0.0f}, c, g);
+      if (!peak.found) continue;
+      for (int a = 0; a < 3; ++a) guess[a] = peak.displacement[a] * f;
+    }
+    return search(ws->retry, guess) || search(ws->full, guess);
+  }
+
+  void BuildPyramid() {
+    const Volume* ref = problem_->reference.volume;
+    const Volume* def = problem_->deformed.volume;
+    for (int level = 1; level <= 2; ++level) {
+      Volume r = detail::Downsample2(*ref, problem_->reference.fill);
+      Volume d = detail::Downsample2(*def, problem_->deformed.fill);
+      if (r.nx() < problem_->options->subset || r.ny() < problem_->options->subset ||
+          r.nz() < problem_->options->subset) {
+        break;
+      }
+      problem_->pyramid.emplace_back(std::move(r), std::move(d));
+      ref = &problem_->pyramid.back().first;
+      def = &problem_->pyramid.back().second;
+    }
+  }
+
+  static void Invalidate(PointResult* result, PointStatus status) {
+    result->status = status;
+    result->displacement = {kNaN, kNaN, kNaN};
+    result->gradient.fill(kNaN);
+    result->zncc = kNaN;
+  }
+
+  static void Finish(const Refinement& r, const CorrelationOptions& o, PointResult* result) {
+    result->iterations = r.iterations;
+    result->zncc = r.zncc > -1.0 ? r.zncc : kNaN;
+    PointStatus status = r.status;
+    if (status == PointStatus::kConverged && r.zncc < o.min_zncc) status = PointStatus::kLowCorrelation;
+    result->status = status;
+    if (status != PointStatus::kConverged) {
+      const double zncc = result->zncc;
+      Invalidate(result, status);
+      result->zncc = zncc;
+      return;
+    }
+    for (int a = 0; a < 3; ++a) {
+      result->displacement[static_cast<std::size_t>(a)] = r.p[static_cast<std::size_t>(4 * a)];
+      for (int c = 0; c < 3; ++c) {
+        result->gradient[static_cast<std::size_t>(3 * a + c)] = r.p[static_cast<std::size_t>(4 * a + 1 + c)];
+      }
+    }
+  }
+
+  Problem* problem_;
+};
+
+// Share of the subset's voxels that belong to the specimen.
+double SpecimenFraction(const Volume& reference, const Volume* mask, double threshold, const std::array<int64_t, 3>& c,
+                        int size) {
+  const int h = size / 2;
+  int64_t inside = 0;
+  int64_t total = 0;
+  for (int64_t z = std::max<int64_t>(0, c[2] - h); z <= std::min(reference.nz() - 1, c[2] + h); ++z) {
+    for (int64_t y = std::max<int64_t>(0, c[1] - h); y <= std::min(reference.ny() - 1, c[1] + h); ++y) {
+      for (int64_t x = std::max<int64_t>(0, c[0] - h); x <= std::min(reference.nx() - 1, c[0] + h); ++x) {
+        ++total;
+        const float v = reference(x, y, z);
+        if (!std::isfinite(v)) continue;
+        inside += mask ? ((*mask)(x, y, z) != 0.0f) : (v > threshold);
+      }
+    }
+  }
+  return total > 0 ? static_cast<double>(inside) / static_cast<double>(total) : 0.0;
+}
+
+}  // namespace
+
+const char* ToString(PointStatus status) { return kStatusNames[static_cast<int>(status)]; }
+
+bool PointStatusFromString(const std::string& name, PointStatus* status) {
+  for (int i = 0; i < kPointStatusCount; ++i) {
+    if (name == kStatusNames[i]) {
+      *status = static_cast<PointStatus>(i);
+      return true;
+    }
+  }
+  return false;
+}
+
+bool ParseGridRegion(const std::string& text, GridRegion* region) {
+  std::istringstream is(text);
+  GridRegion r;
+  for (int a = 0; a < 3; ++a) {
+    char colon = 0;
+    if (!(is >> r.lo[a] >> colon) || colon != ':' || !(is >> r.hi[a]) || r.lo[a] > r.hi[a]) return false;
+    if (a < 2) {
+      char comma = 0;
+      if (!(is >> comma) || comma != ',') return false;
+    }
+  }
+  std::string rest;
+  if (is >> rest) return false;
+  *region = r;
+  return true;
+}
+
+bool CorrelationOptions::IsValid(std::string* why) const {
+  const auto fail = [why](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (subset < 5 || subset > 101 || subset % 2 == 0) return fail("--subset must be odd, 5..101 voxels");
+  if (step < 1 || step > 1000) return fail("--step must be 1..1000 voxels");
+  if (search_radius < 1 || search_radius > 64) return fail("--search must be 1..64 voxels");
+  if (max_iterations < 1 || max_iterations > 1000) return fail("max_iterations must be 1..1000");
+  if (!(convergence > 0.0 && convergence < 1.0)) return fail("convergence must be in (0, 1) voxel");
+  if (!(min_zncc >= -1.0 && min_zncc <= 1.0)) return fail("min_zncc must be in -1..1");
+  if (!(propagation_zncc >= -1.0 && propagation_zncc <= 1.0)) return fail("propagation_zncc must be in -1..1");
+  if (!(min_specimen_fraction >= 0.0 && min_specimen_fraction <= 1.0)) {
+    return fail("min_specimen_fraction must be in 0..1");
+  }
+  if (min_subset_stddev && !(*min_subset_stddev >= 0.0)) return fail("min_subset_stddev must be >= 0");
+  if (!(max_predicted_error > 0.0)) return fail("max_predicted_error must be > 0 voxel");
+  return true;
+}
+
+DisplacementField Correlate(const Volume& reference, const Volume& deformed, const CorrelationOptions& options,
+                            CorrelationSummary* summary_out, const CorrelationProgress& progress) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument(why);
+  if (reference.empty() || deformed.empty()) throw std::invalid_argument("empty volume");
+  if (options.mask && options.mask->dims() != reference.dims()) {
+    throw std::invalid_argument("mask is " + ToString(options.mask->dims()) + ", the reference scan is " +
+                                ToString(reference.dims()));
+  }
+  const Clock::time_point start = Clock::now();
+  CorrelationSummary summary;
+  summary.threads = omp_get_max_threads();
+  const int h = options.subset / 2;
+
+  // The grid of point centres.
+  DisplacementField field;
+  field.step = options.step;
+  const int64_t n[3] = {reference.nx(), reference.ny(), reference.nz()};
+  for (int a = 0; a < 3; ++a) {
+    int64_t lo = h + 2;
+    int64_t hi = n[a] - 1 - h - 2;
+    if (options.roi) {
+      lo = options.roi->lo[a];
+      hi = options.roi->hi[a];
+      if (lo < 0 || hi > n[a] - 1) {
+        throw std::invalid_argument("--roi: axis " + std::string(1, "xyz"[a]) + " bounds " + std::to_string(lo) + ":" +
+                                    std::to_string(hi) + " lie outside the scan (0.." + std::to_string(n[a] - 1) + ")");
+      }
+    }
+    if (hi < lo) {
+      throw std::invalid_argument("the scan is too small for " + std::to_string(options.subset) + "-voxel subsets");
+    }
+    field.origin[a] = lo;
+    field.grid[a] = (hi - lo) / options.step + 1;
+  }
+  const int64_t total = field.grid[0] * field.grid[1] * field.grid[2];
+  field.points.resize(static_cast<std::size_t>(total));
+  const auto centre_of = [&field](int64_t index) {
+    const int64_t i = index % field.grid[0];
+    const int64_t j = (index / field.grid[0]) % field.grid[1];
+    const int64_t k = index / (field.grid[0] * field.grid[1]);
+    return std::array<int64_t, 3>{field.origin[0] + i * field.step, field.origin[1] + j * field.step,
+                                  field.origin[2] + k * field.step};
+  };
+
+  // Grey levels: fill for non-finite voxels, low-texture threshold, specimen threshold.
+  Clock::time_point t = Clock::now();
+  const VolumeStats ref_stats = ComputeStats(reference, 256);
+  const VolumeStats def_stats = ComputeStats(deformed, 0);
+  Problem problem;
+  problem.options = &options;
+  problem.reference = VoxelReader{&reference, static_cast<float>(ref_stats.mean)};
+  problem.deformed = VoxelReader{&deformed, static_cast<float>(def_stats.mean)};
+  const double range = Percentile(ref_stats.histogram, ref_stats.min, ref_stats.max, 0.995) -
+                       Percentile(ref_stats.histogram, ref_stats.min, ref_stats.max, 0.005);
+  problem.min_stddev = options.min_subset_stddev.value_or(std::max(0.5, 0.004 * range));
+  summary.min_subset_stddev = problem.min_stddev;
+  summary.specimen_threshold = SpecimenThreshold(ref_stats);
+  problem.noise_sigma =
+      std::max(EstimateNoise(problem.reference, summary.specimen_threshold), 1e-3 * std::max(1.0, range));
+  summary.noise_sigma = problem.noise_sigma;
+
+  // Points the reference rules out before any correlation.
+  std::vector<char> candidate(static_cast<std::size_t>(total), 0);
+#pragma omp parallel for schedule(dynamic, 16)
+  for (int64_t p = 0; p < total; ++p) {
+    PointResult& r = field.points[static_cast<std::size_t>(p)];
+    const std::array<int64_t, 3> c = centre_of(p);
+    r.position = {static_cast<double>(c[0]), static_cast<double>(c[1]), static_cast<double>(c[2])};
+    r.displacement = {kNaN, kNaN, kNaN};
+    r.gradient.fill(kNaN);
+    r.zncc = kNaN;
+    bool fits = true;
+    for (int a = 0; a < 3; ++a) fits = fits && c[a] - h - 2 >= 0 && c[a] + h + 2 <= n[a] - 1;
+    if (!fits) {
+      r.status = PointStatus::kOutOfBounds;
+    } else if (SpecimenFraction(reference, options.mask, summary.specimen_threshold, c, options.subset) <
+               options.min_specimen_fraction) {
+      r.status = PointStatus::kOutsideSpecimen;
+    } else {
+      candidate[static_cast<std::size_t>(p)] = 1;
+    }
+  }
+  summary.stage_seconds.emplace_back("mask", SecondsSince(t));
+
+  t = Clock::now();
+  const detail::BSplineVolume spline(deformed, problem.deformed.fill);
+  problem.spline = &spline;
+  summary.stage_seconds.emplace_back("prefilter", SecondsSince(t));
+
+  t = Clock::now();
+  if (options.initial_guess) {
+    problem.rigid_offset = *options.initial_guess;
+    summary.rigid_offset_source = "given";
+  } else if (options.estimate_rigid_offset) {
+    problem.rigid_offset = detail::EstimateRigidOffset(reference, deformed, problem.reference.fill, problem.deformed.fill);
+    summary.rigid_offset_source = "estimated";
+  } else {
+    summary.rigid_offset_source = "none";
+  }
+  summary.rigid_offset = problem.rigid_offset;
+  summary.stage_seconds.emplace_back("rigid_offset", SecondsSince(t));
+
+  const int threads = omp_get_max_threads();
+  std::vector<std::unique_ptr<Workspace>> workspaces(static_cast<std::size_t>(threads));
+  for (auto& w : workspaces) w = std::make_unique<Workspace>(options.subset, options.search_radius);
+  PointSolver solver(&problem);
+  std::vector<char> solved(static_cast<std::size_t>(total), 0);
+  std::atomic<int64_t> done{0};
+  const int64_t candidates = std::count(candidate.begin(), candidate.end(), 1);
+  const auto report = [&] {
+    if (progress && omp_get_thread_num() == 0) progress(done.load(), candidates);
+  };
+  // Solves `points` in parallel from their guesses.
+  const auto solve_all = [&](const std::vector<int64_t>& points, const std::vector<ShapeParameters>& guesses,
+                             GuessKind kind) {
+    const auto count = static_cast<int64_t>(points.size());
+#pragma omp parallel for schedule(dynamic, 2)
+    for (int64_t q = 0; q < count; ++q) {
+      const int64_t p = points[static_cast<std::size_t>(q)];
+      Workspace* ws = workspaces[static_cast<std::size_t>(omp_get_thread_num())].get();
+      field.points[static_cast<std::size_t>(p)] = solver.Solve(centre_of(p), guesses[static_cast<std::size_t>(q)], kind, ws);
+      solved[static_cast<std::size_t>(p)] = 1;
+      ++done;
+      report();
+    }
+  };
+  ShapeParameters rigid{};
+  rigid[0] = problem.rigid_offset[0];
+  rigid[4] = problem.rigid_offset[1];
+  rigid[8] = problem.rigid_offset[2];
+
+  // Seeds: grid points at 1/4, 1/2 and 3/4 of the grid along each axis.
+  t = Clock::now();
+  std::vector<int64_t> seeds;
+  for (int kz = 1; kz <= 3; ++kz) {
+    for (int ky = 1; ky <= 3; ++ky) {
+      for (int kx = 1; kx <= 3; ++kx) {
+        const int64_t i = (field.grid[0] - 1) * kx / 4;
+        const int64_t j = (field.grid[1] - 1) * ky / 4;
+        const int64_t k = (field.grid[2] - 1) * kz / 4;
+        const int64_t p = i + field.grid[0] * (j + field.grid[1] * k);
+        if (candidate[static_cast<std::size_t>(p)]) seeds.push_back(p);
+      }
+    }
+  }
+  std::sort(seeds.begin(), seeds.end());
+  seeds.erase(std::unique(seeds.begin(), seeds.end()), seeds.end());
+  solve_all(seeds, std::vector<ShapeParameters>(seeds.size(), rigid), GuessKind::kSeed);
+  summary.seeds = static_cast<int64_t>(seeds.size());
+  summary.stage_seconds.emplace_back("seeds", SecondsSince(t));
+
+  // Waves: every unsolved candidate next to a reliable solved point takes that point's guess.
+  t = Clock::now();
+  const auto reliable = [&](int64_t p) {
+    const PointResult& r = field.points[static_cast<std::size_t>(p)];
+    return solved[static_cast<std::size_t>(p)] && r.status == PointStatus::kConverged &&
+           r.zncc >= options.propagation_zncc;
+  };
+  const auto neighbours = [&field](int64_t p, int64_t out[6]) {
+    const int64_t i = p % field.grid[0];
+    const int64_t j = (p / field.grid[0]) % field.grid[1];
+    const int64_t k = p / (field.grid[0] * field.grid[1]);
+    const int64_t sx = 1;
+    const int64_t sy = field.grid[0];
+    const int64_t sz = field.grid[0] * field.grid[1];
+    int m = 0;
+    out[m++] = i > 0 ? p - sx : -1;
+    out[m++] = i + 1 < field.grid[0] ? p + sx : -1;
+    out[m++] = j > 0 ? p - sy : -1;
+    out[m++] = j + 1 < field.grid[1] ? p + sy : -1;
+    out[m++] = k > 0 ? p - sz : -1;
+    out[m++] = k + 1 < field.grid[2] ? p + sz : -1;
+  };
+  std::vector<int64_t> sources = seeds;
+  while (true) {
+    std::vector<int64_t> front;
+    for (int64_t s : sources) {
+      if (!reliable(s)) continue;
+      int64_t nb[6];
+      neighbours(s, nb);
+      for (int64_t q : nb) {
+        if (q >= 0 && candidate[static_cast<std::size_t>(q)] && !solved[static_cast<std::size_t>(q)]) front.push_back(q);
+      }
+    }
+    std::sort(front.begin(), front.end());
+    front.erase(std::unique(front.begin(), front.end()), front.end());
+    if (front.empty()) break;
+    std::vector<ShapeParameters> guesses(front.size());
+    for (std::size_t f = 0; f < front.size(); ++f) {
+      // The most reliable solved neighbour, its displacement carried over by its gradient.
+      int64_t nb[6];
+      neighbours(front[f], nb);
+      int64_t parent = -1;
+      for (int64_t q : nb) {
+        if (q < 0 || !reliable(q)) continue;
+        if (parent < 0 || field.points[static_cast<std::size_t>(q)].zncc > field.points[static_cast<std::size_t>(parent)].zncc) {
+          parent = q;
+        }
+      }
+      const PointResult& pr = field.points[static_cast<std::size_t>(parent)];
+      std::array<double, 3> u = pr.displacement;
+      const std::array<int64_t, 3> c = centre_of(front[f]);
+      for (int a = 0; a < 3; ++a) {
+        for (int b = 0; b < 3; ++b) {
+          u[static_cast<std::size_t>(a)] += pr.gradient[static_cast<std::size_t>(3 * a + b)] *
+                                            (static_cast<double>(c[b]) - pr.position[static_cast<std::size_t>(b)]);
+        }
+      }
+      guesses[f] = detail::MakeShape(u, pr.gradient);
+    }
+    solve_all(front, guesses, GuessKind::kNeighbour);
+    sources = std::move(front);
+  }
+  // Candidates no wave reached (regions cut off by unreliable points): searched on their own.
+  std::vector<int64_t> rest;
+  for (int64_t p = 0; p < total; ++p) {
+    if (candidate[static_cast<std::size_t>(p)] && !solved[static_cast<std::size_t>(p)]) rest.push_back(p);
+  }
+  solve_all(rest, std::vector<ShapeParameters>(rest.size(), rigid), GuessKind::kIndependent);
+  summary.stage_seconds.emplace_back("propagation", SecondsSince(t));
+
+  int64_t iterations = 0;
+  int64_t refined = 0;
+  for (const PointResult& r : field.points) {
+    ++summary.status_counts[static_cast<std::size_t>(r.status)];
+    if (r.iterations > 0) {
+      iterations += r.iterations;
+      ++refined;
+    }
+  }
+  summary.mean_iterations = refined > 0 ? static_cast<double>(iterations) / static_cast<double>(refined) : 0.0;
+  summary.fft_searches = problem.fft_searches.load();
+  summary.multiresolution_searches = problem.multiresolution_searches.load();
+  summary.total_seconds = SecondsSince(start);
+  if (progress) progress(candidates, candidates);
+  if (summary_out) *summary_out = summary;
+  return field;
+}
+
+}  // namespace dic

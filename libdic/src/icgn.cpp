@@ -1,0 +1,232 @@
+#include "detail/icgn.hpp"
+
+#include <Eigen/LU>
+#include <cmath>
+
+namespace dic::detail {
+namespace {
+
+using Matrix4 = Eigen::Matrix4d;
+
+// The warp of relative coordinates d -> (I + G) d + t as a 4x4 matrix.
+Matrix4 WarpMatrix(const ShapeParameters& p) {
+  Matrix4 m = Matrix4::Identity();
+  for (int r = 0; r < 3; ++r) {
+    m(r, 3) = p[static_cast<std::size_t>(4 * r)];
+    for (int c = 0; c < 3; ++c) m(r, c) += p[static_cast<std::size_t>(4 * r + 1 + c)];
+  }
+  return m;
+}
+
+ShapeParameters FromMatrix(const Matrix4& m) {
+  ShapeParameters p{};
+  for (int r = 0; r < 3; ++r) {
+    p[static_cast<std::size_t>(4 * r)] = m(r, 3);
+    for (int c = 0; c < 3; ++c) p[static_cast<std::size_t>(4 * r + 1 + c)] = m(r, c) - (r == c ? 1.0 : 0.0);
+  }
+  return p;
+}
+
+}  // namespace
+
+ShapeParameters MakeShape(const std::array<double, 3>& displacement, const std::array<double, 9>& gradient) {
+  ShapeParameters p{};
+  for (int r = 0; r < 3; ++r) {
+    p[static_cast<std::size_t>(4 * r)] = displacement[static_cast<std::size_t>(r)];
+    for (int c = 0; c < 3; ++c) p[static_cast<std::size_t>(4 * r + 1 + c)] = gradient[static_cast<std::size_t>(3 * r + c)];
+  }
+  return p;
+}
+
+PointStatus PrepareReference(const VoxelReader& reference, const std::array<int64_t, 3>& centre, int size,
+                             double min_stddev, double noise_sigma, ReferenceSubset* out) {
+  const int h = size / 2;
+  const Dims& d = reference.volume->dims();
+  const int64_t n[3] = {d.nx, d.ny, d.nz};
+  for (int a = 0; a < 3; ++a) {
+    if (centre[a] - h - 2 < 0 || centre[a] + h + 2 > n[a] - 1) return PointStatus::kOutOfBounds;
+  }
+  out->size = size;
+  out->centre = centre;
+  const std::size_t count = static_cast<std::size_t>(size) * size * size;
+  out->f.resize(count);
+  out->gx.resize(count);
+  out->gy.resize(count);
+  out->gz.resize(count);
+  double sum = 0.0;
+  std::size_t i = 0;
+  for (int z = -h; z <= h; ++z) {
+    for (int y = -h; y <= h; ++y) {
+      for (int x = -h; x <= h; ++x, ++i) {
+        const int64_t X = centre[0] + x;
+        const int64_t Y = centre[1] + y;
+        const int64_t Z = centre[2] + z;
+        const float v = reference(X, Y, Z);
+        out->f[i] = v;
+        sum += v;
+        // 4th-order central differences: (f[-2] - 8 f[-1] + 8 f[1] - f[2]) / 12.
+        out->gx[i] = static_cast<float>((reference(X - 2, Y, Z) - 8.0 * reference(X - 1, Y, Z) +
+                                         8.0 * reference(X + 1, Y, Z) - reference(X + 2, Y, Z)) / 12.0);
+        out->gy[i] = static_cast<float>((reference(X, Y - 2, Z) - 8.0 * reference(X, Y - 1, Z) +
+                                         8.0 * reference(X, Y + 1, Z) - reference(X, Y + 2, Z)) / 12.0);
+        out->gz[i] = static_cast<float>((reference(X, Y, Z - 2) - 8.0 * reference(X, Y, Z - 1) +
+                                         8.0 * reference(X, Y, Z + 1) - reference(X, Y, Z + 2)) / 12.0);
+      }
+    }
+  }
+  const double mean = sum / static_cast<double>(count);
+  double ss = 0.0;
+  for (float v : out->f) ss += (v - mean) * (v - mean);
+  out->stddev = std::sqrt(ss / static_cast<double>(count));
+  if (!(out->stddev >= min_stddev) || ss <= 0.0) return PointStatus::kLowTexture;
+  const double inv_norm = 1.0 / std::sqrt(ss);
+  Eigen::Matrix<double, 12, 12> hessian = Eigen::Matrix<double, 12, 12>::Zero();
+  Eigen::Matrix<double, 12, 1> j;
+  i = 0;
+  for (int z = -h; z <= h; ++z) {
+    for (int y = -h; y <= h; ++y) {
+      for (int x = -h; x <= h; ++x, ++i) {
+        out->f[i] = static_cast<float>((out->f[i] - mean) * inv_norm);
+        const double gx = out->gx[i] * inv_norm;
+        const double gy = out->gy[i] * inv_norm;
+        const double gz = out->gz[i] * inv_norm;
+        out->gx[i] = static_cast<float>(gx);
+        out->gy[i] = static_cast<float>(gy);
+        out->gz[i] = static_cast<float>(gz);
+        j << gx, gx * x, gx * y, gx * z, gy, gy * x, gy * y, gy * z, gz, gz * x, gz * y, gz * z;
+        hessian.selfadjointView<Eigen::Lower>().rankUpdate(j);
+      }
+    }
+  }
+  out->hessian = hessian.selfadjointView<Eigen::Lower>();
+  out->cholesky.compute(out->hessian);
+  if (out->cholesky.info() != Eigen::Success) return PointStatus::kLowTexture;
+  // Conditioning from the Cholesky factor's diagonal (a cheap bound on the eigenvalue spread).
+  const auto diag = out->cholesky.matrixLLT().diagonal();
+  const double lo = diag.minCoeff();
+  const double hi = diag.maxCoeff();
+  if (!(lo > 0.0) || (lo * lo) / (hi * hi) < 1e-10) return PointStatus::kLowTexture;
+  // Predicted random error of the displacement from image noise in both scans (Gauss-Newton
+  // covariance 2 sigma^2 H_raw^-1, with H_raw = H * norm^2 for the normalised Jacobian).
+  const Eigen::Matrix<double, 12, 12> inverse = out->cholesky.solve(Eigen::Matrix<double, 12, 12>::Identity());
+  double worst = 0.0;
+  for (int k = 0; k < 12; k += 4) worst = std::max(worst, inverse(k, k));
+  out->predicted_error = noise_sigma * std::sqrt(2.0 * worst) * inv_norm;
+  return PointStatus::kConverged;
+}
+
+Refinement RefineIcgn(const ReferenceSubset& subset, const BSplineVolume& deformed, const ShapeParameters& initial,
+                      int max_iterations, double convergence, std::vector<double>* scratch) {
+  Refinement result;
+  result.p = initial;
+  const int size = subset.size;
+  const int h = size / 2;
+  const std::size_t count = static_cast<std::size_t>(size) * size * size;
+  std::vector<double>& g = *scratch;
+  g.resize(count);
+  const double cx = static_cast<double>(subset.centre[0]);
+  const double cy = static_cast<double>(subset.centre[1]);
+  const double cz = static_cast<double>(subset.centre[2]);
+  Matrix4 warp = WarpMatrix(initial);
+
+  for (int iteration = 1; iteration <= max_iterations; ++iteration) {
+    result.iterations = iteration;
+    // The warped subset must stay where the B-spline is defined: its corners bound it (affine warp).
+    for (int corner = 0; corner < 8; ++corner) {
+      const Eigen::Vector4d d((corner & 1) ? h : -h, (corner & 2) ? h : -h, (corner & 4) ? h : -h, 1.0);
+      const Eigen::Vector4d q = warp * d;
+      if (!deformed.Inside(cx + q(0), cy + q(1), cz + q(2))) {
+        result.status = PointStatus::kOutOfBounds;
+        return result;
+      }
+    }
+    // Deformed grey levels at the warped subset points.
+    double sum = 0.0;
+    std::size_t i = 0;
+    for (int z = -h; z <= h; ++z) {
+      for (int y = -h; y <= h; ++y) {
+        // Position of the row's first point and the step along x.
+        const double px = cx + warp(0, 0) * -h + warp(0, 1) * y + warp(0, 2) * z + warp(0, 3);
+        const double py = cy + warp(1, 0) * -h + warp(1, 1) * y + warp(1, 2) * z + warp(1, 3);
+        const double pz = cz + warp(2, 0) * -h + warp(2, 1) * y + warp(2, 2) * z + warp(2, 3);
+        for (int x = 0; x < size; ++x, ++i) {
+          const double v = deformed.Value(px + warp(0, 0) * x, py + warp(1, 0) * x, pz + warp(2, 0) * x);
+          g[i] = v;
+          sum += v;
+        }
+      }
+    }
+    const double mean = sum / static_cast<double>(count);
+    double ss = 0.0;
+    for (std::size_t k = 0; k < count; ++k) {
+      g[k] -= mean;
+      ss += g[k] * g[k];
+    }
+    if (ss <= 0.0) {
+      result.status = PointStatus::kLowTexture;
+      return result;
+    }
+    const double inv_norm = 1.0 / std::sqrt(ss);
+    // Residual e = f~ - g~ and the gradient of the criterion, sum of J^T e.
+    Eigen::Matrix<double, 12, 1> b = Eigen::Matrix<double, 12, 1>::Zero();
+    double criterion = 0.0;
+    i = 0;
+    for (int z = -h; z <= h; ++z) {
+      for (int y = -h; y <= h; ++y) {
+        double bx0 = 0, bx1 = 0, by0 = 0, by1 = 0, bz0 = 0, bz1 = 0;  // sums of g*e and g*e*x per axis
+        double bxy = 0, byy = 0, bzy = 0;
+        for (int x = -h; x <= h; ++x, ++i) {
+          const double e = subset.f[i] - g[i] * inv_norm;
+          criterion += e * e;
+          const double ex = subset.gx[i] * e;
+          const double ey = subset.gy[i] * e;
+          const double ez = subset.gz[i] * e;
+          bx0 += ex;
+          bx1 += ex * x;
+          by0 += ey;
+          by1 += ey * x;
+          bz0 += ez;
+          bz1 += ez * x;
+        }
+        bxy = bx0 * y;
+        byy = by0 * y;
+        bzy = bz0 * y;
+        b(0) += bx0;
+        b(1) += bx1;
+        b(2) += bxy;
+        b(3) += bx0 * z;
+        b(4) += by0;
+        b(5) += by1;
+        b(6) += byy;
+        b(7) += by0 * z;
+        b(8) += bz0;
+        b(9) += bz1;
+        b(10) += bzy;
+        b(11) += bz0 * z;
+      }
+    }
+    result.zncc = 1.0 - 0.5 * criterion;
+    const Eigen::Matrix<double, 12, 1> dp = -subset.cholesky.solve(b);
+    ShapeParameters step{};
+    for (int k = 0; k < 12; ++k) step[static_cast<std::size_t>(k)] = dp(k);
+    warp = warp * WarpMatrix(step).inverse();
+    result.p = FromMatrix(warp);
+    double norm2 = 0.0;
+    for (int k = 0; k < 12; ++k) {
+      const double scale = (k % 4 == 0) ? 1.0 : static_cast<double>(h);
+      norm2 += dp(k) * dp(k) * scale * scale;
+    }
+    if (!std::isfinite(norm2)) {
+      result.status = PointStatus::kLowTexture;
+      return result;
+    }
+    if (std::sqrt(norm2) < convergence) {
+      result.status = PointStatus::kConverged;
+      return result;
+    }
+  }
+  result.status = PointStatus::kMaxIterations;
+  return result;
+}
+
+}  // namespace dic::detail
