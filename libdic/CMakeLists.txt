@@ -11,6 +11,7 @@ add_library(ctdic_dic
   src/rigid_offset.cpp
   src/correlation.cpp
   src/field_io.cpp
+  src/gaussian.cpp
 )
 add_library(ctdic::dic ALIAS ctdic_dic)
 target_include_directories(ctdic_dic

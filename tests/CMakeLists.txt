@@ -23,7 +23,7 @@ add_executable(ctdic_tests
   test_correlation.cpp
 )
 target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::dem
-  GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF ctdic_build_flags)
+  GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen ctdic_build_flags)
 add_dependencies(ctdic_tests ct-dic)
 set(ctdic_test_environment "")
 if(CTDIC_SANITIZE)

@@ -1,9 +1,11 @@
 // DVC accuracy on manufactured solutions: granular phantoms rendered exactly in both states.
+#include <Eigen/Dense>
 #include <gtest/gtest.h>
 #include <omp.h>
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "dem/phantom.hpp"
 #include "dic/correlation.hpp"
@@ -90,6 +92,221 @@ TEST(Correlation, RecoversSubVoxelTranslationsAlongEachAxis) {
   }
   std::printf("sub-voxel translations: worst |bias| %.4f, worst std %.4f voxel, worst converged share %.3f\n",
               worst_bias, worst_std, worst_converged);
+}
+
+TEST(Correlation, BrightnessAndContrastChangesLeaveAccuracyUnchanged) {
+  const std::array<double, 3> shift{0.3, -0.6, 0.45};
+  const dic::DisplacementField field = CorrelateTranslation(shift, nullptr, 0.6, 10.0);
+  const ErrorStats e = Errors(field, [shift](const std::array<double, 3>&) { return shift; });
+  EXPECT_GT(e.converged_fraction, 0.95);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_LT(std::abs(e.bias[a]), 0.005) << a;
+    EXPECT_LT(e.stddev[a], 0.012) << a;
+  }
+  std::printf("gain 0.6, offset +10: bias %.4f %.4f %.4f, std %.4f %.4f %.4f voxel\n", e.bias[0], e.bias[1], e.bias[2],
+              e.stddev[0], e.stddev[1], e.stddev[2]);
+}
+
+TEST(Correlation, RecoversAHomogeneousOnePercentAffineStrain) {
+  const dem::PhantomOptions o = GranularScene({96, 96, 96}, 11);
+  const auto grains = dem::PlaceGrains(o);
+  // du/dx du/dy du/dz dv/dx ... dw/dz: 1 % stretch along x, shear and contraction elsewhere.
+  const std::array<double, 9> g = {0.010, 0.004, -0.003, 0.002, -0.006, 0.005, -0.004, 0.003, 0.008};
+  const std::array<double, 3> c0{47.5, 47.5, 47.5};
+  const auto motion = [&](const std::array<double, 3>& x) {
+    std::array<double, 3> u{};
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 3; ++b) u[a] += g[3 * a + b] * (x[b] - c0[b]);
+    }
+    return u;
+  };
+  const dic::Volume ref = dem::RenderPhantom(grains, o, nullptr, 0);
+  const dic::Volume def = dem::RenderPhantom(grains, o, motion, 1, g);
+  dic::CorrelationOptions options;
+  options.step = 10;
+  const dic::DisplacementField field = dic::Correlate(ref, def, options);
+  const ErrorStats e = Errors(field, motion);
+  EXPECT_GT(e.converged_fraction, 0.95);
+  for (int a = 0; a < 3; ++a) EXPECT_LT(std::abs(e.bias[a]), 0.005) << a;
+  // The gradient of the measured field: a least-squares fit u = u0 + G (x - xm) over all converged
+  // points (as the strain stage differentiates displacements), and the mean of the subsets' own
+  // shape-function gradients.
+  Eigen::Matrix3d xx = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d ux = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d xm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d um = Eigen::Vector3d::Zero();
+  double shape_mean[9] = {};
+  int64_t n = 0;
+  for (const auto& p : field.points) {
+    if (p.status != dic::PointStatus::kConverged) continue;
+    ++n;
+    xm += Eigen::Vector3d(p.position[0], p.position[1], p.position[2]);
+    um += Eigen::Vector3d(p.displacement[0], p.displacement[1], p.displacement[2]);
+    for (int k = 0; k < 9; ++k) shape_mean[k] += p.gradient[k];
+  }
+  xm /= static_cast<double>(n);
+  um /= static_cast<double>(n);
+  for (const auto& p : field.points) {
+    if (p.status != dic::PointStatus::kConverged) continue;
+    const Eigen::Vector3d dx = Eigen::Vector3d(p.position[0], p.position[1], p.position[2]) - xm;
+    const Eigen::Vector3d du = Eigen::Vector3d(p.displacement[0], p.displacement[1], p.displacement[2]) - um;
+    xx += dx * dx.transpose();
+    ux += du * dx.transpose();
+  }
+  const Eigen::Matrix3d fitted = ux * xx.inverse();
+  double worst_fit = 0;
+  double worst_shape = 0;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(fitted(r, c), g[3 * r + c], 2e-4) << "fitted gradient " << r << "," << c;
+      worst_fit = std::max(worst_fit, std::abs(fitted(r, c) - g[3 * r + c]));
+      const double shape = shape_mean[3 * r + c] / static_cast<double>(n);
+      EXPECT_NEAR(shape, g[3 * r + c], 5e-4) << "shape-function gradient " << r << "," << c;
+      worst_shape = std::max(worst_shape, std::abs(shape - g[3 * r + c]));
+    }
+  }
+  std::printf("1 %% affine strain over %ld points: gradient fitted to the field within %.1e, mean shape-function "
+              "gradient within %.1e\n", static_cast<long>(n), worst_fit, worst_shape);
+}
+
+TEST(Correlation, FollowsARigidOffsetOfTensOfVoxels) {
+  const dem::PhantomOptions o = GranularScene({128, 96, 96}, 5);
+  const auto grains = dem::PlaceGrains(o);
+  const std::array<double, 3> shift{23.4, -12.7, 8.2};
+  const dic::Volume ref = dem::RenderPhantom(grains, o, nullptr, 0);
+  const dic::Volume def = dem::RenderPhantom(grains, o, [shift](const std::array<double, 3>&) { return shift; }, 1);
+  dic::CorrelationOptions options;
+  options.step = 10;
+  dic::CorrelationSummary summary;
+  const dic::DisplacementField field = dic::Correlate(ref, def, options, &summary);
+  // Points whose deformed subset leaves the scan are out of bounds; the rest must be right.
+  int64_t converged = 0;
+  int64_t inside = 0;
+  for (const auto& p : field.points) {
+    bool fits = true;
+    const int64_t n[3] = {128, 96, 96};
+    for (int a = 0; a < 3; ++a) fits = fits && p.position[a] + shift[a] - 9 >= 1 && p.position[a] + shift[a] + 9 < n[a] - 2;
+    if (!fits || p.status == dic::PointStatus::kOutsideSpecimen) continue;
+    ++inside;
+    if (p.status != dic::PointStatus::kConverged) continue;
+    ++converged;
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(p.displacement[a], shift[a], 0.05);
+  }
+  EXPECT_GT(static_cast<double>(converged) / static_cast<double>(inside), 0.95);
+  EXPECT_EQ(summary.rigid_offset_source, "estimated");
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(summary.rigid_offset[a], shift[a], 3.0);
+}
+
+TEST(Correlation, GivesIdenticalResultsForOneAndTwoThreads) {
+  const dem::PhantomOptions o = GranularScene({64, 64, 64}, 3);
+  const auto grains = dem::PlaceGrains(o);
+  const dic::Volume ref = dem::RenderPhantom(grains, o, nullptr, 0);
+  const dic::Volume def = dem::RenderPhantom(
+      grains, o, [](const std::array<double, 3>& c) { return std::array<double, 3>{0.4 + 0.01 * c[2], -0.2, 0.1}; }, 1);
+  dic::CorrelationOptions options;
+  options.step = 6;
+  omp_set_num_threads(1);
+  const dic::DisplacementField a = dic::Correlate(ref, def, options);
+  omp_set_num_threads(2);
+  const dic::DisplacementField b = dic::Correlate(ref, def, options);
+  omp_set_num_threads(omp_get_num_procs());
+  ASSERT_EQ(a.points.size(), b.points.size());
+  for (size_t i = 0; i < a.points.size(); ++i) {
+    ASSERT_EQ(a.points[i].status, b.points[i].status) << i;
+    ASSERT_EQ(a.points[i].iterations, b.points[i].iterations) << i;
+    for (int k = 0; k < 3; ++k) {
+      if (std::isnan(a.points[i].displacement[k])) {
+        ASSERT_TRUE(std::isnan(b.points[i].displacement[k]));
+      } else {
+        ASSERT_EQ(a.points[i].displacement[k], b.points[i].displacement[k]) << i;
+      }
+    }
+  }
+}
+
+TEST(Correlation, RoiBoundsThePointCentresInclusively) {
+  dic::Volume ref = dem::RenderPhantom(dem::PlaceGrains(GranularScene({192, 192, 192})), GranularScene({192, 192, 192}));
+  dic::CorrelationOptions options;
+  options.step = 10;
+  options.roi = dic::GridRegion{{20, 20, 20}, {170, 170, 170}};
+  options.max_iterations = 1;  // the grid is what is tested here
+  const dic::DisplacementField field = dic::Correlate(ref, ref, options);
+  EXPECT_EQ(field.grid, (std::array<int64_t, 3>{16, 16, 16}));
+  EXPECT_EQ(field.points.size(), 4096u);
+  EXPECT_EQ(field.points.back().position, (std::array<double, 3>{170, 170, 170}));
+}
+
+TEST(Correlation, AScanWithoutTextureGivesLowTextureEverywhere) {
+  dic::Volume flat({48, 48, 48});
+  for (int64_t i = 0; i < flat.voxel_count(); ++i) flat.data()[i] = 100.0f;
+  dic::Volume faint = flat;  // noise of 0.2 grey levels: below any usable texture
+  for (int64_t i = 0; i < faint.voxel_count(); ++i) faint.data()[i] += 0.2f * static_cast<float>(std::sin(i * 12.9898) > 0 ? 1 : -1);
+  dic::CorrelationOptions options;
+  options.step = 8;
+  options.min_specimen_fraction = 0.0;  // a flat scan has no air to tell the specimen from
+  for (const dic::Volume* v : {&flat, &faint}) {
+    dic::CorrelationSummary summary;
+    const dic::DisplacementField field = dic::Correlate(*v, *v, options, &summary);
+    for (const auto& p : field.points) {
+      if (p.status == dic::PointStatus::kOutOfBounds) continue;
+      EXPECT_EQ(p.status, dic::PointStatus::kLowTexture);
+      EXPECT_TRUE(std::isnan(p.displacement[0]));
+    }
+    EXPECT_GT(summary.status_counts[static_cast<int>(dic::PointStatus::kLowTexture)], 0);
+  }
+}
+
+TEST(Correlation, NonFiniteVoxelsAreMaskedNotPropagated) {
+  const dem::PhantomOptions o = GranularScene({64, 64, 64}, 9);
+  const auto grains = dem::PlaceGrains(o);
+  dic::Volume ref = dem::RenderPhantom(grains, o, nullptr, 0);
+  dic::Volume def = dem::RenderPhantom(grains, o, [](const std::array<double, 3>&) {
+    return std::array<double, 3>{0.5, 0.25, -0.3};
+  }, 1);
+  for (int64_t z = 0; z < 20; ++z) {
+    for (int64_t y = 0; y < 64; ++y) {
+      for (int64_t x = 0; x < 64; ++x) ref(x, y, z) = std::numeric_limits<float>::quiet_NaN();
+    }
+  }
+  def(30, 30, 40) = std::numeric_limits<float>::infinity();
+  dic::CorrelationOptions options;
+  options.step = 8;
+  const dic::DisplacementField field = dic::Correlate(ref, def, options);
+  int64_t converged = 0;
+  for (const auto& p : field.points) {
+    if (p.position[2] + 7 < 20) {
+      EXPECT_EQ(p.status, dic::PointStatus::kOutsideSpecimen) << p.position[2];
+    }
+    if (p.status != dic::PointStatus::kConverged) continue;
+    ++converged;
+    EXPECT_TRUE(std::isfinite(p.displacement[0]));
+    if (p.position[2] - 9 > 20) {
+      EXPECT_NEAR(p.displacement[0], 0.5, 0.05);
+    }
+  }
+  EXPECT_GT(converged, 20);
+}
+
+TEST(CorrelationOptions, RejectOutOfRangeValuesWithTheOptionName) {
+  dic::CorrelationOptions o;
+  std::string why;
+  EXPECT_TRUE(o.IsValid(&why));
+  o.subset = 14;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("--subset"), std::string::npos);
+  o = dic::CorrelationOptions();
+  o.step = 0;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("--step"), std::string::npos);
+}
+
+TEST(PointStatus, NamesRoundTrip) {
+  for (int k = 0; k < dic::kPointStatusCount; ++k) {
+    dic::PointStatus s{};
+    ASSERT_TRUE(dic::PointStatusFromString(dic::ToString(static_cast<dic::PointStatus>(k)), &s));
+    EXPECT_EQ(static_cast<int>(s), k);
+  }
+  EXPECT_STREQ(dic::ToString(dic::PointStatus::kOutsideSpecimen), "outside_specimen");
 }
 
 }  // namespace

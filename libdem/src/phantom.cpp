@@ -199,7 +199,20 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
 }
 
 dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const PhantomOptions& o, const GrainMotion& motion,
-                          uint64_t noise_stream) {
+                          uint64_t noise_stream, const std::array<double, 9>& grain_gradient) {
+  // Inverse of F = I + grad u: maps a position relative to the moved centre back to the grain's frame.
+  std::array<double, 9> inv{};
+  {
+    const auto& g = grain_gradient;
+    const double f[9] = {1 + g[0], g[1], g[2], g[3], 1 + g[4], g[5], g[6], g[7], 1 + g[8]};
+    const double det = f[0] * (f[4] * f[8] - f[5] * f[7]) - f[1] * (f[3] * f[8] - f[5] * f[6]) +
+                       f[2] * (f[3] * f[7] - f[4] * f[6]);
+    inv = {(f[4] * f[8] - f[5] * f[7]) / det, (f[2] * f[7] - f[1] * f[8]) / det, (f[1] * f[5] - f[2] * f[4]) / det,
+           (f[5] * f[6] - f[3] * f[8]) / det, (f[0] * f[8] - f[2] * f[6]) / det, (f[2] * f[3] - f[0] * f[5]) / det,
+           (f[3] * f[7] - f[4] * f[6]) / det, (f[1] * f[6] - f[0] * f[7]) / det, (f[0] * f[4] - f[1] * f[3]) / det};
+  }
+  double stretch = 1.0;  // bound on how much F lengthens a vector
+  for (double g : grain_gradient) stretch += std::abs(g);
   struct Placed {
     std::array<double, 3> centre;
     double radius;
@@ -231,7 +244,7 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
 #pragma omp parallel for schedule(dynamic, 1)
   for (int64_t z = 0; z < nz; ++z) {
     for (const Placed& g : placed) {
-      const double reach = g.radius + 5.0 * sigma;
+      const double reach = g.radius * stretch + 5.0 * sigma;
       if (std::abs(static_cast<double>(z) - g.centre[2]) > reach) continue;
       const int64_t y0 = std::max<int64_t>(0, static_cast<int64_t>(std::floor(g.centre[1] - reach)));
       const int64_t y1 = std::min<int64_t>(ny - 1, static_cast<int64_t>(std::ceil(g.centre[1] + reach)));
@@ -241,13 +254,17 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
       for (int64_t y = y0; y <= y1; ++y) {
         const double qy = static_cast<double>(y) - g.centre[1];
         for (int64_t x = x0; x <= x1; ++x) {
-          const double qx = static_cast<double>(x) - g.centre[0];
-          const double d = std::sqrt(qx * qx + qy * qy + qz * qz);
-          if (d >= reach) continue;
+          const double px = static_cast<double>(x) - g.centre[0];
+          if (px * px + qy * qy + qz * qz >= reach * reach) continue;
+          // Position in the grain's own (undeformed) frame.
+          const double qx = inv[0] * px + inv[1] * qy + inv[2] * qz;
+          const double ry = inv[3] * px + inv[4] * qy + inv[5] * qz;
+          const double rz = inv[6] * px + inv[7] * qy + inv[8] * qz;
+          const double d = std::sqrt(qx * qx + ry * ry + rz * rz);
           // The grain's share of the voxel through the point spread function: exact for the grain's
           // outline, a smooth function of the voxel's position relative to the grain.
           const double fraction = BlurredBall(g.radius, sigma, d);
-          const double grey = g.mean + Texture(g.waves, qx, qy, qz);
+          const double grey = g.mean + Texture(g.waves, qx, ry, rz);
           volume(x, y, z) += static_cast<float>(grey * fraction);
           covered(x, y, z) += static_cast<float>(fraction);
         }

@@ -15,6 +15,7 @@
 
 #include "detail/bspline.hpp"
 #include "detail/fft_search.hpp"
+#include "detail/gaussian.hpp"
 #include "detail/icgn.hpp"
 #include "detail/rigid_offset.hpp"
 
@@ -347,6 +348,7 @@ bool CorrelationOptions::IsValid(std::string* why) const {
   if (step < 1 || step > 1000) return fail("--step must be 1..1000 voxels");
   if (search_radius < 1 || search_radius > 64) return fail("--search must be 1..64 voxels");
   if (max_iterations < 1 || max_iterations > 1000) return fail("max_iterations must be 1..1000");
+  if (!(smoothing >= 0.0 && smoothing <= 5.0)) return fail("--smooth must be 0..5 voxels");
   if (!(convergence > 0.0 && convergence < 1.0)) return fail("convergence must be in (0, 1) voxel");
   if (!(min_zncc >= -1.0 && min_zncc <= 1.0)) return fail("min_zncc must be in -1..1");
   if (!(propagation_zncc >= -1.0 && propagation_zncc <= 1.0)) return fail("propagation_zncc must be in -1..1");
@@ -358,16 +360,27 @@ bool CorrelationOptions::IsValid(std::string* why) const {
   return true;
 }
 
-DisplacementField Correlate(const Volume& reference, const Volume& deformed, const CorrelationOptions& options,
+DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_deformed, const CorrelationOptions& options,
                             CorrelationSummary* summary_out, const CorrelationProgress& progress) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument(why);
-  if (reference.empty() || deformed.empty()) throw std::invalid_argument("empty volume");
-  if (options.mask && options.mask->dims() != reference.dims()) {
+  if (raw_reference.empty() || raw_deformed.empty()) throw std::invalid_argument("empty volume");
+  if (options.mask && options.mask->dims() != raw_reference.dims()) {
     throw std::invalid_argument("mask is " + ToString(options.mask->dims()) + ", the reference scan is " +
-                                ToString(reference.dims()));
+                                ToString(raw_reference.dims()));
   }
   const Clock::time_point start = Clock::now();
+  // Optional smoothing of both scans (the specimen mask is still taken from the raw reference).
+  Volume smoothed_reference;
+  Volume smoothed_deformed;
+  if (options.smoothing > 0.0) {
+    const Clock::time_point ts = Clock::now();
+    smoothed_reference = detail::GaussianSmooth(raw_reference, options.smoothing, static_cast<float>(ComputeStats(raw_reference, 0).mean));
+    smoothed_deformed = detail::GaussianSmooth(raw_deformed, options.smoothing, static_cast<float>(ComputeStats(raw_deformed, 0).mean));
+    (void)ts;
+  }
+  const Volume& reference = options.smoothing > 0.0 ? smoothed_reference : raw_reference;
+  const Volume& deformed = options.smoothing > 0.0 ? smoothed_deformed : raw_deformed;
   CorrelationSummary summary;
   summary.threads = omp_get_max_threads();
   const int h = options.subset / 2;
@@ -434,7 +447,7 @@ DisplacementField Correlate(const Volume& reference, const Volume& deformed, con
     for (int a = 0; a < 3; ++a) fits = fits && c[a] - h - 2 >= 0 && c[a] + h + 2 <= n[a] - 1;
     if (!fits) {
       r.status = PointStatus::kOutOfBounds;
-    } else if (SpecimenFraction(reference, options.mask, summary.specimen_threshold, c, options.subset) <
+    } else if (SpecimenFraction(raw_reference, options.mask, summary.specimen_threshold, c, options.subset) <
                options.min_specimen_fraction) {
       r.status = PointStatus::kOutsideSpecimen;
     } else {

@@ -76,6 +76,7 @@ nlohmann::json Summary(const CorrelateArgs& args, const dic::Volume& ref, const 
   nlohmann::json settings = {{"subset", o.subset},
                              {"step", o.step},
                              {"search", o.search_radius},
+                             {"smooth_sigma_voxels", o.smoothing},
                              {"box_motion", args.box_motion},
                              {"max_iterations", o.max_iterations},
                              {"convergence_voxels", o.convergence},
@@ -238,6 +239,9 @@ Command AddCorrelate(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--box-motion", args->box_motion,
                   "initial guess: auto (rigid offset of the scans by coarse registration) or off (zero)")
+      ->capture_default_str();
+  cmd->add_option("--smooth", args->options.smoothing,
+                  "Gaussian smoothing of both scans before correlating, sigma in voxels (0: none)")
       ->capture_default_str();
   cmd->add_option("--mask", args->mask, "specimen mask volume (non-zero = specimen), same size as the reference");
   cmd->add_option("--min-zncc", args->options.min_zncc, "ZNCC below which a point is low correlation")

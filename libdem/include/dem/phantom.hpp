@@ -64,9 +64,12 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& options);
 // Displacement (voxels) of the grain whose reference centre is `centre`.
 using GrainMotion = std::function<std::array<double, 3>(const std::array<double, 3>& centre)>;
 
-// Renders the grains, each moved rigidly by `motion` (no motion: the reference state).
-// `noise_stream` selects an independent noise realisation (use a different one per scan).
+// Renders the grains, each moved by `motion` (no motion: the reference state) and deformed about its
+// centre by the displacement gradient `grain_gradient` (du/dx, du/dy, du/dz, dv/dx, ..., dw/dz; zero:
+// rigid grains), so that a homogeneous affine field deforms grains and pores alike. `noise_stream`
+// selects an independent noise realisation (use a different one per scan).
 dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const PhantomOptions& options,
-                          const GrainMotion& motion = nullptr, uint64_t noise_stream = 0);
+                          const GrainMotion& motion = nullptr, uint64_t noise_stream = 0,
+                          const std::array<double, 9>& grain_gradient = {});
 
 }  // namespace dem

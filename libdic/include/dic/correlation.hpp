@@ -72,6 +72,9 @@ struct CorrelationOptions {
   std::optional<GridRegion> roi;  // default: every point whose subset fits in the reference scan
   int search_radius = 8;     // voxels, +- around the guess in the FFT integer search
   int max_iterations = 50;   // IC-GN cap
+  // Gaussian smoothing of both scans before correlating (voxels; 0: none). The same filter on both
+  // scans leaves displacements unbiased and lowers the noise; it costs two more float volumes.
+  double smoothing = 0.0;
   double convergence = 1e-3;  // voxels: |dp| at the subset edge below which IC-GN stops
   double min_zncc = 0.8;     // below this a converged point is "low correlation"
   // Below this ZNCC a neighbour's result is not used as a guess, and a refinement from a guess is
