@@ -20,4 +20,10 @@ echo "== ct-dic convert: reference to MetaImage (ParaView) and to a folder of 16
 "$ctdic" convert --slices --type uint16 "$pair/reference.tif" "$out/reference-slices"
 "$ctdic" info --json "$out/reference-slices" >"$out/reference-slices.json"
 echo
+echo "== ct-dic correlate: DVC of the pair (15^3 subsets, step 8); truth is (1.3, -0.4, 0.25) voxels"
+"$ctdic" correlate "$pair/reference.tif" "$pair/deformed.tif" -o "$out/dvc" --step 8
+awk -F, 'NR > 1 && $10 == 1 { n++; ux += $4; uy += $5; uz += $6 }
+         END { if (n) printf "mean displacement of %d converged points: %.4f, %.4f, %.4f voxels\n", n, ux/n, uy/n, uz/n }' \
+  "$out/dvc/points.csv"
+echo
 echo "demo finished: outputs in $out"

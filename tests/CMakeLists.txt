@@ -21,6 +21,7 @@ add_executable(ctdic_tests
   test_phantom.cpp
   test_bundled_data.cpp
   test_correlation.cpp
+  test_cli_correlate.cpp
 )
 target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::dem
   GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen ctdic_build_flags)

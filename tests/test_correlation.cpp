@@ -243,7 +243,6 @@ TEST(Correlation, AScanWithoutTextureGivesLowTextureEverywhere) {
   for (int64_t i = 0; i < faint.voxel_count(); ++i) faint.data()[i] += 0.2f * static_cast<float>(std::sin(i * 12.9898) > 0 ? 1 : -1);
   dic::CorrelationOptions options;
   options.step = 8;
-  options.min_specimen_fraction = 0.0;  // a flat scan has no air to tell the specimen from
   for (const dic::Volume* v : {&flat, &faint}) {
     dic::CorrelationSummary summary;
     const dic::DisplacementField field = dic::Correlate(*v, *v, options, &summary);

@@ -433,6 +433,9 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
       std::max(EstimateNoise(problem.reference, summary.specimen_threshold), 1e-3 * std::max(1.0, range));
   summary.noise_sigma = problem.noise_sigma;
 
+  // A scan without grey-level contrast has no air to tell the specimen from: all of it is specimen,
+  // and its points are judged on texture alone.
+  const bool tell_specimen = options.mask != nullptr || range > 10.0 * problem.min_stddev;
   // Points the reference rules out before any correlation.
   std::vector<char> candidate(static_cast<std::size_t>(total), 0);
 #pragma omp parallel for schedule(dynamic, 16)
@@ -447,8 +450,9 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     for (int a = 0; a < 3; ++a) fits = fits && c[a] - h - 2 >= 0 && c[a] + h + 2 <= n[a] - 1;
     if (!fits) {
       r.status = PointStatus::kOutOfBounds;
-    } else if (SpecimenFraction(raw_reference, options.mask, summary.specimen_threshold, c, options.subset) <
-               options.min_specimen_fraction) {
+    } else if (tell_specimen &&
+               SpecimenFraction(raw_reference, options.mask, summary.specimen_threshold, c, options.subset) <
+                   options.min_specimen_fraction) {
       r.status = PointStatus::kOutsideSpecimen;
     } else {
       candidate[static_cast<std::size_t>(p)] = 1;

@@ -1,3 +1,6 @@
 find_package(benchmark REQUIRED)
 add_executable(bench_volume_io bench_volume_io.cpp)
 target_link_libraries(bench_volume_io PRIVATE ctdic::dic ctdic::dem benchmark::benchmark ctdic_build_flags)
+add_executable(bench_correlation bench_correlation.cpp)
+target_link_libraries(bench_correlation PRIVATE ctdic::dic ctdic::dem benchmark::benchmark OpenMP::OpenMP_CXX
+  ctdic_build_flags)

@@ -85,7 +85,8 @@ struct CorrelationOptions {
   std::optional<double> min_subset_stddev;
   // A subset with fewer specimen voxels than this share is "outside specimen". Specimen voxels: those
   // brighter than halfway between the reference's air peak and its Otsu threshold (any solid phase),
-  // or the non-zero voxels of `mask`. Non-finite voxels are never specimen.
+  // or the non-zero voxels of `mask`. Non-finite voxels are never specimen. A scan without contrast
+  // (robust grey range under 10 x the low-texture threshold) is all specimen.
   double min_specimen_fraction = 0.15;
   // A point whose displacement the subset's texture determines worse than this is "low texture": the
   // predicted standard deviation from image noise, sigma_u = sigma_n sqrt(2 (H^-1)_uu) for the

@@ -25,19 +25,19 @@ class BSplineVolume {
 
   // Interpolated value at (x, y, z); requires Inside(x, y, z).
   double Value(double x, double y, double z) const {
-    const double fx = std::floor(x);
-    const double fy = std::floor(y);
-    const double fz = std::floor(z);
+    // Inside() guarantees positive coordinates, so truncation is floor.
+    const auto ix = static_cast<int64_t>(x);
+    const auto iy = static_cast<int64_t>(y);
+    const auto iz = static_cast<int64_t>(z);
     double wx[4];
     double wy[4];
     double wz[4];
-    Weights(x - fx, wx);
-    Weights(y - fy, wy);
-    Weights(z - fz, wz);
+    Weights(x - static_cast<double>(ix), wx);
+    Weights(y - static_cast<double>(iy), wy);
+    Weights(z - static_cast<double>(iz), wz);
     const int64_t nx = dims().nx;
     const int64_t plane = nx * dims().ny;
-    const float* base = coefficients_.data() + (static_cast<int64_t>(fx) - 1) +
-                        nx * (static_cast<int64_t>(fy) - 1) + plane * (static_cast<int64_t>(fz) - 1);
+    const float* base = coefficients_.data() + (ix - 1) + nx * (iy - 1) + plane * (iz - 1);
     double sum = 0.0;
     for (int k = 0; k < 4; ++k) {
       const float* slab = base + k * plane;
