@@ -66,13 +66,11 @@ TEST(Phantom, MovedGrainIsRenderedAtItsNewPlace) {
   EXPECT_NEAR(m.centroid[2], 21.7, 0.01);
 }
 
-TEST(Phantom, GrainsDoNotOverlapAndFillAThirdOfTheVolume) {
-  dem::PhantomOptions o;
-  o.dims = {80, 80, 80};
+TEST(Phantom, GrainsDoNotOverlapAndFillAboutTheTargetShareOfTheScan) {
+  dem::PhantomOptions o = PlainOptions({80, 80, 80});
+  o.tire_chip_fraction = 0.0;
   const std::vector<dem::PhantomGrain> grains = dem::PlaceGrains(o);
-  double solid = 0;
   for (size_t i = 0; i < grains.size(); ++i) {
-    solid += 4.0 / 3.0 * kPi * std::pow(grains[i].radius, 3);
     EXPECT_GE(grains[i].radius, o.radius_min);
     EXPECT_LE(grains[i].radius, o.radius_max);
     for (size_t j = 0; j < i; ++j) {
@@ -81,7 +79,10 @@ TEST(Phantom, GrainsDoNotOverlapAndFillAThirdOfTheVolume) {
       ASSERT_GT(std::sqrt(d2), grains[i].radius + grains[j].radius) << i << " overlaps " << j;
     }
   }
-  EXPECT_GT(solid / (80.0 * 80 * 80), 0.25);
+  // Solid share of the field of view from the grey levels (sand only, no texture or noise).
+  const dic::Volume v = dem::RenderPhantom(grains, o);
+  const Moments m = SolidMoments(v, o);
+  EXPECT_NEAR(m.volume / (80.0 * 80 * 80), o.solid_fraction, 0.05);
 }
 
 TEST(Phantom, IsIdenticalForOneAndTwoThreadsAndRepeatable) {

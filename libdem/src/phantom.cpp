@@ -111,10 +111,53 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
   // Collective rearrangement on a cell grid (cells of the largest diameter).
   const double cell = 2.0 * o.radius_max;
   int64_t cells[3];
-  for (int a = 0; a < 3; ++a) cells[a] = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(box[a] / cell)));
+  double cell_width[3];  // at least the largest contact distance, so contacts are in neighbouring cells
+  for (int a = 0; a < 3; ++a) {
+    cells[a] = std::max<int64_t>(1, static_cast<int64_t>(std::floor(box[a] / cell)));
+    cell_width[a] = box[a] / static_cast<double>(cells[a]);
+  }
   std::vector<std::vector<int>> grid(static_cast<std::size_t>(cells[0] * cells[1] * cells[2]));
+  // The extended box is periodic, so the packing has no walls and is as dense everywhere.
   const auto cell_index = [&](const std::array<double, 3>& c, int a) {
-    return std::clamp<int64_t>(static_cast<int64_t>((c[static_cast<std::size_t>(a)] - lo) / cell), 0, cells[a] - 1);
+    return std::clamp<int64_t>(static_cast<int64_t>((c[static_cast<std::size_t>(a)] - lo) / cell_width[a]), 0,
+                               cells[a] - 1);
+  };
+  const auto cell_of = [&](const std::array<double, 3>& c) {
+    return cell_index(c, 0) + cells[0] * (cell_index(c, 1) + cells[1] * cell_index(c, 2));
+  };
+  // The distinct cells around c's cell (fewer than 27 when an axis has under 3 cells).
+  const auto neighbour_cells = [&](const std::array<double, 3>& c) {
+    std::vector<int64_t> out;
+    for (int64_t dz = -1; dz <= 1; ++dz) {
+      for (int64_t dy = -1; dy <= 1; ++dy) {
+        for (int64_t dx = -1; dx <= 1; ++dx) {
+          const int64_t x = (cell_index(c, 0) + dx + cells[0]) % cells[0];
+          const int64_t y = (cell_index(c, 1) + dy + cells[1]) % cells[1];
+          const int64_t z = (cell_index(c, 2) + dz + cells[2]) % cells[2];
+          out.push_back(x + cells[0] * (y + cells[1] * z));
+        }
+      }
+    }
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    return out;
+  };
+  // Squared minimum-image distance from p to q, with the separation vector q - p in d.
+  const auto separation = [&box](const std::array<double, 3>& p, const std::array<double, 3>& q, double d[3]) {
+    double dist2 = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      d[a] = q[static_cast<std::size_t>(a)] - p[static_cast<std::size_t>(a)];
+      d[a] -= box[a] * std::round(d[a] / box[a]);
+      dist2 += d[a] * d[a];
+    }
+    return dist2;
+  };
+  const auto wrap = [&](std::array<double, 3>* c) {
+    for (int a = 0; a < 3; ++a) {
+      double v = std::fmod((*c)[static_cast<std::size_t>(a)] - lo, box[a]);
+      if (v < 0.0) v += box[a];
+      (*c)[static_cast<std::size_t>(a)] = lo + v;
+    }
   };
   double scale = 0.6;
   constexpr int kSweeps = 1500;
@@ -123,27 +166,17 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
     for (auto& c : grid) c.clear();
     for (std::size_t g = 0; g < grains.size(); ++g) {
       const auto& c = grains[g].centre;
-      grid[static_cast<std::size_t>(cell_index(c, 0) + cells[0] * (cell_index(c, 1) + cells[1] * cell_index(c, 2)))]
-          .push_back(static_cast<int>(g));
+      grid[static_cast<std::size_t>(cell_of(c))].push_back(static_cast<int>(g));
     }
     double worst = 0.0;
     for (std::size_t g = 0; g < grains.size(); ++g) {
       PhantomGrain& p = grains[g];
-      const int64_t ix = cell_index(p.centre, 0);
-      const int64_t iy = cell_index(p.centre, 1);
-      const int64_t iz = cell_index(p.centre, 2);
-      for (int64_t z = std::max<int64_t>(0, iz - 1); z <= std::min(cells[2] - 1, iz + 1); ++z) {
-        for (int64_t y = std::max<int64_t>(0, iy - 1); y <= std::min(cells[1] - 1, iy + 1); ++y) {
-          for (int64_t x = std::max<int64_t>(0, ix - 1); x <= std::min(cells[0] - 1, ix + 1); ++x) {
-            for (int other : grid[static_cast<std::size_t>(x + cells[0] * (y + cells[1] * z))]) {
+      for (int64_t c : neighbour_cells(p.centre)) {
+            for (int other : grid[static_cast<std::size_t>(c)]) {
               if (other <= static_cast<int>(g)) continue;
               PhantomGrain& q = grains[static_cast<std::size_t>(other)];
               double d[3];
-              double dist2 = 0.0;
-              for (int a = 0; a < 3; ++a) {
-                d[a] = q.centre[static_cast<std::size_t>(a)] - p.centre[static_cast<std::size_t>(a)];
-                dist2 += d[a] * d[a];
-              }
+              const double dist2 = separation(p.centre, q.centre, d);
               const double dist = std::sqrt(dist2);
               // A small margin so that the final check (no overlap at all) keeps every grain.
               const double overlap = scale * (p.radius + q.radius) + 0.05 - dist;
@@ -156,33 +189,26 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
                 q.centre[static_cast<std::size_t>(a)] += dx;
               }
             }
-          }
-        }
       }
     }
-    for (PhantomGrain& p : grains) {
-      for (int a = 0; a < 3; ++a) {
-        p.centre[static_cast<std::size_t>(a)] = std::clamp(p.centre[static_cast<std::size_t>(a)], lo, lo + box[a]);
-      }
-    }
+    for (PhantomGrain& p : grains) wrap(&p.centre);
     if (scale >= 1.0 && worst < 0.04) break;
   }
-  // Drop grains that still overlap another (first come, first kept).
+  // Drop grains that still overlap another (first come, first kept), found through the cell grid.
+  for (auto& c : grid) c.clear();
   std::vector<PhantomGrain> kept;
   for (const PhantomGrain& g : grains) {
     bool clear = true;
-    for (const PhantomGrain& h : kept) {
-      double dist2 = 0.0;
-      for (int a = 0; a < 3; ++a) {
-        const double d = g.centre[static_cast<std::size_t>(a)] - h.centre[static_cast<std::size_t>(a)];
-        dist2 += d * d;
-      }
-      if (dist2 < (g.radius + h.radius) * (g.radius + h.radius)) {
-        clear = false;
-        break;
+    for (int64_t c : neighbour_cells(g.centre)) {
+      for (int other : grid[static_cast<std::size_t>(c)]) {
+        const PhantomGrain& h = kept[static_cast<std::size_t>(other)];
+        double d[3];
+        if (separation(g.centre, h.centre, d) < (g.radius + h.radius) * (g.radius + h.radius)) clear = false;
       }
     }
-    if (clear) kept.push_back(g);
+    if (!clear) continue;
+    grid[static_cast<std::size_t>(cell_of(g.centre))].push_back(static_cast<int>(kept.size()));
+    kept.push_back(g);
   }
   // Grains that do not reach into the field of view are not needed.
   const double n[3] = {static_cast<double>(o.dims.nx), static_cast<double>(o.dims.ny), static_cast<double>(o.dims.nz)};

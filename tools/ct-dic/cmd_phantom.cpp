@@ -14,6 +14,7 @@ struct PhantomArgs {
   std::vector<double> translate = {0.0, 0.0, 0.0};
   std::string spacing = "0.1";
   std::string type = "uint8";
+  std::string compression = "deflate";
   dem::PhantomOptions options;
   uint64_t noise_stream = 0;
   bool slices = false;
@@ -32,6 +33,9 @@ void RunPhantom(PhantomArgs& args) {
     throw UsageError("--type: '" + args.type + "' is not one of uint8, uint16, float32");
   }
   save.sample_type = type;
+  if (!dic::TiffCompressionFromString(args.compression, &save.compression)) {
+    throw UsageError("--compression: '" + args.compression + "' is not one of none, deflate, lzw");
+  }
   RefuseExistingOutput(args.output, args.force);
 
   const std::vector<dem::PhantomGrain> grains = dem::PlaceGrains(args.options);
@@ -74,6 +78,7 @@ Command AddPhantom(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--spacing", args->spacing, "voxel size in mm, S or SX,SY,SZ")->capture_default_str();
   cmd->add_option("--type", args->type, "sample type: uint8, uint16, float32")->capture_default_str();
+  cmd->add_option("--compression", args->compression, "TIFF compression: none, deflate, lzw")->capture_default_str();
   cmd->add_flag("--slices", args->slices, "write a folder of 2-D TIFF slices");
   cmd->add_flag("--force", args->force, "replace the output if it exists");
   return {cmd, [args] { RunPhantom(*args); }};

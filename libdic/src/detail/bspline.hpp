@@ -23,25 +23,26 @@ class BSplineVolume {
            y < static_cast<double>(dims().ny - 2) && z < static_cast<double>(dims().nz - 2);
   }
 
-  // Interpolated value at (x, y, z); requires Inside(x, y, z).
-  double Value(double x, double y, double z) const {
+  // Interpolated value at (x, y, z); requires Inside(x, y, z). Weights and sums in float: their
+  // rounding (about 1e-7 of the grey level) is far below any scan's noise.
+  float Value(double x, double y, double z) const {
     // Inside() guarantees positive coordinates, so truncation is floor.
     const auto ix = static_cast<int64_t>(x);
     const auto iy = static_cast<int64_t>(y);
     const auto iz = static_cast<int64_t>(z);
-    double wx[4];
-    double wy[4];
-    double wz[4];
-    Weights(x - static_cast<double>(ix), wx);
-    Weights(y - static_cast<double>(iy), wy);
-    Weights(z - static_cast<double>(iz), wz);
+    float wx[4];
+    float wy[4];
+    float wz[4];
+    Weights(static_cast<float>(x - static_cast<double>(ix)), wx);
+    Weights(static_cast<float>(y - static_cast<double>(iy)), wy);
+    Weights(static_cast<float>(z - static_cast<double>(iz)), wz);
     const int64_t nx = dims().nx;
     const int64_t plane = nx * dims().ny;
     const float* base = coefficients_.data() + (ix - 1) + nx * (iy - 1) + plane * (iz - 1);
-    double sum = 0.0;
+    float sum = 0.0f;
     for (int k = 0; k < 4; ++k) {
       const float* slab = base + k * plane;
-      double sy = 0.0;
+      float sy = 0.0f;
       for (int j = 0; j < 4; ++j) {
         const float* row = slab + j * nx;
         sy += wy[j] * (wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3]);
@@ -52,14 +53,15 @@ class BSplineVolume {
   }
 
   // Cubic B-spline weights for the samples at floor - 1 .. floor + 2, t = x - floor(x).
-  static void Weights(double t, double w[4]) {
-    const double t2 = t * t;
-    const double t3 = t2 * t;
-    const double s = 1.0 - t;
-    w[0] = s * s * s / 6.0;
-    w[1] = (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0;
-    w[2] = (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0;
-    w[3] = t3 / 6.0;
+  static void Weights(float t, float w[4]) {
+    const float t2 = t * t;
+    const float t3 = t2 * t;
+    const float s = 1.0f - t;
+    constexpr float kSixth = 1.0f / 6.0f;
+    w[0] = s * s * s * kSixth;
+    w[1] = (3.0f * t3 - 6.0f * t2 + 4.0f) * kSixth;
+    w[2] = (-3.0f * t3 + 3.0f * t2 + 3.0f * t + 1.0f) * kSixth;
+    w[3] = t3 * kSixth;
   }
 
  private:
