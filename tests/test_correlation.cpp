@@ -197,6 +197,30 @@ TEST(Correlation, FollowsARigidOffsetOfTensOfVoxels) {
   for (int a = 0; a < 3; ++a) EXPECT_NEAR(summary.rigid_offset[a], shift[a], 3.0);
 }
 
+TEST(Correlation, SeedsBeyondTheSearchWindowAreFoundOnCoarseScans) {
+  const dem::PhantomOptions o = GranularScene({112, 96, 96}, 13);
+  const auto grains = dem::PlaceGrains(o);
+  const std::array<double, 3> shift{19.6, -6.3, 4.2};
+  const dic::Volume ref = dem::RenderPhantom(grains, o, nullptr, 0);
+  const dic::Volume def = dem::RenderPhantom(grains, o, [shift](const std::array<double, 3>&) { return shift; }, 1);
+  dic::CorrelationOptions options;
+  options.step = 10;
+  options.estimate_rigid_offset = false;  // start from zero: 19.6 voxels is beyond the +-8 window
+  dic::CorrelationSummary summary;
+  const dic::DisplacementField field = dic::Correlate(ref, def, options, &summary);
+  EXPECT_GT(summary.multiresolution_searches, 0);
+  int64_t converged = 0;
+  for (const auto& p : field.points) {
+    if (p.status != dic::PointStatus::kConverged) continue;
+    ++converged;
+    for (int a = 0; a < 3; ++a) {
+      EXPECT_NEAR(p.displacement[a], shift[a], 0.1) << "at " << p.position[0] << "," << p.position[1] << ","
+                                                     << p.position[2] << " zncc " << p.zncc;
+    }
+  }
+  EXPECT_GT(converged, 150);
+}
+
 TEST(Correlation, GivesIdenticalResultsForOneAndTwoThreads) {
   const dem::PhantomOptions o = GranularScene({64, 64, 64}, 3);
   const auto grains = dem::PlaceGrains(o);

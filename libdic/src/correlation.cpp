@@ -205,10 +205,19 @@ class PointSolver {
     const std::array<double, 3> guessed = {guess[0], guess[4], guess[8]};
     bool done = false;
     if (kind == GuessKind::kNeighbour) {
-      done = refine(guess) || search(ws->retry, guessed) || search(ws->full, guessed);
+      // Where a reliable neighbour's motion carries the subset out of the deformed scan, the material
+      // is not in it: searching elsewhere could only find a false match.
+      done = refine(guess);
+      if (!done && best.status == PointStatus::kOutOfBounds && best.iterations == 1) {
+        Finish(best, o, &result);
+        return result;
+      }
+      done = done || search(ws->retry, guessed) || search(ws->full, guessed);
     } else {
       done = search(ws->full, guessed);
-      if (!done && kind == GuessKind::kSeed) done = SearchCoarse(centre, guessed, ws, search);
+      // Seeds start every wave, so a false match there would spread: they always also search the
+      // coarse scans, and the better correlation wins.
+      if (kind == GuessKind::kSeed) done = SearchCoarse(centre, guessed, ws, search) || done;
     }
     (void)done;
     Finish(best, o, &result);
@@ -246,6 +255,7 @@ class PointSolver {
   void BuildPyramid() {
     const Volume* ref = problem_->reference.volume;
     const Volume* def = problem_->deformed.volume;
+    problem_->pyramid.reserve(2);
     for (int level = 1; level <= 2; ++level) {
       Volume r = detail::Downsample2(*ref, problem_->reference.fill);
       Volume d = detail::Downsample2(*def, problem_->deformed.fill);
@@ -589,12 +599,43 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     solve_all(front, guesses, GuessKind::kNeighbour);
     sources = std::move(front);
   }
-  // Candidates no wave reached (regions cut off by unreliable points): searched on their own.
-  std::vector<int64_t> rest;
+  // Candidates no wave reached (cut off by unreliable or out-of-bounds points) take the motion of the
+  // nearest reliable point (breadth-first over the grid, in index order): where that motion carries
+  // them out of the scan they are out of bounds, elsewhere it seeds their search. Without any
+  // reliable point they are searched around the rigid offset.
+  std::vector<int64_t> nearest(static_cast<std::size_t>(total), -1);
+  std::vector<int64_t> queue;
   for (int64_t p = 0; p < total; ++p) {
-    if (candidate[static_cast<std::size_t>(p)] && !solved[static_cast<std::size_t>(p)]) rest.push_back(p);
+    if (reliable(p)) {
+      nearest[static_cast<std::size_t>(p)] = p;
+      queue.push_back(p);
+    }
   }
-  solve_all(rest, std::vector<ShapeParameters>(rest.size(), rigid), GuessKind::kIndependent);
+  for (std::size_t head = 0; head < queue.size(); ++head) {
+    int64_t nb[6];
+    neighbours(queue[head], nb);
+    for (int64_t q : nb) {
+      if (q < 0 || nearest[static_cast<std::size_t>(q)] >= 0) continue;
+      nearest[static_cast<std::size_t>(q)] = nearest[static_cast<std::size_t>(queue[head])];
+      queue.push_back(q);
+    }
+  }
+  std::vector<int64_t> rest_guided;
+  std::vector<ShapeParameters> rest_guesses;
+  std::vector<int64_t> rest_alone;
+  for (int64_t p = 0; p < total; ++p) {
+    if (!candidate[static_cast<std::size_t>(p)] || solved[static_cast<std::size_t>(p)]) continue;
+    const int64_t source = nearest[static_cast<std::size_t>(p)];
+    if (source < 0) {
+      rest_alone.push_back(p);
+      continue;
+    }
+    const PointResult& pr = field.points[static_cast<std::size_t>(source)];
+    rest_guided.push_back(p);
+    rest_guesses.push_back(detail::MakeShape(pr.displacement, std::array<double, 9>{}));
+  }
+  solve_all(rest_guided, rest_guesses, GuessKind::kNeighbour);
+  solve_all(rest_alone, std::vector<ShapeParameters>(rest_alone.size(), rigid), GuessKind::kIndependent);
   summary.stage_seconds.emplace_back("propagation", SecondsSince(t));
 
   int64_t iterations = 0;
