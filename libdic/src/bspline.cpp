@@ -47,23 +47,81 @@ void PrefilterLine(double* c, int64_t n) {
   for (int64_t i = n - 2; i >= 0; --i) c[i] = z * (c[i + 1] - c[i]);
 }
 
-void PrefilterAxis(Volume* v, int axis) {
-  const int64_t n[3] = {v->nx(), v->ny(), v->nz()};
-  const int64_t stride[3] = {1, n[0], n[0] * n[1]};
-  const int a1 = axis == 0 ? 1 : 0;
-  const int a2 = axis == 2 ? 1 : 2;
+// The same recursion on `lanes` lines at once, held as a dense block [n][lanes] (lane fastest), so
+// that the y and z passes stream through memory instead of striding across it.
+void PrefilterLanes(double* block, int64_t n, int64_t lanes) {
+  if (n < 2) return;
+  const double z = kPole;
+  const double gain = (1.0 - z) * (1.0 - 1.0 / z);
+  const auto horizon = static_cast<int64_t>(std::ceil(std::log(kTolerance) / std::log(std::abs(z))));
+  if (horizon >= n) {  // short lines: the exact initial value, lane by lane
+    std::vector<double> line(static_cast<std::size_t>(n));
+    for (int64_t i = 0; i < lanes; ++i) {
+      for (int64_t k = 0; k < n; ++k) line[static_cast<std::size_t>(k)] = block[k * lanes + i];
+      PrefilterLine(line.data(), n);
+      for (int64_t k = 0; k < n; ++k) block[k * lanes + i] = line[static_cast<std::size_t>(k)];
+    }
+    return;
+  }
+  for (int64_t k = 0; k < n * lanes; ++k) block[k] *= gain;
+  double* row0 = block;
+  double zk = z;
+  for (int64_t k = 1; k < horizon; ++k) {
+    const double* row = block + k * lanes;
+    for (int64_t i = 0; i < lanes; ++i) row0[i] += zk * row[i];
+    zk *= z;
+  }
+  for (int64_t k = 1; k < n; ++k) {
+    double* row = block + k * lanes;
+    const double* prev = row - lanes;
+    for (int64_t i = 0; i < lanes; ++i) row[i] += z * prev[i];
+  }
+  double* last = block + (n - 1) * lanes;
+  const double* before = last - lanes;
+  const double end_scale = z / (z * z - 1.0);
+  for (int64_t i = 0; i < lanes; ++i) last[i] = end_scale * (last[i] + z * before[i]);
+  for (int64_t k = n - 2; k >= 0; --k) {
+    double* row = block + k * lanes;
+    const double* next = row + lanes;
+    for (int64_t i = 0; i < lanes; ++i) row[i] = z * (next[i] - row[i]);
+  }
+}
+
+void PrefilterX(Volume* v) {
+  const int64_t nx = v->nx();
+  const int64_t rows = v->ny() * v->nz();
   float* data = v->data();
-  const int64_t len = n[axis];
 #pragma omp parallel
   {
-    std::vector<double> line(static_cast<std::size_t>(len));
+    std::vector<double> line(static_cast<std::size_t>(nx));
 #pragma omp for schedule(static)
-    for (int64_t j2 = 0; j2 < n[a2]; ++j2) {
-      for (int64_t j1 = 0; j1 < n[a1]; ++j1) {
-        float* start = data + j1 * stride[a1] + j2 * stride[a2];
-        for (int64_t i = 0; i < len; ++i) line[static_cast<std::size_t>(i)] = start[i * stride[axis]];
-        PrefilterLine(line.data(), len);
-        for (int64_t i = 0; i < len; ++i) start[i * stride[axis]] = static_cast<float>(line[static_cast<std::size_t>(i)]);
+    for (int64_t r = 0; r < rows; ++r) {
+      float* start = data + r * nx;
+      std::copy(start, start + nx, line.begin());
+      PrefilterLine(line.data(), nx);
+      for (int64_t i = 0; i < nx; ++i) start[i] = static_cast<float>(line[static_cast<std::size_t>(i)]);
+    }
+  }
+}
+
+// Lines along y (or z) are the rows of each slice (or the slices of the volume): `n` rows of `stride`
+// contiguous values, `outer` times. Lanes are processed in chunks of at most kLanes.
+void PrefilterStrided(float* data, int64_t outer, int64_t n, int64_t stride, int64_t outer_step) {
+  constexpr int64_t kLanes = 2048;
+  const int64_t chunks = (stride + kLanes - 1) / kLanes;
+#pragma omp parallel
+  {
+    std::vector<double> block(static_cast<std::size_t>(n * std::min(kLanes, stride)));
+#pragma omp for schedule(static)
+    for (int64_t job = 0; job < outer * chunks; ++job) {
+      float* base = data + (job / chunks) * outer_step + (job % chunks) * kLanes;
+      const int64_t lanes = std::min(kLanes, stride - (job % chunks) * kLanes);
+      for (int64_t k = 0; k < n; ++k) {
+        std::copy(base + k * stride, base + k * stride + lanes, block.begin() + k * lanes);
+      }
+      PrefilterLanes(block.data(), n, lanes);
+      for (int64_t k = 0; k < n; ++k) {
+        for (int64_t i = 0; i < lanes; ++i) base[k * stride + i] = static_cast<float>(block[static_cast<std::size_t>(k * lanes + i)]);
       }
     }
   }
@@ -75,7 +133,10 @@ BSplineVolume::BSplineVolume(const Volume& volume, float fill)
     : coefficients_(volume.dims(), volume.spacing_mm, volume.origin_mm) {
   std::transform(volume.data(), volume.data() + volume.voxel_count(), coefficients_.data(),
                  [fill](float v) { return std::isfinite(v) ? v : fill; });
-  for (int axis = 0; axis < 3; ++axis) PrefilterAxis(&coefficients_, axis);
+  Volume& c = coefficients_;
+  PrefilterX(&c);
+  PrefilterStrided(c.data(), c.nz(), c.ny(), c.nx(), c.nx() * c.ny());  // y: rows of each slice
+  PrefilterStrided(c.data(), 1, c.nz(), c.nx() * c.ny(), 0);            // z: slices of the volume
 }
 
 }  // namespace dic::detail

@@ -9,7 +9,6 @@
 #include <cmath>
 #include <limits>
 #include <memory>
-#include <mutex>
 #include <sstream>
 #include <stdexcept>
 
@@ -72,11 +71,18 @@ double OtsuThreshold(const std::vector<int64_t>& histogram, double lo, double hi
 // of it; the median of |r| keeps what edges remain from inflating the estimate.
 double EstimateNoise(const VoxelReader& reader, double air_below) {
   const Volume& v = *reader.volume;
-  std::vector<float> air;
-  std::vector<float> all;
-  for (int64_t z = 1; z + 1 < v.nz(); z += 2) {
-    for (int64_t y = 1; y + 1 < v.ny(); y += 2) {
-      for (int64_t x = 1 + (y + z) % 2; x + 1 < v.nx(); x += 2) {
+  // A lattice of about 2^21 samples (every `stride`-th voxel per axis), gathered per sampled slice in
+  // parallel and merged in slice order (the same for any thread count).
+  const auto stride = std::max<int64_t>(
+      2, static_cast<int64_t>(std::ceil(std::cbrt(static_cast<double>(v.voxel_count()) / (1 << 21)))));
+  const int64_t slices = v.nz() > 2 ? (v.nz() - 3) / stride + 1 : 0;
+  std::vector<std::vector<float>> air(static_cast<std::size_t>(slices));
+  std::vector<std::vector<float>> all(static_cast<std::size_t>(slices));
+#pragma omp parallel for schedule(dynamic, 4)
+  for (int64_t s = 0; s < slices; ++s) {
+    const int64_t z = 1 + stride * s;
+    for (int64_t y = 1; y + 1 < v.ny(); y += stride) {
+      for (int64_t x = 1 + (y + z) % stride; x + 1 < v.nx(); x += stride) {
         const float n6[6] = {reader(x - 1, y, z), reader(x + 1, y, z), reader(x, y - 1, z),
                              reader(x, y + 1, z), reader(x, y, z - 1), reader(x, y, z + 1)};
         const float c = reader(x, y, z);
@@ -87,12 +93,15 @@ double EstimateNoise(const VoxelReader& reader, double air_below) {
           is_air = is_air && n < air_below;
         }
         const auto r = static_cast<float>(std::abs(c - mean6));
-        all.push_back(r);
-        if (is_air) air.push_back(r);
+        all[static_cast<std::size_t>(s)].push_back(r);
+        if (is_air) air[static_cast<std::size_t>(s)].push_back(r);
       }
     }
   }
-  std::vector<float>& residuals = air.size() >= 1000 ? air : all;
+  std::size_t air_count = 0;
+  for (const auto& a : air) air_count += a.size();
+  std::vector<float> residuals;
+  for (const auto& part : air_count >= 1000 ? air : all) residuals.insert(residuals.end(), part.begin(), part.end());
   if (residuals.empty()) return 0.0;
   auto middle = residuals.begin() + static_cast<std::ptrdiff_t>(residuals.size() / 2);
   std::nth_element(residuals.begin(), middle, residuals.end());
@@ -145,9 +154,6 @@ struct Problem {
   double min_stddev = 0.0;
   double noise_sigma = 0.0;
   std::array<double, 3> rigid_offset{};
-  // Coarse levels (2x and 4x) for seeds that fail at full resolution; built on first use.
-  std::once_flag pyramid_once;
-  std::vector<std::pair<Volume, Volume>> pyramid;
   std::atomic<int64_t> fft_searches{0};
   std::atomic<int64_t> multiresolution_searches{0};
 };
@@ -215,9 +221,12 @@ class PointSolver {
       done = done || search(ws->retry, guessed) || search(ws->full, guessed);
     } else {
       done = search(ws->full, guessed);
-      // Seeds start every wave, so a false match there would spread: they always also search the
-      // coarse scans, and the better correlation wins.
-      if (kind == GuessKind::kSeed) done = SearchCoarse(centre, guessed, ws, search) || done;
+      // Seeds start every wave, so a false match there would spread: unless the full-resolution match
+      // is near perfect, they also search the coarse scans, and the better correlation wins.
+      constexpr double kUnambiguousZncc = 0.98;
+      if (kind == GuessKind::kSeed && !(done && best.zncc >= kUnambiguousZncc)) {
+        done = SearchCoarse(centre, guessed, ws, search) || done;
+      }
     }
     (void)done;
     Finish(best, o, &result);
@@ -225,48 +234,65 @@ class PointSolver {
   }
 
  private:
-  // Multi-resolution search: the same subset and window on 4x, then 2x downsampled scans, each level
-  // refining the last, then a short full-resolution search.
+  // Multi-resolution search: the same subset and window on 4x, then 2x downsampled copies of the
+  // scans around the seed (blocks of the window's size, box-averaged), each level refining the last,
+  // then a short full-resolution search.
   template <typename Search>
   bool SearchCoarse(const std::array<int64_t, 3>& centre, std::array<double, 3> guess, Workspace* ws, Search& search) {
-    std::call_once(problem_->pyramid_once, [this] { BuildPyramid(); });
     ++problem_->multiresolution_searches;
     const CorrelationOptions& o = *problem_->options;
-    for (int level = static_cast<int>(problem_->pyramid.size()); level >= 1; --level) {
-      const double f = std::pow(2.0, level);
-      const auto& [ref, def] = problem_->pyramid[static_cast<std::size_t>(level - 1)];
-      std::array<int64_t, 3> c{};
-      std::array<double, 3> g{};
-      for (int a = 0; a < 3; ++a) {
-        c[a] = static_cast<int64_t>(std::lround(static_cast<double>(centre[a]) / f));
-        g[a] = guess[a] / f;
-      }
-      const int64_t n[3] = {ref.nx(), ref.ny(), ref.nz()};
-      bool fits = true;
-      for (int a = 0; a < 3; ++a) fits = fits && c[a] - o.subset / 2 >= 0 && c[a] + o.subset / 2 < n[a];
-      if (!fits) continue;
-      const detail::SearchPeak peak = ws->full.Search(VoxelReader{&ref, 0.0f}, VoxelReader{&def, 0.0f}, c, g);
+    const int64_t width = o.subset + 2 * o.search_radius + 4;  // coarse voxels per side of each block
+    const int64_t middle = width / 2;
+    for (int factor = 4; factor >= 2; factor /= 2) {
+      std::array<int64_t, 3> shift{};
+      for (int a = 0; a < 3; ++a) shift[a] = static_cast<int64_t>(std::lround(guess[a]));
+      // Both blocks share one frame: block voxel i covers full-resolution voxels origin + i*factor ...
+      // The reference needs only its subset (and a voxel around it); the deformed block, the window.
+      const Volume ref = CoarseBlock(problem_->reference, centre, {0, 0, 0}, factor, width, middle, o.subset / 2 + 1);
+      const Volume def = CoarseBlock(problem_->deformed, centre, shift, factor, width, middle, width);
+      const detail::SearchPeak peak =
+          ws->full.Search(VoxelReader{&ref, 0.0f}, VoxelReader{&def, 0.0f}, {middle, middle, middle}, {0, 0, 0});
       if (!peak.found) continue;
-      for (int a = 0; a < 3; ++a) guess[a] = peak.displacement[a] * f;
+      for (int a = 0; a < 3; ++a) guess[a] = static_cast<double>(shift[a]) + peak.displacement[a] * factor;
     }
     return search(ws->retry, guess) || search(ws->full, guess);
   }
 
-  void BuildPyramid() {
-    const Volume* ref = problem_->reference.volume;
-    const Volume* def = problem_->deformed.volume;
-    problem_->pyramid.reserve(2);
-    for (int level = 1; level <= 2; ++level) {
-      Volume r = detail::Downsample2(*ref, problem_->reference.fill);
-      Volume d = detail::Downsample2(*def, problem_->deformed.fill);
-      if (r.nx() < problem_->options->subset || r.ny() < problem_->options->subset ||
-          r.nz() < problem_->options->subset) {
-        break;
+  // The `width`^3 block of `reader`'s scan, averaged over factor^3 voxels, whose voxel `middle` covers
+  // the full-resolution voxels from centre + shift - factor/2; outside the scan it holds the fill value.
+  // Only voxels within `reach` of the middle are computed (the rest hold the fill value).
+  static Volume CoarseBlock(const VoxelReader& reader, const std::array<int64_t, 3>& centre,
+                            const std::array<int64_t, 3>& shift, int factor, int64_t width, int64_t middle,
+                            int64_t reach) {
+    Volume block({width, width, width});
+    std::fill(block.data(), block.data() + block.voxel_count(), reader.fill);
+    const int64_t lo = std::max<int64_t>(0, middle - reach);
+    const int64_t hi = std::min<int64_t>(width - 1, middle + reach);
+    const Volume& v = *reader.volume;
+    const int64_t n[3] = {v.nx(), v.ny(), v.nz()};
+    std::array<int64_t, 3> origin{};
+    for (int a = 0; a < 3; ++a) origin[a] = centre[a] + shift[a] - middle * factor - factor / 2;
+    const double norm = 1.0 / (static_cast<double>(factor) * factor * factor);
+    for (int64_t k = lo; k <= hi; ++k) {
+      for (int64_t j = lo; j <= hi; ++j) {
+        for (int64_t i = lo; i <= hi; ++i) {
+          double sum = 0.0;
+          for (int dz = 0; dz < factor; ++dz) {
+            const int64_t z = origin[2] + k * factor + dz;
+            for (int dy = 0; dy < factor; ++dy) {
+              const int64_t y = origin[1] + j * factor + dy;
+              for (int dx = 0; dx < factor; ++dx) {
+                const int64_t x = origin[0] + i * factor + dx;
+                const bool inside = x >= 0 && y >= 0 && z >= 0 && x < n[0] && y < n[1] && z < n[2];
+                sum += inside ? reader(x, y, z) : reader.fill;
+              }
+            }
+          }
+          block(i, j, k) = static_cast<float>(sum * norm);
+        }
       }
-      problem_->pyramid.emplace_back(std::move(r), std::move(d));
-      ref = &problem_->pyramid.back().first;
-      def = &problem_->pyramid.back().second;
     }
+    return block;
   }
 
   static void Invalidate(PointResult* result, PointStatus status) {

@@ -39,8 +39,6 @@ Volume Downsample(const Volume& v, int factor, float fill) {
 
 }  // namespace
 
-Volume Downsample2(const Volume& volume, float fill) { return Downsample(volume, 2, fill); }
-
 std::array<double, 3> EstimateRigidOffset(const Volume& reference, const Volume& deformed, float reference_fill,
                                           float deformed_fill) {
   const double voxels = static_cast<double>(std::max(reference.voxel_count(), deformed.voxel_count()));

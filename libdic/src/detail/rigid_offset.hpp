@@ -7,9 +7,6 @@
 
 namespace dic::detail {
 
-// Box-averages 2x2x2 blocks (a trailing odd voxel is dropped); non-finite voxels count as `fill`.
-Volume Downsample2(const Volume& volume, float fill);
-
 // The translation (voxels) of `deformed` relative to `reference`, by phase correlation of both scans
 // downsampled to about 128^3 voxels (Hann-windowed, zero-padded by half). Accurate to about half the
 // downsampling factor; the FFT search around it does the rest.
