@@ -12,6 +12,7 @@ add_library(ctdic_dic
   src/correlation.cpp
   src/field_io.cpp
   src/gaussian.cpp
+  src/strain.cpp
 )
 add_library(ctdic::dic ALIAS ctdic_dic)
 target_include_directories(ctdic_dic

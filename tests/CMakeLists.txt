@@ -23,6 +23,7 @@ add_executable(ctdic_tests
   test_correlation.cpp
   test_cli_correlate.cpp
   test_bspline.cpp
+  test_strain.cpp
 )
 target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::dem
   GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen ctdic_build_flags)

@@ -41,6 +41,9 @@ TEST(CtDicCorrelate, WritesPointsAndSummaryForTheBundledPair) {
   const std::string csv = ReadText(out + "/points.csv");
   EXPECT_EQ(csv.rfind("x,y,z,ux,uy,uz,zncc,iterations,status,ok,", 0), 0u);
   EXPECT_NE(csv.find(",converged,1,"), std::string::npos);
+  const std::string strain = ReadText(out + "/strain.csv");
+  EXPECT_EQ(strain.rfind("x,y,z,x_mm,y_mm,z_mm,valid,exx,", 0), 0u);
+  EXPECT_EQ(std::count(strain.begin(), strain.end(), '\n'), std::count(csv.begin(), csv.end(), '\n'));
   const std::string json = ReadText(out + "/summary.json");
   for (const char* key : {"\"status_counts\"", "\"converged\"", "\"timing_seconds\"", "\"peak_memory_bytes\"",
                           "\"subset\": 15", "\"step\": 12"}) {

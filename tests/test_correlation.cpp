@@ -4,11 +4,13 @@
 #include <omp.h>
 
 #include <cmath>
+#include <algorithm>
 #include <cstdio>
 #include <limits>
 
 #include "dem/phantom.hpp"
 #include "dic/correlation.hpp"
+#include "dic/strain.hpp"
 
 namespace {
 
@@ -165,8 +167,22 @@ TEST(Correlation, RecoversAHomogeneousOnePercentAffineStrain) {
       worst_shape = std::max(worst_shape, std::abs(shape - g[3 * r + c]));
     }
   }
+  // The strain stage's local fits (3x3x3 points) agree in the median.
+  const dic::StrainField strain = dic::ComputeStrain(field, {1.0, 1.0, 1.0});
+  double worst_local = 0;
+  for (int k = 0; k < 9; ++k) {
+    std::vector<double> values;
+    for (const auto& sp : strain.points) {
+      if (sp.valid) values.push_back(sp.gradient[k]);
+    }
+    ASSERT_GT(values.size(), 300u);
+    std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+    EXPECT_NEAR(values[values.size() / 2], g[k], 2e-4) << "local strain fit " << k;
+    worst_local = std::max(worst_local, std::abs(values[values.size() / 2] - g[k]));
+  }
   std::printf("1 %% affine strain over %ld points: gradient fitted to the field within %.1e, mean shape-function "
-              "gradient within %.1e\n", static_cast<long>(n), worst_fit, worst_shape);
+              "gradient within %.1e, median of 3x3x3 strain fits within %.1e\n", static_cast<long>(n), worst_fit,
+              worst_shape, worst_local);
 }
 
 TEST(Correlation, FollowsARigidOffsetOfTensOfVoxels) {
