@@ -13,6 +13,7 @@ add_library(ctdic_dic
   src/field_io.cpp
   src/gaussian.cpp
   src/strain.cpp
+  src/vtk_io.cpp
 )
 add_library(ctdic::dic ALIAS ctdic_dic)
 target_include_directories(ctdic_dic

@@ -24,6 +24,7 @@ add_executable(ctdic_tests
   test_cli_correlate.cpp
   test_bspline.cpp
   test_strain.cpp
+  test_vtk_io.cpp
 )
 target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::dem
   GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen ctdic_build_flags)

@@ -44,6 +44,7 @@ TEST(CtDicCorrelate, WritesPointsAndSummaryForTheBundledPair) {
   const std::string strain = ReadText(out + "/strain.csv");
   EXPECT_EQ(strain.rfind("x,y,z,x_mm,y_mm,z_mm,valid,exx,", 0), 0u);
   EXPECT_EQ(std::count(strain.begin(), strain.end(), '\n'), std::count(csv.begin(), csv.end(), '\n'));
+  EXPECT_NE(ReadText(out + "/field.vti").find("<VTKFile type=\"ImageData\""), std::string::npos);
   const std::string json = ReadText(out + "/summary.json");
   for (const char* key : {"\"status_counts\"", "\"converged\"", "\"timing_seconds\"", "\"peak_memory_bytes\"",
                           "\"subset\": 15", "\"step\": 12"}) {

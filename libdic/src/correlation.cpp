@@ -482,6 +482,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     r.displacement = {kNaN, kNaN, kNaN};
     r.gradient.fill(kNaN);
     r.zncc = kNaN;
+    r.predicted_error = kNaN;
     bool fits = true;
     for (int a = 0; a < 3; ++a) fits = fits && c[a] - h - 2 >= 0 && c[a] + h + 2 <= n[a] - 1;
     if (!fits) {

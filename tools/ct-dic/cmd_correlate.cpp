@@ -13,6 +13,7 @@
 #include "dic/correlation.hpp"
 #include "dic/field_io.hpp"
 #include "dic/strain.hpp"
+#include "dic/vtk_io.hpp"
 
 namespace ctdic {
 namespace {
@@ -192,7 +193,9 @@ void RunCorrelate(CorrelateArgs& args) {
   if (ec) throw UsageError(args.output + ": cannot create the output folder: " + ec.message());
   try {
     dic::WritePointsCsv(field, ref.spacing_mm, (temp / "points.csv").string());
-    dic::WriteStrainCsv(dic::ComputeStrain(field, ref.spacing_mm, args.strain), (temp / "strain.csv").string());
+    const dic::StrainField strain = dic::ComputeStrain(field, ref.spacing_mm, args.strain);
+    dic::WriteStrainCsv(strain, (temp / "strain.csv").string());
+    dic::WriteFieldVti(field, &strain, ref.spacing_mm, (temp / "field.vti").string());
     const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
     std::ofstream json(temp / "summary.json");
     json << Summary(args, ref, field, summary, load_seconds, write_seconds).dump(2) << "\n";
@@ -236,7 +239,7 @@ Command AddCorrelate(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("correlate", "Digital volume correlation: displacement on a grid of points");
   cmd->add_option("reference", args->reference, "reference scan")->required();
   cmd->add_option("deformed", args->deformed, "deformed scan")->required();
-  cmd->add_option("-o,--output", args->output, "output folder (points.csv, strain.csv, summary.json)")->required();
+  cmd->add_option("-o,--output", args->output, "output folder (points.csv, strain.csv, field.vti, summary.json)")->required();
   cmd->add_option("--subset", args->options.subset, "subset size, voxels (odd, 5..101)")->capture_default_str();
   cmd->add_option("--step", args->options.step, "grid step, voxels (1..1000)")->capture_default_str();
   cmd->add_option("--roi", args->roi, "point centres X0:X1,Y0:Y1,Z0:Z1 (voxels, inclusive)");
