@@ -14,6 +14,7 @@ add_library(ctdic_dic
   src/gaussian.cpp
   src/strain.cpp
   src/vtk_io.cpp
+  src/section_maps.cpp
 )
 add_library(ctdic::dic ALIAS ctdic_dic)
 target_include_directories(ctdic_dic
@@ -21,7 +22,8 @@ target_include_directories(ctdic_dic
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ctdic_dic
   PUBLIC ctdic_build_flags
-  PRIVATE TIFF::TIFF ZLIB::ZLIB ${ITK_LIBRARIES} PkgConfig::FFTW3F Eigen3::Eigen OpenMP::OpenMP_CXX)
+  PRIVATE TIFF::TIFF ZLIB::ZLIB ${ITK_LIBRARIES} PkgConfig::FFTW3F Eigen3::Eigen opencv_core opencv_imgproc opencv_imgcodecs
+    OpenMP::OpenMP_CXX)
 # ITK's headers are used only inside itk_io.cpp.
 target_include_directories(ctdic_dic SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})
 

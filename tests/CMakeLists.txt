@@ -25,9 +25,10 @@ add_executable(ctdic_tests
   test_bspline.cpp
   test_strain.cpp
   test_vtk_io.cpp
+  test_section_maps.cpp
 )
 target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::dem
-  GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen ctdic_build_flags)
+  GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen opencv_core opencv_imgcodecs ctdic_build_flags)
 add_dependencies(ctdic_tests ct-dic)
 set(ctdic_test_environment "")
 if(CTDIC_SANITIZE)

@@ -13,6 +13,7 @@
 #include "dic/correlation.hpp"
 #include "dic/field_io.hpp"
 #include "dic/strain.hpp"
+#include "dic/section_maps.hpp"
 #include "dic/vtk_io.hpp"
 
 namespace ctdic {
@@ -30,6 +31,8 @@ struct CorrelateArgs {
   std::string box_motion = "auto";
   dic::CorrelationOptions options;
   dic::StrainOptions strain;
+  dic::SectionSpec section;
+  std::string section_text;
   bool force = false;
 };
 
@@ -134,6 +137,10 @@ void RunCorrelate(CorrelateArgs& args) {
   std::string why;
   if (!args.options.IsValid(&why)) throw UsageError(why);
   if (!args.strain.IsValid(&why)) throw UsageError(why);
+  if (!args.section_text.empty() && !dic::ParseSectionSpec(args.section_text, &args.section)) {
+    throw UsageError("--section: expected xz, yz or xy, optionally @POSITION in voxels (e.g. xz@48), got '" +
+                     args.section_text + "'");
+  }
   std::error_code ec;
   if (fs::exists(args.output, ec) && !fs::is_directory(args.output, ec)) {
     throw UsageError(args.output + ": exists and is not a folder");
@@ -196,6 +203,10 @@ void RunCorrelate(CorrelateArgs& args) {
     const dic::StrainField strain = dic::ComputeStrain(field, ref.spacing_mm, args.strain);
     dic::WriteStrainCsv(strain, (temp / "strain.csv").string());
     dic::WriteFieldVti(field, &strain, ref.spacing_mm, (temp / "field.vti").string());
+    dic::SectionMapOptions maps;
+    maps.section = args.section;
+    fs::create_directories(temp / "maps", ec);
+    dic::WriteSectionMaps(field, strain, ref.spacing_mm, maps, (temp / "maps").string());
     const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
     std::ofstream json(temp / "summary.json");
     json << Summary(args, ref, field, summary, load_seconds, write_seconds).dump(2) << "\n";
@@ -254,6 +265,8 @@ Command AddCorrelate(CLI::App& app) {
   cmd->add_option("--strain-window", args->strain.window,
                   "points per side of the least-squares strain fit (odd, 3..11)")
       ->capture_default_str();
+  cmd->add_option("--section", args->section_text,
+                  "section drawn in maps/: xz (vertical, along shear), yz or xy, optionally @POSITION in voxels");
   cmd->add_option("--mask", args->mask, "specimen mask volume (non-zero = specimen), same size as the reference");
   cmd->add_option("--min-zncc", args->options.min_zncc, "ZNCC below which a point is low correlation")
       ->capture_default_str();

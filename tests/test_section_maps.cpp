@@ -1,0 +1,84 @@
+// Section maps: files, sizes, and colours that say what the field is (dilation red, compaction blue).
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include <cmath>
+
+#include "dic/section_maps.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+// A grid whose volumetric strain is +1 % for z above the middle and -1 % below, with a hole.
+dic::DisplacementField LayeredField() {
+  dic::DisplacementField f;
+  f.grid = {12, 3, 10};
+  f.origin = {10, 10, 10};
+  f.step = 10;
+  for (int64_t k = 0; k < 10; ++k) {
+    for (int64_t j = 0; j < 3; ++j) {
+      for (int64_t i = 0; i < 12; ++i) {
+        dic::PointResult p;
+        p.position = {10.0 + 10 * i, 10.0 + 10 * j, 10.0 + 10 * k};
+        // u_z = 0.01 (z - 60) |z - 60| / 2 / ... : piecewise-linear, dz/dz = +-0.01 on either side.
+        const double dz = p.position[2] - 60.0;
+        p.displacement = {0.0, 0.0, 0.01 * std::abs(dz)};
+        p.status = dic::PointStatus::kConverged;
+        p.zncc = 1.0;
+        f.points.push_back(p);
+      }
+    }
+  }
+  return f;
+}
+
+TEST(SectionMaps, DrawDilationRedCompactionBlueAndMissingDataGrey) {
+  ctdic_test::TempDir tmp;
+  dic::DisplacementField field = LayeredField();
+  const dic::StrainField strain = dic::ComputeStrain(field, {1, 1, 1});
+  // One point of the section (i 0, j 1, k 0) failed after the strain was computed: grey on the map.
+  field.points[0 + 12 * (1 + 3 * 0)].status = dic::PointStatus::kLowTexture;
+  dic::SectionMapOptions options;
+  options.width_px = 600;
+  ASSERT_TRUE(dic::ParseMapRange("volumetric=-2:2", &options.ranges));
+  const auto files = dic::WriteSectionMaps(field, strain, {1, 1, 1}, options, tmp.path(), "t_");
+  ASSERT_EQ(files.size(), 4u);
+  const cv::Mat img = cv::imread(tmp.file("t_volumetric.png"));
+  ASSERT_FALSE(img.empty());
+  // Plot area: 12 cells of 50 px from x = 80, 10 cells of 50 px from y = 56 (z up).
+  EXPECT_EQ(img.cols, 80 + 600 + 150);
+  const cv::Vec3b upper = img.at<cv::Vec3b>(56 + 25, 80 + 300);        // top row: z = 100, dilation
+  const cv::Vec3b lower = img.at<cv::Vec3b>(56 + 9 * 50 + 25, 80 + 300);  // bottom row: z = 10, compaction
+  EXPECT_GT(upper[2], upper[0] + 40) << "dilation should be red";  // BGR
+  EXPECT_GT(lower[0], lower[2] + 40) << "compaction should be blue";
+  const cv::Mat disp = cv::imread(tmp.file("t_displacement.png"));
+  EXPECT_EQ(disp.at<cv::Vec3b>(56 + 9 * 50 + 25, 80 + 25), cv::Vec3b(170, 170, 170));
+}
+
+TEST(SectionMaps, ParseSectionsAndRangesOrRejectThem) {
+  dic::SectionSpec s;
+  ASSERT_TRUE(dic::ParseSectionSpec("xz@48", &s));
+  EXPECT_EQ(s.plane, dic::SectionPlane::kXZ);
+  EXPECT_EQ(*s.at_voxel, 48.0);
+  ASSERT_TRUE(dic::ParseSectionSpec("xy", &s));
+  EXPECT_FALSE(s.at_voxel.has_value());
+  EXPECT_FALSE(dic::ParseSectionSpec("xw@3", &s));
+  EXPECT_FALSE(dic::ParseSectionSpec("xz@abc", &s));
+  std::map<std::string, dic::MapRange> ranges;
+  EXPECT_TRUE(dic::ParseMapRange("shear=0:5", &ranges));
+  EXPECT_TRUE(dic::ParseMapRange("displacement=:0.5", &ranges));
+  EXPECT_FALSE(dic::ParseMapRange("shear=5:1", &ranges));
+  EXPECT_FALSE(dic::ParseMapRange("colour=0:1", &ranges));
+}
+
+TEST(SectionMaps, RefuseASectionOutsideTheGrid) {
+  ctdic_test::TempDir tmp;
+  const dic::DisplacementField field = LayeredField();
+  const dic::StrainField strain = dic::ComputeStrain(field, {1, 1, 1});
+  dic::SectionMapOptions options;
+  options.section.at_voxel = 500.0;
+  EXPECT_THROW(dic::WriteSectionMaps(field, strain, {1, 1, 1}, options, tmp.path()), std::invalid_argument);
+  EXPECT_TRUE(ctdic_test::ListDir(tmp.path()).empty());
+}
+
+}  // namespace
