@@ -74,6 +74,14 @@ TEST(CtDicCorrelate, WritesPointsAndSummaryForTheBundledPair) {
   std::sort(errors.begin(), errors.end());
   EXPECT_LT(errors[errors.size() * 95 / 100], 0.05);
   for (double b : bias) EXPECT_LT(std::abs(b / static_cast<double>(errors.size())), 0.005);
+  for (const char* map : {"displacement", "shear", "volumetric", "gamma_xz"}) {
+    EXPECT_TRUE(std::filesystem::exists(out + "/maps/" + map + ".png")) << map;
+  }
+  // Maps are redrawn from the saved results, with another section and range, plus TIFF stacks.
+  const auto e = RunCtDic("export " + Q(out) + " --section yz@40 --range volumetric=-0.5:0.5 --tiff");
+  ASSERT_EQ(e.exit_code, 0) << e.err;
+  EXPECT_TRUE(std::filesystem::exists(out + "/tiff/max_shear.tif"));
+  ExpectRefusal(RunCtDic("export " + Q(out) + " --section ab"), "--section");
   // Results are not overwritten without --force.
   ExpectRefusal(RunCtDic("correlate " + Pair() + " -o " + Q(out)), "--force");
   EXPECT_EQ(RunCtDic("correlate " + Pair() + " -o " + Q(out) + " --step 20 --force").exit_code, 0);

@@ -5,6 +5,8 @@ add_executable(ct-dic
   ct-dic/cmd_convert.cpp
   ct-dic/cmd_phantom.cpp
   ct-dic/cmd_correlate.cpp
+  ct-dic/cmd_export.cpp
+  ct-dic/exports.cpp
 )
 target_include_directories(ct-dic PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ct-dic)
 target_link_libraries(ct-dic PRIVATE ctdic::dic ctdic::dem CLI11::CLI11 nlohmann_json::nlohmann_json

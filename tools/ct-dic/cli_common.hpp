@@ -70,5 +70,6 @@ Command AddInfo(CLI::App& app);
 Command AddConvert(CLI::App& app);
 Command AddPhantom(CLI::App& app);
 Command AddCorrelate(CLI::App& app);
+Command AddExport(CLI::App& app);
 
 }  // namespace ctdic

@@ -12,9 +12,7 @@
 #include "cli_common.hpp"
 #include "dic/correlation.hpp"
 #include "dic/field_io.hpp"
-#include "dic/strain.hpp"
-#include "dic/section_maps.hpp"
-#include "dic/vtk_io.hpp"
+#include "exports.hpp"
 
 namespace ctdic {
 namespace {
@@ -30,9 +28,8 @@ struct CorrelateArgs {
   std::string spacing;
   std::string box_motion = "auto";
   dic::CorrelationOptions options;
-  dic::StrainOptions strain;
-  dic::SectionSpec section;
-  std::string section_text;
+  ExportOptions exports;
+  ExportArgs export_args;
   bool force = false;
 };
 
@@ -90,7 +87,7 @@ nlohmann::json Summary(const CorrelateArgs& args, const dic::Volume& ref, const 
                              {"propagation_zncc", o.propagation_zncc},
                              {"min_specimen_fraction", o.min_specimen_fraction},
                              {"max_predicted_error_voxels", o.max_predicted_error},
-                             {"strain_window", args.strain.window},
+                             {"strain_window", args.exports.strain.window},
                              {"threads", s.threads}};
   if (o.roi) settings["roi"] = {{o.roi->lo[0], o.roi->hi[0]}, {o.roi->lo[1], o.roi->hi[1]}, {o.roi->lo[2], o.roi->hi[2]}};
   j["settings"] = settings;
@@ -136,11 +133,7 @@ void RunCorrelate(CorrelateArgs& args) {
   args.options.estimate_rigid_offset = args.box_motion == "auto";
   std::string why;
   if (!args.options.IsValid(&why)) throw UsageError(why);
-  if (!args.strain.IsValid(&why)) throw UsageError(why);
-  if (!args.section_text.empty() && !dic::ParseSectionSpec(args.section_text, &args.section)) {
-    throw UsageError("--section: expected xz, yz or xy, optionally @POSITION in voxels (e.g. xz@48), got '" +
-                     args.section_text + "'");
-  }
+  ParseExportArgs(args.export_args, &args.exports);
   std::error_code ec;
   if (fs::exists(args.output, ec) && !fs::is_directory(args.output, ec)) {
     throw UsageError(args.output + ": exists and is not a folder");
@@ -200,13 +193,7 @@ void RunCorrelate(CorrelateArgs& args) {
   if (ec) throw UsageError(args.output + ": cannot create the output folder: " + ec.message());
   try {
     dic::WritePointsCsv(field, ref.spacing_mm, (temp / "points.csv").string());
-    const dic::StrainField strain = dic::ComputeStrain(field, ref.spacing_mm, args.strain);
-    dic::WriteStrainCsv(strain, (temp / "strain.csv").string());
-    dic::WriteFieldVti(field, &strain, ref.spacing_mm, (temp / "field.vti").string());
-    dic::SectionMapOptions maps;
-    maps.section = args.section;
-    fs::create_directories(temp / "maps", ec);
-    dic::WriteSectionMaps(field, strain, ref.spacing_mm, maps, (temp / "maps").string());
+    WriteExports(field, ref.spacing_mm, ref.dims(), args.exports, temp.string());
     const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
     std::ofstream json(temp / "summary.json");
     json << Summary(args, ref, field, summary, load_seconds, write_seconds).dump(2) << "\n";
@@ -250,7 +237,9 @@ Command AddCorrelate(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("correlate", "Digital volume correlation: displacement on a grid of points");
   cmd->add_option("reference", args->reference, "reference scan")->required();
   cmd->add_option("deformed", args->deformed, "deformed scan")->required();
-  cmd->add_option("-o,--output", args->output, "output folder (points.csv, strain.csv, field.vti, summary.json)")->required();
+  cmd->add_option("-o,--output", args->output,
+                  "output folder: points.csv, strain.csv, field.vti, maps/*.png, summary.json (tiff/ with --tiff)")
+      ->required();
   cmd->add_option("--subset", args->options.subset, "subset size, voxels (odd, 5..101)")->capture_default_str();
   cmd->add_option("--step", args->options.step, "grid step, voxels (1..1000)")->capture_default_str();
   cmd->add_option("--roi", args->roi, "point centres X0:X1,Y0:Y1,Z0:Z1 (voxels, inclusive)");
@@ -262,11 +251,7 @@ Command AddCorrelate(CLI::App& app) {
   cmd->add_option("--smooth", args->options.smoothing,
                   "Gaussian smoothing of both scans before correlating, sigma in voxels (0: none)")
       ->capture_default_str();
-  cmd->add_option("--strain-window", args->strain.window,
-                  "points per side of the least-squares strain fit (odd, 3..11)")
-      ->capture_default_str();
-  cmd->add_option("--section", args->section_text,
-                  "section drawn in maps/: xz (vertical, along shear), yz or xy, optionally @POSITION in voxels");
+  AddExportOptions(cmd, &args->exports, &args->export_args);
   cmd->add_option("--mask", args->mask, "specimen mask volume (non-zero = specimen), same size as the reference");
   cmd->add_option("--min-zncc", args->options.min_zncc, "ZNCC below which a point is low correlation")
       ->capture_default_str();

@@ -1,10 +1,14 @@
-// Writing correlation results: points.csv.
+// Writing and reading correlation results: points.csv, and float TIFF stacks of the scalar fields.
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "dic/correlation.hpp"
+#include "dic/strain.hpp"
+#include "dic/volume.hpp"
 
 namespace dic {
 
@@ -17,5 +21,17 @@ namespace dic {
 //   ux_mm,uy_mm,uz_mm  displacement in mm (voxel spacing applied per axis)
 // Written to a temporary name and renamed; throws VolumeIoError on failure.
 void WritePointsCsv(const DisplacementField& field, const std::array<double, 3>& spacing_mm, const std::string& path);
+
+// Reads a points.csv written by WritePointsCsv back into a field (grid, origin and step from the
+// coordinates). Throws VolumeIoError naming the file and line for anything malformed.
+DisplacementField ReadPointsCsv(const std::string& path);
+
+// Writes one float32 TIFF stack per scalar field into `directory`: ux_mm, uy_mm, uz_mm, magnitude_mm,
+// zncc, volumetric, max_shear, gamma_xz. On the DVC grid (spacing = step x voxel spacing) by default;
+// with `scan_dims`, trilinearly resampled to the scan's voxel grid (NaN outside the grid's hull and
+// next to invalid points), one field at a time. Returns the paths written.
+std::vector<std::string> WriteScalarStacks(const DisplacementField& field, const StrainField& strain,
+                                           const std::array<double, 3>& spacing_mm, const std::string& directory,
+                                           const std::optional<Dims>& scan_dims = std::nullopt);
 
 }  // namespace dic

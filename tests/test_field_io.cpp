@@ -1,0 +1,96 @@
+// points.csv round trip, and the scalar TIFF stacks on the grid and resampled to the scan.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "dic/field_io.hpp"
+#include "dic/volume_io.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+dic::DisplacementField LinearField() {
+  dic::DisplacementField f;
+  f.grid = {4, 3, 2};
+  f.origin = {8, 9, 10};
+  f.step = 6;
+  for (int64_t k = 0; k < 2; ++k) {
+    for (int64_t j = 0; j < 3; ++j) {
+      for (int64_t i = 0; i < 4; ++i) {
+        dic::PointResult p;
+        p.position = {8.0 + 6 * i, 9.0 + 6 * j, 10.0 + 6 * k};
+        p.displacement = {0.01 * p.position[0], -0.5, 0.25};
+        p.gradient = {0.01, 0, 0, 0, 0, 0, 0, 0, 0};
+        p.zncc = 0.99;
+        p.iterations = 3;
+        p.predicted_error = 0.004;
+        p.status = dic::PointStatus::kConverged;
+        f.points.push_back(p);
+      }
+    }
+  }
+  f.points[5].status = dic::PointStatus::kLowCorrelation;
+  f.points[5].displacement = {NAN, NAN, NAN};
+  return f;
+}
+
+TEST(PointsCsv, RoundTripsGridStatusesAndValues) {
+  ctdic_test::TempDir tmp;
+  const dic::DisplacementField f = LinearField();
+  dic::WritePointsCsv(f, {0.1, 0.1, 0.2}, tmp.file("points.csv"));
+  const dic::DisplacementField g = dic::ReadPointsCsv(tmp.file("points.csv"));
+  EXPECT_EQ(g.grid, f.grid);
+  EXPECT_EQ(g.origin, f.origin);
+  EXPECT_EQ(g.step, f.step);
+  ASSERT_EQ(g.points.size(), f.points.size());
+  for (size_t i = 0; i < f.points.size(); ++i) {
+    EXPECT_EQ(g.points[i].status, f.points[i].status);
+    for (int a = 0; a < 3; ++a) {
+      if (std::isnan(f.points[i].displacement[a])) {
+        EXPECT_TRUE(std::isnan(g.points[i].displacement[a]));
+      } else {
+        EXPECT_NEAR(g.points[i].displacement[a], f.points[i].displacement[a], 1e-6);
+      }
+    }
+    EXPECT_NEAR(g.points[i].gradient[0], f.points[i].gradient[0], 1e-7);
+  }
+}
+
+TEST(PointsCsv, RefusesMalformedFilesNamingTheLine) {
+  ctdic_test::TempDir tmp;
+  dic::WritePointsCsv(LinearField(), {1, 1, 1}, tmp.file("points.csv"));
+  std::vector<uint8_t> bytes = ctdic_test::ReadFileBytes(tmp.file("points.csv"));
+  std::string text(bytes.begin(), bytes.end());
+  const auto second_line = text.find('\n') + 1;
+  text.replace(text.find(',', second_line) + 1, 1, "q");  // y of the first point
+  ctdic_test::WriteFileBytes(tmp.file("bad.csv"), std::vector<uint8_t>(text.begin(), text.end()));
+  try {
+    dic::ReadPointsCsv(tmp.file("bad.csv"));
+    FAIL() << "malformed CSV accepted";
+  } catch (const dic::VolumeIoError& e) {
+    EXPECT_NE(e.reason().find("line 2"), std::string::npos) << e.what();
+  }
+  ctdic_test::WriteFileBytes(tmp.file("empty.csv"), {'x', '\n'});
+  EXPECT_THROW(dic::ReadPointsCsv(tmp.file("empty.csv")), dic::VolumeIoError);
+}
+
+TEST(ScalarStacks, HoldTheGridValuesAndResampleLinearlyToTheScan) {
+  ctdic_test::TempDir tmp;
+  const dic::DisplacementField f = LinearField();
+  const dic::StrainField s = dic::ComputeStrain(f, {0.1, 0.1, 0.1});
+  dic::WriteScalarStacks(f, s, {0.1, 0.1, 0.1}, tmp.path());
+  const dic::Volume grid = dic::LoadVolume(tmp.file("ux_mm.tif"));
+  EXPECT_EQ(grid.dims(), (dic::Dims{4, 3, 2}));
+  EXPECT_NEAR(grid.spacing_mm[0], 0.6, 1e-6);
+  EXPECT_NEAR(grid(3, 0, 0), 0.01 * 26 * 0.1, 1e-7);
+
+  ctdic_test::TempDir tmp2;
+  dic::WriteScalarStacks(f, s, {0.1, 0.1, 0.1}, tmp2.path(), dic::Dims{40, 30, 24});
+  const dic::Volume scan = dic::LoadVolume(tmp2.file("ux_mm.tif"));
+  EXPECT_EQ(scan.dims(), (dic::Dims{40, 30, 24}));
+  EXPECT_NEAR(scan(20, 12, 13), 0.01 * 20 * 0.1, 1e-6);  // inside the hull, between grid points
+  EXPECT_TRUE(std::isnan(scan(2, 12, 13)));               // left of the first grid point
+  EXPECT_TRUE(std::isnan(scan(14, 15, 13)));              // next to the invalid point (i 1, j 1, k 0)
+}
+
+}  // namespace

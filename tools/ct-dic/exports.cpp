@@ -1,0 +1,58 @@
+#include "exports.hpp"
+
+#include <CLI/CLI.hpp>
+
+#include <filesystem>
+
+#include "cli_common.hpp"
+#include "dic/field_io.hpp"
+#include "dic/vtk_io.hpp"
+
+namespace ctdic {
+
+namespace fs = std::filesystem;
+
+void WriteExports(const dic::DisplacementField& field, const std::array<double, 3>& spacing_mm,
+                  const dic::Dims& scan_dims, const ExportOptions& options, const std::string& directory) {
+  const dic::StrainField strain = dic::ComputeStrain(field, spacing_mm, options.strain);
+  dic::WriteStrainCsv(strain, (fs::path(directory) / "strain.csv").string());
+  dic::WriteFieldVti(field, &strain, spacing_mm, (fs::path(directory) / "field.vti").string());
+  std::error_code ec;
+  fs::create_directories(fs::path(directory) / "maps", ec);
+  dic::WriteSectionMaps(field, strain, spacing_mm, options.maps, (fs::path(directory) / "maps").string());
+  if (options.tiff) {
+    fs::create_directories(fs::path(directory) / "tiff", ec);
+    dic::WriteScalarStacks(field, strain, spacing_mm, (fs::path(directory) / "tiff").string(),
+                           options.resample ? std::optional<dic::Dims>(scan_dims) : std::nullopt);
+  }
+}
+
+void AddExportOptions(CLI::App* command, ExportOptions* options, ExportArgs* args) {
+  command->add_option("--strain-window", options->strain.window,
+                      "points per side of the least-squares strain fit (odd, 3..11)")
+      ->capture_default_str();
+  command->add_option("--section", args->section,
+                      "section drawn in maps/: xz (vertical, along shear), yz or xy, optionally @POSITION in voxels");
+  command->add_option("--range", args->ranges,
+                      "colour range of a map, in its units (mm or %): displacement=LO:HI, shear=, volumetric=, "
+                      "gamma_xz= (repeatable)");
+  command->add_flag("--tiff", options->tiff, "also write float TIFF stacks of the scalar fields (tiff/, for Fiji)");
+  command->add_flag("--resample", options->resample, "with --tiff: resample the stacks to the scan's voxel grid");
+}
+
+void ParseExportArgs(const ExportArgs& args, ExportOptions* options) {
+  std::string why;
+  if (!options->strain.IsValid(&why)) throw UsageError(why);
+  if (!args.section.empty() && !dic::ParseSectionSpec(args.section, &options->maps.section)) {
+    throw UsageError("--section: expected xz, yz or xy, optionally @POSITION in voxels (e.g. xz@48), got '" +
+                     args.section + "'");
+  }
+  for (const std::string& r : args.ranges) {
+    if (!dic::ParseMapRange(r, &options->maps.ranges)) {
+      throw UsageError("--range: expected NAME=LO:HI with NAME one of displacement, shear, volumetric, gamma_xz and "
+                       "LO < HI, got '" + r + "'");
+    }
+  }
+}
+
+}  // namespace ctdic
