@@ -27,6 +27,7 @@ add_executable(ctdic_tests
   test_vtk_io.cpp
   test_section_maps.cpp
   test_field_io.cpp
+  test_cli_series.cpp
 )
 target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::dem
   GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen opencv_core opencv_imgcodecs ctdic_build_flags)

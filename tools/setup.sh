@@ -17,7 +17,7 @@ jobs="${JOBS:-$(nproc)}"
 packages=(
   g++ cmake ninja-build pkg-config
   libinsighttoolkit5-dev uuid-dev libfftw3-dev libeigen3-dev libopencv-dev libtiff-dev zlib1g-dev
-  libcli11-dev nlohmann-json3-dev
+  libcli11-dev nlohmann-json3-dev libtomlplusplus-dev
   libgtest-dev libbenchmark-dev
 )
 

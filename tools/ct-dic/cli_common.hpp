@@ -71,5 +71,6 @@ Command AddConvert(CLI::App& app);
 Command AddPhantom(CLI::App& app);
 Command AddCorrelate(CLI::App& app);
 Command AddExport(CLI::App& app);
+Command AddSeries(CLI::App& app);
 
 }  // namespace ctdic

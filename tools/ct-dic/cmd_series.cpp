@@ -1,0 +1,264 @@
+// ct-dic series SCAN_A SCAN_B ... -o OUT: incremental (A-B, B-C, ...) and cumulative (A-B, A-C, ...)
+// correlations of a scan series, an overview figure, and series.json; resumable.
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <toml++/toml.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <optional>
+
+#include "cli_common.hpp"
+#include "correlate_pair.hpp"
+
+namespace ctdic {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Scan {
+  std::string name;
+  std::string path;
+  std::optional<double> shear_mm;
+};
+
+struct SeriesArgs {
+  std::vector<std::string> scans;
+  std::string experiment;
+  std::string output;
+  CorrelateSettings settings;
+};
+
+// Reads the experiment file: [experiment] name, spacing_mm, shear_direction; [[scan]] name, path,
+// shear_displacement_mm. Unknown keys are refused with the allowed ones.
+std::vector<Scan> ReadExperiment(const std::string& path, CorrelateSettings* settings, nlohmann::json* info) {
+  toml::table table;
+  try {
+    table = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    throw UsageError(path + ": not valid TOML: " + std::string(e.description()));
+  }
+  const auto refuse_unknown = [&path](const toml::table& t, const std::vector<std::string>& allowed,
+                                      const std::string& where) {
+    for (const auto& [key, value] : t) {
+      (void)value;
+      if (std::find(allowed.begin(), allowed.end(), std::string(key.str())) == allowed.end()) {
+        std::string list;
+        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+        throw UsageError(path + ": unknown key '" + std::string(key.str()) + "' in " + where + " (allowed: " + list +
+                         ")");
+      }
+    }
+  };
+  refuse_unknown(table, {"experiment", "scan"}, "the file");
+  if (const toml::table* e = table["experiment"].as_table()) {
+    refuse_unknown(*e, {"name", "spacing_mm", "shear_direction"}, "[experiment]");
+    if (auto name = (*e)["name"].value<std::string>()) (*info)["name"] = *name;
+    if (auto dir = (*e)["shear_direction"].value<std::string>()) {
+      if (*dir != "x" && *dir != "y") throw UsageError(path + ": shear_direction must be x or y, got '" + *dir + "'");
+      (*info)["shear_direction"] = *dir;
+    }
+    if (const toml::array* s = (*e)["spacing_mm"].as_array()) {
+      if (s->size() != 3) throw UsageError(path + ": spacing_mm must hold 3 values (x, y, z in mm)");
+      std::string text;
+      for (std::size_t k = 0; k < 3; ++k) {
+        const auto v = (*s)[k].value<double>();
+        if (!v || !(*v > 0)) throw UsageError(path + ": spacing_mm must hold 3 positive numbers");
+        text += (k ? "," : "") + std::to_string(*v);
+      }
+      if (settings->spacing.empty()) settings->spacing = text;
+    }
+  }
+  const toml::array* scans = table["scan"].as_array();
+  if (scans == nullptr || scans->empty()) throw UsageError(path + ": no [[scan]] entries");
+  std::vector<Scan> out;
+  const fs::path base = fs::path(path).parent_path();
+  for (const auto& node : *scans) {
+    const toml::table* s = node.as_table();
+    if (s == nullptr) throw UsageError(path + ": every [[scan]] must be a table");
+    refuse_unknown(*s, {"name", "path", "shear_displacement_mm"}, "[[scan]]");
+    Scan scan;
+    const auto p = (*s)["path"].value<std::string>();
+    if (!p) throw UsageError(path + ": a [[scan]] has no path");
+    scan.path = fs::path(*p).is_absolute() ? *p : (base / *p).string();
+    scan.name = (*s)["name"].value<std::string>().value_or(std::string(1, static_cast<char>('A' + out.size())));
+    scan.shear_mm = (*s)["shear_displacement_mm"].value<double>();
+    out.push_back(scan);
+  }
+  return out;
+}
+
+// The overview figure: one row per increment, columns displacement, shear and volumetric strain.
+// Each row's label is the pair's name and, below it, its shear displacements.
+void WriteOverview(const std::vector<std::pair<std::string, std::string>>& rows, const std::string& path) {
+  constexpr int kTile = 420;
+  constexpr int kLabel = 170;
+  const char* columns[] = {"displacement", "shear", "volumetric"};
+  std::vector<cv::Mat> lines;
+  for (const auto& [label, folder] : rows) {
+    std::vector<cv::Mat> tiles;
+    int height = 0;
+    for (const char* c : columns) {
+      cv::Mat img = cv::imread((fs::path(folder) / "maps" / (std::string(c) + ".png")).string());
+      if (img.empty()) img = cv::Mat(kTile, kTile, CV_8UC3, cv::Scalar(255, 255, 255));
+      cv::Mat scaled;
+      cv::resize(img, scaled, cv::Size(kTile, img.rows * kTile / img.cols), 0, 0, cv::INTER_AREA);
+      height = std::max(height, scaled.rows);
+      tiles.push_back(scaled);
+    }
+    cv::Mat line(height, kLabel + kTile * 3, CV_8UC3, cv::Scalar(255, 255, 255));
+    const auto newline = label.find('\n');
+    cv::putText(line, label.substr(0, newline), {8, height / 2}, cv::FONT_HERSHEY_SIMPLEX, 0.7, cv::Scalar(0, 0, 0), 2,
+                cv::LINE_AA);
+    if (newline != std::string::npos) {
+      cv::putText(line, label.substr(newline + 1), {8, height / 2 + 26}, cv::FONT_HERSHEY_SIMPLEX, 0.5,
+                  cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    }
+    for (int k = 0; k < 3; ++k) tiles[k].copyTo(line(cv::Rect(kLabel + k * kTile, 0, kTile, tiles[k].rows)));
+    lines.push_back(line);
+  }
+  if (lines.empty()) return;
+  cv::Mat figure;
+  cv::vconcat(lines, figure);
+  if (!cv::imwrite(path, figure)) throw UsageError(path + ": cannot write the overview figure");
+}
+
+void RunSeries(SeriesArgs& args) {
+  PrepareSettings(&args.settings);
+  nlohmann::json info;
+  std::vector<Scan> scans;
+  if (!args.experiment.empty() && !args.scans.empty()) {
+    throw UsageError("give the scans either on the command line or in --experiment, not both");
+  }
+  if (!args.experiment.empty()) {
+    scans = ReadExperiment(args.experiment, &args.settings, &info);
+  } else {
+    for (std::size_t k = 0; k < args.scans.size(); ++k) {
+      scans.push_back({std::string(1, static_cast<char>('A' + k)), args.scans[k], std::nullopt});
+    }
+  }
+  if (scans.size() < 2) throw UsageError("a series needs at least two scans");
+  if (scans.size() > 26 && args.experiment.empty()) throw UsageError("at most 26 scans on the command line (A-Z)");
+  std::error_code ec;
+  if (fs::exists(args.output, ec) && !fs::is_directory(args.output, ec)) {
+    throw UsageError(args.output + ": exists and is not a folder");
+  }
+  fs::create_directories(fs::path(args.output) / "increments", ec);
+  fs::create_directories(fs::path(args.output) / "cumulative", ec);
+  if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
+
+  // The pairs: increments S(k-1)-S(k), and cumulative S(0)-S(k) for k >= 2 (cumulative A-B is a copy
+  // of the first increment).
+  struct Pair {
+    std::string kind;
+    std::size_t ref;
+    std::size_t def;
+    std::string folder;
+  };
+  std::vector<Pair> pairs;
+  for (std::size_t k = 1; k < scans.size(); ++k) {
+    pairs.push_back({"increment", k - 1, k,
+                     (fs::path(args.output) / "increments" / (scans[k - 1].name + "-" + scans[k].name)).string()});
+    if (k >= 2) {
+      pairs.push_back({"cumulative", 0, k,
+                       (fs::path(args.output) / "cumulative" / (scans[0].name + "-" + scans[k].name)).string()});
+    }
+  }
+
+  // Scans are loaded when a pair needs them, and at most three are held (the first, and the pair).
+  std::map<std::size_t, dic::Volume> loaded;
+  const auto scan = [&](std::size_t k, const Pair& pair) -> const dic::Volume& {
+    for (auto it = loaded.begin(); it != loaded.end();) {
+      const bool keep = it->first == 0 || it->first == pair.ref || it->first == pair.def;
+      it = keep ? std::next(it) : loaded.erase(it);
+    }
+    auto it = loaded.find(k);
+    if (it == loaded.end()) it = loaded.emplace(k, LoadScan(scans[k].path, scans[k].name, args.settings)).first;
+    return it->second;
+  };
+  nlohmann::json done = nlohmann::json::array();
+  int index = 0;
+  for (const Pair& pair : pairs) {
+    ++index;
+    const std::string name = scans[pair.ref].name + "-" + scans[pair.def].name;
+    if (HoldsResults(pair.folder) && !args.settings.force) {
+      std::fprintf(stderr, "series: [%d/%zu] %s %s: already done, kept\n", index, pairs.size(), pair.kind.c_str(),
+                   name.c_str());
+    } else {
+      std::fprintf(stderr, "series: [%d/%zu] %s %s\n", index, pairs.size(), pair.kind.c_str(), name.c_str());
+      const auto t0 = std::chrono::steady_clock::now();
+      const dic::Volume& ref = scan(pair.ref, pair);
+      const dic::Volume& def = scan(pair.def, pair);
+      if (index == 1) LoadMask(ref, &args.settings);
+      const PairNames names{scans[pair.ref].path, scans[pair.def].path,
+                            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()};
+      args.settings.exports.maps.title_prefix = name + ": ";
+      CorrelatePair(ref, def, names, args.settings, pair.folder);
+    }
+    nlohmann::json entry = {{"kind", pair.kind}, {"name", name}, {"folder", pair.folder}};
+    std::ifstream summary(fs::path(pair.folder) / "summary.json");
+    if (summary) {
+      nlohmann::json s;
+      summary >> s;
+      entry["status_counts"] = s["status_counts"];
+    }
+    if (scans[pair.ref].shear_mm && scans[pair.def].shear_mm) {
+      entry["shear_displacement_mm"] = {*scans[pair.ref].shear_mm, *scans[pair.def].shear_mm};
+    }
+    done.push_back(entry);
+  }
+
+  // Cumulative A-B is the first increment.
+  const fs::path first_cumulative = fs::path(args.output) / "cumulative" / (scans[0].name + "-" + scans[1].name);
+  if (!HoldsResults(first_cumulative.string()) || args.settings.force) {
+    fs::remove_all(first_cumulative, ec);
+    fs::copy(pairs[0].folder, first_cumulative, fs::copy_options::recursive, ec);
+    if (ec) throw UsageError(first_cumulative.string() + ": cannot copy the first increment: " + ec.message());
+  }
+
+  std::vector<std::pair<std::string, std::string>> rows;
+  for (const Pair& pair : pairs) {
+    if (pair.kind != "increment") continue;
+    std::string label = scans[pair.ref].name + "-" + scans[pair.def].name;
+    if (scans[pair.ref].shear_mm && scans[pair.def].shear_mm) {
+      char buffer[64];
+      std::snprintf(buffer, sizeof buffer, "\n%.3g-%.3g mm", *scans[pair.ref].shear_mm, *scans[pair.def].shear_mm);
+      label += buffer;
+    }
+    rows.emplace_back(label, pair.folder);
+  }
+  WriteOverview(rows, (fs::path(args.output) / "overview.png").string());
+  nlohmann::json series = info;
+  series["scans"] = nlohmann::json::array();
+  for (const Scan& s : scans) {
+    series["scans"].push_back({{"name", s.name},
+                               {"path", s.path},
+                               {"shear_displacement_mm", s.shear_mm ? nlohmann::json(*s.shear_mm) : nullptr}});
+  }
+  series["pairs"] = done;
+  std::ofstream out(fs::path(args.output) / "series.json");
+  out << series.dump(2) << "\n";
+  if (!out) throw UsageError(args.output + "/series.json: writing failed");
+  std::fprintf(stderr, "series: %zu pairs -> %s (overview.png, series.json)\n", pairs.size(), args.output.c_str());
+}
+
+}  // namespace
+
+Command AddSeries(CLI::App& app) {
+  auto args = std::make_shared<SeriesArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "series", "Correlate a scan series: increments A-B, B-C, ... and cumulative A-C, A-D, ..., with an overview");
+  cmd->add_option("scans", args->scans, "scans in order (A, B, C, ...), or use --experiment");
+  cmd->add_option("--experiment", args->experiment,
+                  "experiment file (TOML): [[scan]] name, path, shear_displacement_mm; [experiment] spacing_mm");
+  cmd->add_option("-o,--output", args->output, "output folder (increments/, cumulative/, overview.png, series.json)")
+      ->required();
+  AddCorrelateOptions(cmd, &args->settings);
+  return {cmd, [args] { RunSeries(*args); }};
+}
+
+}  // namespace ctdic

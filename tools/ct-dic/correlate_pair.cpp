@@ -1,0 +1,239 @@
+#include "correlate_pair.hpp"
+
+#include <sys/resource.h>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include "cli_common.hpp"
+#include "dic/correlation.hpp"
+#include "dic/field_io.hpp"
+
+namespace ctdic {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+double PeakMemoryBytes() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) * 1024.0;
+}
+
+// Checks that the two scans can be compared point by point.
+void RequireComparable(const CorrelateSettings& args, const PairNames& names, const dic::Volume& ref,
+                       const dic::Volume& def) {
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(ref.spacing_mm[a] - def.spacing_mm[a]) > 1e-6 * ref.spacing_mm[a]) {
+      throw UsageError("scans have different voxel spacing: " + names.reference + " is " +
+                       FormatTriple(ref.spacing_mm) + " mm, " + names.deformed + " is " + FormatTriple(def.spacing_mm) +
+                       " mm (pass --spacing if one of them is wrong)");
+    }
+  }
+  if (ref.dims() == def.dims()) return;
+  const int reach = args.options.subset / 2 + 2;
+  const int64_t n[3] = {def.nx(), def.ny(), def.nz()};
+  bool inside = args.options.roi.has_value();
+  for (int a = 0; a < 3 && inside; ++a) {
+    inside = args.options.roi->lo[a] - reach >= 0 && args.options.roi->hi[a] + reach <= n[a] - 1;
+  }
+  if (!inside) {
+    throw UsageError("scans have different dimensions: " + names.reference + " is " + dic::ToString(ref.dims()) +
+                     ", " + names.deformed + " is " + dic::ToString(def.dims()) +
+                     "; give a --roi whose subsets lie inside both");
+  }
+}
+
+nlohmann::json Summary(const CorrelateSettings& args, const PairNames& names, const dic::Volume& ref,
+                       const dic::DisplacementField& field, const dic::CorrelationSummary& s, double write_seconds) {
+  const dic::CorrelationOptions& o = args.options;
+  nlohmann::json j;
+  j["inputs"] = {{"reference", names.reference},
+                 {"deformed", names.deformed},
+                 {"mask", args.mask.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.mask)},
+                 {"dims", {ref.nx(), ref.ny(), ref.nz()}},
+                 {"spacing_mm", ref.spacing_mm}};
+  nlohmann::json settings = {{"subset", o.subset},
+                             {"step", o.step},
+                             {"search", o.search_radius},
+                             {"smooth_sigma_voxels", o.smoothing},
+                             {"box_motion", args.box_motion},
+                             {"max_iterations", o.max_iterations},
+                             {"convergence_voxels", o.convergence},
+                             {"min_zncc", o.min_zncc},
+                             {"propagation_zncc", o.propagation_zncc},
+                             {"min_specimen_fraction", o.min_specimen_fraction},
+                             {"max_predicted_error_voxels", o.max_predicted_error},
+                             {"strain_window", args.exports.strain.window},
+                             {"threads", s.threads}};
+  if (o.roi) settings["roi"] = {{o.roi->lo[0], o.roi->hi[0]}, {o.roi->lo[1], o.roi->hi[1]}, {o.roi->lo[2], o.roi->hi[2]}};
+  j["settings"] = settings;
+  j["grid"] = {{"origin", field.origin}, {"step", field.step}, {"points", field.grid}};
+  nlohmann::json counts;
+  for (int k = 0; k < dic::kPointStatusCount; ++k) {
+    counts[dic::ToString(static_cast<dic::PointStatus>(k))] = s.status_counts[static_cast<std::size_t>(k)];
+  }
+  j["status_counts"] = counts;
+  j["rigid_offset"] = {{"source", s.rigid_offset_source},
+                       {"voxels", s.rigid_offset},
+                       {"mm",
+                        {s.rigid_offset[0] * ref.spacing_mm[0], s.rigid_offset[1] * ref.spacing_mm[1],
+                         s.rigid_offset[2] * ref.spacing_mm[2]}}};
+  j["grey_levels"] = {{"specimen_threshold", s.specimen_threshold},
+                      {"noise_sigma", s.noise_sigma},
+                      {"min_subset_stddev", s.min_subset_stddev}};
+  j["search"] = {{"seeds", s.seeds},
+                 {"fft_searches", s.fft_searches},
+                 {"multiresolution_searches", s.multiresolution_searches},
+                 {"mean_iterations", s.mean_iterations}};
+  nlohmann::json timing = {{"load", names.load_seconds}};
+  for (const auto& [stage, seconds] : s.stage_seconds) timing[stage] = seconds;
+  timing["write"] = write_seconds;
+  timing["correlation_total"] = s.total_seconds;
+  j["timing_seconds"] = timing;
+  j["points_per_second"] = s.total_seconds > 0 ? static_cast<double>(field.points.size()) / s.total_seconds : 0.0;
+  j["peak_memory_bytes"] = PeakMemoryBytes();
+  return j;
+}
+
+}  // namespace
+
+bool HoldsResults(const std::string& dir) {
+  std::error_code ec;
+  return fs::exists(fs::path(dir) / "points.csv", ec) || fs::exists(fs::path(dir) / "summary.json", ec);
+}
+
+void RequireOutputFolder(const std::string& output, bool force) {
+  std::error_code ec;
+  if (fs::exists(output, ec) && !fs::is_directory(output, ec)) throw UsageError(output + ": exists and is not a folder");
+  if (HoldsResults(output) && !force) throw UsageError(output + ": already holds results; pass --force to replace them");
+}
+
+void PrepareSettings(CorrelateSettings* args) {
+  if (!args->roi.empty()) {
+    dic::GridRegion region;
+    if (!dic::ParseGridRegion(args->roi, &region)) {
+      throw UsageError("--roi: expected X0:X1,Y0:Y1,Z0:Z1 with X0 <= X1 (voxels), got '" + args->roi + "'");
+    }
+    args->options.roi = region;
+  }
+  if (args->box_motion != "auto" && args->box_motion != "off") {
+    throw UsageError("--box-motion: '" + args->box_motion + "' is not one of auto, off");
+  }
+  args->options.estimate_rigid_offset = args->box_motion == "auto";
+  std::string why;
+  if (!args->options.IsValid(&why)) throw UsageError(why);
+  ParseExportArgs(args->export_args, &args->exports);
+}
+
+dic::Volume LoadScan(const std::string& path, const std::string& label, const CorrelateSettings& settings) {
+  ProgressBar bar("loading " + label);
+  return dic::LoadVolume(path, MakeLoadOptions(settings.spacing, &bar));
+}
+
+void LoadMask(const dic::Volume& reference, CorrelateSettings* args) {
+  if (args->mask.empty()) return;
+  args->mask_volume = dic::LoadVolume(args->mask);
+  if (args->mask_volume.dims() != reference.dims()) {
+    throw UsageError("--mask: " + args->mask + " is " + dic::ToString(args->mask_volume.dims()) +
+                     ", the reference is " + dic::ToString(reference.dims()));
+  }
+  args->options.mask = &args->mask_volume;
+}
+
+dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume& def, const PairNames& names,
+                                      CorrelateSettings& args, const std::string& output) {
+  RequireComparable(args, names, ref, def);
+  if (args.options.roi) {
+    const int64_t n[3] = {ref.nx(), ref.ny(), ref.nz()};
+    for (int a = 0; a < 3; ++a) {
+      if (args.options.roi->lo[a] < 0 || args.options.roi->hi[a] > n[a] - 1) {
+        throw UsageError("--roi: " + args.roi + " lies outside the scan (x 0:" + std::to_string(n[0] - 1) + ", y 0:" +
+                         std::to_string(n[1] - 1) + ", z 0:" + std::to_string(n[2] - 1) + ")");
+      }
+    }
+  }
+  dic::CorrelationSummary summary;
+  dic::DisplacementField field;
+  {
+    ProgressBar bar("correlating");
+    field = dic::Correlate(ref, def, args.options, &summary, [&bar](int64_t done, int64_t total) {
+      bar.Update(total > 0 ? static_cast<double>(done) / static_cast<double>(total) : 1.0);
+    });
+  }
+
+  // Results go to a temporary folder beside OUT, renamed into place when complete.
+  const auto t1 = std::chrono::steady_clock::now();
+  std::error_code ec;
+  const fs::path out(output);
+  const fs::path parent = out.has_parent_path() ? out.parent_path() : fs::path(".");
+  const fs::path temp = parent / ("." + out.filename().string() + ".tmp-" + std::to_string(getpid()));
+  fs::remove_all(temp, ec);
+  fs::create_directories(temp, ec);
+  if (ec) throw UsageError(output + ": cannot create the output folder: " + ec.message());
+  try {
+    dic::WritePointsCsv(field, ref.spacing_mm, (temp / "points.csv").string());
+    WriteExports(field, ref.spacing_mm, ref.dims(), args.exports, temp.string());
+    const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    std::ofstream json(temp / "summary.json");
+    json << Summary(args, names, ref, field, summary, write_seconds).dump(2) << "\n";
+    if (!json) throw UsageError(output + ": writing summary.json failed");
+    json.close();
+    fs::remove_all(out, ec);
+    fs::rename(temp, out, ec);
+    if (ec) throw UsageError(output + ": cannot move the results into place: " + ec.message());
+  } catch (...) {
+    fs::remove_all(temp, ec);
+    throw;
+  }
+
+  const auto& c = summary.status_counts;
+  const int64_t computed = static_cast<int64_t>(field.points.size()) -
+                           c[static_cast<int>(dic::PointStatus::kOutOfBounds)] -
+                           c[static_cast<int>(dic::PointStatus::kOutsideSpecimen)];
+  if (computed > 0 && c[static_cast<int>(dic::PointStatus::kLowTexture)] == computed) {
+    std::fprintf(stderr, "ct-dic: warning: every point inside the specimen is low texture: the scan has no usable "
+                         "grey-level texture\n");
+  }
+  std::fprintf(stderr, "correlated %zu points in %.2f s (%.0f points/s, %d threads): %ld converged",
+               field.points.size(), summary.total_seconds,
+               summary.total_seconds > 0 ? static_cast<double>(field.points.size()) / summary.total_seconds : 0.0,
+               summary.threads, static_cast<long>(c[0]));
+  for (int k = 1; k < dic::kPointStatusCount; ++k) {
+    if (c[static_cast<std::size_t>(k)] > 0) {
+      std::fprintf(stderr, ", %ld %s", static_cast<long>(c[static_cast<std::size_t>(k)]),
+                   dic::ToString(static_cast<dic::PointStatus>(k)));
+    }
+  }
+  std::fprintf(stderr, "; rigid offset %.1f, %.1f, %.1f voxels (%s) -> %s\n", summary.rigid_offset[0],
+               summary.rigid_offset[1], summary.rigid_offset[2], summary.rigid_offset_source.c_str(), output.c_str());
+  return summary;
+}
+
+void AddCorrelateOptions(CLI::App* cmd, CorrelateSettings* args) {
+  cmd->add_option("--subset", args->options.subset, "subset size, voxels (odd, 5..101)")->capture_default_str();
+  cmd->add_option("--step", args->options.step, "grid step, voxels (1..1000)")->capture_default_str();
+  cmd->add_option("--roi", args->roi, "point centres X0:X1,Y0:Y1,Z0:Z1 (voxels, inclusive)");
+  cmd->add_option("--search", args->options.search_radius, "FFT search radius, voxels (1..64)")
+      ->capture_default_str();
+  cmd->add_option("--box-motion", args->box_motion,
+                  "initial guess: auto (rigid offset of the scans by coarse registration) or off (zero)")
+      ->capture_default_str();
+  cmd->add_option("--smooth", args->options.smoothing,
+                  "Gaussian smoothing of both scans before correlating, sigma in voxels (0: none)")
+      ->capture_default_str();
+  AddExportOptions(cmd, &args->exports, &args->export_args);
+  cmd->add_option("--mask", args->mask, "specimen mask volume (non-zero = specimen), same size as the reference");
+  cmd->add_option("--min-zncc", args->options.min_zncc, "ZNCC below which a point is low correlation")
+      ->capture_default_str();
+  AddSpacingOption(cmd, &args->spacing);
+  cmd->add_flag("--force", args->force, "replace results already in the output folder");
+}
+
+}  // namespace ctdic

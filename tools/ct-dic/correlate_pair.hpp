@@ -1,0 +1,53 @@
+// One correlation of two loaded scans and its result folder, shared by `correlate` and `series`.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <string>
+
+#include "dic/correlation.hpp"
+#include "dic/volume.hpp"
+#include "exports.hpp"
+
+namespace ctdic {
+
+// The correlation settings of the command line (everything but the scans and the output).
+struct CorrelateSettings {
+  std::string roi;
+  std::string mask;
+  std::string spacing;
+  std::string box_motion = "auto";
+  dic::CorrelationOptions options;
+  ExportOptions exports;
+  ExportArgs export_args;
+  bool force = false;
+  dic::Volume mask_volume;  // loaded by LoadMask
+};
+
+// Adds --subset, --step, --roi, --search, --box-motion, --smooth, the export options, --mask,
+// --min-zncc, --spacing and --force.
+void AddCorrelateOptions(CLI::App* command, CorrelateSettings* settings);
+// Parses and checks the settings (UsageError naming the option).
+void PrepareSettings(CorrelateSettings* settings);
+// Loads --mask (if any) and checks it against the reference's size.
+void LoadMask(const dic::Volume& reference, CorrelateSettings* settings);
+
+// Throws UsageError if `output` is a file, or holds results and --force was not given.
+void RequireOutputFolder(const std::string& output, bool force);
+bool HoldsResults(const std::string& dir);
+
+// Loads a scan with the settings' spacing, with a progress bar.
+dic::Volume LoadScan(const std::string& path, const std::string& label, const CorrelateSettings& settings);
+
+struct PairNames {
+  std::string reference;  // paths, for messages and summary.json
+  std::string deformed;
+  double load_seconds = 0.0;
+};
+
+// Correlates the pair and writes `output` (points.csv, strain.csv, field.vti, maps/, summary.json)
+// through a temporary folder renamed at the end; prints the final line. Returns the summary.
+dic::CorrelationSummary CorrelatePair(const dic::Volume& reference, const dic::Volume& deformed, const PairNames& names,
+                                      CorrelateSettings& settings, const std::string& output);
+
+}  // namespace ctdic
