@@ -9,6 +9,7 @@ add_library(ctdic_dic
   src/fft_search.cpp
   src/icgn.cpp
   src/rigid_offset.cpp
+  src/grey_levels.cpp
   src/correlation.cpp
   src/field_io.cpp
   src/gaussian.cpp

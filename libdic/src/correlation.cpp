@@ -15,13 +15,17 @@
 #include "detail/bspline.hpp"
 #include "detail/fft_search.hpp"
 #include "detail/gaussian.hpp"
+#include "detail/grey_levels.hpp"
 #include "detail/icgn.hpp"
 #include "detail/rigid_offset.hpp"
 
 namespace dic {
 namespace {
 
+using detail::EstimateNoise;
 using detail::FftSearch;
+using detail::Percentile;
+using detail::SpecimenThreshold;
 using detail::ReferenceSubset;
 using detail::Refinement;
 using detail::ShapeParameters;
@@ -35,106 +39,6 @@ const char* kStatusNames[kPointStatusCount] = {"converged",    "max_iterations",
 
 using Clock = std::chrono::steady_clock;
 double SecondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-
-// Otsu's threshold from a histogram over [lo, hi].
-double OtsuThreshold(const std::vector<int64_t>& histogram, double lo, double hi) {
-  const auto bins = static_cast<int>(histogram.size());
-  double total = 0.0;
-  double weighted = 0.0;
-  for (int b = 0; b < bins; ++b) {
-    total += static_cast<double>(histogram[static_cast<std::size_t>(b)]);
-    weighted += b * static_cast<double>(histogram[static_cast<std::size_t>(b)]);
-  }
-  double w0 = 0.0;
-  double sum0 = 0.0;
-  double best = -1.0;
-  int best_bin = bins / 2;
-  for (int b = 0; b < bins - 1; ++b) {
-    w0 += static_cast<double>(histogram[static_cast<std::size_t>(b)]);
-    sum0 += b * static_cast<double>(histogram[static_cast<std::size_t>(b)]);
-    const double w1 = total - w0;
-    if (w0 <= 0.0 || w1 <= 0.0) continue;
-    const double m0 = sum0 / w0;
-    const double m1 = (weighted - sum0) / w1;
-    const double between = w0 * w1 * (m0 - m1) * (m0 - m1);
-    if (between > best) {
-      best = between;
-      best_bin = b;
-    }
-  }
-  return lo + (hi - lo) * (best_bin + 1) / bins;
-}
-
-// Standard deviation of the scan's noise, from the residual of a voxel against the mean of its 6
-// neighbours, r = f - mean6 (var r = 7/6 sigma^2 for white noise), sampled on a sparse lattice. Air
-// (all 7 voxels below `air_below`) is flat but for noise, so only air is used where there is enough
-// of it; the median of |r| keeps what edges remain from inflating the estimate.
-double EstimateNoise(const VoxelReader& reader, double air_below) {
-  const Volume& v = *reader.volume;
-  // A lattice of about 2^21 samples (every `stride`-th voxel per axis), gathered per sampled slice in
-  // parallel and merged in slice order (the same for any thread count).
-  const auto stride = std::max<int64_t>(
-      2, static_cast<int64_t>(std::ceil(std::cbrt(static_cast<double>(v.voxel_count()) / (1 << 21)))));
-  const int64_t slices = v.nz() > 2 ? (v.nz() - 3) / stride + 1 : 0;
-  std::vector<std::vector<float>> air(static_cast<std::size_t>(slices));
-  std::vector<std::vector<float>> all(static_cast<std::size_t>(slices));
-#pragma omp parallel for schedule(dynamic, 4)
-  for (int64_t s = 0; s < slices; ++s) {
-    const int64_t z = 1 + stride * s;
-    for (int64_t y = 1; y + 1 < v.ny(); y += stride) {
-      for (int64_t x = 1 + (y + z) % stride; x + 1 < v.nx(); x += stride) {
-        const float n6[6] = {reader(x - 1, y, z), reader(x + 1, y, z), reader(x, y - 1, z),
-                             reader(x, y + 1, z), reader(x, y, z - 1), reader(x, y, z + 1)};
-        const float c = reader(x, y, z);
-        double mean6 = 0.0;
-        bool is_air = c < air_below;
-        for (float n : n6) {
-          mean6 += n / 6.0;
-          is_air = is_air && n < air_below;
-        }
-        const auto r = static_cast<float>(std::abs(c - mean6));
-        all[static_cast<std::size_t>(s)].push_back(r);
-        if (is_air) air[static_cast<std::size_t>(s)].push_back(r);
-      }
-    }
-  }
-  std::size_t air_count = 0;
-  for (const auto& a : air) air_count += a.size();
-  std::vector<float> residuals;
-  for (const auto& part : air_count >= 1000 ? air : all) residuals.insert(residuals.end(), part.begin(), part.end());
-  if (residuals.empty()) return 0.0;
-  auto middle = residuals.begin() + static_cast<std::ptrdiff_t>(residuals.size() / 2);
-  std::nth_element(residuals.begin(), middle, residuals.end());
-  return 1.4826 * static_cast<double>(*middle) / std::sqrt(7.0 / 6.0);
-}
-
-// Grey level above which a voxel is specimen material (any solid phase, not air): halfway between the
-// air peak (the histogram's mode below the Otsu threshold) and the Otsu threshold. With sand, tire
-// chips and air, Otsu alone splits the solids; halfway to the air peak keeps both solid phases.
-double SpecimenThreshold(const VolumeStats& stats) {
-  if (stats.histogram.empty() || !(stats.max > stats.min)) return stats.max;
-  const double otsu = OtsuThreshold(stats.histogram, stats.min, stats.max);
-  const double width = (stats.max - stats.min) / static_cast<double>(stats.histogram.size());
-  std::size_t mode = 0;
-  for (std::size_t b = 0; b < stats.histogram.size(); ++b) {
-    if (stats.min + width * static_cast<double>(b + 1) > otsu) break;
-    if (stats.histogram[b] > stats.histogram[mode]) mode = b;
-  }
-  const double air = stats.min + width * (static_cast<double>(mode) + 0.5);
-  return 0.5 * (air + otsu);
-}
-
-double Percentile(const std::vector<int64_t>& histogram, double lo, double hi, double fraction) {
-  int64_t total = 0;
-  for (int64_t c : histogram) total += c;
-  const auto target = static_cast<int64_t>(fraction * static_cast<double>(total));
-  int64_t running = 0;
-  for (std::size_t b = 0; b < histogram.size(); ++b) {
-    running += histogram[b];
-    if (running > target) return lo + (hi - lo) * (static_cast<double>(b) + 0.5) / static_cast<double>(histogram.size());
-  }
-  return hi;
-}
 
 // Per-thread state: FFT plans and buffers, the reference subset, IC-GN scratch.
 struct Workspace {

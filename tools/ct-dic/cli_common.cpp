@@ -79,6 +79,21 @@ dic::LoadOptions MakeLoadOptions(const std::string& spacing_text, ProgressBar* b
   return options;
 }
 
+dic::SaveOptions MakeSaveOptions(const std::string& type, const std::string& compression) {
+  dic::SaveOptions save;
+  if (!type.empty()) {
+    dic::SampleType t{};
+    if (!dic::SampleTypeFromString(type, &t)) {
+      throw UsageError("--type: '" + type + "' is not one of uint8, uint16, float32");
+    }
+    save.sample_type = t;
+  }
+  if (!dic::TiffCompressionFromString(compression, &save.compression)) {
+    throw UsageError("--compression: '" + compression + "' is not one of none, deflate, lzw");
+  }
+  return save;
+}
+
 double DiskBytes(const std::string& path) {
   std::error_code ec;
   if (!fs::is_directory(path, ec)) {

@@ -52,6 +52,10 @@ CLI::Option* AddSpacingOption(CLI::App* command, std::string* spacing_text);
 // LoadOptions from the --spacing text ("" means from the file) and a progress bar.
 dic::LoadOptions MakeLoadOptions(const std::string& spacing_text, ProgressBar* bar);
 
+// SaveOptions from --type ("" keeps the scan's own sample type) and --compression; UsageError naming
+// the option otherwise.
+dic::SaveOptions MakeSaveOptions(const std::string& type, const std::string& compression);
+
 // Total size on disk of a scan: a file, or the TIFF files of a slice folder.
 double DiskBytes(const std::string& path);
 // "multi-page TIFF", "TIFF slice folder", "MetaImage", ...

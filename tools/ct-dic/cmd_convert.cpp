@@ -18,17 +18,7 @@ struct ConvertArgs {
 };
 
 void RunConvert(const ConvertArgs& args) {
-  dic::SaveOptions save;
-  if (!args.type.empty()) {
-    dic::SampleType type{};
-    if (!dic::SampleTypeFromString(args.type, &type)) {
-      throw UsageError("--type: '" + args.type + "' is not one of uint8, uint16, float32");
-    }
-    save.sample_type = type;
-  }
-  if (!dic::TiffCompressionFromString(args.compression, &save.compression)) {
-    throw UsageError("--compression: '" + args.compression + "' is not one of none, deflate, lzw");
-  }
+  dic::SaveOptions save = MakeSaveOptions(args.type, args.compression);
   RefuseExistingOutput(args.output, args.force);
 
   dic::Volume volume;

@@ -27,15 +27,7 @@ void RunPhantom(PhantomArgs& args) {
   if (!args.options.IsValid(&why)) throw UsageError("phantom: " + why);
   std::array<double, 3> spacing{};
   if (!dic::ParseSpacing(args.spacing, &spacing)) throw UsageError("--spacing: expected S or SX,SY,SZ in mm");
-  dic::SaveOptions save;
-  dic::SampleType type{};
-  if (!dic::SampleTypeFromString(args.type, &type)) {
-    throw UsageError("--type: '" + args.type + "' is not one of uint8, uint16, float32");
-  }
-  save.sample_type = type;
-  if (!dic::TiffCompressionFromString(args.compression, &save.compression)) {
-    throw UsageError("--compression: '" + args.compression + "' is not one of none, deflate, lzw");
-  }
+  const dic::SaveOptions save = MakeSaveOptions(args.type, args.compression);
   RefuseExistingOutput(args.output, args.force);
 
   const std::vector<dem::PhantomGrain> grains = dem::PlaceGrains(args.options);

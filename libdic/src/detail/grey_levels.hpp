@@ -1,0 +1,29 @@
+// Grey-level statistics of a reference scan that the correlation thresholds come from.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "detail/fft_search.hpp"
+#include "dic/volume.hpp"
+
+namespace dic::detail {
+
+// Otsu's threshold from a histogram over [lo, hi].
+double OtsuThreshold(const std::vector<int64_t>& histogram, double lo, double hi);
+
+// The grey level below which `fraction` of the histogram's voxels lie (bin centres).
+double Percentile(const std::vector<int64_t>& histogram, double lo, double hi, double fraction);
+
+// Grey level above which a voxel is specimen material (any solid phase, not air): halfway between the
+// air peak (the histogram's mode below the Otsu threshold) and the Otsu threshold. With sand, tire
+// chips and air, Otsu alone splits the solids; halfway to the air peak keeps both solid phases.
+double SpecimenThreshold(const VolumeStats& stats);
+
+// Standard deviation of the scan's noise, from the residual of a voxel against the mean of its 6
+// neighbours, r = f - mean6 (var r = 7/6 sigma^2 for white noise), sampled on a sparse lattice. Air
+// (all 7 voxels below `air_below`) is flat but for noise, so only air is used where there is enough
+// of it; the median of |r| keeps what edges remain from inflating the estimate.
+double EstimateNoise(const VoxelReader& reader, double air_below);
+
+}  // namespace dic::detail
