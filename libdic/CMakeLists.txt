@@ -11,6 +11,7 @@ add_library(ctdic_dic
   src/rigid_offset.cpp
   src/grey_levels.cpp
   src/correlation.cpp
+  src/box_motion.cpp
   src/field_io.cpp
   src/gaussian.cpp
   src/strain.cpp

@@ -407,7 +407,10 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
   summary.stage_seconds.emplace_back("prefilter", SecondsSince(t));
 
   t = Clock::now();
-  if (options.initial_guess) {
+  if (options.two_box_guess) {
+    problem.rigid_offset = options.two_box_guess->below;
+    summary.rigid_offset_source = "two boxes";
+  } else if (options.initial_guess) {
     problem.rigid_offset = *options.initial_guess;
     summary.rigid_offset_source = "given";
   } else if (options.estimate_rigid_offset) {
@@ -443,10 +446,24 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
       report();
     }
   };
-  ShapeParameters rigid{};
-  rigid[0] = problem.rigid_offset[0];
-  rigid[4] = problem.rigid_offset[1];
-  rigid[8] = problem.rigid_offset[2];
+  // The start of a point without a solved neighbour: its box's motion, or the rigid offset.
+  const auto rigid_guess = [&](int64_t p) {
+    std::array<double, 3> u = problem.rigid_offset;
+    if (options.two_box_guess) {
+      const bool below = static_cast<double>(centre_of(p)[2]) < options.two_box_guess->plane_z;
+      u = below ? options.two_box_guess->below : options.two_box_guess->above;
+    }
+    ShapeParameters shape{};
+    shape[0] = u[0];
+    shape[4] = u[1];
+    shape[8] = u[2];
+    return shape;
+  };
+  const auto rigid_guesses = [&](const std::vector<int64_t>& points) {
+    std::vector<ShapeParameters> g;
+    for (int64_t p : points) g.push_back(rigid_guess(p));
+    return g;
+  };
 
   // Seeds: grid points at 1/4, 1/2 and 3/4 of the grid along each axis.
   t = Clock::now();
@@ -464,7 +481,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
   }
   std::sort(seeds.begin(), seeds.end());
   seeds.erase(std::unique(seeds.begin(), seeds.end()), seeds.end());
-  solve_all(seeds, std::vector<ShapeParameters>(seeds.size(), rigid), GuessKind::kSeed);
+  solve_all(seeds, rigid_guesses(seeds), GuessKind::kSeed);
   summary.seeds = static_cast<int64_t>(seeds.size());
   summary.stage_seconds.emplace_back("seeds", SecondsSince(t));
 
@@ -566,7 +583,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     rest_guesses.push_back(detail::MakeShape(pr.displacement, std::array<double, 9>{}));
   }
   solve_all(rest_guided, rest_guesses, GuessKind::kNeighbour);
-  solve_all(rest_alone, std::vector<ShapeParameters>(rest_alone.size(), rigid), GuessKind::kIndependent);
+  solve_all(rest_alone, rigid_guesses(rest_alone), GuessKind::kIndependent);
   summary.stage_seconds.emplace_back("propagation", SecondsSince(t));
 
   int64_t iterations = 0;

@@ -23,13 +23,15 @@ void Put(std::FILE* f, double v, const char* format) {
 
 }  // namespace
 
-void WritePointsCsv(const DisplacementField& field, const std::array<double, 3>& spacing_mm, const std::string& path) {
+void WritePointsCsv(const DisplacementField& field, const std::array<double, 3>& spacing_mm, const std::string& path,
+                    const BoxMotion* boxes) {
   detail::AtomicOutput output(path);
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(output.temp_path().c_str(), "w"), &std::fclose);
   if (!file) throw VolumeIoError(path, "cannot create the file");
   std::FILE* f = file.get();
   std::fputs("x,y,z,ux,uy,uz,zncc,iterations,status,ok,sigma_u,dudx,dudy,dudz,dvdx,dvdy,dvdz,dwdx,dwdy,dwdz,"
-             "ux_mm,uy_mm,uz_mm\n", f);
+             "ux_mm,uy_mm,uz_mm", f);
+  std::fputs(boxes ? ",rel_ux,rel_uy,rel_uz,rel_ux_mm,rel_uy_mm,rel_uz_mm,box\n" : "\n", f);
   for (const PointResult& p : field.points) {
     std::fprintf(f, "%.0f,%.0f,%.0f", p.position[0], p.position[1], p.position[2]);
     for (double u : p.displacement) {
@@ -47,6 +49,18 @@ void WritePointsCsv(const DisplacementField& field, const std::array<double, 3>&
     for (int a = 0; a < 3; ++a) {
       std::fputc(',', f);
       Put(f, p.displacement[static_cast<std::size_t>(a)] * spacing_mm[static_cast<std::size_t>(a)], "%.7f");
+    }
+    if (boxes) {
+      const std::array<double, 3> rel = RelativeDisplacement(p, *boxes);
+      for (int a = 0; a < 3; ++a) {
+        std::fputc(',', f);
+        Put(f, rel[static_cast<std::size_t>(a)], "%.6f");
+      }
+      for (int a = 0; a < 3; ++a) {
+        std::fputc(',', f);
+        Put(f, rel[static_cast<std::size_t>(a)] * spacing_mm[static_cast<std::size_t>(a)], "%.7f");
+      }
+      std::fprintf(f, ",%s", ToString(BoxOf(p, boxes->shear_plane_z)));
     }
     std::fputc('\n', f);
   }

@@ -50,8 +50,18 @@ void RequireComparable(const CorrelateSettings& args, const PairNames& names, co
   }
 }
 
+nlohmann::json RigidJson(const dic::RigidMotion& m, const std::array<double, 3>& spacing) {
+  return {{"translation_voxels", m.translation},
+          {"translation_mm", {m.translation[0] * spacing[0], m.translation[1] * spacing[1], m.translation[2] * spacing[2]}},
+          {"rotation_rad", m.rotation},
+          {"centre_voxels", m.centre},
+          {"points", m.points},
+          {"rms_residual_voxels", m.rms_residual}};
+}
+
 nlohmann::json Summary(const CorrelateSettings& args, const PairNames& names, const dic::Volume& ref,
-                       const dic::DisplacementField& field, const dic::CorrelationSummary& s, double write_seconds) {
+                       const dic::DisplacementField& field, const dic::CorrelationSummary& s,
+                       const std::optional<dic::BoxMotion>& boxes, double write_seconds) {
   const dic::CorrelationOptions& o = args.options;
   nlohmann::json j;
   j["inputs"] = {{"reference", names.reference},
@@ -85,6 +95,16 @@ nlohmann::json Summary(const CorrelateSettings& args, const PairNames& names, co
                        {"mm",
                         {s.rigid_offset[0] * ref.spacing_mm[0], s.rigid_offset[1] * ref.spacing_mm[1],
                          s.rigid_offset[2] * ref.spacing_mm[2]}}};
+  if (boxes) {
+    j["box_motion"] = {{"method", boxes->method},
+                       {"shear_plane_z_voxels", boxes->shear_plane_z},
+                       {"shear_plane_z_mm", boxes->shear_plane_z * ref.spacing_mm[2]},
+                       {"shear_plane_source", boxes->plane_source},
+                       {"lower", RigidJson(boxes->lower, ref.spacing_mm)},
+                       {"upper", RigidJson(boxes->upper, ref.spacing_mm)}};
+  } else {
+    j["box_motion"] = nullptr;
+  }
   j["grey_levels"] = {{"specimen_threshold", s.specimen_threshold},
                       {"noise_sigma", s.noise_sigma},
                       {"min_subset_stddev", s.min_subset_stddev}};
@@ -127,6 +147,7 @@ void PrepareSettings(CorrelateSettings* args) {
     throw UsageError("--box-motion: '" + args->box_motion + "' is not one of auto, off");
   }
   args->options.estimate_rigid_offset = args->box_motion == "auto";
+  args->box_options.shear_plane_z = args->shear_plane_z;
   std::string why;
   if (!args->options.IsValid(&why)) throw UsageError(why);
   ParseExportArgs(args->export_args, &args->exports);
@@ -159,6 +180,13 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
       }
     }
   }
+  // Box motion: each half's coarse motion seeds the correlation; the fitted rigid motions follow.
+  std::optional<dic::CoarseBoxMotion> coarse;
+  if (args.box_motion == "auto" && ref.dims() == def.dims()) {
+    coarse = dic::EstimateCoarseBoxMotion(ref, def, args.box_options);
+    args.options.two_box_guess =
+        dic::CorrelationOptions::TwoBoxGuess{coarse->shear_plane_z, coarse->lower, coarse->upper};
+  }
   dic::CorrelationSummary summary;
   dic::DisplacementField field;
   {
@@ -166,6 +194,11 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
     field = dic::Correlate(ref, def, args.options, &summary, [&bar](int64_t done, int64_t total) {
       bar.Update(total > 0 ? static_cast<double>(done) / static_cast<double>(total) : 1.0);
     });
+  }
+
+  std::optional<dic::BoxMotion> boxes;
+  if (coarse) {
+    boxes = dic::FitBoxMotion(field, *coarse, args.box_options.exclusion.value_or(2.0 * args.options.subset));
   }
 
   // Results go to a temporary folder beside OUT, renamed into place when complete.
@@ -178,11 +211,11 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
   fs::create_directories(temp, ec);
   if (ec) throw UsageError(output + ": cannot create the output folder: " + ec.message());
   try {
-    dic::WritePointsCsv(field, ref.spacing_mm, (temp / "points.csv").string());
+    dic::WritePointsCsv(field, ref.spacing_mm, (temp / "points.csv").string(), boxes ? &*boxes : nullptr);
     WriteExports(field, ref.spacing_mm, ref.dims(), args.exports, temp.string());
     const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
     std::ofstream json(temp / "summary.json");
-    json << Summary(args, names, ref, field, summary, write_seconds).dump(2) << "\n";
+    json << Summary(args, names, ref, field, summary, boxes, write_seconds).dump(2) << "\n";
     if (!json) throw UsageError(output + ": writing summary.json failed");
     json.close();
     fs::remove_all(out, ec);
@@ -211,8 +244,16 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
                    dic::ToString(static_cast<dic::PointStatus>(k)));
     }
   }
-  std::fprintf(stderr, "; rigid offset %.1f, %.1f, %.1f voxels (%s) -> %s\n", summary.rigid_offset[0],
-               summary.rigid_offset[1], summary.rigid_offset[2], summary.rigid_offset_source.c_str(), output.c_str());
+  if (boxes) {
+    std::fprintf(stderr, "; shear plane z = %.1f (%s); lower box %.2f, %.2f, %.2f, upper box %.2f, %.2f, %.2f voxels",
+                 boxes->shear_plane_z, boxes->plane_source.c_str(), boxes->lower.translation[0],
+                 boxes->lower.translation[1], boxes->lower.translation[2], boxes->upper.translation[0],
+                 boxes->upper.translation[1], boxes->upper.translation[2]);
+  } else {
+    std::fprintf(stderr, "; rigid offset %.1f, %.1f, %.1f voxels (%s)", summary.rigid_offset[0],
+                 summary.rigid_offset[1], summary.rigid_offset[2], summary.rigid_offset_source.c_str());
+  }
+  std::fprintf(stderr, " -> %s\n", output.c_str());
   return summary;
 }
 
@@ -223,8 +264,10 @@ void AddCorrelateOptions(CLI::App* cmd, CorrelateSettings* args) {
   cmd->add_option("--search", args->options.search_radius, "FFT search radius, voxels (1..64)")
       ->capture_default_str();
   cmd->add_option("--box-motion", args->box_motion,
-                  "initial guess: auto (rigid offset of the scans by coarse registration) or off (zero)")
+                  "auto: estimate the lower and upper boxes' rigid motion (from the soil far from the shear plane), "
+                  "start each point from its box's and report displacements relative to it; off: start from zero")
       ->capture_default_str();
+  cmd->add_option("--shear-plane", args->shear_plane_z, "z of the shear plane in voxels (default: detected)");
   cmd->add_option("--smooth", args->options.smoothing,
                   "Gaussian smoothing of both scans before correlating, sigma in voxels (0: none)")
       ->capture_default_str();

@@ -3,8 +3,10 @@
 
 #include <CLI/CLI.hpp>
 
+#include <optional>
 #include <string>
 
+#include "dic/box_motion.hpp"
 #include "dic/correlation.hpp"
 #include "dic/volume.hpp"
 #include "exports.hpp"
@@ -17,6 +19,8 @@ struct CorrelateSettings {
   std::string mask;
   std::string spacing;
   std::string box_motion = "auto";
+  std::optional<double> shear_plane_z;
+  dic::BoxMotionOptions box_options;
   dic::CorrelationOptions options;
   ExportOptions exports;
   ExportArgs export_args;

@@ -96,6 +96,14 @@ struct CorrelationOptions {
   // Initial displacement guess (voxels) for the seeds; unset: estimated by coarse FFT registration.
   std::optional<std::array<double, 3>> initial_guess;
   bool estimate_rigid_offset = true;  // when initial_guess is unset; false: start from zero
+  // Two boxes (see box_motion.hpp): seeds and isolated points below `plane_z` start from `below`, the
+  // others from `above` (voxels); overrides initial_guess and the rigid offset.
+  struct TwoBoxGuess {
+    double plane_z = 0.0;
+    std::array<double, 3> below{};
+    std::array<double, 3> above{};
+  };
+  std::optional<TwoBoxGuess> two_box_guess;
 
   bool IsValid(std::string* why) const;
 };

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "dic/box_motion.hpp"
 #include "dic/correlation.hpp"
 #include "dic/strain.hpp"
 #include "dic/volume.hpp"
@@ -19,8 +20,11 @@ namespace dic {
 //   sigma_u          predicted random error from noise and texture (voxels)
 //   dudx..dwdz       displacement gradient of the shape function
 //   ux_mm,uy_mm,uz_mm  displacement in mm (voxel spacing applied per axis)
+// and, with `boxes`: rel_ux,rel_uy,rel_uz (voxels, the motion of the point's box removed),
+// rel_ux_mm,rel_uy_mm,rel_uz_mm, box (lower, upper or none).
 // Written to a temporary name and renamed; throws VolumeIoError on failure.
-void WritePointsCsv(const DisplacementField& field, const std::array<double, 3>& spacing_mm, const std::string& path);
+void WritePointsCsv(const DisplacementField& field, const std::array<double, 3>& spacing_mm, const std::string& path,
+                    const BoxMotion* boxes = nullptr);
 
 // Reads a points.csv written by WritePointsCsv back into a field (grid, origin and step from the
 // coordinates). Throws VolumeIoError naming the file and line for anything malformed.

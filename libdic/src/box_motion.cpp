@@ -1,0 +1,164 @@
+#include "dic/box_motion.hpp"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "detail/rigid_offset.hpp"
+
+namespace dic {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+Volume CropZ(const Volume& v, int64_t z0, int64_t z1) {
+  Volume out({v.nx(), v.ny(), z1 - z0}, v.spacing_mm);
+  std::copy(v.slice(z0), v.slice(z0) + (z1 - z0) * v.nx() * v.ny(), out.data());
+  return out;
+}
+
+std::array<double, 3> Mean(const std::vector<std::array<double, 3>>& values) {
+  std::array<double, 3> m{};
+  for (const auto& v : values) {
+    for (int a = 0; a < 3; ++a) m[a] += v[a] / static_cast<double>(values.size());
+  }
+  return m;
+}
+
+}  // namespace
+
+const char* ToString(Box box) {
+  switch (box) {
+    case Box::kNone: return "none";
+    case Box::kLower: return "lower";
+    case Box::kUpper: return "upper";
+  }
+  return "none";
+}
+
+std::array<double, 3> RigidMotion::At(const std::array<double, 3>& x) const {
+  const double d[3] = {x[0] - centre[0], x[1] - centre[1], x[2] - centre[2]};
+  // t + w x d
+  return {translation[0] + rotation[1] * d[2] - rotation[2] * d[1],
+          translation[1] + rotation[2] * d[0] - rotation[0] * d[2],
+          translation[2] + rotation[0] * d[1] - rotation[1] * d[0]};
+}
+
+CoarseBoxMotion EstimateCoarseBoxMotion(const Volume& reference, const Volume& deformed,
+                                        const BoxMotionOptions& options) {
+  if (reference.dims() != deformed.dims()) throw std::invalid_argument("box motion: the scans differ in size");
+  CoarseBoxMotion out;
+  const int64_t nz = reference.nz();
+  const int slabs = std::clamp<int>(options.slabs, 2, static_cast<int>(std::max<int64_t>(2, nz / 8)));
+  const float ref_fill = static_cast<float>(ComputeStats(reference, 0).mean);
+  const float def_fill = static_cast<float>(ComputeStats(deformed, 0).mean);
+  for (int s = 0; s < slabs; ++s) {
+    const int64_t z0 = nz * s / slabs;
+    const int64_t z1 = nz * (s + 1) / slabs;
+    const std::array<double, 3> t = detail::EstimateRigidOffset(CropZ(reference, z0, z1), CropZ(deformed, z0, z1),
+                                                                ref_fill, def_fill);
+    out.slabs.emplace_back(0.5 * static_cast<double>(z0 + z1 - 1), t);
+  }
+  const int axis = options.shear_axis;
+  const double bottom = 0.5 * (out.slabs[0].second[axis] + out.slabs[1].second[axis]);
+  const double top = 0.5 * (out.slabs[slabs - 1].second[axis] + out.slabs[slabs - 2].second[axis]);
+  if (options.shear_plane_z) {
+    if (*options.shear_plane_z < 0 || *options.shear_plane_z > static_cast<double>(nz - 1)) {
+      throw std::invalid_argument("--shear-plane: z = " + std::to_string(*options.shear_plane_z) +
+                                  " lies outside the scan (0.." + std::to_string(nz - 1) + ")");
+    }
+    out.shear_plane_z = *options.shear_plane_z;
+    out.plane_source = "given";
+  } else if (std::abs(top - bottom) < 1.5) {
+    out.shear_plane_z = 0.5 * static_cast<double>(nz - 1);
+    out.plane_source = "none (no shear detected: middle of the scan)";
+  } else {
+    // Where the translation along the shear direction crosses halfway between the plateaus.
+    const double half = 0.5 * (bottom + top);
+    out.shear_plane_z = 0.5 * static_cast<double>(nz - 1);
+    for (int s = 0; s + 1 < slabs; ++s) {
+      const double a = out.slabs[s].second[axis] - half;
+      const double b = out.slabs[s + 1].second[axis] - half;
+      if ((a <= 0) != (b <= 0)) {
+        const double f = a / (a - b);
+        out.shear_plane_z = out.slabs[s].first + f * (out.slabs[s + 1].first - out.slabs[s].first);
+        break;
+      }
+    }
+    out.plane_source = "detected";
+  }
+  std::vector<std::array<double, 3>> lower;
+  std::vector<std::array<double, 3>> upper;
+  for (int s = 0; s < slabs; ++s) {
+    const int64_t z0 = nz * s / slabs;
+    const int64_t z1 = nz * (s + 1) / slabs;
+    if (static_cast<double>(z1) <= out.shear_plane_z) lower.push_back(out.slabs[s].second);
+    if (static_cast<double>(z0) > out.shear_plane_z) upper.push_back(out.slabs[s].second);
+  }
+  out.lower = lower.empty() ? out.slabs.front().second : Mean(lower);
+  out.upper = upper.empty() ? out.slabs.back().second : Mean(upper);
+  return out;
+}
+
+BoxMotion FitBoxMotion(const DisplacementField& field, const CoarseBoxMotion& coarse, double exclusion) {
+  BoxMotion out;
+  out.shear_plane_z = coarse.shear_plane_z;
+  out.plane_source = coarse.plane_source;
+  // Without a detected shear the two halves move together: one fit over every converged point.
+  const bool one_body = coarse.plane_source.rfind("none", 0) == 0;
+  for (int half = 0; half < 2; ++half) {
+    // Points farther than the exclusion from the plane; halved until a fit has enough of them.
+    std::vector<const PointResult*> used;
+    for (double keep_out = exclusion; used.size() < 4 && keep_out >= 0.0; keep_out = keep_out > 1.0 ? keep_out / 2 : -1) {
+      used.clear();
+      for (const PointResult& p : field.points) {
+        if (p.status != PointStatus::kConverged) continue;
+        const double dz = p.position[2] - coarse.shear_plane_z;
+        if (one_body || (half == 0 ? -dz : dz) > keep_out) used.push_back(&p);
+      }
+    }
+    RigidMotion& m = half == 0 ? out.lower : out.upper;
+    m.translation = half == 0 ? coarse.lower : coarse.upper;
+    if (used.size() < 4) continue;
+    for (const PointResult* p : used) {
+      for (int a = 0; a < 3; ++a) m.centre[a] += p->position[a] / static_cast<double>(used.size());
+    }
+    // u = t + w x d: for each point three rows in the six unknowns (t, w).
+    Eigen::MatrixXd a(3 * static_cast<Eigen::Index>(used.size()), 6);
+    Eigen::VectorXd b(3 * static_cast<Eigen::Index>(used.size()));
+    for (std::size_t i = 0; i < used.size(); ++i) {
+      const auto& x = used[i]->position;
+      const double d[3] = {x[0] - m.centre[0], x[1] - m.centre[1], x[2] - m.centre[2]};
+      const auto r = static_cast<Eigen::Index>(3 * i);
+      a.row(r) << 1, 0, 0, 0, d[2], -d[1];
+      a.row(r + 1) << 0, 1, 0, -d[2], 0, d[0];
+      a.row(r + 2) << 0, 0, 1, d[1], -d[0], 0;
+      for (int k = 0; k < 3; ++k) b(r + k) = used[i]->displacement[k];
+    }
+    const Eigen::VectorXd x = a.colPivHouseholderQr().solve(b);
+    for (int k = 0; k < 3; ++k) {
+      m.translation[k] = x(k);
+      m.rotation[k] = x(3 + k);
+    }
+    m.points = static_cast<int64_t>(used.size());
+    m.rms_residual = std::sqrt((a * x - b).squaredNorm() / static_cast<double>(used.size()));
+  }
+  return out;
+}
+
+Box BoxOf(const PointResult& point, double shear_plane_z) {
+  if (point.status != PointStatus::kConverged) return Box::kNone;
+  return point.position[2] < shear_plane_z ? Box::kLower : Box::kUpper;
+}
+
+std::array<double, 3> RelativeDisplacement(const PointResult& point, const BoxMotion& boxes) {
+  const Box box = BoxOf(point, boxes.shear_plane_z);
+  if (box == Box::kNone) return {kNaN, kNaN, kNaN};
+  const std::array<double, 3> rigid = (box == Box::kLower ? boxes.lower : boxes.upper).At(point.position);
+  return {point.displacement[0] - rigid[0], point.displacement[1] - rigid[1], point.displacement[2] - rigid[2]};
+}
+
+}  // namespace dic

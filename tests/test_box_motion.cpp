@@ -1,0 +1,139 @@
+// Box motion on a manufactured shear-box scene: the lower half moved and slightly rotated, the upper
+// half drifting, a shear band between them.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+
+#include "dem/phantom.hpp"
+#include "dic/box_motion.hpp"
+#include "dic/correlation.hpp"
+#include "dic/field_io.hpp"
+#include "dic/volume_io.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+constexpr double kPlane = 47.5;     // voxels
+constexpr double kBandHalf = 5.0;   // half thickness of the band (voxels)
+
+dic::RigidMotion LowerTruth() {
+  dic::RigidMotion m;
+  m.translation = {6.3, 0.2, -0.4};
+  m.rotation = {0.0, 0.0, 0.002};  // rad about z
+  m.centre = {47.5, 47.5, 47.5};
+  return m;
+}
+dic::RigidMotion UpperTruth() {
+  dic::RigidMotion m;
+  m.translation = {-0.3, 0.15, 0.05};
+  m.centre = {47.5, 47.5, 47.5};
+  return m;
+}
+
+// Lower box motion below the band, upper above, linear across it.
+std::array<double, 3> Truth(const std::array<double, 3>& x) {
+  const std::array<double, 3> lo = LowerTruth().At(x);
+  const std::array<double, 3> up = UpperTruth().At(x);
+  const double f = std::clamp((x[2] - (kPlane - kBandHalf)) / (2 * kBandHalf), 0.0, 1.0);
+  return {lo[0] + f * (up[0] - lo[0]), lo[1] + f * (up[1] - lo[1]), lo[2] + f * (up[2] - lo[2])};
+}
+
+TEST(BoxMotion, RecoversEachHalfsRigidMotionAndTheRelativeField) {
+  dem::PhantomOptions o;
+  o.dims = {112, 96, 96};
+  o.noise_sigma = 2.5;
+  o.seed = 17;
+  const auto grains = dem::PlaceGrains(o);
+  const dic::Volume ref = dem::RenderPhantom(grains, o, nullptr, 0);
+  dic::Volume def = dem::RenderPhantom(grains, o, Truth, 1);
+  for (int64_t i = 0; i < def.voxel_count(); ++i) def.data()[i] = 0.9f * def.data()[i] + 6.0f;  // brightness drift
+
+  dic::BoxMotionOptions box_options;
+  const dic::CoarseBoxMotion coarse = dic::EstimateCoarseBoxMotion(ref, def, box_options);
+  EXPECT_EQ(coarse.plane_source, "detected");
+  EXPECT_NEAR(coarse.shear_plane_z, kPlane, 8.0);
+
+  dic::CorrelationOptions options;
+  options.step = 8;
+  options.two_box_guess = dic::CorrelationOptions::TwoBoxGuess{coarse.shear_plane_z, coarse.lower, coarse.upper};
+  const dic::DisplacementField field = dic::Correlate(ref, def, options);
+  const dic::BoxMotion boxes = dic::FitBoxMotion(field, coarse, 2.0 * 15);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(boxes.lower.At(boxes.lower.centre)[a], LowerTruth().At(boxes.lower.centre)[a], 0.05) << a;
+    EXPECT_NEAR(boxes.upper.At(boxes.upper.centre)[a], UpperTruth().At(boxes.upper.centre)[a], 0.05) << a;
+  }
+  EXPECT_NEAR(boxes.lower.rotation[2], 0.002, 5e-4);
+  // The relative field away from the band: near zero.
+  double sum2 = 0;
+  int64_t n = 0;
+  int64_t converged = 0;
+  int64_t candidates = 0;
+  for (const auto& p : field.points) {
+    if (p.status == dic::PointStatus::kOutOfBounds || p.status == dic::PointStatus::kOutsideSpecimen) continue;
+    ++candidates;
+    if (p.status != dic::PointStatus::kConverged) continue;
+    ++converged;
+    // Away from the band: no subset (half 7) holds a grain (radius up to 12.5) whose centre is in it.
+    if (std::abs(p.position[2] - kPlane) < kBandHalf + 7 + o.radius_max) continue;
+    const std::array<double, 3> rel = dic::RelativeDisplacement(p, boxes);
+    for (double r : rel) sum2 += r * r;
+    ++n;
+
+  }
+  const double rms = std::sqrt(sum2 / static_cast<double>(n));
+  EXPECT_LT(rms, 0.1);
+  EXPECT_GT(static_cast<double>(converged) / static_cast<double>(candidates), 0.9);
+  std::printf("box motion: plane %.1f (true %.1f); lower t %.3f %.3f %.3f rot_z %.5f; upper t %.3f %.3f %.3f; "
+              "relative RMS away from the band %.4f voxel over %ld points\n",
+              coarse.shear_plane_z, kPlane, boxes.lower.translation[0], boxes.lower.translation[1],
+              boxes.lower.translation[2], boxes.lower.rotation[2], boxes.upper.translation[0],
+              boxes.upper.translation[1], boxes.upper.translation[2], rms, static_cast<long>(n));
+}
+
+TEST(BoxMotion, CorrelateReportsBothBoxesAndRelativeDisplacements) {
+  ctdic_test::TempDir tmp;
+  dem::PhantomOptions o;
+  o.dims = {96, 80, 96};
+  o.noise_sigma = 2.5;
+  o.seed = 23;
+  const auto grains = dem::PlaceGrains(o);
+  dic::SaveOptions save;
+  save.sample_type = dic::SampleType::kUInt8;
+  dic::SaveVolume(dem::RenderPhantom(grains, o, nullptr, 0), tmp.file("a.tif"), save);
+  dic::SaveVolume(dem::RenderPhantom(grains, o, Truth, 1), tmp.file("b.tif"), save);
+  const auto r = ctdic_test::RunCtDic("correlate '" + tmp.file("a.tif") + "' '" + tmp.file("b.tif") + "' -o '" +
+                                      tmp.file("out") + "' --step 8");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("shear plane z = "), std::string::npos) << r.err;
+  std::ifstream in(tmp.file("out/summary.json"));
+  const nlohmann::json j = nlohmann::json::parse(in);
+  const auto& box = j.at("box_motion");
+  EXPECT_EQ(box.at("shear_plane_source"), "detected");
+  const auto lower = box.at("lower").at("translation_voxels").get<std::array<double, 3>>();
+  const auto lower_centre = box.at("lower").at("centre_voxels").get<std::array<double, 3>>();
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(lower[a], LowerTruth().At(lower_centre)[a], 0.05) << a;
+  const dic::DisplacementField field = dic::ReadPointsCsv(tmp.file("out/points.csv"));
+  EXPECT_GT(field.points.size(), 100u);
+  std::ifstream csv(tmp.file("out/points.csv"));
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find(",rel_ux,rel_uy,rel_uz,rel_ux_mm,rel_uy_mm,rel_uz_mm,box"), std::string::npos);
+}
+
+TEST(BoxMotion, SaysSoWhenThereIsNoShear) {
+  dem::PhantomOptions o;
+  o.dims = {64, 64, 64};
+  const auto grains = dem::PlaceGrains(o);
+  const dic::Volume ref = dem::RenderPhantom(grains, o, nullptr, 0);
+  const dic::CoarseBoxMotion coarse = dic::EstimateCoarseBoxMotion(ref, ref, {});
+  EXPECT_NE(coarse.plane_source.find("no shear"), std::string::npos);
+  dic::BoxMotionOptions given;
+  given.shear_plane_z = 500.0;
+  EXPECT_THROW(dic::EstimateCoarseBoxMotion(ref, ref, given), std::invalid_argument);
+}
+
+}  // namespace
