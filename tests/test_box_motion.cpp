@@ -4,33 +4,36 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <vector>
 
 #include "dem/phantom.hpp"
 #include "dic/box_motion.hpp"
 #include "dic/correlation.hpp"
 #include "dic/field_io.hpp"
+#include "dic/strain.hpp"
 #include "dic/volume_io.hpp"
 #include "test_support.hpp"
 
 namespace {
 
-constexpr double kPlane = 47.5;     // voxels
-constexpr double kBandHalf = 5.0;   // half thickness of the band (voxels)
+constexpr double kPlane = 63.5;     // voxels
+constexpr double kBandHalf = 12.0;  // half thickness of the band (voxels)
 
 dic::RigidMotion LowerTruth() {
   dic::RigidMotion m;
   m.translation = {6.3, 0.2, -0.4};
   m.rotation = {0.0, 0.0, 0.002};  // rad about z
-  m.centre = {47.5, 47.5, 47.5};
+  m.centre = {55.5, 47.5, 63.5};
   return m;
 }
 dic::RigidMotion UpperTruth() {
   dic::RigidMotion m;
   m.translation = {-0.3, 0.15, 0.05};
-  m.centre = {47.5, 47.5, 47.5};
+  m.centre = {55.5, 47.5, 63.5};
   return m;
 }
 
@@ -44,7 +47,7 @@ std::array<double, 3> Truth(const std::array<double, 3>& x) {
 
 TEST(BoxMotion, RecoversEachHalfsRigidMotionAndTheRelativeField) {
   dem::PhantomOptions o;
-  o.dims = {112, 96, 96};
+  o.dims = {112, 96, 128};
   o.noise_sigma = 2.5;
   o.seed = 17;
   const auto grains = dem::PlaceGrains(o);
@@ -87,6 +90,57 @@ TEST(BoxMotion, RecoversEachHalfsRigidMotionAndTheRelativeField) {
   const double rms = std::sqrt(sum2 / static_cast<double>(n));
   EXPECT_LT(rms, 0.1);
   EXPECT_GT(static_cast<double>(converged) / static_cast<double>(candidates), 0.9);
+  // Across the band: the shear strain integrated over z is the slip, the volumetric strain the dilation
+  // (means over each horizontal layer of points, trapezoidal integration in voxels).
+  const dic::StrainField strain = dic::ComputeStrain(field, {1, 1, 1});
+  std::vector<double> gamma_profile;
+  std::vector<double> vol_profile;
+  for (int64_t k = 0; k < field.grid[2]; ++k) {
+    std::vector<double> g;
+    std::vector<double> v;
+    for (int64_t j = 0; j < field.grid[1]; ++j) {
+      for (int64_t i = 0; i < field.grid[0]; ++i) {
+        const dic::StrainPoint& sp = strain.at(i, j, k);
+        if (!sp.valid) continue;
+        g.push_back(sp.gamma_xz);
+        v.push_back(sp.volumetric);
+      }
+    }
+    ASSERT_GT(g.size(), 10u) << k;
+    double gs = 0;
+    double vs = 0;
+    for (std::size_t q = 0; q < g.size(); ++q) {
+      gs += g[q];
+      vs += v[q];
+    }
+    gamma_profile.push_back(gs / static_cast<double>(g.size()));
+    vol_profile.push_back(vs / static_cast<double>(v.size()));
+  }
+  double slip = 0;
+  double dilation = 0;
+  for (std::size_t k = 0; k + 1 < gamma_profile.size(); ++k) {
+    slip += 0.5 * (gamma_profile[k] + gamma_profile[k + 1]) * field.step;
+    dilation += 0.5 * (vol_profile[k] + vol_profile[k + 1]) * field.step;
+  }
+  const double true_slip = UpperTruth().translation[0] - LowerTruth().translation[0];      // -6.6 voxels
+  const double true_dilation = UpperTruth().translation[2] - LowerTruth().translation[2];  // +0.45 voxel
+  EXPECT_NEAR(slip / true_slip, 1.0, 0.05);
+  EXPECT_NEAR(dilation / true_dilation, 1.0, 0.15);
+  // The band centre: where the integrated shear strain reaches half the slip (the median of the
+  // shear across the layers), interpolated linearly between layers.
+  double centre = std::nan("");
+  double running = 0;
+  for (std::size_t k = 0; k + 1 < gamma_profile.size(); ++k) {
+    const double piece = 0.5 * (gamma_profile[k] + gamma_profile[k + 1]) * field.step;
+    if (std::abs(running + piece) >= 0.5 * std::abs(slip) && std::isnan(centre)) {
+      const double f = (0.5 * std::abs(slip) - std::abs(running)) / std::abs(piece);
+      centre = static_cast<double>(field.origin[2]) + (static_cast<double>(k) + f) * field.step;
+    }
+    running += piece;
+  }
+  EXPECT_NEAR(centre, kPlane, 1.0);
+  std::printf("band: slip %.3f (true %.3f) voxels, dilation %.3f (true %.3f), centre z %.2f (true %.1f)\n", slip,
+              true_slip, dilation, true_dilation, centre, kPlane);
   std::printf("box motion: plane %.1f (true %.1f); lower t %.3f %.3f %.3f rot_z %.5f; upper t %.3f %.3f %.3f; "
               "relative RMS away from the band %.4f voxel over %ld points\n",
               coarse.shear_plane_z, kPlane, boxes.lower.translation[0], boxes.lower.translation[1],
@@ -97,7 +151,7 @@ TEST(BoxMotion, RecoversEachHalfsRigidMotionAndTheRelativeField) {
 TEST(BoxMotion, CorrelateReportsBothBoxesAndRelativeDisplacements) {
   ctdic_test::TempDir tmp;
   dem::PhantomOptions o;
-  o.dims = {96, 80, 96};
+  o.dims = {96, 80, 128};
   o.noise_sigma = 2.5;
   o.seed = 23;
   const auto grains = dem::PlaceGrains(o);
