@@ -61,6 +61,7 @@ std::vector<Scan> ReadExperiment(const std::string& path, CorrelateSettings* set
     if (auto dir = (*e)["shear_direction"].value<std::string>()) {
       if (*dir != "x" && *dir != "y") throw UsageError(path + ": shear_direction must be x or y, got '" + *dir + "'");
       (*info)["shear_direction"] = *dir;
+      settings->box_options.shear_axis = *dir == "x" ? 0 : 1;
     }
     if (const toml::array* s = (*e)["spacing_mm"].as_array()) {
       if (s->size() != 3) throw UsageError(path + ": spacing_mm must hold 3 values (x, y, z in mm)");

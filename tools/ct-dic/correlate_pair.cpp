@@ -148,6 +148,10 @@ void PrepareSettings(CorrelateSettings* args) {
   }
   args->options.estimate_rigid_offset = args->box_motion == "auto";
   args->box_options.shear_plane_z = args->shear_plane_z;
+  if (args->shear_direction != "x" && args->shear_direction != "y") {
+    throw UsageError("--shear-direction: '" + args->shear_direction + "' is not one of x, y");
+  }
+  args->box_options.shear_axis = args->shear_direction == "x" ? 0 : 1;
   std::string why;
   if (!args->options.IsValid(&why)) throw UsageError(why);
   ParseExportArgs(args->export_args, &args->exports);
@@ -268,6 +272,8 @@ void AddCorrelateOptions(CLI::App* cmd, CorrelateSettings* args) {
                   "start each point from its box's and report displacements relative to it; off: start from zero")
       ->capture_default_str();
   cmd->add_option("--shear-plane", args->shear_plane_z, "z of the shear plane in voxels (default: detected)");
+  cmd->add_option("--shear-direction", args->shear_direction, "axis the lower box moves along: x or y")
+      ->capture_default_str();
   cmd->add_option("--smooth", args->options.smoothing,
                   "Gaussian smoothing of both scans before correlating, sigma in voxels (0: none)")
       ->capture_default_str();

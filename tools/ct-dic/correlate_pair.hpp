@@ -20,6 +20,7 @@ struct CorrelateSettings {
   std::string spacing;
   std::string box_motion = "auto";
   std::optional<double> shear_plane_z;
+  std::string shear_direction = "x";
   dic::BoxMotionOptions box_options;
   dic::CorrelationOptions options;
   ExportOptions exports;
