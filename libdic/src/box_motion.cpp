@@ -20,6 +20,19 @@ Volume CropZ(const Volume& v, int64_t z0, int64_t z1) {
   return out;
 }
 
+// Mean of the finite voxels of every 61st voxel: the fill value for non-finite voxels of a coarse estimate.
+float SparseMean(const Volume& v) {
+  double sum = 0.0;
+  int64_t n = 0;
+  for (int64_t i = 0; i < v.voxel_count(); i += 61) {
+    if (std::isfinite(v.data()[i])) {
+      sum += v.data()[i];
+      ++n;
+    }
+  }
+  return n > 0 ? static_cast<float>(sum / static_cast<double>(n)) : 0.0f;
+}
+
 std::array<double, 3> Mean(const std::vector<std::array<double, 3>>& values) {
   std::array<double, 3> m{};
   for (const auto& v : values) {
@@ -53,8 +66,8 @@ CoarseBoxMotion EstimateCoarseBoxMotion(const Volume& reference, const Volume& d
   CoarseBoxMotion out;
   const int64_t nz = reference.nz();
   const int slabs = std::clamp<int>(options.slabs, 2, static_cast<int>(std::max<int64_t>(2, nz / 8)));
-  const float ref_fill = static_cast<float>(ComputeStats(reference, 0).mean);
-  const float def_fill = static_cast<float>(ComputeStats(deformed, 0).mean);
+  const float ref_fill = SparseMean(reference);
+  const float def_fill = SparseMean(deformed);
   for (int s = 0; s < slabs; ++s) {
     const int64_t z0 = nz * s / slabs;
     const int64_t z1 = nz * (s + 1) / slabs;
