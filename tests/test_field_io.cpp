@@ -10,24 +10,13 @@
 namespace {
 
 dic::DisplacementField LinearField() {
-  dic::DisplacementField f;
-  f.grid = {4, 3, 2};
-  f.origin = {8, 9, 10};
-  f.step = 6;
-  for (int64_t k = 0; k < 2; ++k) {
-    for (int64_t j = 0; j < 3; ++j) {
-      for (int64_t i = 0; i < 4; ++i) {
-        dic::PointResult p;
-        p.position = {8.0 + 6 * i, 9.0 + 6 * j, 10.0 + 6 * k};
-        p.displacement = {0.01 * p.position[0], -0.5, 0.25};
-        p.gradient = {0.01, 0, 0, 0, 0, 0, 0, 0, 0};
-        p.zncc = 0.99;
-        p.iterations = 3;
-        p.predicted_error = 0.004;
-        p.status = dic::PointStatus::kConverged;
-        f.points.push_back(p);
-      }
-    }
+  dic::DisplacementField f = ctdic_test::GridField({4, 3, 2}, {8, 9, 10}, 6, [](const std::array<double, 3>& x) {
+    return std::array<double, 3>{0.01 * x[0], -0.5, 0.25};
+  });
+  for (auto& p : f.points) {
+    p.gradient = {0.01, 0, 0, 0, 0, 0, 0, 0, 0};
+    p.zncc = 0.99;
+    p.iterations = 3;
   }
   f.points[5].status = dic::PointStatus::kLowCorrelation;
   f.points[5].displacement = {NAN, NAN, NAN};

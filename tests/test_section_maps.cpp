@@ -9,27 +9,11 @@
 
 namespace {
 
-// A grid whose volumetric strain is +1 % for z above the middle and -1 % below, with a hole.
+// A grid whose volumetric strain is +1 % above z = 60 and -1 % below (u_z = 0.01 |z - 60|).
 dic::DisplacementField LayeredField() {
-  dic::DisplacementField f;
-  f.grid = {12, 3, 10};
-  f.origin = {10, 10, 10};
-  f.step = 10;
-  for (int64_t k = 0; k < 10; ++k) {
-    for (int64_t j = 0; j < 3; ++j) {
-      for (int64_t i = 0; i < 12; ++i) {
-        dic::PointResult p;
-        p.position = {10.0 + 10 * i, 10.0 + 10 * j, 10.0 + 10 * k};
-        // u_z = 0.01 (z - 60) |z - 60| / 2 / ... : piecewise-linear, dz/dz = +-0.01 on either side.
-        const double dz = p.position[2] - 60.0;
-        p.displacement = {0.0, 0.0, 0.01 * std::abs(dz)};
-        p.status = dic::PointStatus::kConverged;
-        p.zncc = 1.0;
-        f.points.push_back(p);
-      }
-    }
-  }
-  return f;
+  return ctdic_test::GridField({12, 3, 10}, {10, 10, 10}, 10, [](const std::array<double, 3>& x) {
+    return std::array<double, 3>{0.0, 0.0, 0.01 * std::abs(x[2] - 60.0)};
+  });
 }
 
 TEST(SectionMaps, DrawDilationRedCompactionBlueAndMissingDataGrey) {

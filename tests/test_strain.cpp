@@ -10,26 +10,10 @@
 
 namespace {
 
-// A converged field on a grid, u (voxels) = u(x) (voxels) for a given function.
+// A converged field on a grid starting at voxel 10 on every axis.
 template <typename U>
 dic::DisplacementField MakeField(std::array<int64_t, 3> grid, int step, U u) {
-  dic::DisplacementField f;
-  f.grid = grid;
-  f.origin = {10, 10, 10};
-  f.step = step;
-  for (int64_t k = 0; k < grid[2]; ++k) {
-    for (int64_t j = 0; j < grid[1]; ++j) {
-      for (int64_t i = 0; i < grid[0]; ++i) {
-        dic::PointResult p;
-        p.position = {10.0 + i * step, 10.0 + j * step, 10.0 + k * step};
-        p.displacement = u(p.position);
-        p.status = dic::PointStatus::kConverged;
-        p.zncc = 1.0;
-        f.points.push_back(p);
-      }
-    }
-  }
-  return f;
+  return ctdic_test::GridField(grid, {10, 10, 10}, step, u);
 }
 
 TEST(Strain, RecoversTheGradientOfAnAffineFieldWithAnisotropicSpacing) {

@@ -12,23 +12,9 @@
 namespace {
 
 dic::DisplacementField SmallField() {
-  dic::DisplacementField f;
-  f.grid = {3, 2, 2};
-  f.origin = {10, 20, 30};
-  f.step = 5;
-  for (int k = 0; k < 2; ++k) {
-    for (int j = 0; j < 2; ++j) {
-      for (int i = 0; i < 3; ++i) {
-        dic::PointResult p;
-        p.position = {10.0 + 5 * i, 20.0 + 5 * j, 30.0 + 5 * k};
-        p.displacement = {0.1 * i, -0.2, 0.01 * k};
-        p.zncc = 0.9 + 0.01 * i;
-        p.predicted_error = 0.01;
-        p.status = dic::PointStatus::kConverged;
-        f.points.push_back(p);
-      }
-    }
-  }
+  dic::DisplacementField f = ctdic_test::GridField({3, 2, 2}, {10, 20, 30}, 5, [](const std::array<double, 3>& x) {
+    return std::array<double, 3>{0.1 * (x[0] - 10) / 5, -0.2, 0.01 * (x[2] - 30) / 5};
+  });
   f.points[4].status = dic::PointStatus::kLowTexture;
   f.points[4].displacement = {NAN, NAN, NAN};
   return f;

@@ -170,6 +170,29 @@ std::vector<std::string> ListDir(const std::string& dir) {
   return names;
 }
 
+dic::DisplacementField GridField(std::array<int64_t, 3> grid, std::array<int64_t, 3> origin, int step,
+                                 const std::function<std::array<double, 3>(const std::array<double, 3>&)>& u) {
+  dic::DisplacementField f;
+  f.grid = grid;
+  f.origin = origin;
+  f.step = step;
+  for (int64_t k = 0; k < grid[2]; ++k) {
+    for (int64_t j = 0; j < grid[1]; ++j) {
+      for (int64_t i = 0; i < grid[0]; ++i) {
+        dic::PointResult p;
+        p.position = {static_cast<double>(origin[0] + step * i), static_cast<double>(origin[1] + step * j),
+                      static_cast<double>(origin[2] + step * k)};
+        p.displacement = u(p.position);
+        p.status = dic::PointStatus::kConverged;
+        p.zncc = 1.0;
+        p.predicted_error = 0.01;
+        f.points.push_back(p);
+      }
+    }
+  }
+  return f;
+}
+
 std::string RealDataDir() {
   const char* env = std::getenv("CTDIC_REAL_DATA");
   if (env != nullptr && *env != '\0') return env;

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "dic/correlation.hpp"
 #include "dic/volume.hpp"
 
 namespace ctdic_test {
@@ -66,6 +67,11 @@ CommandResult RunCtDic(const std::string& args);
 
 // Files and folders directly inside `dir`.
 std::vector<std::string> ListDir(const std::string& dir);
+
+// A grid of converged points (x fastest) at origin + step * (i, j, k), each displaced by u(position)
+// (voxels), with ZNCC 1, predicted error 0.01 and zero shape-function gradient.
+dic::DisplacementField GridField(std::array<int64_t, 3> grid, std::array<int64_t, 3> origin, int step,
+                                 const std::function<std::array<double, 3>(const std::array<double, 3>&)>& u);
 
 // Folder of the real CT data (../shared/data/real beside the checkout, or $CTDIC_REAL_DATA).
 std::string RealDataDir();
