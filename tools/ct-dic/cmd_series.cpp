@@ -194,7 +194,7 @@ void RunSeries(SeriesArgs& args) {
       const auto t0 = std::chrono::steady_clock::now();
       const dic::Volume& ref = scan(pair.ref, pair);
       const dic::Volume& def = scan(pair.def, pair);
-      if (index == 1) LoadMask(ref, &args.settings);
+      if (args.settings.options.mask == nullptr) LoadMask(ref, &args.settings);  // once, at the first pair run
       const PairNames names{scans[pair.ref].path, scans[pair.def].path,
                             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()};
       args.settings.exports.maps.title_prefix = name + ": ";
