@@ -62,6 +62,12 @@ struct Problem {
   std::atomic<int64_t> multiresolution_searches{0};
 };
 
+// No displacement and no gradient: NaN, never zeros.
+void ClearMeasurement(PointResult* r) {
+  r->displacement = {kNaN, kNaN, kNaN};
+  r->gradient.fill(kNaN);
+}
+
 bool IsGood(const Refinement& r, double zncc) { return r.status == PointStatus::kConverged && r.zncc >= zncc; }
 
 // The better of two refinements: converged before anything else, then the higher ZNCC.
@@ -113,26 +119,19 @@ class PointSolver {
       return refine(start);
     };
     const std::array<double, 3> guessed = {guess[0], guess[4], guess[8]};
-    bool done = false;
     if (kind == GuessKind::kNeighbour) {
       // Where a reliable neighbour's motion carries the subset out of the deformed scan, the material
       // is not in it: searching elsewhere could only find a false match.
-      done = refine(guess);
-      if (!done && best.status == PointStatus::kOutOfBounds && best.iterations == 1) {
-        Finish(best, o, &result);
-        return result;
-      }
-      done = done || search(ws->retry, guessed) || search(ws->full, guessed);
+      const bool good = refine(guess);
+      const bool out_of_view = !good && best.status == PointStatus::kOutOfBounds && best.iterations == 1;
+      if (!good && !out_of_view && !search(ws->retry, guessed)) search(ws->full, guessed);
     } else {
-      done = search(ws->full, guessed);
+      const bool found = search(ws->full, guessed);
       // Seeds start every wave, so a false match there would spread: unless the full-resolution match
       // is near perfect, they also search the coarse scans, and the better correlation wins.
       constexpr double kUnambiguousZncc = 0.98;
-      if (kind == GuessKind::kSeed && !(done && best.zncc >= kUnambiguousZncc)) {
-        done = SearchCoarse(centre, guessed, ws, search) || done;
-      }
+      if (kind == GuessKind::kSeed && !(found && best.zncc >= kUnambiguousZncc)) SearchCoarse(centre, guessed, ws, search);
     }
-    (void)done;
     Finish(best, o, &result);
     return result;
   }
@@ -201,8 +200,7 @@ class PointSolver {
 
   static void Invalidate(PointResult* result, PointStatus status) {
     result->status = status;
-    result->displacement = {kNaN, kNaN, kNaN};
-    result->gradient.fill(kNaN);
+    ClearMeasurement(result);
     result->zncc = kNaN;
   }
 
@@ -213,9 +211,7 @@ class PointSolver {
     if (status == PointStatus::kConverged && r.zncc < o.min_zncc) status = PointStatus::kLowCorrelation;
     result->status = status;
     if (status != PointStatus::kConverged) {
-      const double zncc = result->zncc;
-      Invalidate(result, status);
-      result->zncc = zncc;
+      ClearMeasurement(result);  // the ZNCC reached is kept: it says how far from converging it was
       return;
     }
     for (int a = 0; a < 3; ++a) {
@@ -310,19 +306,21 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
                                 ToString(raw_reference.dims()));
   }
   const Clock::time_point start = Clock::now();
+  CorrelationSummary summary;
+  summary.threads = omp_get_max_threads();
   // Optional smoothing of both scans (the specimen mask is still taken from the raw reference).
   Volume smoothed_reference;
   Volume smoothed_deformed;
   if (options.smoothing > 0.0) {
     const Clock::time_point ts = Clock::now();
-    smoothed_reference = detail::GaussianSmooth(raw_reference, options.smoothing, static_cast<float>(ComputeStats(raw_reference, 0).mean));
-    smoothed_deformed = detail::GaussianSmooth(raw_deformed, options.smoothing, static_cast<float>(ComputeStats(raw_deformed, 0).mean));
-    (void)ts;
+    smoothed_reference = detail::GaussianSmooth(raw_reference, options.smoothing,
+                                                static_cast<float>(ComputeStats(raw_reference, 0).mean));
+    smoothed_deformed = detail::GaussianSmooth(raw_deformed, options.smoothing,
+                                               static_cast<float>(ComputeStats(raw_deformed, 0).mean));
+    summary.stage_seconds.emplace_back("smooth", SecondsSince(ts));
   }
   const Volume& reference = options.smoothing > 0.0 ? smoothed_reference : raw_reference;
   const Volume& deformed = options.smoothing > 0.0 ? smoothed_deformed : raw_deformed;
-  CorrelationSummary summary;
-  summary.threads = omp_get_max_threads();
   const int h = options.subset / 2;
 
   // The grid of point centres.
@@ -383,8 +381,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     PointResult& r = field.points[static_cast<std::size_t>(p)];
     const std::array<int64_t, 3> c = centre_of(p);
     r.position = {static_cast<double>(c[0]), static_cast<double>(c[1]), static_cast<double>(c[2])};
-    r.displacement = {kNaN, kNaN, kNaN};
-    r.gradient.fill(kNaN);
+    ClearMeasurement(&r);
     r.zncc = kNaN;
     r.predicted_error = kNaN;
     bool fits = true;

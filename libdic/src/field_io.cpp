@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <cstdio>
 #include <memory>
 
@@ -131,19 +132,15 @@ double Trilinear(const std::vector<double>& values, const std::array<int64_t, 3>
 }  // namespace
 
 DisplacementField ReadPointsCsv(const std::string& path) {
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(path.c_str(), "r"), &std::fclose);
+  std::ifstream file(path);
   if (!file) throw VolumeIoError(path, "cannot open for reading");
   std::string line;
-  std::vector<std::string> header;
   DisplacementField field;
   std::size_t number = 0;
   std::vector<int> columns;
   const char* needed[] = {"x", "y", "z", "ux", "uy", "uz", "zncc", "iterations", "status", "sigma_u",
                           "dudx", "dudy", "dudz", "dvdx", "dvdy", "dvdz", "dwdx", "dwdy", "dwdz"};
-  char buffer[4096];
-  while (std::fgets(buffer, sizeof buffer, file.get()) != nullptr) {
-    line = buffer;
-    while (!line.empty() && (line.back() == '\n' || line.back() == '\r')) line.pop_back();
+  while (std::getline(file, line)) {
     ++number;
     const std::vector<std::string> cells = SplitCsv(line);
     if (number == 1) {
@@ -154,7 +151,7 @@ DisplacementField ReadPointsCsv(const std::string& path) {
       }
       continue;
     }
-    if (line.empty()) continue;
+    if (line.empty() || line == "\r") continue;
     const auto cell = [&](int k) -> const std::string& {
       const int c = columns[static_cast<std::size_t>(k)];
       if (c >= static_cast<int>(cells.size())) {

@@ -257,14 +257,15 @@ std::vector<std::string> WriteSectionMaps(const DisplacementField& field, const 
 
     if (m.name == "displacement") {
       // Quiver of the in-plane displacement, at most one arrow per 14 px.
-      const int every = std::max(1, 14 / std::min(cell_w, cell_hgt) + (14 % std::min(cell_w, cell_hgt) ? 1 : 0));
+      const int cell_min = std::min(cell_w, cell_hgt);
+      const int every = std::max(1, (14 + cell_min - 1) / cell_min);  // ceil(14 / cell_min)
       std::vector<double> lengths;
       for (std::size_t c = 0; c < in_plane.size(); ++c) {
         if (std::isfinite(m.values[c])) lengths.push_back(std::hypot(in_plane[c][0], in_plane[c][1]));
       }
       std::sort(lengths.begin(), lengths.end());
       const double typical = lengths.empty() ? 0.0 : lengths[lengths.size() * 95 / 100];
-      const double arrow_px = 0.75 * every * std::min(cell_w, cell_hgt);
+      const double arrow_px = 0.75 * every * cell_min;
       const double px_per_mm_arrow = typical > 0 ? arrow_px / typical : 0.0;
       for (int64_t v = 0; v < nv; v += every) {
         for (int64_t h = 0; h < nh; h += every) {

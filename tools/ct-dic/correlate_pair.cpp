@@ -173,7 +173,7 @@ void LoadMask(const dic::Volume& reference, CorrelateSettings* args) {
 }
 
 dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume& def, const PairNames& names,
-                                      CorrelateSettings& args, const std::string& output) {
+                                      const CorrelateSettings& args, const std::string& output) {
   RequireComparable(args, names, ref, def);
   if (args.options.roi) {
     const int64_t n[3] = {ref.nx(), ref.ny(), ref.nz()};
@@ -185,17 +185,18 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
     }
   }
   // Box motion: each half's coarse motion seeds the correlation; the fitted rigid motions follow.
+  // This pair's options: the box guess must not carry over to the next pair of a series.
+  dic::CorrelationOptions options = args.options;
   std::optional<dic::CoarseBoxMotion> coarse;
   if (args.box_motion == "auto" && ref.dims() == def.dims()) {
     coarse = dic::EstimateCoarseBoxMotion(ref, def, args.box_options);
-    args.options.two_box_guess =
-        dic::CorrelationOptions::TwoBoxGuess{coarse->shear_plane_z, coarse->lower, coarse->upper};
+    options.two_box_guess = dic::CorrelationOptions::TwoBoxGuess{coarse->shear_plane_z, coarse->lower, coarse->upper};
   }
   dic::CorrelationSummary summary;
   dic::DisplacementField field;
   {
     ProgressBar bar("correlating");
-    field = dic::Correlate(ref, def, args.options, &summary, [&bar](int64_t done, int64_t total) {
+    field = dic::Correlate(ref, def, options, &summary, [&bar](int64_t done, int64_t total) {
       bar.Update(total > 0 ? static_cast<double>(done) / static_cast<double>(total) : 1.0);
     });
   }

@@ -53,6 +53,6 @@ struct PairNames {
 // Correlates the pair and writes `output` (points.csv, strain.csv, field.vti, maps/, summary.json)
 // through a temporary folder renamed at the end; prints the final line. Returns the summary.
 dic::CorrelationSummary CorrelatePair(const dic::Volume& reference, const dic::Volume& deformed, const PairNames& names,
-                                      CorrelateSettings& settings, const std::string& output);
+                                      const CorrelateSettings& settings, const std::string& output);
 
 }  // namespace ctdic

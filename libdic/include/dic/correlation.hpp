@@ -140,7 +140,8 @@ struct CorrelationSummary {
   int64_t fft_searches = 0;
   int64_t multiresolution_searches = 0;
   double mean_iterations = 0.0;
-  // Seconds per stage: "prefilter", "mask", "rigid_offset", "seeds", "propagation".
+  // Seconds per stage: "smooth" (with smoothing), "mask", "prefilter", "rigid_offset", "seeds",
+  // "propagation".
   std::vector<std::pair<std::string, double>> stage_seconds;
   double total_seconds = 0.0;
   int threads = 1;
