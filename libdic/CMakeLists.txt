@@ -12,6 +12,7 @@ add_library(ctdic_dic
   src/grey_levels.cpp
   src/correlation.cpp
   src/box_motion.cpp
+  src/box_walls.cpp
   src/field_io.cpp
   src/gaussian.cpp
   src/strain.cpp

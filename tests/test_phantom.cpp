@@ -115,6 +115,53 @@ TEST(Phantom, NoiseHasTheRequestedStandardDeviation) {
   EXPECT_NEAR(std::sqrt(sum2 / n), 4.0, 0.05);
 }
 
+TEST(Phantom, BoxWallsHaveTheirExactVolumeAndMoveWithTheirHalf) {
+  dem::PhantomOptions o = PlainOptions({64, 56, 40});
+  o.box.enabled = true;
+  o.box.margin = 6;
+  o.box.thickness = 5;
+  o.box.gap = 3;
+  const auto wall_share = [&o](const dic::Volume& v) {
+    double sum = 0;
+    for (int64_t i = 0; i < v.voxel_count(); ++i) sum += (v.data()[i] - o.grey_air) / (o.box.grey - o.grey_air);
+    return sum;
+  };
+  const dic::Volume still = dem::RenderPhantom({}, o);  // walls only
+  const double frame = (64.0 - 12) * (56.0 - 12) - (64.0 - 22) * (56.0 - 22);
+  EXPECT_NEAR(wall_share(still) / (frame * (40.0 - 3)), 1.0, 2e-3);
+  // The lower half moved by 2.5 voxels along x: the same volume, and its right wall 2.5 voxels on.
+  dem::PhantomScene scene;
+  scene.lower_box.translation = {2.5, 0, 0};
+  const dic::Volume moved = dem::RenderPhantom({}, o, scene, 0);
+  EXPECT_NEAR(wall_share(moved) / wall_share(still), 1.0, 1e-4);
+  const auto edge = [&o](const dic::Volume& v, int64_t z) {  // x where the right wall's outer face falls to half
+    for (int64_t x = v.nx() - 1; x > 0; --x) {
+      const double a = v(x, 28, z) - o.grey_air;
+      const double b = v(x - 1, 28, z) - o.grey_air;
+      const double half = 0.5 * (o.box.grey - o.grey_air);
+      if (a < half && b >= half) return static_cast<double>(x - 1) + (b - half) / (b - a);
+    }
+    return -1.0;
+  };
+  EXPECT_NEAR(edge(moved, 5) - edge(still, 5), 2.5, 0.01);   // lower half
+  EXPECT_NEAR(edge(moved, 35) - edge(still, 35), 0.0, 1e-6);  // upper half
+  EXPECT_NEAR(edge(still, 5), 64 - 0.5 - 6, 0.01);
+}
+
+TEST(Phantom, RotationMatrixIsARotation) {
+  const auto r = dem::RotationMatrix({0.0, 0.0, 1.5707963267948966});  // 90 degrees about z: x -> y
+  EXPECT_NEAR(r[0], 0.0, 1e-12);
+  EXPECT_NEAR(r[3], 1.0, 1e-12);
+  const auto q = dem::RotationMatrix({0.3, -0.2, 0.5});
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      double dot = 0;
+      for (int k = 0; k < 3; ++k) dot += q[3 * k + i] * q[3 * k + j];
+      EXPECT_NEAR(dot, i == j ? 1.0 : 0.0, 1e-12);
+    }
+  }
+}
+
 TEST(PhantomOptions, RejectsImpossibleSettings) {
   dem::PhantomOptions o;
   std::string why;

@@ -39,6 +39,22 @@ TEST(SectionMaps, DrawDilationRedCompactionBlueAndMissingDataGrey) {
   EXPECT_EQ(disp.at<cv::Vec3b>(56 + 9 * 50 + 25, 80 + 25), cv::Vec3b(170, 170, 170));
 }
 
+TEST(SectionMaps, ReportTheColourRangesTheyUse) {
+  const dic::DisplacementField field = LayeredField();
+  const dic::StrainField strain = dic::ComputeStrain(field, {1, 1, 1});
+  dic::SectionMapOptions options;
+  auto ranges = dic::SectionMapRanges(field, strain, {1, 1, 1}, options);
+  // Volumetric strain is +-1 % (diverging: symmetric about zero); the displacement 0..0.5 voxel (mm at 1 mm),
+  // the bottom row (a tenth of the section) at 0.5.
+  EXPECT_NEAR(*ranges.at("volumetric").hi, 1.0, 1e-9);
+  EXPECT_NEAR(*ranges.at("volumetric").lo, -1.0, 1e-9);
+  EXPECT_EQ(*ranges.at("displacement").lo, 0.0);
+  EXPECT_NEAR(*ranges.at("displacement").hi, 0.5, 1e-9);
+  ASSERT_TRUE(dic::ParseMapRange("shear=:3", &options.ranges));
+  ranges = dic::SectionMapRanges(field, strain, {1, 1, 1}, options);
+  EXPECT_EQ(*ranges.at("shear").hi, 3.0);
+}
+
 TEST(SectionMaps, ParseSectionsAndRangesOrRejectThem) {
   dic::SectionSpec s;
   ASSERT_TRUE(dic::ParseSectionSpec("xz@48", &s));

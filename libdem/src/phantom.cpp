@@ -70,7 +70,40 @@ double Texture(const std::array<Wave, kWavesPerGrain>& waves, double qx, double 
   return g;
 }
 
+// A unit slab [lo, hi] convolved with a Gaussian of standard deviation sigma, at x (exact).
+double BlurredSlab(double lo, double hi, double sigma, double x) {
+  const double s2 = std::sqrt(2.0) * sigma;
+  return 0.5 * (std::erf((hi - x) / s2) - std::erf((lo - x) / s2));
+}
+
 }  // namespace
+
+std::array<double, 2> PhantomBox::CavityX(const dic::Dims& dims) const {
+  return {-0.5 + margin + thickness, static_cast<double>(dims.nx) - 0.5 - margin - thickness};
+}
+std::array<double, 2> PhantomBox::CavityY(const dic::Dims& dims) const {
+  return {-0.5 + margin + thickness, static_cast<double>(dims.ny) - 0.5 - margin - thickness};
+}
+double PhantomBox::PlaneZ(const dic::Dims& dims) const {
+  return shear_plane_z >= 0.0 ? shear_plane_z : 0.5 * static_cast<double>(dims.nz - 1);
+}
+
+std::array<double, 9> RotationMatrix(const std::array<double, 3>& w) {
+  const double theta = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+  // R = I + a [w]x + b [w]x^2, with a = sin(t)/t and b = (1 - cos(t))/t^2 (series near zero).
+  const double a = theta < 1e-6 ? 1.0 - theta * theta / 6.0 : std::sin(theta) / theta;
+  const double b = theta < 1e-6 ? 0.5 - theta * theta / 24.0 : (1.0 - std::cos(theta)) / (theta * theta);
+  const double k[9] = {0, -w[2], w[1], w[2], 0, -w[0], -w[1], w[0], 0};
+  std::array<double, 9> r{};
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      double k2 = 0.0;
+      for (int m = 0; m < 3; ++m) k2 += k[3 * i + m] * k[3 * m + j];
+      r[static_cast<std::size_t>(3 * i + j)] = (i == j ? 1.0 : 0.0) + a * k[3 * i + j] + b * k2;
+    }
+  }
+  return r;
+}
 
 bool PhantomOptions::IsValid(std::string* why) const {
   const auto fail = [why](const std::string& m) {
@@ -83,6 +116,17 @@ bool PhantomOptions::IsValid(std::string* why) const {
   if (!(blur_sigma >= 0.0) || !(noise_sigma >= 0.0)) return fail("blur and noise must be >= 0");
   if (max_grains < 0) return fail("max_grains must be >= 0");
   if (!(solid_fraction > 0.0 && solid_fraction <= 0.7)) return fail("solid_fraction must be in (0, 0.7]");
+  if (box.enabled) {
+    if (!(box.margin >= 0.0 && box.thickness > 0.0 && box.gap >= 0.0)) {
+      return fail("box walls: margin and gap must be >= 0 and the thickness > 0");
+    }
+    const auto cx = box.CavityX(dims);
+    const auto cy = box.CavityY(dims);
+    if (cx[1] - cx[0] < 2.0 * radius_max || cy[1] - cy[0] < 2.0 * radius_max) {
+      return fail("box walls: the cavity is narrower than the largest grain");
+    }
+    if (box.PlaneZ(dims) > static_cast<double>(dims.nz - 1)) return fail("box walls: the shear plane is outside the field of view");
+  }
   return true;
 }
 
@@ -90,17 +134,28 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
   const uint64_t key = SplitMix64(o.seed);
   // Centres fill the field of view extended by the largest radius on every side, so that the packing
   // is as dense at the faces as inside (grains there are cut by the field of view).
+  // With box walls, x and y span the cavity and are not periodic: centres are kept a radius from its faces.
   const double margin = o.radius_max;
-  const double lo = -0.5 - margin;
-  const double box[3] = {static_cast<double>(o.dims.nx) + 2 * margin, static_cast<double>(o.dims.ny) + 2 * margin,
-                         static_cast<double>(o.dims.nz) + 2 * margin};
+  double lo_axis[3] = {-0.5 - margin, -0.5 - margin, -0.5 - margin};
+  double box[3] = {static_cast<double>(o.dims.nx) + 2 * margin, static_cast<double>(o.dims.ny) + 2 * margin,
+                   static_cast<double>(o.dims.nz) + 2 * margin};
+  bool periodic[3] = {true, true, true};
+  if (o.box.enabled) {
+    const std::array<double, 2> cavity[2] = {o.box.CavityX(o.dims), o.box.CavityY(o.dims)};
+    for (int a = 0; a < 2; ++a) {
+      lo_axis[a] = cavity[a][0];
+      box[a] = cavity[a][1] - cavity[a][0];
+      periodic[a] = false;
+    }
+  }
   const double target = o.solid_fraction * box[0] * box[1] * box[2];
   std::vector<PhantomGrain> grains;
   double solid = 0.0;
   for (uint64_t i = 0; solid < target && static_cast<int>(grains.size()) < o.max_grains; ++i) {
     const uint64_t b = i * 8;
     PhantomGrain g;
-    g.centre = {lo + Uniform(key, b) * box[0], lo + Uniform(key, b + 1) * box[1], lo + Uniform(key, b + 2) * box[2]};
+    g.centre = {lo_axis[0] + Uniform(key, b) * box[0], lo_axis[1] + Uniform(key, b + 1) * box[1],
+                lo_axis[2] + Uniform(key, b + 2) * box[2]};
     g.radius = o.radius_min + (o.radius_max - o.radius_min) * Uniform(key, b + 3);
     g.phase = Uniform(key, b + 4) < o.tire_chip_fraction ? PhantomPhase::kTireChip : PhantomPhase::kSand;
     g.texture_seed = SplitMix64(key ^ (b + 5));
@@ -119,8 +174,8 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
   std::vector<std::vector<int>> grid(static_cast<std::size_t>(cells[0] * cells[1] * cells[2]));
   // The extended box is periodic, so the packing has no walls and is as dense everywhere.
   const auto cell_index = [&](const std::array<double, 3>& c, int a) {
-    return std::clamp<int64_t>(static_cast<int64_t>((c[static_cast<std::size_t>(a)] - lo) / cell_width[a]), 0,
-                               cells[a] - 1);
+    return std::clamp<int64_t>(static_cast<int64_t>((c[static_cast<std::size_t>(a)] - lo_axis[a]) / cell_width[a]),
+                               0, cells[a] - 1);
   };
   const auto cell_of = [&](const std::array<double, 3>& c) {
     return cell_index(c, 0) + cells[0] * (cell_index(c, 1) + cells[1] * cell_index(c, 2));
@@ -143,20 +198,27 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
     return out;
   };
   // Squared minimum-image distance from p to q, with the separation vector q - p in d.
-  const auto separation = [&box](const std::array<double, 3>& p, const std::array<double, 3>& q, double d[3]) {
+  const auto separation = [&box, &periodic](const std::array<double, 3>& p, const std::array<double, 3>& q,
+                                            double d[3]) {
     double dist2 = 0.0;
     for (int a = 0; a < 3; ++a) {
       d[a] = q[static_cast<std::size_t>(a)] - p[static_cast<std::size_t>(a)];
-      d[a] -= box[a] * std::round(d[a] / box[a]);
+      if (periodic[a]) d[a] -= box[a] * std::round(d[a] / box[a]);
       dist2 += d[a] * d[a];
     }
     return dist2;
   };
-  const auto wrap = [&](std::array<double, 3>* c) {
+  // Periodic axes wrap; the cavity's faces keep a grain's whole ball inside.
+  const auto wrap = [&](PhantomGrain* g) {
     for (int a = 0; a < 3; ++a) {
-      double v = std::fmod((*c)[static_cast<std::size_t>(a)] - lo, box[a]);
+      double& c = g->centre[static_cast<std::size_t>(a)];
+      if (!periodic[a]) {
+        c = std::clamp(c, lo_axis[a] + g->radius + 0.05, lo_axis[a] + box[a] - g->radius - 0.05);
+        continue;
+      }
+      double v = std::fmod(c - lo_axis[a], box[a]);
       if (v < 0.0) v += box[a];
-      (*c)[static_cast<std::size_t>(a)] = lo + v;
+      c = lo_axis[a] + v;
     }
   };
   double scale = 0.6;
@@ -191,7 +253,7 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
             }
       }
     }
-    for (PhantomGrain& p : grains) wrap(&p.centre);
+    for (PhantomGrain& p : grains) wrap(&p);
     if (scale >= 1.0 && worst < 0.04) break;
   }
   // Drop grains that still overlap another (first come, first kept), found through the cell grid.
@@ -226,10 +288,18 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
 
 dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const PhantomOptions& o, const GrainMotion& motion,
                           uint64_t noise_stream, const std::array<double, 9>& grain_gradient) {
+  PhantomScene scene;
+  scene.displacement = motion;
+  scene.grain_gradient = grain_gradient;
+  return RenderPhantom(grains, o, scene, noise_stream);
+}
+
+dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const PhantomOptions& o, const PhantomScene& scene,
+                          uint64_t noise_stream) {
   // Inverse of F = I + grad u: maps a position relative to the moved centre back to the grain's frame.
   std::array<double, 9> inv{};
   {
-    const auto& g = grain_gradient;
+    const auto& g = scene.grain_gradient;
     const double f[9] = {1 + g[0], g[1], g[2], g[3], 1 + g[4], g[5], g[6], g[7], 1 + g[8]};
     const double det = f[0] * (f[4] * f[8] - f[5] * f[7]) - f[1] * (f[3] * f[8] - f[5] * f[6]) +
                        f[2] * (f[3] * f[7] - f[4] * f[6]);
@@ -238,9 +308,10 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
            (f[3] * f[7] - f[4] * f[6]) / det, (f[1] * f[6] - f[0] * f[7]) / det, (f[0] * f[4] - f[1] * f[3]) / det};
   }
   double stretch = 1.0;  // bound on how much F lengthens a vector
-  for (double g : grain_gradient) stretch += std::abs(g);
+  for (double g : scene.grain_gradient) stretch += std::abs(g);
   struct Placed {
     std::array<double, 3> centre;
+    std::array<double, 9> to_grain;  // world offset from the moved centre -> the grain's own frame
     double radius;
     double mean;
     std::array<Wave, kWavesPerGrain> waves;
@@ -252,9 +323,19 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
   for (const PhantomGrain& g : grains) {
     Placed p;
     p.centre = g.centre;
-    if (motion) {
-      const std::array<double, 3> u = motion(g.centre);
+    if (scene.displacement) {
+      const std::array<double, 3> u = scene.displacement(g.centre);
       for (int a = 0; a < 3; ++a) p.centre[static_cast<std::size_t>(a)] += u[static_cast<std::size_t>(a)];
+    }
+    // Grain frame = R^T F^-1 (offset): undo the grain's rotation after the homogeneous deformation.
+    const std::array<double, 9> r = scene.rotation ? RotationMatrix(scene.rotation(g.centre))
+                                                   : std::array<double, 9>{1, 0, 0, 0, 1, 0, 0, 0, 1};
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        double v = 0.0;
+        for (int m = 0; m < 3; ++m) v += r[static_cast<std::size_t>(3 * m + i)] * inv[static_cast<std::size_t>(3 * m + j)];
+        p.to_grain[static_cast<std::size_t>(3 * i + j)] = v;
+      }
     }
     p.radius = g.radius;
     p.mean = g.phase == PhantomPhase::kSand ? o.grey_sand : o.grey_tire_chip;
@@ -282,10 +363,11 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
         for (int64_t x = x0; x <= x1; ++x) {
           const double px = static_cast<double>(x) - g.centre[0];
           if (px * px + qy * qy + qz * qz >= reach * reach) continue;
-          // Position in the grain's own (undeformed) frame.
-          const double qx = inv[0] * px + inv[1] * qy + inv[2] * qz;
-          const double ry = inv[3] * px + inv[4] * qy + inv[5] * qz;
-          const double rz = inv[6] * px + inv[7] * qy + inv[8] * qz;
+          // Position in the grain's own (undeformed, unrotated) frame.
+          const auto& m = g.to_grain;
+          const double qx = m[0] * px + m[1] * qy + m[2] * qz;
+          const double ry = m[3] * px + m[4] * qy + m[5] * qz;
+          const double rz = m[6] * px + m[7] * qy + m[8] * qz;
           const double d = std::sqrt(qx * qx + ry * ry + rz * rz);
           // The grain's share of the voxel through the point spread function: exact for the grain's
           // outline, a smooth function of the voxel's position relative to the grain.
@@ -293,6 +375,61 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
           const double grey = g.mean + Texture(g.waves, qx, ry, rz);
           volume(x, y, z) += static_cast<float>(grey * fraction);
           covered(x, y, z) += static_cast<float>(fraction);
+        }
+      }
+    }
+  }
+  if (o.box.enabled) {
+    // Each half's walls, in the half's own frame: a frame in x and y (the outer box minus the cavity),
+    // from the far end of the field of view to the gap at the shear plane.
+    const auto cx = o.box.CavityX(o.dims);
+    const auto cy = o.box.CavityY(o.dims);
+    const double t = o.box.thickness;
+    const double plane = o.box.PlaneZ(o.dims);
+    const double far = 1e6;  // walls run beyond the field of view
+    struct Half {
+      std::array<double, 9> rt;  // R^T
+      const PhantomRigid* motion;
+      double z0;
+      double z1;
+    };
+    Half halves[2] = {{{}, &scene.lower_box, -far, plane - 0.5 * o.box.gap},
+                      {{}, &scene.upper_box, plane + 0.5 * o.box.gap, far}};
+    for (Half& h : halves) {
+      const auto r = RotationMatrix(h.motion->rotation);
+      for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) h.rt[static_cast<std::size_t>(3 * i + j)] = r[static_cast<std::size_t>(3 * j + i)];
+      }
+    }
+    const double reach = 5.0 * sigma;
+#pragma omp parallel for schedule(static)
+    for (int64_t z = 0; z < nz; ++z) {
+      for (int64_t y = 0; y < ny; ++y) {
+        for (int64_t x = 0; x < nx; ++x) {
+          double wall = 0.0;
+          for (const Half& h : halves) {
+            // The voxel in the half's reference frame: c + R^T (p - c - t).
+            const auto& m = *h.motion;
+            const double d[3] = {static_cast<double>(x) - m.centre[0] - m.translation[0],
+                                 static_cast<double>(y) - m.centre[1] - m.translation[1],
+                                 static_cast<double>(z) - m.centre[2] - m.translation[2]};
+            const double bx = m.centre[0] + h.rt[0] * d[0] + h.rt[1] * d[1] + h.rt[2] * d[2];
+            const double by = m.centre[1] + h.rt[3] * d[0] + h.rt[4] * d[1] + h.rt[5] * d[2];
+            const double bz = m.centre[2] + h.rt[6] * d[0] + h.rt[7] * d[1] + h.rt[8] * d[2];
+            if (bz < h.z0 - reach || bz > h.z1 + reach) continue;
+            const bool deep_inside = bx > cx[0] + reach && bx < cx[1] - reach && by > cy[0] + reach && by < cy[1] - reach;
+            const bool far_outside =
+                bx < cx[0] - t - reach || bx > cx[1] + t + reach || by < cy[0] - t - reach || by > cy[1] + t + reach;
+            if (deep_inside || far_outside) continue;
+            const double sz = BlurredSlab(h.z0, h.z1, sigma, bz);
+            const double outer =
+                BlurredSlab(cx[0] - t, cx[1] + t, sigma, bx) * BlurredSlab(cy[0] - t, cy[1] + t, sigma, by);
+            const double cavity = BlurredSlab(cx[0], cx[1], sigma, bx) * BlurredSlab(cy[0], cy[1], sigma, by);
+            wall += sz * (outer - cavity);
+          }
+          if (wall <= 0.0) continue;
+          volume(x, y, z) += static_cast<float>(o.box.grey * wall);
+          covered(x, y, z) += static_cast<float>(wall);
         }
       }
     }

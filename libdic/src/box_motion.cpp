@@ -116,7 +116,8 @@ CoarseBoxMotion EstimateCoarseBoxMotion(const Volume& reference, const Volume& d
   return out;
 }
 
-BoxMotion FitBoxMotion(const DisplacementField& field, const CoarseBoxMotion& coarse, double exclusion) {
+BoxMotion FitBoxMotion(const DisplacementField& field, const CoarseBoxMotion& coarse, double exclusion,
+                       const std::optional<WallMotion>& walls, const std::string& walls_missing) {
   BoxMotion out;
   out.shear_plane_z = coarse.shear_plane_z;
   out.plane_source = coarse.plane_source;
@@ -158,6 +159,16 @@ BoxMotion FitBoxMotion(const DisplacementField& field, const CoarseBoxMotion& co
     }
     m.points = static_cast<int64_t>(used.size());
     m.rms_residual = std::sqrt((a * x - b).squaredNorm() / static_cast<double>(used.size()));
+  }
+  out.soil_lower = out.lower;
+  out.soil_upper = out.upper;
+  if (walls) {
+    out.walls = walls;
+    out.lower = walls->lower;
+    out.upper = walls->upper;
+    out.method = "box walls (masked rigid registration)";
+  } else {
+    out.method = "soil far from the shear plane (" + walls_missing + ")";
   }
   return out;
 }

@@ -225,23 +225,30 @@ class PointSolver {
   Problem* problem_;
 };
 
-// Share of the subset's voxels that belong to the specimen.
-double SpecimenFraction(const Volume& reference, const Volume* mask, double threshold, const std::array<int64_t, 3>& c,
-                        int size) {
+// Share of the subset's voxels that belong to the specimen; 0 when more than 5 % of them lie in the
+// excluded columns (a subset that holds a box wall moves partly with the wall).
+double SpecimenFraction(const Volume& reference, const Volume* mask, const std::vector<uint8_t>* excluded,
+                        double threshold, const std::array<int64_t, 3>& c, int size) {
   const int h = size / 2;
   int64_t inside = 0;
   int64_t total = 0;
+  int64_t walls = 0;
   for (int64_t z = std::max<int64_t>(0, c[2] - h); z <= std::min(reference.nz() - 1, c[2] + h); ++z) {
     for (int64_t y = std::max<int64_t>(0, c[1] - h); y <= std::min(reference.ny() - 1, c[1] + h); ++y) {
       for (int64_t x = std::max<int64_t>(0, c[0] - h); x <= std::min(reference.nx() - 1, c[0] + h); ++x) {
         ++total;
         const float v = reference(x, y, z);
         if (!std::isfinite(v)) continue;
+        if (excluded && (*excluded)[static_cast<std::size_t>(x + reference.nx() * y)]) {
+          ++walls;
+          continue;
+        }
         inside += mask ? ((*mask)(x, y, z) != 0.0f) : (v > threshold);
       }
     }
   }
-  return total > 0 ? static_cast<double>(inside) / static_cast<double>(total) : 0.0;
+  if (total == 0 || walls * 20 > total) return 0.0;
+  return static_cast<double>(inside) / static_cast<double>(total);
 }
 
 }  // namespace
@@ -301,6 +308,11 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument(why);
   if (raw_reference.empty() || raw_deformed.empty()) throw std::invalid_argument("empty volume");
+  if (options.excluded_columns &&
+      static_cast<int64_t>(options.excluded_columns->size()) != raw_reference.nx() * raw_reference.ny()) {
+    throw std::invalid_argument("excluded columns: " + std::to_string(options.excluded_columns->size()) +
+                                " given for a scan of " + std::to_string(raw_reference.nx() * raw_reference.ny()));
+  }
   if (options.mask && options.mask->dims() != raw_reference.dims()) {
     throw std::invalid_argument("mask is " + ToString(options.mask->dims()) + ", the reference scan is " +
                                 ToString(raw_reference.dims()));
@@ -373,7 +385,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
 
   // A scan without grey-level contrast has no air to tell the specimen from: all of it is specimen,
   // and its points are judged on texture alone.
-  const bool tell_specimen = options.mask != nullptr || range > 10.0 * problem.min_stddev;
+  const bool tell_specimen = options.mask != nullptr || options.excluded_columns != nullptr || range > 10.0 * problem.min_stddev;
   // Points the reference rules out before any correlation.
   std::vector<char> candidate(static_cast<std::size_t>(total), 0);
 #pragma omp parallel for schedule(dynamic, 16)
@@ -389,7 +401,8 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     if (!fits) {
       r.status = PointStatus::kOutOfBounds;
     } else if (tell_specimen &&
-               SpecimenFraction(raw_reference, options.mask, summary.specimen_threshold, c, options.subset) <
+               SpecimenFraction(raw_reference, options.mask, options.excluded_columns, summary.specimen_threshold, c,
+                                options.subset) <
                    options.min_specimen_fraction) {
       r.status = PointStatus::kOutsideSpecimen;
     } else {

@@ -83,7 +83,120 @@ std::array<int, 3> PlaneAxes(SectionPlane plane) {
   return {0, 2, 1};
 }
 
+// The section's values: the four maps, the in-plane displacement (mm) and the grid row drawn.
+struct Section {
+  std::array<int, 3> axes;
+  int64_t nh = 0;
+  int64_t nv = 0;
+  double section_voxel = 0.0;
+  std::vector<Map> maps;
+  std::vector<std::array<double, 2>> in_plane;
+};
+
+Section CollectSection(const DisplacementField& field, const StrainField& strain,
+                       const std::array<double, 3>& spacing_mm, const SectionMapOptions& options) {
+  if (strain.points.size() != field.points.size()) throw std::invalid_argument("strain and displacement grids differ");
+  const std::array<int, 3> axes = PlaneAxes(options.section.plane);
+  const int ha = axes[0];
+  const int va = axes[1];
+  const int na = axes[2];
+  const int64_t nh = field.grid[ha];
+  const int64_t nv = field.grid[va];
+  // The grid row of the section.
+  int64_t fixed = field.grid[na] / 2;
+  if (options.section.at_voxel) {
+    const double g = (*options.section.at_voxel - static_cast<double>(field.origin[na])) / field.step;
+    fixed = static_cast<int64_t>(std::lround(g));
+    if (fixed < 0 || fixed >= field.grid[na]) {
+      throw std::invalid_argument(std::string("--section: ") + "xyz"[na] + " = " + Format(*options.section.at_voxel) +
+                                  " voxels lies outside the grid (" + std::to_string(field.origin[na]) + ".." +
+                                  std::to_string(field.origin[na] + (field.grid[na] - 1) * field.step) + ")");
+    }
+  }
+  const auto index = [&](int64_t h, int64_t v) {
+    int64_t ijk[3];
+    ijk[ha] = h;
+    ijk[va] = v;
+    ijk[na] = fixed;
+    return static_cast<std::size_t>(ijk[0] + field.grid[0] * (ijk[1] + field.grid[1] * ijk[2]));
+  };
+  const double section_voxel = static_cast<double>(field.origin[na] + fixed * field.step);
+
+  std::vector<Map> maps(4);
+  maps[0] = {"displacement", "Displacement magnitude", "mm", 1.0, false, {}};
+  maps[1] = {"shear", "Maximum shear strain", "%", 100.0, false, {}};
+  maps[2] = {"volumetric", "Volumetric strain (+ dilation)", "%", 100.0, true, {}};
+  maps[3] = {"gamma_xz", "Shear strain gamma_xz", "%", 100.0, true, {}};
+  std::vector<std::array<double, 2>> in_plane(static_cast<std::size_t>(nh * nv));
+  for (Map& m : maps) m.values.assign(static_cast<std::size_t>(nh * nv), std::nan(""));
+  for (int64_t v = 0; v < nv; ++v) {
+    for (int64_t h = 0; h < nh; ++h) {
+      const std::size_t p = index(h, v);
+      const std::size_t c = static_cast<std::size_t>(h + nh * v);
+      const PointResult& r = field.points[p];
+      if (r.status == PointStatus::kConverged) {
+        double mm2 = 0.0;
+        for (int a = 0; a < 3; ++a) mm2 += std::pow(r.displacement[a] * spacing_mm[a], 2);
+        maps[0].values[c] = std::sqrt(mm2);
+        in_plane[c] = {r.displacement[ha] * spacing_mm[ha], r.displacement[va] * spacing_mm[va]};
+      }
+      const StrainPoint& s = strain.points[p];
+      if (s.valid) {
+        maps[1].values[c] = s.max_shear;
+        maps[2].values[c] = s.volumetric;
+        maps[3].values[c] = s.gamma_xz;
+      }
+    }
+  }
+
+  Section out;
+  out.axes = axes;
+  out.nh = nh;
+  out.nv = nv;
+  out.section_voxel = section_voxel;
+  out.maps = std::move(maps);
+  out.in_plane = std::move(in_plane);
+  return out;
+}
+
+// Colour range of a map: given, or the 2nd-98th percentile of the section's valid values.
+std::array<double, 2> RangeOf(const Map& m, const SectionMapOptions& options) {
+  std::vector<double> valid;
+  for (double x : m.values) {
+    if (std::isfinite(x)) valid.push_back(x * m.scale);
+  }
+  std::sort(valid.begin(), valid.end());
+  double lo = valid.empty() ? 0.0 : valid[valid.size() * 2 / 100];
+  double hi = valid.empty() ? 1.0 : valid[std::min(valid.size() - 1, valid.size() * 98 / 100)];
+  if (m.diverging) {
+    const double a = std::max(std::abs(lo), std::abs(hi));
+    lo = -a;
+    hi = a;
+  } else if (m.name == "displacement" || m.name == "shear") {
+    lo = std::min(lo, 0.0);
+  }
+  const auto given = options.ranges.find(m.name);
+  if (given != options.ranges.end()) {
+    if (given->second.lo) lo = *given->second.lo;
+    if (given->second.hi) hi = *given->second.hi;
+  }
+  if (!(hi > lo)) hi = lo + (std::abs(lo) > 0 ? 1e-3 * std::abs(lo) : 1e-6);
+  return {lo, hi};
+}
+
 }  // namespace
+
+std::map<std::string, MapRange> SectionMapRanges(const DisplacementField& field, const StrainField& strain,
+                                                 const std::array<double, 3>& spacing_mm,
+                                                 const SectionMapOptions& options) {
+  std::map<std::string, MapRange> out;
+  for (const Map& m : CollectSection(field, strain, spacing_mm, options).maps) {
+    const std::array<double, 2> r = RangeOf(m, options);
+    out[m.name] = MapRange{r[0], r[1]};
+  }
+  return out;
+}
+
 
 const char* ToString(SectionPlane plane) {
   switch (plane) {
@@ -148,59 +261,15 @@ bool ParseMapRange(const std::string& text, std::map<std::string, MapRange>* ran
 std::vector<std::string> WriteSectionMaps(const DisplacementField& field, const StrainField& strain,
                                           const std::array<double, 3>& spacing_mm, const SectionMapOptions& options,
                                           const std::string& directory, const std::string& prefix) {
-  if (strain.points.size() != field.points.size()) throw std::invalid_argument("strain and displacement grids differ");
-  const std::array<int, 3> axes = PlaneAxes(options.section.plane);
-  const int ha = axes[0];
-  const int va = axes[1];
-  const int na = axes[2];
-  const int64_t nh = field.grid[ha];
-  const int64_t nv = field.grid[va];
-  // The grid row of the section.
-  int64_t fixed = field.grid[na] / 2;
-  if (options.section.at_voxel) {
-    const double g = (*options.section.at_voxel - static_cast<double>(field.origin[na])) / field.step;
-    fixed = static_cast<int64_t>(std::lround(g));
-    if (fixed < 0 || fixed >= field.grid[na]) {
-      throw std::invalid_argument(std::string("--section: ") + "xyz"[na] + " = " + Format(*options.section.at_voxel) +
-                                  " voxels lies outside the grid (" + std::to_string(field.origin[na]) + ".." +
-                                  std::to_string(field.origin[na] + (field.grid[na] - 1) * field.step) + ")");
-    }
-  }
-  const auto index = [&](int64_t h, int64_t v) {
-    int64_t ijk[3];
-    ijk[ha] = h;
-    ijk[va] = v;
-    ijk[na] = fixed;
-    return static_cast<std::size_t>(ijk[0] + field.grid[0] * (ijk[1] + field.grid[1] * ijk[2]));
-  };
-  const double section_voxel = static_cast<double>(field.origin[na] + fixed * field.step);
-
-  std::vector<Map> maps(4);
-  maps[0] = {"displacement", "Displacement magnitude", "mm", 1.0, false, {}};
-  maps[1] = {"shear", "Maximum shear strain", "%", 100.0, false, {}};
-  maps[2] = {"volumetric", "Volumetric strain (+ dilation)", "%", 100.0, true, {}};
-  maps[3] = {"gamma_xz", "Shear strain gamma_xz", "%", 100.0, true, {}};
-  std::vector<std::array<double, 2>> in_plane(static_cast<std::size_t>(nh * nv));
-  for (Map& m : maps) m.values.assign(static_cast<std::size_t>(nh * nv), std::nan(""));
-  for (int64_t v = 0; v < nv; ++v) {
-    for (int64_t h = 0; h < nh; ++h) {
-      const std::size_t p = index(h, v);
-      const std::size_t c = static_cast<std::size_t>(h + nh * v);
-      const PointResult& r = field.points[p];
-      if (r.status == PointStatus::kConverged) {
-        double mm2 = 0.0;
-        for (int a = 0; a < 3; ++a) mm2 += std::pow(r.displacement[a] * spacing_mm[a], 2);
-        maps[0].values[c] = std::sqrt(mm2);
-        in_plane[c] = {r.displacement[ha] * spacing_mm[ha], r.displacement[va] * spacing_mm[va]};
-      }
-      const StrainPoint& s = strain.points[p];
-      if (s.valid) {
-        maps[1].values[c] = s.max_shear;
-        maps[2].values[c] = s.volumetric;
-        maps[3].values[c] = s.gamma_xz;
-      }
-    }
-  }
+  const Section section = CollectSection(field, strain, spacing_mm, options);
+  const int ha = section.axes[0];
+  const int va = section.axes[1];
+  const int na = section.axes[2];
+  const int64_t nh = section.nh;
+  const int64_t nv = section.nv;
+  const double section_voxel = section.section_voxel;
+  const std::vector<Map>& maps = section.maps;
+  const std::vector<std::array<double, 2>>& in_plane = section.in_plane;
 
   // Geometry of the plot: cells keep the physical aspect ratio.
   const double cell_h_mm = field.step * spacing_mm[ha];
@@ -220,27 +289,9 @@ std::vector<std::string> WriteSectionMaps(const DisplacementField& field, const 
 
   std::vector<std::string> written;
   for (const Map& m : maps) {
-    // Colour range: given, or the 2nd-98th percentile of the section's valid values.
-    std::vector<double> valid;
-    for (double x : m.values) {
-      if (std::isfinite(x)) valid.push_back(x * m.scale);
-    }
-    std::sort(valid.begin(), valid.end());
-    double lo = valid.empty() ? 0.0 : valid[valid.size() * 2 / 100];
-    double hi = valid.empty() ? 1.0 : valid[std::min(valid.size() - 1, valid.size() * 98 / 100)];
-    if (m.diverging) {
-      const double a = std::max(std::abs(lo), std::abs(hi));
-      lo = -a;
-      hi = a;
-    } else if (m.name == "displacement" || m.name == "shear") {
-      lo = std::min(lo, 0.0);
-    }
-    const auto given = options.ranges.find(m.name);
-    if (given != options.ranges.end()) {
-      if (given->second.lo) lo = *given->second.lo;
-      if (given->second.hi) hi = *given->second.hi;
-    }
-    if (!(hi > lo)) hi = lo + (std::abs(lo) > 0 ? 1e-3 * std::abs(lo) : 1e-6);
+    const std::array<double, 2> range = RangeOf(m, options);
+    const double lo = range[0];
+    const double hi = range[1];
     const std::vector<Rgb>& palette = m.diverging ? kBlueRed : kViridis;
 
     cv::Mat img(top + plot_h + bottom, left + plot_w + right, CV_8UC3, kWhite);

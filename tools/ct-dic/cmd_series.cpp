@@ -14,6 +14,9 @@
 
 #include "cli_common.hpp"
 #include "correlate_pair.hpp"
+#include "dic/field_io.hpp"
+#include "dic/section_maps.hpp"
+#include "dic/strain.hpp"
 
 namespace ctdic {
 namespace {
@@ -91,6 +94,48 @@ std::vector<Scan> ReadExperiment(const std::string& path, CorrelateSettings* set
     out.push_back(scan);
   }
   return out;
+}
+
+// Redraws each increment's maps into OUT/overview/<pair>/ with one colour range per map across all
+// increments (the union of their own ranges; ranges the user gave stay), so that the rows of the
+// overview compare at a glance. Returns the folders drawn into, by row.
+std::vector<std::pair<std::string, std::string>> DrawSharedMaps(
+    const std::vector<std::pair<std::string, std::string>>& rows, const ExportOptions& exports, const fs::path& out) {
+  struct Loaded {
+    dic::DisplacementField field;
+    dic::StrainField strain;
+    std::array<double, 3> spacing;
+  };
+  std::vector<Loaded> loaded;
+  std::map<std::string, dic::MapRange> shared;
+  for (const auto& row : rows) {
+    Loaded l;
+    std::ifstream in(fs::path(row.second) / "summary.json");
+    const nlohmann::json summary = nlohmann::json::parse(in);
+    l.spacing = summary.at("inputs").at("spacing_mm").get<std::array<double, 3>>();
+    l.field = dic::ReadPointsCsv((fs::path(row.second) / "points.csv").string());
+    l.strain = dic::ComputeStrain(l.field, l.spacing, exports.strain);
+    for (const auto& [name, r] : dic::SectionMapRanges(l.field, l.strain, l.spacing, exports.maps)) {
+      dic::MapRange& s = shared[name];
+      s.lo = s.lo ? std::min(*s.lo, *r.lo) : *r.lo;
+      s.hi = s.hi ? std::max(*s.hi, *r.hi) : *r.hi;
+    }
+    loaded.push_back(std::move(l));
+  }
+  dic::SectionMapOptions maps = exports.maps;
+  maps.ranges = shared;
+  std::vector<std::pair<std::string, std::string>> drawn;
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const std::string name = fs::path(rows[k].second).filename().string();
+    const fs::path folder = out / "overview" / name;
+    std::error_code ec;
+    fs::create_directories(folder / "maps", ec);
+    if (ec) throw UsageError(folder.string() + ": cannot create the folder: " + ec.message());
+    maps.title_prefix = name + ": ";
+    dic::WriteSectionMaps(loaded[k].field, loaded[k].strain, loaded[k].spacing, maps, (folder / "maps").string());
+    drawn.emplace_back(rows[k].first, folder.string());
+  }
+  return drawn;
 }
 
 // The overview figure: one row per increment, columns displacement, shear and volumetric strain.
@@ -232,7 +277,8 @@ void RunSeries(SeriesArgs& args) {
     }
     rows.emplace_back(label, pair.folder);
   }
-  WriteOverview(rows, (fs::path(args.output) / "overview.png").string());
+  WriteOverview(DrawSharedMaps(rows, args.settings.exports, args.output),
+                (fs::path(args.output) / "overview.png").string());
   nlohmann::json series = info;
   series["scans"] = nlohmann::json::array();
   for (const Scan& s : scans) {
@@ -256,7 +302,7 @@ Command AddSeries(CLI::App& app) {
   cmd->add_option("scans", args->scans, "scans in order (A, B, C, ...), or use --experiment");
   cmd->add_option("--experiment", args->experiment,
                   "experiment file (TOML): [[scan]] name, path, shear_displacement_mm; [experiment] spacing_mm");
-  cmd->add_option("-o,--output", args->output, "output folder (increments/, cumulative/, overview.png, series.json)")
+  cmd->add_option("-o,--output", args->output, "output folder (increments/, cumulative/, overview.png with its maps in overview/, series.json)")
       ->required();
   AddCorrelateOptions(cmd, &args->settings);
   return {cmd, [args] { RunSeries(*args); }};

@@ -101,7 +101,22 @@ nlohmann::json Summary(const CorrelateSettings& args, const PairNames& names, co
                        {"shear_plane_z_mm", boxes->shear_plane_z * ref.spacing_mm[2]},
                        {"shear_plane_source", boxes->plane_source},
                        {"lower", RigidJson(boxes->lower, ref.spacing_mm)},
-                       {"upper", RigidJson(boxes->upper, ref.spacing_mm)}};
+                       {"upper", RigidJson(boxes->upper, ref.spacing_mm)},
+                       {"soil_fit",
+                        {{"lower", RigidJson(boxes->soil_lower, ref.spacing_mm)},
+                         {"upper", RigidJson(boxes->soil_upper, ref.spacing_mm)}}}};
+    if (boxes->walls) {
+      // For the walls, `points` counts wall voxels and the residual is in grey levels.
+      j["box_motion"]["walls"] = {{"lower_zncc", boxes->walls->lower_correlation},
+                                  {"upper_zncc", boxes->walls->upper_correlation},
+                                  {"lower_voxels", boxes->walls->lower.points},
+                                  {"upper_voxels", boxes->walls->upper.points},
+                                  {"lower_rms_grey", boxes->walls->lower.rms_residual},
+                                  {"upper_rms_grey", boxes->walls->upper.rms_residual},
+                                  {"note", boxes->walls->note}};
+    } else {
+      j["box_motion"]["walls"] = nullptr;
+    }
   } else {
     j["box_motion"] = nullptr;
   }
@@ -188,9 +203,20 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
   // This pair's options: the box guess must not carry over to the next pair of a series.
   dic::CorrelationOptions options = args.options;
   std::optional<dic::CoarseBoxMotion> coarse;
+  std::optional<dic::WallMotion> walls;
+  std::string walls_missing;
   if (args.box_motion == "auto" && ref.dims() == def.dims()) {
     coarse = dic::EstimateCoarseBoxMotion(ref, def, args.box_options);
-    options.two_box_guess = dic::CorrelationOptions::TwoBoxGuess{coarse->shear_plane_z, coarse->lower, coarse->upper};
+    walls = dic::RegisterBoxWalls(ref, def, *coarse, &walls_missing);
+    // The gap between the walls is the apparatus's shear plane, unless one was given.
+    if (walls && walls->gap_z && !args.box_options.shear_plane_z) {
+      coarse->shear_plane_z = *walls->gap_z;
+      coarse->plane_source = "gap between the box walls";
+    }
+    const std::array<double, 3> lower = walls ? walls->lower.translation : coarse->lower;
+    const std::array<double, 3> upper = walls ? walls->upper.translation : coarse->upper;
+    options.two_box_guess = dic::CorrelationOptions::TwoBoxGuess{coarse->shear_plane_z, lower, upper};
+    if (walls) options.excluded_columns = &walls->wall_columns;  // wall voxels move with the box, not the soil
   }
   dic::CorrelationSummary summary;
   dic::DisplacementField field;
@@ -203,7 +229,8 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
 
   std::optional<dic::BoxMotion> boxes;
   if (coarse) {
-    boxes = dic::FitBoxMotion(field, *coarse, args.box_options.exclusion.value_or(2.0 * args.options.subset));
+    boxes = dic::FitBoxMotion(field, *coarse, args.box_options.exclusion.value_or(2.0 * args.options.subset), walls,
+                              walls_missing);
   }
 
   // Results go to a temporary folder beside OUT, renamed into place when complete.
@@ -250,10 +277,11 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
     }
   }
   if (boxes) {
-    std::fprintf(stderr, "; shear plane z = %.1f (%s); lower box %.2f, %.2f, %.2f, upper box %.2f, %.2f, %.2f voxels",
+    std::fprintf(stderr,
+                 "; shear plane z = %.1f (%s); lower box %.2f, %.2f, %.2f, upper box %.2f, %.2f, %.2f voxels, from the %s",
                  boxes->shear_plane_z, boxes->plane_source.c_str(), boxes->lower.translation[0],
                  boxes->lower.translation[1], boxes->lower.translation[2], boxes->upper.translation[0],
-                 boxes->upper.translation[1], boxes->upper.translation[2]);
+                 boxes->upper.translation[1], boxes->upper.translation[2], boxes->method.c_str());
   } else {
     std::fprintf(stderr, "; rigid offset %.1f, %.1f, %.1f voxels (%s)", summary.rigid_offset[0],
                  summary.rigid_offset[1], summary.rigid_offset[2], summary.rigid_offset_source.c_str());
@@ -269,7 +297,8 @@ void AddCorrelateOptions(CLI::App* cmd, CorrelateSettings* args) {
   cmd->add_option("--search", args->options.search_radius, "FFT search radius, voxels (1..64)")
       ->capture_default_str();
   cmd->add_option("--box-motion", args->box_motion,
-                  "auto: estimate the lower and upper boxes' rigid motion (from the soil far from the shear plane), "
+                  "auto: estimate the lower and upper boxes' rigid motion (by registering their walls; from the soil far from "
+                  "the shear plane when no walls are in the scan), "
                   "start each point from its box's and report displacements relative to it; off: start from zero")
       ->capture_default_str();
   cmd->add_option("--shear-plane", args->shear_plane_z, "z of the shear plane in voxels (default: detected)");

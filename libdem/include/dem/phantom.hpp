@@ -16,6 +16,12 @@
 // exactly the moved, sampled image (no resampling, no supersampling staircase). Gaussian noise follows.
 // All random numbers come from a counter-based hash (splitmix64) of the seed, so a phantom is the
 // same on every machine and for every thread count.
+//
+// Optionally the grains sit in a direct shear box: the aluminium walls of a lower and an upper half,
+// a rectangular frame in x and y with a gap at the shear plane, each half moved rigidly on its own.
+// A wall is an axis-aligned slab in its box's frame, and the blurred slab is exact in closed form
+// (a product of erf differences, the Gaussian being isotropic), so moved walls are exact too. Grains
+// may also rotate: the texture is fixed to the grain, so it turns with it.
 #pragma once
 
 #include <array>
@@ -36,6 +42,21 @@ struct PhantomGrain {
   uint64_t texture_seed = 0;
 };
 
+// The aluminium walls of a two-half shear box (all lengths in voxels).
+struct PhantomBox {
+  bool enabled = false;
+  double margin = 8.0;     // air between each x and y face of the field of view and the wall's outer face
+  double thickness = 6.0;  // wall thickness
+  double gap = 2.0;        // air between the halves, centred on the shear plane
+  double shear_plane_z = -1.0;  // negative: the middle of the field of view
+  double grey = 125.0;     // aluminium: between air and sand
+
+  // The cavity the soil fills: [lo, hi] on x and y (voxel coordinates of the faces).
+  std::array<double, 2> CavityX(const dic::Dims& dims) const;
+  std::array<double, 2> CavityY(const dic::Dims& dims) const;
+  double PlaneZ(const dic::Dims& dims) const;
+};
+
 struct PhantomOptions {
   dic::Dims dims{96, 96, 96};
   double radius_min = 7.5;        // voxels (grain diameters 15-25 voxels)
@@ -50,6 +71,7 @@ struct PhantomOptions {
   double blur_sigma = 0.7;          // voxels, Gaussian point spread function (besides the voxel's 1/12)
   double noise_sigma = 3.0;         // grey levels (1.5% of a 0-200 range)
   uint64_t seed = 1;
+  PhantomBox box;  // walls: off by default (grains fill the whole field of view)
 
   bool IsValid(std::string* why) const;
 };
@@ -59,6 +81,8 @@ struct PhantomOptions {
 // while the radii grow back to full size (the idea of radius expansion in DEM packing). Grains that
 // still overlap at the end are dropped. Centres fill the field of view and a margin of one radius_max
 // around it, so grains are cut by its faces as in a real scan and the packing is as dense there.
+// With box walls the centres stay inside the cavity in x and y (grains touch no wall); flat walls
+// lower the density the rearrangement reaches: 0.5 packs, 0.55 leaves many overlaps that are dropped.
 std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& options);
 
 // Displacement (voxels) of the grain whose reference centre is `centre`.
@@ -71,5 +95,30 @@ using GrainMotion = std::function<std::array<double, 3>(const std::array<double,
 dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const PhantomOptions& options,
                           const GrainMotion& motion = nullptr, uint64_t noise_stream = 0,
                           const std::array<double, 9>& grain_gradient = {});
+
+// A small rigid motion: x -> x + t + R(w)(x - c) - (x - c), R(w) the rotation by the vector w (rad).
+struct PhantomRigid {
+  std::array<double, 3> translation{};
+  std::array<double, 3> rotation{};  // rotation vector (rad)
+  std::array<double, 3> centre{};
+};
+
+// Rotation vector (rad) of the grain whose reference centre is `centre`.
+using GrainRotation = std::function<std::array<double, 3>(const std::array<double, 3>& centre)>;
+
+struct PhantomScene {
+  GrainMotion displacement;            // null: grains stay
+  GrainRotation rotation;              // null: grains do not turn
+  std::array<double, 9> grain_gradient{};
+  PhantomRigid lower_box;              // motion of the lower half's walls (used when options.box.enabled)
+  PhantomRigid upper_box;
+};
+
+// The general form: grains moved, turned and deformed, box walls moved with their halves.
+dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const PhantomOptions& options,
+                          const PhantomScene& scene, uint64_t noise_stream);
+
+// Row-major rotation matrix of the rotation vector w (Rodrigues).
+std::array<double, 9> RotationMatrix(const std::array<double, 3>& w);
 
 }  // namespace dem

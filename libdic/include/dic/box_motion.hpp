@@ -1,14 +1,21 @@
 // Rigid motion of the two halves of a direct shear box between two scans.
 //
 // The lower box moves along the shear direction, the upper box is fixed, and the whole apparatus may
-// drift on the scanner table. This module estimates each half's rigid motion from the soil far from
-// the shear plane (the fallback of the box-motion design when the aluminium walls are not used):
+// drift on the scanner table. Each half's rigid motion is found in three steps:
 //  1. coarse: the scans are cut into horizontal slabs and each slab's translation is found by phase
 //     correlation; the shear plane is where the translation along the shear direction crosses halfway
 //     between the bottom and top plateaus (or is given);
-//  2. the DVC then starts each point from the coarse motion of its half;
-//  3. fine: each half's translation t and small rotation w (radians about x, y, z) are the least-squares
-//     fit u(x) = t + w x (x - c) to the converged points farther than `exclusion` from the plane.
+//  2. the box walls: in the reference scan, each half's walls are the columns (x, y) whose grey level
+//     hardly changes along z over the half (vertical plates) while standing clearly above air; the
+//     walls' voxels and a rim around them (their edges, including the ends at the gap between the
+//     halves) are registered onto the deformed scan by a masked rigid registration (Gauss-Newton on
+//     u(x) = t + w x (x - c) with a gain and offset for brightness drift, coarse to fine over Gaussian-
+//     smoothed crops, cubic B-spline interpolation). Directions the walls do not fix (the z rotation of
+//     a round box, say) keep the coarse estimate and are named;
+//  3. the DVC starts each point from its half's motion; the soil far from the shear plane then gives a
+//     second estimate, the least-squares fit u(x) = t + w x (x - c) to the converged points farther than
+//     `exclusion` from the plane. It is the box motion when the walls are not in the scan, and a cross-
+//     check when they are.
 // Relative displacement, as in the reference study: u_rel(x) = u(x) - (t + w x (x - c)) of the box the
 // point lies in. The total field stays what strain is computed from.
 #pragma once
@@ -57,18 +64,40 @@ struct CoarseBoxMotion {
 CoarseBoxMotion EstimateCoarseBoxMotion(const Volume& reference, const Volume& deformed,
                                         const BoxMotionOptions& options);
 
+struct WallMotion {
+  RigidMotion lower;  // points = wall voxels registered, rms_residual = grey-level RMS after the fit
+  RigidMotion upper;
+  double lower_correlation = 0.0;  // ZNCC of the walls after registration
+  double upper_correlation = 0.0;
+  std::string note;  // directions the walls left to the coarse estimate, if any
+  std::vector<uint8_t> wall_columns;  // (x, y) columns of either half's walls and rim in the reference
+  std::optional<double> gap_z;  // centre of the gap between the halves' walls (voxels), when seen
+  double gap_width = 0.0;
+};
+
+// Step 2. Returns nothing, with the reason in `why`, when a half shows no walls (out of the field of
+// view, say) or their registration does not hold (ZNCC below 0.9).
+std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume& deformed,
+                                           const CoarseBoxMotion& coarse, std::string* why);
+
 struct BoxMotion {
   double shear_plane_z = 0.0;
   std::string plane_source;
-  std::string method = "soil far from the shear plane (box walls not used)";
-  RigidMotion lower;
+  std::string method;  // "box walls (masked rigid registration)" or "soil far from the shear plane (...)"
+  RigidMotion lower;   // the box motions used for the relative displacements
   RigidMotion upper;
+  RigidMotion soil_lower;  // the soil's rigid fit (step 3), equal to lower/upper without walls
+  RigidMotion soil_upper;
+  std::optional<WallMotion> walls;
 };
 
 // Step 3, from a correlated field. Where too few points lie beyond `exclusion` the exclusion is halved
 // until 4 do; a half with fewer than 4 converged points keeps its coarse translation. Without a
-// detected shear both boxes get one fit over all converged points.
-BoxMotion FitBoxMotion(const DisplacementField& field, const CoarseBoxMotion& coarse, double exclusion);
+// detected shear both boxes get one fit over all converged points. With `walls`, the walls' motions
+// are the box motions; otherwise the soil's, and `walls_missing` says why in `method`.
+BoxMotion FitBoxMotion(const DisplacementField& field, const CoarseBoxMotion& coarse, double exclusion,
+                       const std::optional<WallMotion>& walls = std::nullopt,
+                       const std::string& walls_missing = "box walls not used");
 
 // The box of a point (by its z against the plane); kNone unless the point converged.
 Box BoxOf(const PointResult& point, double shear_plane_z);

@@ -93,6 +93,9 @@ struct CorrelationOptions {
   // Gauss-Newton Hessian H of raw grey levels, with sigma_n estimated from the reference scan (voxels).
   double max_predicted_error = 0.05;
   const Volume* mask = nullptr;  // optional, same dimensions as the reference
+  // Optional (x, y) columns, nx * ny of them, whose voxels are never specimen: the box walls found by
+  // RegisterBoxWalls (box_motion.hpp), which move with their box, not with the soil.
+  const std::vector<uint8_t>* excluded_columns = nullptr;
   // Initial displacement guess (voxels) for the seeds; unset: estimated by coarse FFT registration.
   std::optional<std::array<double, 3>> initial_guess;
   bool estimate_rigid_offset = true;  // when initial_guess is unset; false: start from zero

@@ -53,4 +53,10 @@ std::vector<std::string> WriteSectionMaps(const DisplacementField& field, const 
                                           const std::array<double, 3>& spacing_mm, const SectionMapOptions& options,
                                           const std::string& directory, const std::string& prefix = "");
 
+// The colour ranges WriteSectionMaps would use for this field (display units: mm, %), with the
+// given ranges applied: for colour scales shared across several results (a series overview).
+std::map<std::string, MapRange> SectionMapRanges(const DisplacementField& field, const StrainField& strain,
+                                                 const std::array<double, 3>& spacing_mm,
+                                                 const SectionMapOptions& options);
+
 }  // namespace dic

@@ -1,0 +1,485 @@
+// Step 2 of the box motion: find each half's walls in the reference scan and register them rigidly
+// onto the deformed scan (see box_motion.hpp for the method).
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <vector>
+
+#include "detail/bspline.hpp"
+#include "detail/gaussian.hpp"
+#include "dic/box_motion.hpp"
+
+namespace dic {
+namespace {
+
+constexpr int64_t kBlock = 32;      // registration works on cubes of this many voxels holding wall voxels
+constexpr std::size_t kMaxBlocks = 96;  // and on at most this many of them per half (evenly chosen)
+constexpr int kDilation = 2;        // the rim around the wall columns that carries their edges
+constexpr double kMinCorrelation = 0.9;
+
+double Percentile(std::vector<double> values, double q) {
+  if (values.empty()) return std::nan("");
+  const auto k = static_cast<std::size_t>(q * static_cast<double>(values.size() - 1));
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
+  return values[k];
+}
+
+// Wall columns of the slices [z0, z1) with their rim: a (x, y) mask, empty with `why` when there are
+// none; `plates` gets the wall columns alone.
+std::vector<uint8_t> DetectWallColumns(const Volume& v, int64_t z0, int64_t z1, std::string* why,
+                                       std::vector<uint8_t>* plates) {
+  const int64_t columns = v.nx() * v.ny();
+  std::vector<double> sum(static_cast<std::size_t>(columns), 0.0);
+  std::vector<double> sum2(static_cast<std::size_t>(columns), 0.0);
+  std::vector<uint8_t> finite(static_cast<std::size_t>(columns), 1);
+  for (int64_t z = z0; z < z1; ++z) {
+    const float* s = v.slice(z);
+#pragma omp parallel for schedule(static)
+    for (int64_t c = 0; c < columns; ++c) {
+      const double value = s[c];
+      if (!std::isfinite(value)) {
+        finite[static_cast<std::size_t>(c)] = 0;
+        continue;
+      }
+      sum[static_cast<std::size_t>(c)] += value;
+      sum2[static_cast<std::size_t>(c)] += value * value;
+    }
+  }
+  const double n = static_cast<double>(z1 - z0);
+  std::vector<double> mean(static_cast<std::size_t>(columns));
+  std::vector<double> std_dev(static_cast<std::size_t>(columns));
+  std::vector<double> finite_means;
+  for (int64_t c = 0; c < columns; ++c) {
+    const auto i = static_cast<std::size_t>(c);
+    mean[i] = sum[i] / n;
+    std_dev[i] = std::sqrt(std::max(0.0, sum2[i] / n - mean[i] * mean[i]));
+    if (finite[i]) finite_means.push_back(mean[i]);
+  }
+  const double air = Percentile(finite_means, 0.02);
+  const double top = Percentile(finite_means, 0.98);
+  if (!(top - air > 1e-6)) {
+    *why = "the scan is uniform";
+    return {};
+  }
+  std::vector<double> material_std;
+  std::vector<double> air_std;
+  for (int64_t c = 0; c < columns; ++c) {
+    const auto i = static_cast<std::size_t>(c);
+    if (!finite[i]) continue;
+    if (mean[i] > air + 0.25 * (top - air)) material_std.push_back(std_dev[i]);
+    if (mean[i] < air + 0.1 * (top - air)) air_std.push_back(std_dev[i]);
+  }
+  if (air_std.size() < 32) {
+    *why = "no air around the box in the field of view";
+    return {};
+  }
+  const double soil_spread = Percentile(material_std, 0.5);
+  const double noise = Percentile(air_std, 0.5);
+  std::vector<uint8_t> wall(static_cast<std::size_t>(columns), 0);
+  std::vector<uint8_t> steady(static_cast<std::size_t>(columns), 0);
+  int64_t count = 0;
+  for (int64_t c = 0; c < columns; ++c) {
+    const auto i = static_cast<std::size_t>(c);
+    // As steady along z as the air is, while the soil varies; a wall is steady and brighter than air.
+    steady[i] = finite[i] && std_dev[i] < 0.35 * soil_spread && std_dev[i] < 3.0 * noise + 1e-6;
+    if (steady[i] && mean[i] > air + 0.25 * (top - air)) {
+      wall[i] = 1;
+      ++count;
+    }
+  }
+  const auto material = static_cast<int64_t>(material_std.size());
+  if (count < std::max<int64_t>(32, columns / 500) || count > material / 2) {
+    char text[160];
+    std::snprintf(text, sizeof text, "no walls found (%ld of %ld columns look like a wall plate)",
+                  static_cast<long>(count), static_cast<long>(columns));
+    *why = text;
+    return {};
+  }
+  *plates = wall;
+  // The rim: edges of the walls carry their position. Only its steady columns (air, the wall's edge)
+  // are kept: the soil against the inner face moves with the soil, not with the wall.
+  std::vector<uint8_t> mask(static_cast<std::size_t>(columns), 0);
+  for (int64_t y = 0; y < v.ny(); ++y) {
+    for (int64_t x = 0; x < v.nx(); ++x) {
+      if (!wall[static_cast<std::size_t>(x + v.nx() * y)]) continue;
+      for (int64_t dy = -kDilation; dy <= kDilation; ++dy) {
+        for (int64_t dx = -kDilation; dx <= kDilation; ++dx) {
+          const int64_t xx = x + dx;
+          const int64_t yy = y + dy;
+          if (xx < 0 || yy < 0 || xx >= v.nx() || yy >= v.ny()) continue;
+          const auto i = static_cast<std::size_t>(xx + v.nx() * yy);
+          if (steady[i]) mask[i] = 1;
+        }
+      }
+    }
+  }
+  return mask;
+}
+
+Volume Crop(const Volume& v, const std::array<int64_t, 3>& lo, const std::array<int64_t, 3>& hi) {
+  Volume out({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}, v.spacing_mm);
+  for (int64_t z = lo[2]; z < hi[2]; ++z) {
+    for (int64_t y = lo[1]; y < hi[1]; ++y) {
+      const float* src = v.slice(z) + v.nx() * y + lo[0];
+      std::copy(src, src + (hi[0] - lo[0]), &out(0, y - lo[1], z - lo[2]));
+    }
+  }
+  return out;
+}
+
+struct WallVoxel {
+  std::array<double, 3> x;  // voxel position
+  float value;              // reference grey level (smoothed at the current level)
+  std::array<float, 3> gradient;
+};
+
+struct Block {
+  std::array<int64_t, 3> lo;  // the cube [lo, hi)
+  std::array<int64_t, 3> hi;
+  std::vector<std::array<int64_t, 3>> voxels;
+  // Per level:
+  std::vector<WallVoxel> samples;
+  std::unique_ptr<detail::BSplineVolume> deformed;
+  std::array<int64_t, 3> deformed_origin{};
+};
+
+struct Sums {
+  double n = 0, r = 0, d = 0, rr = 0, dd = 0, rd = 0;
+  Eigen::Matrix<double, 6, 6> h = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+  double ee = 0;
+};
+
+const char* DirectionName(int k) {
+  static const char* names[6] = {"x translation", "y translation", "z translation",
+                                 "rotation about x", "rotation about y", "rotation about z"};
+  return names[k];
+}
+
+// Registers one half's wall voxels; returns the motion and its ZNCC, and names the directions the
+// walls do not fix in `unfixed`.
+RigidMotion RegisterHalf(const Volume& reference, const Volume& deformed, std::vector<Block>& blocks,
+                         const std::array<double, 3>& guess, double* correlation, std::string* unfixed) {
+  RigidMotion m;
+  int64_t count = 0;
+  for (const Block& b : blocks) {
+    for (const auto& v : b.voxels) {
+      for (int a = 0; a < 3; ++a) m.centre[a] += static_cast<double>(v[a]);
+    }
+    count += static_cast<int64_t>(b.voxels.size());
+  }
+  for (double& c : m.centre) c /= static_cast<double>(count);
+  double length = 0.0;  // RMS distance from the centre: the scale of the rotation unknowns
+  for (const Block& b : blocks) {
+    for (const auto& v : b.voxels) {
+      for (int a = 0; a < 3; ++a) length += std::pow(static_cast<double>(v[a]) - m.centre[a], 2) / static_cast<double>(count);
+    }
+  }
+  length = std::max(1.0, std::sqrt(length));
+  m.translation = guess;
+  m.points = count;
+
+  // Coarse to fine: the coarse guess may be off by half its downsampling factor.
+  const double largest = static_cast<double>(std::max({reference.nx(), reference.ny(), reference.nz()}));
+  std::vector<double> levels;
+  for (double s = std::clamp(largest / 256.0, 1.0, 4.0); s >= 1.0; s /= 2.0) levels.push_back(s);
+  levels.push_back(0.0);
+  const std::array<int64_t, 3> n = {reference.nx(), reference.ny(), reference.nz()};
+  for (std::size_t level = 0; level < levels.size(); ++level) {
+    const double sigma = levels[level];
+    const int64_t pad = static_cast<int64_t>(std::ceil(3.0 * sigma)) + 1;
+    const int64_t slack = pad + 5;  // room for the motion to change within the level
+#pragma omp parallel for schedule(dynamic, 1)
+    for (std::size_t i = 0; i < blocks.size(); ++i) {
+      Block& b = blocks[i];
+      std::array<int64_t, 3> lo{};
+      std::array<int64_t, 3> hi{};
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = std::max<int64_t>(0, b.lo[a] - pad);
+        hi[a] = std::min<int64_t>(n[a], b.hi[a] + pad);
+      }
+      Volume ref_crop = Crop(reference, lo, hi);
+      if (sigma > 0) ref_crop = detail::GaussianSmooth(ref_crop, sigma, 0.0f);
+      b.samples.clear();
+      for (const auto& v : b.voxels) {
+        const int64_t x = v[0] - lo[0];
+        const int64_t y = v[1] - lo[1];
+        const int64_t z = v[2] - lo[2];
+        if (x < 1 || y < 1 || z < 1 || x + 1 >= ref_crop.nx() || y + 1 >= ref_crop.ny() || z + 1 >= ref_crop.nz()) continue;
+        WallVoxel w;
+        w.x = {static_cast<double>(v[0]), static_cast<double>(v[1]), static_cast<double>(v[2])};
+        w.value = ref_crop(x, y, z);
+        w.gradient = {0.5f * (ref_crop(x + 1, y, z) - ref_crop(x - 1, y, z)),
+                      0.5f * (ref_crop(x, y + 1, z) - ref_crop(x, y - 1, z)),
+                      0.5f * (ref_crop(x, y, z + 1) - ref_crop(x, y, z - 1))};
+        if (std::isfinite(w.value) && std::isfinite(w.gradient[0] + w.gradient[1] + w.gradient[2])) b.samples.push_back(w);
+      }
+      // The deformed crop around where the block went.
+      std::array<double, 3> mid{};
+      for (int a = 0; a < 3; ++a) mid[a] = 0.5 * static_cast<double>(b.lo[a] + b.hi[a] - 1);
+      const std::array<double, 3> u = m.At(mid);
+      for (int a = 0; a < 3; ++a) {
+        const auto shift = static_cast<int64_t>(std::lround(u[a]));
+        lo[a] = std::clamp<int64_t>(b.lo[a] + shift - slack, 0, n[a]);
+        hi[a] = std::clamp<int64_t>(b.hi[a] + shift + slack, 0, n[a]);
+      }
+      b.deformed.reset();
+      if (hi[0] - lo[0] < 8 || hi[1] - lo[1] < 8 || hi[2] - lo[2] < 8) continue;
+      Volume def_crop = Crop(deformed, lo, hi);
+      if (sigma > 0) def_crop = detail::GaussianSmooth(def_crop, sigma, 0.0f);
+      b.deformed = std::make_unique<detail::BSplineVolume>(def_crop, 0.0f);
+      b.deformed_origin = lo;
+    }
+
+    for (int iteration = 0; iteration < 40; ++iteration) {
+      // Each block's sums in order, then added in block order: the same result for any thread count.
+      std::vector<Sums> partial(blocks.size());
+      std::vector<std::vector<float>> sampled(blocks.size());
+      const auto sample = [&](std::size_t i) {
+        const Block& b = blocks[i];
+        std::vector<float>& d = sampled[i];
+        d.assign(b.samples.size(), std::nanf(""));
+        if (!b.deformed) return;
+        for (std::size_t k = 0; k < b.samples.size(); ++k) {
+          const std::array<double, 3> u = m.At(b.samples[k].x);
+          const double y[3] = {b.samples[k].x[0] + u[0] - static_cast<double>(b.deformed_origin[0]),
+                               b.samples[k].x[1] + u[1] - static_cast<double>(b.deformed_origin[1]),
+                               b.samples[k].x[2] + u[2] - static_cast<double>(b.deformed_origin[2])};
+          if (b.deformed->Inside(y[0], y[1], y[2])) d[k] = b.deformed->Value(y[0], y[1], y[2]);
+        }
+      };
+#pragma omp parallel for schedule(dynamic, 1)
+      for (std::size_t i = 0; i < blocks.size(); ++i) {
+        sample(i);
+        Sums& s = partial[i];
+        for (std::size_t k = 0; k < blocks[i].samples.size(); ++k) {
+          const double d = sampled[i][k];
+          if (!std::isfinite(d)) continue;
+          const double r = blocks[i].samples[k].value;
+          s.n += 1;
+          s.r += r;
+          s.d += d;
+          s.rr += r * r;
+          s.dd += d * d;
+          s.rd += r * d;
+        }
+      }
+      Sums total;
+      for (const Sums& s : partial) {
+        total.n += s.n;
+        total.r += s.r;
+        total.d += s.d;
+        total.rr += s.rr;
+        total.dd += s.dd;
+        total.rd += s.rd;
+      }
+      if (total.n < 100) break;
+      const double var_d = total.dd / total.n - std::pow(total.d / total.n, 2);
+      const double var_r = total.rr / total.n - std::pow(total.r / total.n, 2);
+      const double cov = total.rd / total.n - (total.r / total.n) * (total.d / total.n);
+      // Brightness: R = gain D + offset.
+      const double gain = var_d > 0 ? cov / var_d : 1.0;
+      const double offset = total.r / total.n - gain * total.d / total.n;
+      *correlation = var_d > 0 && var_r > 0 ? cov / std::sqrt(var_d * var_r) : 0.0;
+      // Robust weights (Tukey's biweight, c = 4.685 robust sigmas): voxels that do not move with the
+      // wall (soil pressed against it, a grain in the gap) must not pull the fit.
+      std::vector<double> magnitudes;
+      for (std::size_t i = 0; i < blocks.size(); ++i) {
+        for (std::size_t k = 0; k < blocks[i].samples.size(); k += 7) {
+          const double d = sampled[i][k];
+          if (std::isfinite(d)) magnitudes.push_back(std::abs(gain * d + offset - blocks[i].samples[k].value));
+        }
+      }
+      const double robust_sigma = std::max(1e-6, 1.4826 * Percentile(magnitudes, 0.5));
+      const double cutoff = 4.685 * robust_sigma;
+#pragma omp parallel for schedule(dynamic, 1)
+      for (std::size_t i = 0; i < blocks.size(); ++i) {
+        Sums& s = partial[i];
+        for (std::size_t k = 0; k < blocks[i].samples.size(); ++k) {
+          const double d = sampled[i][k];
+          if (!std::isfinite(d)) continue;
+          const WallVoxel& w = blocks[i].samples[k];
+          const double e = gain * d + offset - w.value;
+          if (std::abs(e) >= cutoff) continue;
+          const double weight = std::pow(1.0 - (e / cutoff) * (e / cutoff), 2);
+          const double q[3] = {w.x[0] - m.centre[0], w.x[1] - m.centre[1], w.x[2] - m.centre[2]};
+          const double gr[3] = {w.gradient[0], w.gradient[1], w.gradient[2]};
+          // J = [grad R, (q x grad R) / length]: the rotation unknowns scaled to voxels at `length`.
+          Eigen::Matrix<double, 6, 1> j;
+          j << gr[0], gr[1], gr[2], (q[1] * gr[2] - q[2] * gr[1]) / length, (q[2] * gr[0] - q[0] * gr[2]) / length,
+              (q[0] * gr[1] - q[1] * gr[0]) / length;
+          s.h.selfadjointView<Eigen::Lower>().rankUpdate(j, weight);
+          s.g += j * (weight * e);
+          s.ee += e * e;
+        }
+      }
+      for (const Sums& s : partial) {
+        total.h += s.h;
+        total.g += s.g;
+        total.ee += s.ee;
+      }
+      const Eigen::Matrix<double, 6, 6> h = total.h.selfadjointView<Eigen::Lower>();
+      m.rms_residual = std::sqrt(total.ee / total.n);
+      // Pseudo-inverse: directions with under 1e-3 of the strongest information are left alone.
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(h);
+      const double strongest = eig.eigenvalues().maxCoeff();
+      Eigen::Matrix<double, 6, 1> step = Eigen::Matrix<double, 6, 1>::Zero();
+      unfixed->clear();
+      for (int k = 0; k < 6; ++k) {
+        const Eigen::Matrix<double, 6, 1> v = eig.eigenvectors().col(k);
+        if (eig.eigenvalues()(k) > 1e-3 * strongest) {
+          step -= v * (v.dot(total.g) / eig.eigenvalues()(k));
+        } else {
+          Eigen::Index dominant = 0;
+          v.cwiseAbs().maxCoeff(&dominant);
+          if (!unfixed->empty()) *unfixed += ", ";
+          *unfixed += DirectionName(static_cast<int>(dominant));
+        }
+      }
+      for (int a = 0; a < 3; ++a) {
+        m.translation[a] += step(a);
+        m.rotation[a] += step(3 + a) / length;
+      }
+      if (step.cwiseAbs().maxCoeff() < 1e-4) break;
+    }
+  }
+  for (Block& b : blocks) {
+    b.deformed.reset();
+    b.samples = {};
+  }
+  return m;
+}
+
+}  // namespace
+
+std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume& deformed,
+                                           const CoarseBoxMotion& coarse, std::string* why) {
+  if (reference.dims() != deformed.dims()) {
+    *why = "the scans differ in size";
+    return std::nullopt;
+  }
+  const int64_t nz = reference.nz();
+  const double coarse_plane = coarse.shear_plane_z;
+  // Detection keeps well away from the (roughly known) plane, where a wall column ends at the gap.
+  const int64_t keep_out = std::max<int64_t>(4, nz / 8);
+  std::vector<uint8_t> columns[2];
+  std::vector<uint8_t> plates[2];
+  const char* names[2] = {"lower", "upper"};
+  for (int half = 0; half < 2; ++half) {
+    const auto p = static_cast<int64_t>(std::lround(coarse_plane));
+    const int64_t detect0 = half == 0 ? 0 : p + keep_out;
+    const int64_t detect1 = half == 0 ? p - keep_out : nz;
+    if (detect1 - detect0 < 8) {
+      *why = std::string("the ") + names[half] + " half is too thin in the scan to find its walls";
+      return std::nullopt;
+    }
+    std::string reason;
+    columns[half] = DetectWallColumns(reference, detect0, detect1, &reason, &plates[half]);
+    if (columns[half].empty()) {
+      *why = std::string(names[half]) + " box: " + reason;
+      return std::nullopt;
+    }
+  }
+  // The gap between the halves: where the grey level of the wall plates drops towards air near the
+  // plane. It is the apparatus's shear plane, and it bounds each half's registration.
+  WallMotion out;
+  out.wall_columns.assign(columns[0].size(), 0);
+  for (std::size_t c = 0; c < columns[0].size(); ++c) out.wall_columns[c] = columns[0][c] | columns[1][c];
+  double plane = coarse_plane;
+  {
+    std::vector<double> profile(static_cast<std::size_t>(nz), 0.0);
+    int64_t used = 0;
+    for (int64_t c = 0; c < reference.nx() * reference.ny(); ++c) {
+      if (plates[0][static_cast<std::size_t>(c)] && plates[1][static_cast<std::size_t>(c)]) ++used;
+    }
+    for (int64_t z = 0; z < nz; ++z) {
+      const float* s = reference.slice(z);
+      double sum = 0.0;
+      for (int64_t c = 0; c < reference.nx() * reference.ny(); ++c) {
+        if (plates[0][static_cast<std::size_t>(c)] && plates[1][static_cast<std::size_t>(c)]) sum += s[c];
+      }
+      profile[static_cast<std::size_t>(z)] = used > 0 ? sum / static_cast<double>(used) : 0.0;
+    }
+    if (used > 0) {
+      const double wall = Percentile(profile, 0.5);
+      // Air: the darkest grey of the scan's columns, as the detection found it.
+      const double air = Percentile(std::vector<double>(reference.data(), reference.data() + std::min<int64_t>(reference.voxel_count(), 1 << 20)), 0.02);
+      const double level = air + 0.5 * (wall - air);
+      const int64_t z_lo = std::max<int64_t>(1, static_cast<int64_t>(coarse_plane) - nz / 4);
+      const int64_t z_hi = std::min<int64_t>(nz - 2, static_cast<int64_t>(coarse_plane) + nz / 4);
+      int64_t darkest = z_lo;
+      for (int64_t z = z_lo; z <= z_hi; ++z) {
+        if (profile[static_cast<std::size_t>(z)] < profile[static_cast<std::size_t>(darkest)]) darkest = z;
+      }
+      if (profile[static_cast<std::size_t>(darkest)] < level) {
+        // The half-level crossings on either side, interpolated linearly.
+        int64_t a = darkest;
+        while (a > 0 && profile[static_cast<std::size_t>(a - 1)] < level) --a;
+        int64_t b = darkest;
+        while (b + 1 < nz && profile[static_cast<std::size_t>(b + 1)] < level) ++b;
+        const auto cross = [&](int64_t inside, int64_t outside) {
+          const double pi = profile[static_cast<std::size_t>(inside)];
+          const double po = profile[static_cast<std::size_t>(outside)];
+          return static_cast<double>(inside) +
+                 (level - pi) / (po - pi) * static_cast<double>(outside - inside);
+        };
+        const double lower_end = a > 0 ? cross(a, a - 1) : static_cast<double>(a);
+        const double upper_end = b + 1 < nz ? cross(b, b + 1) : static_cast<double>(b);
+        out.gap_z = 0.5 * (lower_end + upper_end);
+        out.gap_width = upper_end - lower_end;
+        plane = *out.gap_z;
+      }
+    }
+  }
+  for (int half = 0; half < 2; ++half) {
+    const char* name = names[half];
+    // Registration takes the whole half, the wall's end at the gap included (it fixes the height).
+    const auto split = static_cast<int64_t>(std::floor(plane));
+    const int64_t z0 = half == 0 ? 0 : split + 1;
+    const int64_t z1 = half == 0 ? split + 1 : nz;
+    const std::vector<uint8_t>& mask = columns[half];
+    // The half's wall voxels, by cube.
+    std::vector<Block> blocks;
+    for (int64_t bz = z0; bz < z1; bz += kBlock) {
+      for (int64_t by = 0; by < reference.ny(); by += kBlock) {
+        for (int64_t bx = 0; bx < reference.nx(); bx += kBlock) {
+          Block b;
+          b.lo = {bx, by, bz};
+          b.hi = {std::min(bx + kBlock, reference.nx()), std::min(by + kBlock, reference.ny()), std::min(bz + kBlock, z1)};
+          for (int64_t y = b.lo[1]; y < b.hi[1]; ++y) {
+            for (int64_t x = b.lo[0]; x < b.hi[0]; ++x) {
+              if (!mask[static_cast<std::size_t>(x + reference.nx() * y)]) continue;
+              for (int64_t z = b.lo[2]; z < b.hi[2]; ++z) b.voxels.push_back({x, y, z});
+            }
+          }
+          if (!b.voxels.empty()) blocks.push_back(std::move(b));
+        }
+      }
+    }
+    if (blocks.size() > kMaxBlocks) {
+      std::vector<Block> chosen;
+      for (std::size_t k = 0; k < kMaxBlocks; ++k) chosen.push_back(std::move(blocks[k * blocks.size() / kMaxBlocks]));
+      blocks = std::move(chosen);
+    }
+    double correlation = 0.0;
+    std::string unfixed;
+    const RigidMotion m =
+        RegisterHalf(reference, deformed, blocks, half == 0 ? coarse.lower : coarse.upper, &correlation, &unfixed);
+    if (!(correlation >= kMinCorrelation)) {
+      char text[160];
+      std::snprintf(text, sizeof text, "%s box: the walls' registration did not hold (ZNCC %.3f, below %.1f)", name,
+                    correlation, kMinCorrelation);
+      *why = text;
+      return std::nullopt;
+    }
+    if (!unfixed.empty()) out.note += std::string(out.note.empty() ? "" : "; ") + name + " walls do not fix the " + unfixed + " (kept from the coarse estimate)";
+    (half == 0 ? out.lower : out.upper) = m;
+    (half == 0 ? out.lower_correlation : out.upper_correlation) = correlation;
+  }
+  return out;
+}
+
+}  // namespace dic
