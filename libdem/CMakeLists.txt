@@ -1,8 +1,16 @@
 add_library(ctdic_dem
   src/phantom.cpp
+  src/clump.cpp
+  src/physics.cpp
+  src/world.cpp
 )
 add_library(ctdic::dem ALIAS ctdic_dem)
-target_include_directories(ctdic_dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(ctdic_dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ctdic_dem
   PUBLIC ctdic::dic ctdic_build_flags
   PRIVATE OpenMP::OpenMP_CXX)
+
+# Internal headers (src/detail) for white-box tests.
+add_library(ctdic_dem_internal INTERFACE)
+target_include_directories(ctdic_dem_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(ctdic_dem_internal INTERFACE ctdic_dem)

@@ -1,0 +1,38 @@
+// The tangential spring of a contact follows the contact frame (objectivity under rigid rotation).
+#pragma once
+
+#include <cmath>
+
+#include "dem/world.hpp"
+
+namespace dem::detail {
+
+// Turns the stored tangential force `ft` with the contact frame: by the smallest rotation that takes
+// the previous unit normal `n_old` to the new one `n` (the tilt of the contact), then about n by the
+// pair's mean spin along n over dt (the twist). Both rotations are exact (Rodrigues), so a rigidly
+// rotating contact keeps its spring's length and turns it by the rotation (objectivity).
+inline Vec3 TurnSpring(Vec3 ft, const Vec3& n_old, const Vec3& n, const Vec3& mean_spin, double dt) {
+  const Vec3 k = {n_old[1] * n[2] - n_old[2] * n[1], n_old[2] * n[0] - n_old[0] * n[2], n_old[0] * n[1] - n_old[1] * n[0]};
+  const double s2 = k[0] * k[0] + k[1] * k[1] + k[2] * k[2];
+  const double c = n_old[0] * n[0] + n_old[1] * n[1] + n_old[2] * n[2];
+  if (s2 > 0.0) {
+    // v' = c v + k x v + k (k . v) (1 - c) / |k|^2
+    const Vec3 kv = {k[1] * ft[2] - k[2] * ft[1], k[2] * ft[0] - k[0] * ft[2], k[0] * ft[1] - k[1] * ft[0]};
+    const double kd = (k[0] * ft[0] + k[1] * ft[1] + k[2] * ft[2]) * (1.0 - c) / s2;
+    for (int a = 0; a < 3; ++a) ft[a] = c * ft[a] + kv[a] + k[a] * kd;
+  }
+  const double twist = (mean_spin[0] * n[0] + mean_spin[1] * n[1] + mean_spin[2] * n[2]) * dt;
+  if (twist != 0.0) {
+    const Vec3 t = {n[1] * ft[2] - n[2] * ft[1], n[2] * ft[0] - n[0] * ft[2], n[0] * ft[1] - n[1] * ft[0]};
+    const double along = ft[0] * n[0] + ft[1] * n[1] + ft[2] * n[2];
+    const double co = std::cos(twist);
+    const double si = std::sin(twist);
+    for (int a = 0; a < 3; ++a) ft[a] = co * (ft[a] - along * n[a]) + si * t[a] + along * n[a];
+  }
+  // Rounding aside, ft is now in the tangent plane; remove what is left along n.
+  const double along = ft[0] * n[0] + ft[1] * n[1] + ft[2] * n[2];
+  for (int a = 0; a < 3; ++a) ft[a] -= along * n[a];
+  return ft;
+}
+
+}  // namespace dem::detail

@@ -1,0 +1,187 @@
+// The DEM core against analytic results: clump mass and inertia, elastic impacts, objectivity of the
+// tangential spring, and thread-count independence.
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cmath>
+
+#include "dem/clump.hpp"
+#include "dem/world.hpp"
+#include "detail/contact_spring.hpp"
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+TEST(ClumpMass, AngularityZeroIsASphere) {
+  const dem::ClumpMass m = dem::ClumpMassProperties(1e-3, 0.0, 2650.0);
+  const double v = 4.0 / 3.0 * kPi * 1e-9;
+  EXPECT_NEAR(m.volume / v, 1.0, 1e-12);
+  EXPECT_NEAR(m.inertia_axial / (0.4 * m.mass * 1e-6), 1.0, 1e-12);
+  EXPECT_NEAR(m.inertia_transverse / (0.4 * m.mass * 1e-6), 1.0, 1e-12);
+}
+
+TEST(ClumpMass, AngularityOneIsTwoTangentSpheres) {
+  const double r = 1e-3;
+  const dem::ClumpMass m = dem::ClumpMassProperties(r, r, 1000.0);
+  const double ms = 1000.0 * 4.0 / 3.0 * kPi * r * r * r;
+  EXPECT_NEAR(m.mass / (2 * ms), 1.0, 1e-12);
+  EXPECT_NEAR(m.inertia_axial / (2 * 0.4 * ms * r * r), 1.0, 1e-12);
+  EXPECT_NEAR(m.inertia_transverse / (2 * (0.4 * ms * r * r + ms * r * r)), 1.0, 1e-12);
+}
+
+TEST(ClumpMass, OverlappingSpheresMatchANumericalIntegration) {
+  // Angularity 0.7: midpoint rule over a fine grid of the bounding box.
+  const double r = 1.0;
+  const double h = 0.7;
+  const int n = 240;
+  const double lo[3] = {-h - r, -r, -r};
+  const double size[3] = {2 * (h + r), 2 * r, 2 * r};
+  double v = 0, ix = 0, iy = 0;
+  for (int k = 0; k < n; ++k) {
+    for (int j = 0; j < n; ++j) {
+      for (int i = 0; i < n; ++i) {
+        const double x = lo[0] + (i + 0.5) * size[0] / n;
+        const double y = lo[1] + (j + 0.5) * size[1] / n;
+        const double z = lo[2] + (k + 0.5) * size[2] / n;
+        const bool in = (x - h) * (x - h) + y * y + z * z < r * r || (x + h) * (x + h) + y * y + z * z < r * r;
+        if (!in) continue;
+        const double dv = size[0] * size[1] * size[2] / (double(n) * n * n);
+        v += dv;
+        ix += (y * y + z * z) * dv;
+        iy += (x * x + z * z) * dv;
+      }
+    }
+  }
+  const dem::ClumpMass m = dem::ClumpMassProperties(r, h, 1.0);
+  EXPECT_NEAR(m.volume / v, 1.0, 2e-3);
+  EXPECT_NEAR(m.inertia_axial / ix, 1.0, 3e-3);
+  EXPECT_NEAR(m.inertia_transverse / iy, 1.0, 3e-3);
+  // The overlap lens is counted once: less than two spheres.
+  EXPECT_LT(m.volume, 2 * 4.0 / 3.0 * kPi - 0.1);
+}
+
+dem::World TwoBodies(double friction, double modulus) {
+  dem::Material m;
+  m.density = 1000.0;
+  m.friction = friction;
+  m.modulus = modulus;
+  dem::World w({m}, dem::ContactLaw{}, {});
+  w.damping = 0.0;
+  w.gravity = 0.0;
+  return w;
+}
+
+TEST(DemWorld, ElasticHeadOnImpactSwapsVelocitiesAndConservesEnergy) {
+  dem::World w = TwoBodies(0.5, 1e7);
+  const double r = 1e-3;
+  w.AddClump(0, r, 0.0, {0, 0, 0}, {1, 0, 0, 0}, {0.1, 0, 0});
+  w.AddClump(0, r, 0.0, {2.2e-3, 0, 0}, {1, 0, 0, 0}, {-0.05, 0, 0});
+  // A small step: the energy error of leapfrog at the onset of contact grows with dt / contact time.
+  const double dt = w.CriticalTimeStep(0.01);
+  const double e0 = w.energy().kinetic;
+  bool met = false;
+  for (int s = 0; s < 30000; ++s) {
+    w.Step(dt);
+    met = met || w.contact_count() > 0;
+  }
+  ASSERT_TRUE(met);
+  EXPECT_EQ(w.contact_count(), 0);
+  // Equal masses, elastic, head-on: the velocities swap.
+  EXPECT_NEAR(w.velocity(0)[0], -0.05, 1e-4);
+  EXPECT_NEAR(w.velocity(1)[0], 0.1, 1e-4);
+  EXPECT_NEAR(w.velocity(0)[0] + w.velocity(1)[0], 0.05, 1e-12);  // momentum: exactly
+  EXPECT_NEAR(w.energy().kinetic / e0, 1.0, 1e-3);
+}
+
+TEST(DemWorld, ObliqueFrictionalImpactConservesMomentumAndBalancesEnergy) {
+  dem::World w = TwoBodies(0.4, 1e7);
+  const double r = 1e-3;
+  // Clumps (angularity 0.7) meeting off-centre: friction, rotation.
+  w.AddClump(0, r, 0.7 * r, {0, 0, 0}, dem::Normalised({1, 0.2, 0.1, 0.3}), {0.1, 0.02, 0}, {0, 0, 5});
+  w.AddClump(0, r, 0.7 * r, {3.6e-3, 0.9e-3, 0.3e-3}, dem::Normalised({0.7, 0, 0.7, 0.1}), {-0.1, 0, 0.01});
+  const double dt = w.CriticalTimeStep(0.01);
+  const auto momentum = [&w] {
+    dem::Vec3 p{};
+    for (int c = 0; c < 2; ++c) {
+      for (int a = 0; a < 3; ++a) p[a] += w.mass(c).mass * w.velocity(c)[a];
+    }
+    return p;
+  };
+  const dem::Vec3 p0 = momentum();
+  const double e0 = w.energy().kinetic;
+  bool met = false;
+  for (int s = 0; s < 60000; ++s) {
+    w.Step(dt);
+    met = met || w.contact_count() > 0;
+  }
+  ASSERT_TRUE(met);
+  const dem::Vec3 p1 = momentum();
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(p1[a], p0[a], 1e-12 * std::abs(p0[0]) + 1e-15) << a;
+  const dem::Energy e = w.energy();
+  EXPECT_GT(e.friction, 0.0);
+  EXPECT_NEAR((e.kinetic + e.elastic + e.friction) / e0, 1.0, 5e-3);
+}
+
+TEST(DemContact, TangentialSpringTurnsWithARigidlyRotatingContact) {
+  // A contact spun rigidly about z by a quarter turn in small steps: its normal turns from +x to +y,
+  // and the tangential force, at first along +y and +z, must keep its length and turn with it.
+  const double omega = 2.0;
+  const int steps = 2000;
+  const double dt = 0.5 * kPi / omega / steps;
+  dem::Vec3 ft = {0.0, 3.0, 1.0};
+  dem::Vec3 n_old = {1, 0, 0};
+  for (int s = 1; s <= steps; ++s) {
+    const double a = omega * dt * s;
+    const dem::Vec3 n = {std::cos(a), std::sin(a), 0.0};
+    ft = dem::detail::TurnSpring(ft, n_old, n, {0, 0, omega}, dt);
+    n_old = n;
+  }
+  EXPECT_NEAR(ft[0], -3.0, 1e-9);
+  EXPECT_NEAR(ft[1], 0.0, 1e-9);
+  EXPECT_NEAR(ft[2], 1.0, 1e-12);
+  // A spin about the normal alone only twists it.
+  dem::Vec3 twisted = dem::detail::TurnSpring({0, 2, 0}, {1, 0, 0}, {1, 0, 0}, {0.5 * kPi, 0, 0}, 1.0);
+  EXPECT_NEAR(twisted[1], 0.0, 1e-12);
+  EXPECT_NEAR(twisted[2], 2.0, 1e-12);
+}
+
+TEST(DemWorld, GivesTheSameResultForOneAndTwoThreads) {
+  const auto run = [](int threads) {
+    omp_set_num_threads(threads);
+    dem::Material m;
+    m.density = 2650;
+    m.friction = 0.7;
+    m.modulus = 5e7;
+    dem::World w({m}, dem::ContactLaw{}, {});
+    w.verlet_skin = 2e-4;
+    dem::Wall floor;
+    floor.axis = 2;
+    floor.position = 0.0;
+    w.AddWall(floor);
+    for (int k = 0; k < 300; ++k) {
+      const double x = 1e-3 * (2.1 * (k % 7));
+      const double y = 1e-3 * (2.1 * ((k / 7) % 7));
+      const double z = 1e-3 * (1.2 + 2.1 * (k / 49));
+      w.AddClump(0, 0.5e-3, 0.3e-3, {x, y, z}, dem::Normalised({1, 0.1 * k, 0.3, -0.2}), {0, 0, 0}, {0, 0, 0});
+    }
+    const double dt = w.CriticalTimeStep(0.2);
+    for (int s = 0; s < 1500; ++s) w.Step(dt);
+    std::vector<double> out;
+    for (std::size_t c = 0; c < w.clump_count(); ++c) {
+      for (double v : w.position(static_cast<int>(c))) out.push_back(v);
+      for (double v : w.orientation(static_cast<int>(c))) out.push_back(v);
+    }
+    out.push_back(w.energy().friction);
+    out.push_back(w.wall_load(0).force[2]);
+    return out;
+  };
+  const int before = omp_get_max_threads();
+  const std::vector<double> one = run(1);
+  const std::vector<double> two = run(2);
+  omp_set_num_threads(before);
+  ASSERT_EQ(one.size(), two.size());
+  for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], two[k]) << k;
+}
+
+}  // namespace
