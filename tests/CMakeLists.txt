@@ -30,6 +30,7 @@ add_executable(ctdic_tests
   test_cli_series.cpp
   test_box_motion.cpp
   test_dem_core.cpp
+  test_dem_shear.cpp
 )
 target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic_dem_internal ctdic::dem
   GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen opencv_core opencv_imgcodecs

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "dem/clump.hpp"
+#include "dem/physics.hpp"
 #include "dem/world.hpp"
 #include "detail/contact_spring.hpp"
 
@@ -153,12 +154,22 @@ TEST(DemWorld, GivesTheSameResultForOneAndTwoThreads) {
     m.density = 2650;
     m.friction = 0.7;
     m.modulus = 5e7;
-    dem::World w({m}, dem::ContactLaw{}, {});
+    // Every code path that sums: rolling resistance, wall friction, a moving wall.
+    dem::World w({m}, dem::ContactLaw{},
+                 dem::MakeModules({{"rolling_resistance", {{"enabled", 1.0}}}, {"wall_friction", {{"enabled", 1.0}}}}));
     w.verlet_skin = 2e-4;
+    w.parallel_threshold = 0;  // every loop parallel, however short
     dem::Wall floor;
     floor.axis = 2;
     floor.position = 0.0;
     w.AddWall(floor);
+    dem::Wall pusher;
+    pusher.axis = 0;
+    pusher.position = -0.8e-3;
+    pusher.bound_a = {-1.0, 1.0};
+    pusher.bound_b = {0.0, 1.0};
+    pusher.velocity = {0.05, 0, 0};
+    w.AddWall(pusher);
     for (int k = 0; k < 300; ++k) {
       const double x = 1e-3 * (2.1 * (k % 7));
       const double y = 1e-3 * (2.1 * ((k / 7) % 7));
@@ -173,7 +184,9 @@ TEST(DemWorld, GivesTheSameResultForOneAndTwoThreads) {
       for (double v : w.orientation(static_cast<int>(c))) out.push_back(v);
     }
     out.push_back(w.energy().friction);
+    out.push_back(w.energy().damping);
     out.push_back(w.wall_load(0).force[2]);
+    out.push_back(w.wall_load(1).force[0]);
     return out;
   };
   const int before = omp_get_max_threads();

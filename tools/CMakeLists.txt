@@ -8,6 +8,7 @@ add_executable(ct-dic
   ct-dic/correlate_pair.cpp
   ct-dic/cmd_export.cpp
   ct-dic/cmd_series.cpp
+  ct-dic/cmd_simulate.cpp
   ct-dic/exports.cpp
 )
 target_include_directories(ct-dic PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ct-dic)

@@ -19,10 +19,10 @@ inline Vec3 Cross(const Vec3& a, const Vec3& b) {
 
 // Sum of f(k) over k in [0, n), block by block in order.
 template <typename F>
-double OrderedSum(int64_t n, F f) {
+double OrderedSum(int64_t n, F f, int64_t serial_below) {
   const int64_t blocks = (n + kBlock - 1) / kBlock;
   std::vector<double> partial(static_cast<std::size_t>(blocks), 0.0);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (blocks > 1 && n > serial_below)
   for (int64_t b = 0; b < blocks; ++b) {
     double s = 0.0;
     for (int64_t k = b * kBlock; k < std::min(n, (b + 1) * kBlock); ++k) s += f(k);
@@ -63,14 +63,6 @@ Quat Normalised(const Quat& q) {
   return {q[0] / n, q[1] / n, q[2] / n, q[3] / n};
 }
 
-Vec3 Rotate(const Quat& q, const Vec3& v) {
-  // v' = v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
-  const Vec3 u = {q[1], q[2], q[3]};
-  const Vec3 t = Cross(u, v);
-  const Vec3 t2 = Cross(u, t);
-  return {v[0] + 2 * (q[0] * t[0] + t2[0]), v[1] + 2 * (q[0] * t[1] + t2[1]), v[2] + 2 * (q[0] * t[2] + t2[2])};
-}
-
 struct World::Impl {
   std::vector<Material> materials;
   ContactLaw law;
@@ -103,10 +95,11 @@ struct World::Impl {
   double time = 0.0;
 
   std::size_t spheres() const { return sx.size(); }
+  int64_t serial_below = 2048;
 
   void UpdateSpheres() {
     const auto n = static_cast<int64_t>(x.size());
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (n > serial_below)
     for (int64_t c = 0; c < n; ++c) {
       const Vec3 axis = Rotate(q[static_cast<std::size_t>(c)], {half[static_cast<std::size_t>(c)], 0.0, 0.0});
       for (int a = 0; a < 3; ++a) {
@@ -120,17 +113,6 @@ struct World::Impl {
     double r = 0.0;
     for (double value : rad) r = std::max(r, value);
     return r;
-  }
-
-  bool NeedsRebuild(double skin) const {
-    if (sx_at_build.size() != sx.size()) return true;
-    double worst = 0.0;
-    for (std::size_t s = 0; s < sx.size(); ++s) {
-      double d2 = 0.0;
-      for (int a = 0; a < 3; ++a) d2 += (sx[s][a] - sx_at_build[s][a]) * (sx[s][a] - sx_at_build[s][a]);
-      worst = std::max(worst, d2);
-    }
-    return std::sqrt(worst) + growth_since_build > 0.5 * skin;
   }
 
   void BuildVerlet(double skin) {
@@ -160,7 +142,7 @@ struct World::Impl {
     }
     // Candidates per sphere (j > i, other clump), sorted, then concatenated in order.
     std::vector<std::vector<int32_t>> near(static_cast<std::size_t>(ns));
-#pragma omp parallel for schedule(dynamic, 64)
+#pragma omp parallel for schedule(dynamic, 64) if (ns > serial_below)
     for (int64_t s = 0; s < ns; ++s) {
       const Vec3& p = sx[static_cast<std::size_t>(s)];
       const double ri = rad[static_cast<std::size_t>(s / 2)];
@@ -229,7 +211,7 @@ struct World::Impl {
   void PairForces(double dt) {
     const auto np = static_cast<int64_t>(pairs.size());
     const bool any_hook = !hooks.empty();
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (np > serial_below)
     for (int64_t k = 0; k < np; ++k) {
       Pair& p = pairs[static_cast<std::size_t>(k)];
       const int ci = p.i / 2;
@@ -373,6 +355,19 @@ struct World::Impl {
       WallContact& wc = wall_contacts[static_cast<std::size_t>(s) * nw + k];
       wall_force[static_cast<std::size_t>(s) * nw + k] = {0, 0, 0};
       wall_kn[static_cast<std::size_t>(s) * nw + k] = 0.0;
+      // Cheap rejection: a plate farther than r along its normal, a cylinder's surface farther than r.
+      bool far = false;
+      if (wl.kind == Wall::Kind::kPlate) {
+        far = std::abs(p[static_cast<std::size_t>(wl.axis)] - wl.position) >= r;
+      } else {
+        const double ax = wl.kind == Wall::Kind::kStadium ? std::clamp(p[0], wl.cx - wl.length, wl.cx) : wl.cx;
+        const double gap_to_wall = wl.radius - std::hypot(p[0] - ax, p[1] - wl.cy);
+        far = gap_to_wall >= r || p[2] < wl.z0 - r || p[2] > wl.z1 + r;
+      }
+      if (far) {
+        wc.touching = false;
+        continue;
+      }
       Vec3 point;
       bool touching = Closest(wl, p, &point);
       Vec3 d = {p[0] - point[0], p[1] - point[1], p[2] - point[2]};
@@ -440,8 +435,19 @@ struct World::Impl {
   }
 
   void Step(double dt, double skin, double alpha, double g) {
-    UpdateSpheres();
-    if (NeedsRebuild(skin)) BuildVerlet(skin);
+    // Sphere positions are refreshed at the end of each step; after outside changes, here.
+    if (!spheres_current) {
+      UpdateSpheres();
+      max_moved2 = 0.0;
+      if (sx_at_build.size() == sx.size()) {
+        for (std::size_t k = 0; k < sx.size(); ++k) {
+          double d2 = 0.0;
+          for (int a = 0; a < 3; ++a) d2 += (sx[k][a] - sx_at_build[k][a]) * (sx[k][a] - sx_at_build[k][a]);
+          max_moved2 = std::max(max_moved2, d2);
+        }
+      }
+    }
+    if (sx_at_build.size() != sx.size() || std::sqrt(max_moved2) + growth_since_build > 0.5 * skin) BuildVerlet(skin);
     PairForces(dt);
     const auto nc = static_cast<int64_t>(x.size());
     const std::size_t nw = walls.size();
@@ -450,12 +456,10 @@ struct World::Impl {
       wall_force.assign(spheres() * nw, Vec3{});
       wall_kn.assign(spheres() * nw, 0.0);
     }
-    std::vector<double> clump_elastic(static_cast<std::size_t>(nc), 0.0);
-    std::vector<double> clump_dissipated(static_cast<std::size_t>(nc), 0.0);
-    std::vector<double> clump_damping(static_cast<std::size_t>(nc), 0.0);
-    std::vector<double> clump_work(static_cast<std::size_t>(nc), 0.0);
-    std::vector<double> clump_overlap(static_cast<std::size_t>(nc), 0.0);
-#pragma omp parallel for schedule(static)
+    for (auto* scratch : {&clump_elastic, &clump_dissipated, &clump_damping, &clump_work, &clump_overlap, &clump_moved}) {
+      scratch->assign(static_cast<std::size_t>(nc), 0.0);
+    }
+#pragma omp parallel for schedule(static) if (nc > serial_below / 2)
     for (int64_t c = 0; c < nc; ++c) {
       const auto ci = static_cast<std::size_t>(c);
       Vec3 f = {0.0, 0.0, -g * mass[ci].mass};
@@ -501,44 +505,115 @@ struct World::Impl {
       lb[1] /= mass[ci].inertia_transverse;
       lb[2] /= mass[ci].inertia_transverse;
       w[ci] = Rotate(qc, lb);
-      const double angle = std::sqrt(Dot(w[ci], w[ci])) * dt;
-      if (angle > 0.0) {
-        const double s = std::sin(0.5 * angle) / (angle / dt);
-        const Quat dq = {std::cos(0.5 * angle), w[ci][0] * s, w[ci][1] * s, w[ci][2] * s};
+      const double angle2 = Dot(w[ci], w[ci]) * dt * dt;
+      if (angle2 > 0.0) {
+        // cos(a/2) and sin(a/2)/a by their series below a = 1e-3 rad (error under 1e-16).
+        double cos_half = 0.0;
+        double sin_half_over = 0.0;  // sin(a/2) / a
+        if (angle2 < 1e-6) {
+          cos_half = 1.0 - angle2 / 8.0 + angle2 * angle2 / 384.0;
+          sin_half_over = 0.5 - angle2 / 48.0 + angle2 * angle2 / 3840.0;
+        } else {
+          const double angle = std::sqrt(angle2);
+          cos_half = std::cos(0.5 * angle);
+          sin_half_over = std::sin(0.5 * angle) / angle;
+        }
+        const double s = sin_half_over * dt;
+        const Quat dq = {cos_half, w[ci][0] * s, w[ci][1] * s, w[ci][2] * s};
         q[ci] = Normalised({dq[0] * qc[0] - dq[1] * qc[1] - dq[2] * qc[2] - dq[3] * qc[3],
                             dq[0] * qc[1] + dq[1] * qc[0] + dq[2] * qc[3] - dq[3] * qc[2],
                             dq[0] * qc[2] - dq[1] * qc[3] + dq[2] * qc[0] + dq[3] * qc[1],
                             dq[0] * qc[3] + dq[1] * qc[2] - dq[2] * qc[1] + dq[3] * qc[0]});
       }
+      // The spheres where the clump now is, and how far they moved since the neighbour lists were built.
+      const Vec3 axis = Rotate(q[ci], {half[ci], 0.0, 0.0});
+      double moved = 0.0;
+      for (std::size_t s2 = 2 * ci; s2 < 2 * ci + 2; ++s2) {
+        const double sign = s2 == 2 * ci ? 1.0 : -1.0;
+        for (int a = 0; a < 3; ++a) sx[s2][a] = x[ci][a] + sign * axis[a];
+        if (!sx_at_build.empty()) {
+          double d2 = 0.0;
+          for (int a = 0; a < 3; ++a) d2 += (sx[s2][a] - sx_at_build[s2][a]) * (sx[s2][a] - sx_at_build[s2][a]);
+          moved = std::max(moved, d2);
+        }
+      }
+      clump_moved[ci] = moved;
     }
-    // Totals, in fixed blocks.
+    max_moved2 = 0.0;
+    for (double d2 : clump_moved) max_moved2 = std::max(max_moved2, d2);
+    spheres_current = true;
+    // Totals, in fixed blocks of clumps and of pairs: one pass each, the same for any thread count.
     const auto np = static_cast<int64_t>(pairs.size());
-    energy.friction += OrderedSum(np, [&](int64_t k) { return pairs[static_cast<std::size_t>(k)].dissipated; });
-    energy.damping += OrderedSum(nc, [&](int64_t c) { return clump_damping[static_cast<std::size_t>(c)]; });
-    energy.friction += OrderedSum(nc, [&](int64_t c) { return clump_dissipated[static_cast<std::size_t>(c)]; });
-    energy.boundary_work += OrderedSum(nc, [&](int64_t c) { return clump_work[static_cast<std::size_t>(c)]; });
-    energy.gravity_work += OrderedSum(nc, [&](int64_t c) {
-      return -g * mass[static_cast<std::size_t>(c)].mass * v[static_cast<std::size_t>(c)][2] * dt;
-    });
-    pair_elastic = OrderedSum(np, [&](int64_t k) { return pairs[static_cast<std::size_t>(k)].elastic; }) +
-                   OrderedSum(nc, [&](int64_t c) { return clump_elastic[static_cast<std::size_t>(c)]; });
-    contacts = 0;
-    for (const Pair& p : pairs) contacts += p.touching ? 1 : 0;
+    const int64_t clump_blocks = (nc + kBlock - 1) / kBlock;
+    const int64_t pair_blocks = (np + kBlock - 1) / kBlock;
+    constexpr int kClumpSums = 6;  // damping, friction at walls, boundary work, gravity work, wall elastic, -
+    const std::size_t per_block = kClumpSums + 5 * nw;  // then per wall: fx, fy, fz, stiffness, contacts
+    block_sums.assign(static_cast<std::size_t>(clump_blocks) * per_block, 0.0);
+    pair_sums.assign(static_cast<std::size_t>(pair_blocks) * 3, 0.0);
+#pragma omp parallel if (nc > serial_below / 2)
+    {
+#pragma omp for schedule(static) nowait
+      for (int64_t blk = 0; blk < clump_blocks; ++blk) {
+        double* out = &block_sums[static_cast<std::size_t>(blk) * per_block];
+        for (int64_t c = blk * kBlock; c < std::min(nc, (blk + 1) * kBlock); ++c) {
+          const auto ci = static_cast<std::size_t>(c);
+          out[0] += clump_damping[ci];
+          out[1] += clump_dissipated[ci];
+          out[2] += clump_work[ci];
+          out[3] += -g * mass[ci].mass * v[ci][2] * dt;
+          out[4] += clump_elastic[ci];
+          for (std::size_t s = 2 * ci; s < 2 * ci + 2; ++s) {
+            for (std::size_t k = 0; k < nw; ++k) {
+              const double kn = wall_kn[s * nw + k];
+              if (kn <= 0.0) continue;
+              double* wk = out + kClumpSums + 5 * k;
+              for (int ax = 0; ax < 3; ++ax) wk[ax] -= wall_force[s * nw + k][static_cast<std::size_t>(ax)];
+              wk[3] += kn;
+              wk[4] += 1.0;
+            }
+          }
+        }
+      }
+#pragma omp for schedule(static)
+      for (int64_t blk = 0; blk < pair_blocks; ++blk) {
+        double* out = &pair_sums[static_cast<std::size_t>(blk) * 3];
+        for (int64_t k = blk * kBlock; k < std::min(np, (blk + 1) * kBlock); ++k) {
+          const Pair& p = pairs[static_cast<std::size_t>(k)];
+          if (!p.touching) continue;
+          out[0] += p.dissipated;
+          out[1] += p.elastic;
+          out[2] += 1.0;
+        }
+      }
+    }
+    double totals[kClumpSums] = {};
+    std::vector<double> wall_totals(5 * nw, 0.0);
+    for (int64_t blk = 0; blk < clump_blocks; ++blk) {
+      const double* in = &block_sums[static_cast<std::size_t>(blk) * per_block];
+      for (int k = 0; k < kClumpSums; ++k) totals[k] += in[k];
+      for (std::size_t k = 0; k < 5 * nw; ++k) wall_totals[k] += in[kClumpSums + k];
+    }
+    double pair_dissipated = 0.0;
+    double elastic = 0.0;
+    double touching = 0.0;
+    for (int64_t blk = 0; blk < pair_blocks; ++blk) {
+      pair_dissipated += pair_sums[static_cast<std::size_t>(blk) * 3];
+      elastic += pair_sums[static_cast<std::size_t>(blk) * 3 + 1];
+      touching += pair_sums[static_cast<std::size_t>(blk) * 3 + 2];
+    }
+    energy.damping += totals[0];
+    energy.friction += totals[1] + pair_dissipated;
+    energy.boundary_work += totals[2];
+    energy.gravity_work += totals[3];
+    pair_elastic = elastic + totals[4];
+    contacts = static_cast<int64_t>(touching);
     max_overlap = 0.0;
     for (double o : clump_overlap) max_overlap = std::max(max_overlap, o);
     for (std::size_t k = 0; k < nw; ++k) {
       WallLoad load;
-      for (int a = 0; a < 3; ++a) {
-        load.force[a] = -OrderedSum(static_cast<int64_t>(spheres()),
-                                    [&](int64_t s) { return wall_force[static_cast<std::size_t>(s) * nw + k][a]; });
-      }
-      for (std::size_t s = 0; s < spheres(); ++s) {
-        const double kn = wall_kn[s * nw + k];
-        if (kn > 0.0) {
-          load.stiffness += kn;
-          ++load.contacts;
-        }
-      }
+      for (int ax = 0; ax < 3; ++ax) load.force[static_cast<std::size_t>(ax)] = wall_totals[5 * k + static_cast<std::size_t>(ax)];
+      load.stiffness = wall_totals[5 * k + 3];
+      load.contacts = static_cast<int>(wall_totals[5 * k + 4]);
       loads[k] = load;
       Wall& wl = walls[k];
       // Move: plates along every axis, cylinders and stadiums in x and y, all in z.
@@ -562,6 +637,11 @@ struct World::Impl {
     time += dt;
   }
   double pair_elastic = 0.0;
+  std::vector<double> block_sums;
+  std::vector<double> pair_sums;
+  std::vector<double> clump_elastic, clump_dissipated, clump_damping, clump_work, clump_overlap, clump_moved;
+  bool spheres_current = false;  // sx matches the clumps' poses
+  double max_moved2 = 0.0;       // largest squared sphere displacement since the last build
 };
 
 World::World(std::vector<Material> materials, ContactLaw law, std::vector<std::unique_ptr<PhysicsModule>> modules)
@@ -600,6 +680,7 @@ int World::AddClump(int material, double radius, double half_length, const Vec3&
   m.w.push_back(omega);
   m.sx.resize(2 * m.x.size());
   m.sx_at_build.clear();  // forces a rebuild
+  m.spheres_current = false;
   m.wall_contacts.clear();
   return static_cast<int>(m.x.size()) - 1;
 }
@@ -611,7 +692,10 @@ int World::AddWall(const Wall& wall) {
   return static_cast<int>(impl_->walls.size()) - 1;
 }
 
-void World::Step(double dt) { impl_->Step(dt, verlet_skin, damping, gravity); }
+void World::Step(double dt) {
+  impl_->serial_below = parallel_threshold;
+  impl_->Step(dt, verlet_skin, damping, gravity);
+}
 
 std::size_t World::clump_count() const { return impl_->x.size(); }
 Vec3 World::position(int c) const { return impl_->x[static_cast<std::size_t>(c)]; }
@@ -629,6 +713,7 @@ const WallLoad& World::wall_load(int k) const { return impl_->loads[static_cast<
 double World::max_overlap_ratio() const { return impl_->max_overlap; }
 int64_t World::contact_count() const { return impl_->contacts; }
 int64_t World::verlet_rebuilds() const { return impl_->rebuilds; }
+int64_t World::verlet_pairs() const { return static_cast<int64_t>(impl_->pairs.size()); }
 double World::time() const { return impl_->time; }
 
 void World::ScaleSizes(double factor) {
@@ -645,12 +730,14 @@ void World::ScaleSizes(double factor) {
     for (double& l : m.L[c]) l *= s;
   }
   m.growth_since_build += std::abs(grown);
+  m.spheres_current = false;
 }
 
 void World::SetFriction(int material, double friction) { impl_->materials[static_cast<std::size_t>(material)].friction = friction; }
 void World::SetVelocity(int c, const Vec3& v) { impl_->v[static_cast<std::size_t>(c)] = v; }
 void World::SetPosition(int c, const Vec3& x) {
   impl_->x[static_cast<std::size_t>(c)] = x;
+  impl_->spheres_current = false;
 }
 void World::SetOmega(int c, const Vec3& w) {
   Impl& m = *impl_;
@@ -672,10 +759,10 @@ Energy World::energy() const {
   e.kinetic = OrderedSum(n, [&](int64_t c) {
     const auto i = static_cast<std::size_t>(c);
     return 0.5 * m.mass[i].mass * Dot(m.v[i], m.v[i]) + 0.5 * Dot(m.w[i], m.L[i]);
-  });
+  }, parallel_threshold);
   e.gravitational = gravity * OrderedSum(n, [&](int64_t c) {
     return m.mass[static_cast<std::size_t>(c)].mass * m.x[static_cast<std::size_t>(c)][2];
-  });
+  }, parallel_threshold);
   e.elastic = m.pair_elastic;
   return e;
 }

@@ -76,5 +76,6 @@ Command AddPhantom(CLI::App& app);
 Command AddCorrelate(CLI::App& app);
 Command AddExport(CLI::App& app);
 Command AddSeries(CLI::App& app);
+Command AddSimulate(CLI::App& app);
 
 }  // namespace ctdic

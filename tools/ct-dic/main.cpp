@@ -32,7 +32,8 @@ int main(int argc, char** argv) {
   app.fallthrough();
 
   const std::vector<ctdic::Command> commands = {ctdic::AddInfo(app), ctdic::AddConvert(app), ctdic::AddPhantom(app),
-                                                ctdic::AddCorrelate(app), ctdic::AddExport(app), ctdic::AddSeries(app)};
+                                                ctdic::AddCorrelate(app), ctdic::AddExport(app), ctdic::AddSeries(app),
+                                                ctdic::AddSimulate(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -36,7 +36,7 @@ struct BoxConfig {
   double lower_height_mm = 20.0;  // soil height in the lower box
   double upper_height_mm = 20.0;  // initial soil height in the upper box
   double gap_mm = 0.5;            // between the lower box's rim and the upper box's walls
-  double wall_friction_deg = 0.0; // sphere-wall friction (0: lubricated walls)
+  // The walls are lubricated (frictionless); physics.wall_friction adds friction.
 };
 
 struct ShearConfig {
@@ -58,7 +58,8 @@ struct NumericsConfig {
   double damping = 0.2;           // local (Cundall) damping coefficient
   double gravity = 9.81;          // m/s^2, along -z
   double verlet_skin = 0.2;       // Verlet skin as a share of the mean sphere radius
-  double max_overlap = 0.05;      // unstable when an overlap exceeds this share of R
+  double max_overlap = 0.1;       // unstable when an overlap exceeds this share of R
+  double parallel_threshold = 2048;  // loops over fewer items run on one thread (0: always parallel)
 };
 
 struct PhysicsConfig {

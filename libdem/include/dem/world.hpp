@@ -80,9 +80,8 @@ struct Energy {
   double kinetic = 0.0;
   double elastic = 0.0;
   double gravitational = 0.0;   // m g z, relative to z = 0
-  double friction = 0.0;        // dissipated, cumulative
+  double friction = 0.0;        // dissipated by sliding and by physics modules, cumulative
   double damping = 0.0;         // dissipated, cumulative
-  double modules = 0.0;         // dissipated by physics modules, cumulative
   double boundary_work = 0.0;   // done on the particles by moving walls, cumulative
   double gravity_work = 0.0;    // done by gravity, cumulative (= - change of potential)
 };
@@ -107,6 +106,9 @@ class World {
   double damping = 0.2;
   double gravity = 9.81;
   double verlet_skin = 1e-4;  // m
+  // Loops over fewer items than this run on one thread (a parallel region costs more than a short
+  // loop); 0: always parallel. Results do not depend on it.
+  int64_t parallel_threshold = 2048;
 
   // State.
   std::size_t clump_count() const;
@@ -134,6 +136,7 @@ class World {
   double max_overlap_ratio() const;      // largest overlap / smaller radius in the last step
   int64_t contact_count() const;         // particle-particle contacts in the last step
   int64_t verlet_rebuilds() const;
+  int64_t verlet_pairs() const;  // candidate pairs in the neighbour lists
   double time() const;
   // The time step this world needs: safety * min over clumps of sqrt(m_eff / k_max), m_eff the
   // smaller of the mass and I_transverse / (h + R)^2, k_max its stiffest possible contact.
@@ -145,6 +148,12 @@ class World {
 };
 
 Quat Normalised(const Quat& q);
-Vec3 Rotate(const Quat& q, const Vec3& v);  // body -> world
+
+// Rotates v by the unit quaternion q (body -> world): v + 2w (u x v) + 2 u x (u x v), u = (x, y, z).
+inline Vec3 Rotate(const Quat& q, const Vec3& v) {
+  const Vec3 t = {q[2] * v[2] - q[3] * v[1], q[3] * v[0] - q[1] * v[2], q[1] * v[1] - q[2] * v[0]};
+  const Vec3 t2 = {q[2] * t[2] - q[3] * t[1], q[3] * t[0] - q[1] * t[2], q[1] * t[1] - q[2] * t[0]};
+  return {v[0] + 2 * (q[0] * t[0] + t2[0]), v[1] + 2 * (q[0] * t[1] + t2[1]), v[2] + 2 * (q[0] * t[2] + t2[2])};
+}
 
 }  // namespace dem

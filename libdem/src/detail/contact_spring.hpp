@@ -25,8 +25,10 @@ inline Vec3 TurnSpring(Vec3 ft, const Vec3& n_old, const Vec3& n, const Vec3& me
   if (twist != 0.0) {
     const Vec3 t = {n[1] * ft[2] - n[2] * ft[1], n[2] * ft[0] - n[0] * ft[2], n[0] * ft[1] - n[1] * ft[0]};
     const double along = ft[0] * n[0] + ft[1] * n[1] + ft[2] * n[2];
-    const double co = std::cos(twist);
-    const double si = std::sin(twist);
+    // Series below 1e-3 rad (error under 1e-16): twists per step are tiny.
+    const double t2 = twist * twist;
+    const double co = t2 < 1e-6 ? 1.0 - 0.5 * t2 + t2 * t2 / 24.0 : std::cos(twist);
+    const double si = t2 < 1e-6 ? twist * (1.0 - t2 / 6.0 + t2 * t2 / 120.0) : std::sin(twist);
     for (int a = 0; a < 3; ++a) ft[a] = co * (ft[a] - along * n[a]) + si * t[a] + along * n[a];
   }
   // Rounding aside, ft is now in the tangent plane; remove what is left along n.

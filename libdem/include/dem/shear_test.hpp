@@ -1,0 +1,126 @@
+// The direct shear test in DEM: apparatus, packing, consolidation and shearing (the reference study's
+// section 3 and Fig. 11, with the box designed against edge wedging).
+//
+// Apparatus (z up, the lower box moves along +x). The upper box (fixed) holds the soil over the shear
+// area A: x in [0, W], y in [0, B] (square) or a disc of diameter W (cylinder). The lower box is longer
+// by the stroke S = distance + one grain: the square [-S, W] x [0, B], or the cylinder swept over S (a
+// stadium), so the soil above the shear plane always rests on soil, never on a rigid lip, and the shear
+// area stays A. Its walls end at z = H_l; the upper box's start at H_l + gap, so no grain is pinched
+// between the two boxes' edges. The soil of the lower box outside the shear area is held at the same
+// normal stress by a lid (fixed in x, servo-controlled in z) at the level of the shear plane. The top
+// platen is servo-controlled to the normal stress; walls are frictionless unless physics.wall_friction
+// is on. The vertical force the upper box's walls carry is reported.
+//
+// Protocol: clumps placed on a lattice at reduced size, radius expansion at the packing friction to the
+// target void ratio in the box closed at H_l + gap + H_u (no gravity), consolidation under the normal
+// stress (friction and gravity on) until the stress is within 1 % and the kinetic energy has died out,
+// then the lower box is driven at constant velocity, pausing at each scan point with the servo on.
+// Shear stress tau = F_x on the upper box / A; vertical displacement = rise of the platen since the start
+// of shearing. Inertial number I = gamma_dot d sqrt(rho / sigma) with gamma_dot = v / (10 d), the shear
+// rate across a band ten grains thick.
+#pragma once
+
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "dem/config.hpp"
+#include "dem/world.hpp"
+
+namespace dem {
+
+struct CurvePoint {
+  double time_s = 0.0;
+  double shear_disp_mm = 0.0;
+  double shear_stress_kpa = 0.0;
+  double normal_stress_kpa = 0.0;      // on the platen
+  double vertical_disp_mm = 0.0;       // platen, up positive, since the start of shearing
+  double upper_wall_vertical_kn = 0.0;  // vertical force on the upper box's walls (kN, up positive)
+  double lower_box_force_kn = 0.0;     // x force the drive applies to the lower box
+  bool paused = false;
+};
+
+struct ParticleState {
+  int clump = 0;
+  int material = 0;  // 0 sand, 1 tire chips
+  Vec3 position_mm{};
+  Quat orientation{};
+  double radius_mm = 0.0;
+  double half_length_mm = 0.0;
+};
+
+struct ScanState {
+  std::string name;        // A, B, ...
+  double shear_disp_mm = 0.0;
+  double time_s = 0.0;
+  double lower_box_x_mm = 0.0;  // lower box displacement
+  double platen_z_mm = 0.0;
+  std::vector<ParticleState> particles;
+};
+
+struct ShearSummary {
+  int64_t clumps = 0;
+  int64_t spheres = 0;
+  int64_t sand_clumps = 0;
+  int64_t tire_clumps = 0;
+  int64_t steps = 0;
+  double time_step_s = 0.0;
+  double simulated_s = 0.0;
+  double wall_seconds = 0.0;
+  double pack_seconds = 0.0, consolidate_seconds = 0.0, shear_seconds = 0.0;
+  double shear_steps = 0.0;
+  double void_ratio_packed = 0.0;
+  double void_ratio_consolidated = 0.0;
+  double inertial_number = 0.0;      // of the drive
+  double max_kinetic_ratio = 0.0;    // largest kinetic / elastic energy while shearing (quasi-static: << 1)
+  double max_overlap_ratio = 0.0;    // largest overlap / R while shearing
+  double mean_overlap_ratio = 0.0;   // mean over the contacts at the end of consolidation
+  double max_upper_wall_share = 0.0; // largest vertical force on the upper walls / normal force
+  // Vertical force balance at the end of consolidation (N): bottom = platen + lid + weight + upper walls.
+  double consolidated_bottom_n = 0.0, consolidated_platen_n = 0.0, consolidated_lid_n = 0.0;
+  double consolidated_upper_walls_n = 0.0, weight_n = 0.0;
+  double peak_shear_stress_kpa = 0.0;
+  double peak_at_mm = 0.0;
+  double final_vertical_disp_mm = 0.0;
+  int64_t lost_clumps = 0;           // fell out of the box
+  Energy energy;  // kinetic and elastic at the end; the rest since consolidation began (packing grows the
+                  // clumps, which puts energy in without work)
+  double energy_balance_error = 0.0;  // |work in - (stored + dissipated)| / work in
+  double sphere_steps_per_second = 0.0;  // while shearing
+  int64_t verlet_rebuilds = 0;
+  int64_t verlet_pairs = 0;    // at the end
+  int64_t contacts = 0;        // particle contacts at the end
+  std::vector<std::string> modules;
+  bool complete = false;
+  std::string failure;
+};
+
+class SimulationUnstable : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class ShearTest {
+ public:
+  // Throws ConfigError for an invalid configuration (before anything runs).
+  explicit ShearTest(const SimulationConfig& config);
+  ~ShearTest();
+
+  std::function<void(const std::string& phase, double fraction)> on_progress;
+  std::function<void(const CurvePoint&)> on_sample;
+  std::function<void(const ScanState&)> on_scan;
+
+  // Runs packing, consolidation and shear. Throws SimulationUnstable (the summary says how far it got)
+  // or ConfigError when the target void ratio cannot be packed.
+  void Run();
+  const ShearSummary& summary() const { return summary_; }
+  const World& world() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  ShearSummary summary_;
+};
+
+}  // namespace dem

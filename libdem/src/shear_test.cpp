@@ -1,0 +1,553 @@
+#include "dem/shear_test.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+namespace dem {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+uint64_t SplitMix64(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+
+// Deterministic uniforms in [0, 1) from (seed, stream, counter).
+double Uniform(uint64_t seed, uint64_t stream, uint64_t i) {
+  return static_cast<double>(SplitMix64(SplitMix64(seed ^ SplitMix64(stream)) ^ i) >> 11) * (1.0 / 9007199254740992.0);
+}
+
+double Seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+struct ShearTest::Impl {
+  SimulationConfig config;
+  std::unique_ptr<World> world;
+  // Geometry (m).
+  bool cylinder = false;
+  double w = 0, b = 0, hl = 0, hu = 0, gap = 0, stroke = 0, radius = 0;
+  double area = 0, lid_area = 0;
+  double sigma = 0;  // Pa
+  int bottom = -1, platen = -1, lid = -1;
+  std::vector<int> lower_walls;  // move with the lower box (bottom included)
+  std::vector<int> upper_walls;
+  double d_mean = 0.0;
+  double dt = 0.0;
+  int64_t steps = 0;
+
+  double Top() const { return world->wall(platen).position; }
+  double LidZ() const { return world->wall(lid).position; }
+
+  // Volume the soil fills now (lower box, the layer under the lid, the upper box up to the platen).
+  double SpecimenVolume() const {
+    const double lower_area = cylinder ? (kPi * radius * radius + 2 * radius * stroke) : (w + stroke) * b;
+    return lower_area * hl + lid_area * (LidZ() - hl) + area * (Top() - hl);
+  }
+
+  double SolidVolume() const {
+    double v = 0.0;
+    for (std::size_t c = 0; c < world->clump_count(); ++c) v += world->mass(static_cast<int>(c)).volume;
+    return v;
+  }
+
+  void BuildApparatus() {
+    const auto& bx = config.box;
+    cylinder = bx.kind == BoxKind::kCylinder;
+    w = bx.width_mm * 1e-3;
+    b = cylinder ? w : bx.depth_mm * 1e-3;
+    hl = bx.lower_height_mm * 1e-3;
+    hu = bx.upper_height_mm * 1e-3;
+    gap = bx.gap_mm * 1e-3;
+    double dmax = 0.0;
+    for (const MaterialConfig& m : config.materials) dmax = std::max(dmax, m.diameter_mm * (1 + m.grading) * 1e-3);
+    stroke = config.shear.distance_mm * 1e-3 + dmax;
+    radius = 0.5 * w;
+    const double top = hl + gap + hu;
+    const double far = 10.0 * (w + stroke + top);
+    World& wd = *world;
+    Wall floor;
+    floor.axis = 2;
+    floor.position = 0.0;
+    floor.bound_a = {-far, far};
+    floor.bound_b = {-far, far};
+    bottom = wd.AddWall(floor);
+    lower_walls.push_back(bottom);
+    if (cylinder) {
+      area = kPi * radius * radius;
+      Wall lower;
+      lower.kind = Wall::Kind::kStadium;
+      lower.cx = 0.0;
+      lower.cy = 0.0;
+      lower.radius = radius;
+      lower.length = stroke;
+      lower.z0 = 0.0;
+      lower.z1 = hl;
+      lower_walls.push_back(wd.AddWall(lower));
+      Wall upper;
+      upper.kind = Wall::Kind::kCylinder;
+      upper.radius = radius;
+      upper.z0 = hl + gap;
+      upper.z1 = top + 10 * dmax;
+      upper_walls.push_back(wd.AddWall(upper));
+      Wall cover;  // the lid: over the stadium outside the upper disc
+      cover.axis = 2;
+      cover.position = hl + gap;
+      cover.bound_a = {-stroke - radius, radius};
+      cover.bound_b = {-radius, radius};
+      cover.hole_radius = radius;
+      lid = wd.AddWall(cover);
+      lid_area = 2 * radius * stroke;
+      Wall plate;
+      plate.axis = 2;
+      plate.position = top;
+      plate.bound_a = {-radius, radius};
+      plate.bound_b = {-radius, radius};
+      platen = wd.AddWall(plate);
+    } else {
+      area = w * b;
+      const auto side = [&](int axis, double position, std::array<double, 2> a, std::array<double, 2> z) {
+        Wall s;
+        s.axis = axis;
+        s.position = position;
+        s.bound_a = a;
+        s.bound_b = z;
+        return wd.AddWall(s);
+      };
+      lower_walls.push_back(side(0, -stroke, {0, b}, {0, hl}));
+      lower_walls.push_back(side(0, w, {0, b}, {0, hl}));
+      lower_walls.push_back(side(1, 0.0, {-stroke, w}, {0, hl}));
+      lower_walls.push_back(side(1, b, {-stroke, w}, {0, hl}));
+      const double up = top + 10 * dmax;
+      upper_walls.push_back(side(0, 0.0, {0, b}, {hl + gap, up}));
+      upper_walls.push_back(side(0, w, {0, b}, {hl + gap, up}));
+      upper_walls.push_back(side(1, 0.0, {0, w}, {hl + gap, up}));
+      upper_walls.push_back(side(1, b, {0, w}, {hl + gap, up}));
+      Wall cover;
+      cover.axis = 2;
+      cover.position = hl + gap;
+      cover.bound_a = {-stroke, 0.0};
+      cover.bound_b = {0.0, b};
+      lid = wd.AddWall(cover);
+      lid_area = stroke * b;
+      Wall plate;
+      plate.axis = 2;
+      plate.position = top;
+      plate.bound_a = {0.0, w};
+      plate.bound_b = {0.0, b};
+      platen = wd.AddWall(plate);
+    }
+  }
+
+  bool InsideSpecimen(const Vec3& p, double margin) const {
+    const double z = p[2];
+    if (z < margin || z > Top() - margin) return false;
+    const bool lower = z < hl + gap - margin;
+    if (cylinder) {
+      const double ax = lower ? std::clamp(p[0], -stroke, 0.0) : 0.0;
+      if (!lower && z < hl + gap + margin) return false;  // not straddling the lid's level
+      return std::hypot(p[0] - ax, p[1]) < radius - margin;
+    }
+    if (p[1] < margin || p[1] > b - margin) return false;
+    if (lower) return p[0] > -stroke + margin && p[0] < w - margin;
+    if (z < hl + gap + margin) return p[0] > margin && p[0] < w - margin;
+    return p[0] > margin && p[0] < w - margin;
+  }
+
+  // Clumps of both materials to the solid volume of the target void ratio, on a lattice at reduced size.
+  double PlaceClumps() {
+    const double volume = SpecimenVolume();
+    const double solid = volume / (1.0 + config.packing.void_ratio);
+    const uint64_t seed = config.seed;
+    struct Spec {
+      int material;
+      double r;
+      double h;
+      double v;
+    };
+    std::vector<Spec> specs;
+    double tire_volume = 0.0;
+    double total = 0.0;
+    for (uint64_t i = 0; total < solid; ++i) {
+      // The next clump is a tire chip while tire chips are short of their share of the volume.
+      const int m = config.tire_fraction > 0.0 && tire_volume <= config.tire_fraction * total ? 1 : 0;
+      const MaterialConfig& mc = config.materials[static_cast<std::size_t>(m)];
+      const double d = mc.diameter_mm * 1e-3 * (1.0 + mc.grading * (2.0 * Uniform(seed, 1, i) - 1.0));
+      const double r = 0.5 * d;
+      const double h = HalfLengthFor(r, mc.angularity);
+      const double v = ClumpMassProperties(r, h, 1.0).volume;
+      specs.push_back({m, r, h, v});
+      total += v;
+      if (m == 1) tire_volume += v;
+    }
+    double reach = 0.0;  // largest clump half-extent
+    for (const Spec& s : specs) reach = std::max(reach, s.r + s.h);
+    // Lattice spacing: the largest that gives enough sites inside the specimen.
+    double a = std::cbrt(volume / static_cast<double>(specs.size()));
+    std::vector<Vec3> sites;
+    for (int attempt = 0; attempt < 60; ++attempt, a *= 0.97) {
+      sites.clear();
+      const double x0 = cylinder ? -stroke - radius : -stroke;
+      const double y0 = cylinder ? -radius : 0.0;
+      const double x1 = cylinder ? radius : w;
+      const double y1 = cylinder ? radius : b;
+      for (double z = 0.5 * a; z < Top(); z += a) {
+        for (double y = y0 + 0.5 * a; y < y1; y += a) {
+          for (double x = x0 + 0.5 * a; x < x1; x += a) {
+            if (InsideSpecimen({x, y, z}, 0.5 * a)) sites.push_back({x, y, z});
+          }
+        }
+      }
+      if (sites.size() >= specs.size()) break;
+    }
+    if (sites.size() < specs.size()) throw ConfigError("packing: the box cannot hold the clumps of this void ratio");
+    // Shuffle the sites (Fisher-Yates, seeded) and take the first ones.
+    for (std::size_t k = sites.size() - 1; k > 0; --k) {
+      const auto j = static_cast<std::size_t>(Uniform(seed, 2, k) * static_cast<double>(k + 1));
+      std::swap(sites[k], sites[std::min(j, k)]);
+    }
+    const double scale = std::min(1.0, 0.5 * a / (reach * 1.02));
+    for (std::size_t k = 0; k < specs.size(); ++k) {
+      // A random orientation: a uniform unit quaternion (Shoemake).
+      const double u1 = Uniform(seed, 3, 3 * k);
+      const double u2 = Uniform(seed, 3, 3 * k + 1);
+      const double u3 = Uniform(seed, 3, 3 * k + 2);
+      const Quat q = {std::sqrt(1 - u1) * std::sin(2 * kPi * u2), std::sqrt(1 - u1) * std::cos(2 * kPi * u2),
+                      std::sqrt(u1) * std::sin(2 * kPi * u3), std::sqrt(u1) * std::cos(2 * kPi * u3)};
+      world->AddClump(specs[k].material, specs[k].r * scale, specs[k].h * scale, sites[k], q);
+    }
+    return scale;
+  }
+
+  // Moves a plate towards the normal stress: a proportional servo on the plate's contact stiffness.
+  void Servo(int wall, double plate_area, double max_speed) {
+    const WallLoad& load = world->wall_load(wall);
+    const double target = sigma * plate_area;
+    double k = load.stiffness;
+    if (k <= 0.0) k = 1e-30;  // no contact: move at full speed towards the soil
+    double dz = -0.5 * (target - load.force[2]) / k;
+    dz = std::clamp(dz, -max_speed * dt, max_speed * dt);
+    world->wall(wall).velocity[2] = dz / dt;
+  }
+
+  void SetDrive(double speed) {
+    for (int k : lower_walls) world->wall(k).velocity[0] = speed;
+  }
+
+  double PlatenPressure() const { return world->wall_load(platen).force[2] / area; }
+  double LidPressure() const { return world->wall_load(lid).force[2] / lid_area; }
+
+  // Stops an unstable run: an overlap past the limit, or (with `energy`: not while the grains grow,
+  // which puts energy in without work) kinetic energy beyond what the walls and gravity put in.
+  void Check(const std::string& phase, bool energy = true) {
+    ++steps;
+    const double overlap = world->max_overlap_ratio();
+    if (!energy && std::isfinite(overlap) && overlap > config.numerics.max_overlap) {
+      // While growing: the clumps jam before they reach their size.
+      char text[320];
+      std::snprintf(text, sizeof text,
+                    "packing: void ratio %.3g cannot be reached in this box at a packing friction of %.3g degrees "
+                    "(the growing clumps jam: an overlap reached %.2g of the radius); raise packing.void_ratio or "
+                    "lower packing.friction_deg",
+                    config.packing.void_ratio, config.packing.friction_deg, overlap);
+      throw ConfigError(text);
+    }
+    if (!(overlap <= config.numerics.max_overlap)) {
+      char text[320];
+      std::snprintf(text, sizeof text,
+                    "%s: step %ld (t = %.6g s): an overlap reached %.3g of the radius (limit %.3g); likely cause: "
+                    "the time step (%.3g s) is too large for the stiffness, lower numerics.time_step_safety",
+                    phase.c_str(), static_cast<long>(steps), world->time(), overlap, config.numerics.max_overlap, dt);
+      throw SimulationUnstable(text);
+    }
+    if (energy && (steps & 255) == 0) {
+      const Energy e = world->energy();
+      if (!std::isfinite(e.kinetic) || e.kinetic > 10.0 * (std::abs(e.boundary_work) + e.elastic + std::abs(e.gravity_work)) + 1e-9) {
+        char text[320];
+        std::snprintf(text, sizeof text,
+                      "%s: step %ld (t = %.6g s): the kinetic energy (%.3g J) is growing past the work done on the "
+                      "particles; likely cause: the time step (%.3g s) is too large, lower numerics.time_step_safety",
+                      phase.c_str(), static_cast<long>(steps), world->time(), e.kinetic, dt);
+        throw SimulationUnstable(text);
+      }
+    }
+  }
+
+  std::vector<ParticleState> States() const {
+    std::vector<ParticleState> out;
+    for (std::size_t c = 0; c < world->clump_count(); ++c) {
+      const int i = static_cast<int>(c);
+      ParticleState s;
+      s.clump = i;
+      s.material = world->material(i);
+      const Vec3 x = world->position(i);
+      s.position_mm = {x[0] * 1e3, x[1] * 1e3, x[2] * 1e3};
+      s.orientation = world->orientation(i);
+      s.radius_mm = world->radius(i) * 1e3;
+      s.half_length_mm = world->half_length(i) * 1e3;
+      out.push_back(s);
+    }
+    return out;
+  }
+};
+
+ShearTest::ShearTest(const SimulationConfig& config) : impl_(std::make_unique<Impl>()) {
+  std::string why;
+  if (!config.IsValid(&why)) throw ConfigError(why);
+  impl_->config = config;
+  std::vector<Material> materials;
+  for (const MaterialConfig& m : config.materials) {
+    materials.push_back({m.density_g_cm3 * 1000.0, std::tan(m.friction_deg * kPi / 180.0), m.stiffness_modulus_pa});
+  }
+  impl_->world = std::make_unique<World>(materials, ContactLaw{}, MakeModules(config.physics.modules));
+  for (const auto& [name, p] : config.physics.modules) {
+    const auto on = p.find("enabled");
+    if (on != p.end() && on->second != 0.0) summary_.modules.push_back(name);
+  }
+  impl_->world->parallel_threshold = static_cast<int64_t>(config.numerics.parallel_threshold);
+  impl_->sigma = config.shear.normal_stress_kpa * 1e3;
+  impl_->BuildApparatus();
+  double d = 0.0;
+  double weight = 0.0;
+  for (int m = 0; m < 2; ++m) {
+    const double share = m == 1 ? config.tire_fraction : 1.0 - config.tire_fraction;
+    d += share * config.materials[static_cast<std::size_t>(m)].diameter_mm * 1e-3;
+    weight += share;
+  }
+  impl_->d_mean = d / weight;
+}
+
+ShearTest::~ShearTest() = default;
+
+const World& ShearTest::world() const { return *impl_->world; }
+
+void ShearTest::Run() {
+  Impl& m = *impl_;
+  World& wd = *m.world;
+  const SimulationConfig& c = m.config;
+  const auto t_start = std::chrono::steady_clock::now();
+  const auto progress = [this](const std::string& phase, double f) {
+    if (on_progress) on_progress(phase, std::clamp(f, 0.0, 1.0));
+  };
+
+  // 1. Packing: radius expansion in the closed box, no gravity, packing friction.
+  const double scale = m.PlaceClumps();
+  summary_.clumps = static_cast<int64_t>(wd.clump_count());
+  summary_.spheres = 2 * summary_.clumps;
+  for (std::size_t k = 0; k < wd.clump_count(); ++k) (wd.material(static_cast<int>(k)) == 1 ? summary_.tire_clumps : summary_.sand_clumps)++;
+  wd.gravity = 0.0;
+  wd.damping = 0.7;  // settles the growing packing (0.3 leaves it ringing against the closed box)
+  double mean_r = 0.0;
+  for (std::size_t k = 0; k < wd.clump_count(); ++k) mean_r += wd.radius(static_cast<int>(k)) / scale / static_cast<double>(wd.clump_count());
+  wd.verlet_skin = c.numerics.verlet_skin * mean_r;
+  const double pack_friction = std::tan(c.packing.friction_deg * kPi / 180.0);
+  for (int k = 0; k < 2; ++k) wd.SetFriction(k, pack_friction);
+  // Grow at 0.1 m/s of radius: slow against the contacts' response (sizes change by about 1e-4 of a
+  // radius per step), fast enough to take a few thousand steps.
+  m.dt = wd.CriticalTimeStep(c.numerics.time_step_safety);
+  const int growth_steps = std::max(2000, static_cast<int>(std::ceil((1.0 / scale - 1.0) * mean_r * scale / (0.1 * m.dt))));
+  const double factor = std::pow(1.0 / scale, 1.0 / growth_steps);
+  for (int s = 0; s < growth_steps; ++s) {
+    if (scale < 1.0) wd.ScaleSizes(factor);
+    if (s % 200 == 0) m.dt = wd.CriticalTimeStep(c.numerics.time_step_safety);
+    wd.Step(m.dt);
+    m.Check("packing", false);
+    if (s % 100 == 0) progress("packing", 0.5 * s / growth_steps);
+  }
+  m.dt = wd.CriticalTimeStep(c.numerics.time_step_safety);
+  summary_.time_step_s = m.dt;
+  for (int s = 0; s < 20000; ++s) {
+    wd.Step(m.dt);
+    m.Check("packing", false);
+    if (s % 100 == 0) progress("packing", 0.5 + 0.5 * s / 20000.0);
+    if (s > 1000 && s % 100 == 0) {
+      const Energy e = wd.energy();
+      if (e.kinetic < 1e-4 * e.elastic + 1e-15) break;
+    }
+  }
+  summary_.void_ratio_packed = m.SpecimenVolume() / m.SolidVolume() - 1.0;
+  const double packed_pressure = m.PlatenPressure();
+  if (packed_pressure > 5.0 * m.sigma) {
+    char text[320];
+    std::snprintf(text, sizeof text,
+                  "packing: void ratio %.3g cannot be reached at a packing friction of %.3g degrees (the expanded "
+                  "clumps press on the platen at %.0f kPa, over five times the normal stress); raise "
+                  "packing.void_ratio or lower packing.friction_deg",
+                  c.packing.void_ratio, c.packing.friction_deg, packed_pressure / 1e3);
+    throw ConfigError(text);
+  }
+  summary_.pack_seconds = Seconds(t_start);
+
+  // 2. Consolidation: the materials' friction, gravity, the platen and lid servo-controlled.
+  const auto t_cons = std::chrono::steady_clock::now();
+  for (int k = 0; k < 2; ++k) wd.SetFriction(k, std::tan(c.materials[static_cast<std::size_t>(k)].friction_deg * kPi / 180.0));
+  wd.gravity = c.numerics.gravity;
+  wd.damping = c.numerics.damping;
+  const Energy e0 = wd.energy();
+  const double servo_speed = 0.1;  // m/s, the platen's fastest
+  const int max_consolidation = 200000;
+  for (int s = 0; s < max_consolidation; ++s) {
+    m.Servo(m.platen, m.area, servo_speed);
+    m.Servo(m.lid, m.lid_area, servo_speed);
+    wd.Step(m.dt);
+    m.Check("consolidation");
+    if (s % 200 == 0) {
+      const double err = std::max(std::abs(m.PlatenPressure() - m.sigma), std::abs(m.LidPressure() - m.sigma)) / m.sigma;
+      progress("consolidation", std::max(static_cast<double>(s) / max_consolidation, 1.0 - err));
+      const Energy e = wd.energy();
+      if (s > 4000 && err < 0.01 && e.kinetic < 1e-3 * e.elastic) break;
+    }
+  }
+  summary_.void_ratio_consolidated = m.SpecimenVolume() / m.SolidVolume() - 1.0;
+  for (int k : m.lower_walls) summary_.consolidated_bottom_n -= wd.wall_load(k).force[2];
+  summary_.consolidated_platen_n = wd.wall_load(m.platen).force[2];
+  summary_.consolidated_lid_n = wd.wall_load(m.lid).force[2];
+  for (int k : m.upper_walls) summary_.consolidated_upper_walls_n += wd.wall_load(k).force[2];
+  for (std::size_t k = 0; k < wd.clump_count(); ++k) summary_.weight_n += wd.mass(static_cast<int>(k)).mass * wd.gravity;
+  {
+    double sum = 0.0;
+    const auto contacts = wd.Contacts();
+    for (const ContactReport& r : contacts) {
+      sum += r.overlap / std::min(wd.radius(r.clump_i), wd.radius(r.clump_j));
+    }
+    summary_.mean_overlap_ratio = contacts.empty() ? 0.0 : sum / static_cast<double>(contacts.size());
+  }
+  summary_.consolidate_seconds = Seconds(t_cons);
+
+  // 3. Shear: the lower box driven at constant velocity, pausing at each scan point.
+  const auto t_shear = std::chrono::steady_clock::now();
+  const int64_t steps_before = m.steps;
+  const double v = c.shear.velocity_mm_s * 1e-3;
+  double rho = 0.0;
+  for (int k = 0; k < 2; ++k) {
+    const double share = k == 1 ? c.tire_fraction : 1.0 - c.tire_fraction;
+    rho += share * c.materials[static_cast<std::size_t>(k)].density_g_cm3 * 1000.0;
+  }
+  summary_.inertial_number = v / (10.0 * m.d_mean) * m.d_mean * std::sqrt(rho / m.sigma);
+  const double z_start = m.Top();
+  const double distance = c.shear.distance_mm * 1e-3;
+  double sheared = 0.0;
+  double next_sample = 0.0;
+  std::size_t next_scan = 0;
+  const auto sample = [&](bool paused) {
+    CurvePoint p;
+    p.time_s = wd.time();
+    p.shear_disp_mm = sheared * 1e3;
+    double fx = 0.0;
+    double fz = 0.0;
+    for (int k : m.upper_walls) {
+      fx += wd.wall_load(k).force[0];
+      fz += wd.wall_load(k).force[2];
+    }
+    double drive = 0.0;
+    for (int k : m.lower_walls) drive -= wd.wall_load(k).force[0];
+    p.shear_stress_kpa = fx / m.area / 1e3;
+    p.normal_stress_kpa = m.PlatenPressure() / 1e3;
+    p.vertical_disp_mm = (m.Top() - z_start) * 1e3;
+    p.upper_wall_vertical_kn = fz / 1e3;
+    p.lower_box_force_kn = drive / 1e3;
+    p.paused = paused;
+    summary_.max_upper_wall_share = std::max(summary_.max_upper_wall_share, std::abs(fz) / (m.sigma * m.area));
+    if (!paused && p.shear_stress_kpa > summary_.peak_shear_stress_kpa) {
+      summary_.peak_shear_stress_kpa = p.shear_stress_kpa;
+      summary_.peak_at_mm = p.shear_disp_mm;
+    }
+    summary_.final_vertical_disp_mm = p.vertical_disp_mm;
+    if (on_sample) on_sample(p);
+  };
+  const auto scan = [&](std::size_t k) {
+    ScanState s;
+    s.name = std::string(1, static_cast<char>('A' + k));
+    s.shear_disp_mm = sheared * 1e3;
+    s.time_s = wd.time();
+    s.lower_box_x_mm = sheared * 1e3;
+    s.platen_z_mm = m.Top() * 1e3;
+    s.particles = m.States();
+    if (on_scan) on_scan(s);
+  };
+  const auto pause = [&](std::size_t k) {
+    m.SetDrive(0.0);
+    const auto pause_steps = static_cast<int64_t>(std::ceil(c.shear.pause_s / m.dt));
+    sample(true);
+    for (int64_t s = 0; s < pause_steps; ++s) {
+      m.Servo(m.platen, m.area, servo_speed);
+      m.Servo(m.lid, m.lid_area, servo_speed);
+      wd.Step(m.dt);
+      m.Check("pause at scan point " + std::string(1, static_cast<char>('A' + k)));
+      if (pause_steps >= 4 && s == pause_steps / 2) sample(true);
+    }
+    sample(true);
+    scan(k);
+  };
+  int64_t shear_step = 0;
+  const int64_t shear_total = static_cast<int64_t>(std::ceil(distance / (v * m.dt)));
+  while (true) {
+    while (next_scan < c.shear.scan_points_mm.size() && sheared >= c.shear.scan_points_mm[next_scan] * 1e-3 - 1e-12) {
+      pause(next_scan);
+      ++next_scan;
+    }
+    if (sheared >= distance - 1e-12) break;
+    // The step lands exactly on the next sample, scan point or the end.
+    double step = std::min(v * m.dt, distance - sheared);
+    if (next_sample > sheared + 1e-15) step = std::min(step, next_sample - sheared);
+    if (next_scan < c.shear.scan_points_mm.size()) step = std::min(step, c.shear.scan_points_mm[next_scan] * 1e-3 - sheared);
+    step = std::max(step, 1e-15);
+    m.SetDrive(step / m.dt);
+    m.Servo(m.platen, m.area, servo_speed);
+    m.Servo(m.lid, m.lid_area, servo_speed);
+    wd.Step(m.dt);
+    m.Check("shear");
+    sheared += step;
+    ++shear_step;
+    summary_.max_overlap_ratio = std::max(summary_.max_overlap_ratio, wd.max_overlap_ratio());
+    if ((shear_step & 63) == 0) {
+      const Energy e = wd.energy();
+      if (e.elastic > 0) summary_.max_kinetic_ratio = std::max(summary_.max_kinetic_ratio, e.kinetic / e.elastic);
+    }
+    if (sheared >= next_sample - 1e-12) {
+      sample(false);
+      next_sample += c.shear.sample_every_mm * 1e-3;
+    }
+    if (shear_step % 500 == 0) progress("shear", static_cast<double>(shear_step) / static_cast<double>(std::max<int64_t>(1, shear_total)));
+  }
+  m.SetDrive(0.0);
+  sample(false);
+  summary_.shear_seconds = Seconds(t_shear);
+  summary_.shear_steps = static_cast<double>(m.steps - steps_before);
+  summary_.sphere_steps_per_second =
+      summary_.shear_seconds > 0 ? summary_.shear_steps * static_cast<double>(summary_.spheres) / summary_.shear_seconds : 0.0;
+
+  // Energy balance since consolidation began: work in = change of stored energy + dissipation.
+  const Energy e1 = wd.energy();
+  summary_.energy.kinetic = e1.kinetic;
+  summary_.energy.elastic = e1.elastic;
+  summary_.energy.gravitational = e1.gravitational - e0.gravitational;
+  summary_.energy.friction = e1.friction - e0.friction;
+  summary_.energy.damping = e1.damping - e0.damping;
+  summary_.energy.boundary_work = e1.boundary_work - e0.boundary_work;
+  summary_.energy.gravity_work = e1.gravity_work - e0.gravity_work;
+  const double work = (e1.boundary_work - e0.boundary_work) + (e1.gravity_work - e0.gravity_work);
+  const double stored = (e1.kinetic - e0.kinetic) + (e1.elastic - e0.elastic);
+  const double dissipated = (e1.friction - e0.friction) + (e1.damping - e0.damping);
+  const double scale_energy = std::max({std::abs(work), dissipated, 1e-300});
+  summary_.energy_balance_error = std::abs(work - stored - dissipated) / scale_energy;
+  for (std::size_t k = 0; k < wd.clump_count(); ++k) {
+    if (!m.InsideSpecimen(wd.position(static_cast<int>(k)), -2.0 * m.d_mean)) ++summary_.lost_clumps;
+  }
+  summary_.steps = m.steps;
+  summary_.verlet_rebuilds = wd.verlet_rebuilds();
+  summary_.verlet_pairs = wd.verlet_pairs();
+  summary_.contacts = wd.contact_count();
+  summary_.simulated_s = wd.time();
+  summary_.wall_seconds = Seconds(t_start);
+  summary_.complete = true;
+}
+
+}  // namespace dem

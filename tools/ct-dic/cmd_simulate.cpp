@@ -1,0 +1,198 @@
+// ct-dic simulate CONFIG.toml -o OUT: a DEM direct shear test (libdem) with curves, particle states at
+// the scan points and a summary. A run that fails keeps what it wrote, marked incomplete.
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include "cli_common.hpp"
+#include "dem/config.hpp"
+#include "dem/physics.hpp"
+#include "dem/shear_test.hpp"
+#include "dem/state_io.hpp"
+
+namespace fs = std::filesystem;
+
+namespace ctdic {
+namespace {
+
+struct SimulateArgs {
+  std::string config;
+  std::string output;
+  std::vector<std::string> overrides;
+  bool force = false;
+};
+
+nlohmann::json ConfigJson(const dem::SimulationConfig& c) {
+  nlohmann::json j;
+  for (const dem::MaterialConfig& m : c.materials) {
+    j["materials"][m.name] = {{"density_g_cm3", m.density_g_cm3}, {"diameter_mm", m.diameter_mm},
+                              {"grading", m.grading},             {"angularity", m.angularity},
+                              {"friction_deg", m.friction_deg},   {"stiffness_modulus_pa", m.stiffness_modulus_pa}};
+  }
+  j["tire_fraction"] = c.tire_fraction;
+  j["box"] = {{"kind", dem::ToString(c.box.kind)},          {"width_mm", c.box.width_mm},
+              {"depth_mm", c.box.depth_mm},                 {"lower_height_mm", c.box.lower_height_mm},
+              {"upper_height_mm", c.box.upper_height_mm},   {"gap_mm", c.box.gap_mm}};
+  j["shear"] = {{"normal_stress_kpa", c.shear.normal_stress_kpa}, {"distance_mm", c.shear.distance_mm},
+                {"velocity_mm_s", c.shear.velocity_mm_s},         {"scan_points_mm", c.shear.scan_points_mm},
+                {"pause_s", c.shear.pause_s},                     {"sample_every_mm", c.shear.sample_every_mm}};
+  j["packing"] = {{"void_ratio", c.packing.void_ratio}, {"friction_deg", c.packing.friction_deg}};
+  j["numerics"] = {{"time_step_safety", c.numerics.time_step_safety}, {"damping", c.numerics.damping},
+                   {"gravity", c.numerics.gravity},                   {"verlet_skin", c.numerics.verlet_skin},
+                   {"max_overlap", c.numerics.max_overlap}, {"parallel_threshold", c.numerics.parallel_threshold}};
+  j["physics"] = c.physics.modules;
+  j["seed"] = c.seed;
+  return j;
+}
+
+nlohmann::json SummaryJson(const dem::ShearSummary& s, const dem::SimulationConfig& c, const std::string& config_path) {
+  nlohmann::json j = {{"complete", s.complete},
+                      {"config_file", config_path},
+                      {"spheres", s.spheres},
+                      {"clumps", s.clumps},
+                      {"sand_clumps", s.sand_clumps},
+                      {"tire_clumps", s.tire_clumps},
+                      {"steps", s.steps},
+                      {"time_step_s", s.time_step_s},
+                      {"simulated_s", s.simulated_s},
+                      {"wall_seconds", s.wall_seconds},
+                      {"phase_seconds", {{"packing", s.pack_seconds}, {"consolidation", s.consolidate_seconds},
+                                         {"shear", s.shear_seconds}}},
+                      {"sphere_steps_per_second_shear", s.sphere_steps_per_second},
+                      {"verlet_rebuilds", s.verlet_rebuilds},
+                      {"verlet_pairs", s.verlet_pairs},
+                      {"contacts", s.contacts},
+                      {"void_ratio_packed", s.void_ratio_packed},
+                      {"void_ratio_consolidated", s.void_ratio_consolidated},
+                      {"largest_inertial_number", s.inertial_number},
+                      {"largest_kinetic_to_elastic_energy", s.max_kinetic_ratio},
+                      {"largest_overlap_to_radius", s.max_overlap_ratio},
+                      {"mean_overlap_to_radius_consolidated", s.mean_overlap_ratio},
+                      {"largest_upper_wall_vertical_share", s.max_upper_wall_share},
+                      {"peak_shear_stress_kpa", s.peak_shear_stress_kpa},
+                      {"peak_at_mm", s.peak_at_mm},
+                      {"final_vertical_disp_mm", s.final_vertical_disp_mm},
+                      {"lost_clumps", s.lost_clumps},
+                      {"consolidated_vertical_forces_n",
+                       {{"bottom", s.consolidated_bottom_n},
+                        {"platen", s.consolidated_platen_n},
+                        {"lid", s.consolidated_lid_n},
+                        {"upper_walls", s.consolidated_upper_walls_n},
+                        {"weight", s.weight_n}}},
+                      {"physics_modules", s.modules},
+                      {"energy_j",
+                       {{"kinetic", s.energy.kinetic},
+                        {"elastic", s.energy.elastic},
+                        {"friction_dissipated", s.energy.friction},
+                        {"damping_dissipated", s.energy.damping},
+                        {"boundary_work", s.energy.boundary_work},
+                        {"gravity_work", s.energy.gravity_work},
+                        {"balance_relative_error", s.energy_balance_error}}},
+                      {"config", ConfigJson(c)}};
+  if (!s.failure.empty()) j["failure"] = s.failure;
+  return j;
+}
+
+void RunSimulate(const SimulateArgs& args) {
+  const dem::SimulationConfig config = dem::LoadConfig(args.config, args.overrides);
+  RefuseExistingOutput(args.output, args.force);
+  dem::ShearTest test(config);  // validates before anything is written
+  std::error_code ec;
+  if (args.force) fs::remove_all(args.output, ec);
+  fs::create_directories(fs::path(args.output) / "states", ec);
+  if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
+  const fs::path out(args.output);
+
+  std::ofstream curves(out / "curves.csv");
+  if (!curves) throw UsageError((out / "curves.csv").string() + ": cannot write");
+  curves << "time_s,shear_disp_mm,shear_stress_kpa,normal_stress_kpa,vertical_disp_mm,upper_wall_vertical_kn,"
+            "lower_box_force_kn,paused\n";
+  test.on_sample = [&curves](const dem::CurvePoint& p) {
+    char line[256];
+    std::snprintf(line, sizeof line, "%.9g,%.6f,%.6g,%.6g,%.6g,%.6g,%.6g,%d\n", p.time_s, p.shear_disp_mm,
+                  p.shear_stress_kpa, p.normal_stress_kpa, p.vertical_disp_mm, p.upper_wall_vertical_kn,
+                  p.lower_box_force_kn, p.paused ? 1 : 0);
+    curves << line;
+    curves.flush();
+  };
+  nlohmann::json scans = nlohmann::json::array();
+  test.on_scan = [&](const dem::ScanState& s) {
+    const fs::path base = out / "states" / s.name;
+    dem::WriteStatesCsv(s.particles, base.string() + ".csv");
+    dem::WriteStatesBinary(s.particles, base.string() + ".bin");
+    dem::WriteStatesVtp(s.particles, base.string() + ".vtp");
+    scans.push_back({{"name", s.name},
+                     {"shear_disp_mm", s.shear_disp_mm},
+                     {"time_s", s.time_s},
+                     {"lower_box_x_mm", s.lower_box_x_mm},
+                     {"platen_z_mm", s.platen_z_mm}});
+    std::fprintf(stderr, "\rsimulate: scan point %s at %.2f mm written                    \n", s.name.c_str(),
+                 s.shear_disp_mm);
+  };
+  auto bar = std::make_unique<ProgressBar>("packing");
+  std::string phase = "packing";
+  test.on_progress = [&](const std::string& p, double f) {
+    if (p != phase) {
+      bar = std::make_unique<ProgressBar>(p);
+      phase = p;
+    }
+    bar->Update(f);
+  };
+  const auto write_summary = [&](const dem::ShearSummary& s) {
+    nlohmann::json j = SummaryJson(s, config, args.config);
+    j["scan_points"] = scans;
+    std::ofstream f(out / "summary.json.tmp");
+    f << j.dump(2) << "\n";
+    f.close();
+    fs::rename(out / "summary.json.tmp", out / "summary.json", ec);
+  };
+  try {
+    test.Run();
+  } catch (const std::exception& e) {
+    bar.reset();
+    dem::ShearSummary s = test.summary();
+    s.failure = e.what();
+    write_summary(s);
+    throw;
+  }
+  bar.reset();
+  write_summary(test.summary());
+  const dem::ShearSummary& s = test.summary();
+  std::fprintf(stderr,
+               "simulate: %ld clumps (%ld spheres), %ld steps of %.3g s in %.1f s (%.2f million sphere-steps/s while "
+               "shearing); void ratio %.3f packed, %.3f consolidated; peak %.1f kPa at %.2f mm, final vertical "
+               "displacement %+.3f mm; energy balance error %.2g -> %s\n",
+               static_cast<long>(s.clumps), static_cast<long>(s.spheres), static_cast<long>(s.steps), s.time_step_s,
+               s.wall_seconds, s.sphere_steps_per_second / 1e6, s.void_ratio_packed, s.void_ratio_consolidated,
+               s.peak_shear_stress_kpa, s.peak_at_mm, s.final_vertical_disp_mm, s.energy_balance_error,
+               args.output.c_str());
+}
+
+}  // namespace
+
+Command AddSimulate(CLI::App& app) {
+  auto args = std::make_shared<SimulateArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "simulate", "Run a DEM direct shear test (clumps of two spheres, the reference study's model) from a TOML config");
+  cmd->add_option("config", args->config, "configuration (TOML): materials, mixture, box, shear, packing, physics")
+      ->required();
+  cmd->add_option("-o,--output", args->output, "output folder (curves.csv, states/A.csv ..., summary.json)")
+      ->required();
+  cmd->add_option("--set", args->overrides, "override a config key, e.g. --set shear.distance_mm=2 (repeatable)");
+  cmd->add_flag("--force", args->force, "replace the output folder if it exists");
+  cmd->footer("Physics modules (physics.NAME.enabled = true):\n" + [] {
+    std::string text;
+    for (const dem::ModuleInfo& m : dem::PhysicsCatalogue()) {
+      text += "  " + m.name + ": " + m.physics + "\n    parameters:";
+      for (const auto& p : m.parameters) text += " " + p.first + " (default " + std::to_string(p.second) + ")";
+      text += "\n";
+    }
+    return text;
+  }());
+  return {cmd, [args] { RunSimulate(*args); }};
+}
+
+}  // namespace ctdic
