@@ -28,6 +28,7 @@ add_executable(ctdic_tests
   test_section_maps.cpp
   test_field_io.cpp
   test_cli_series.cpp
+  test_cli_simulate.cpp
   test_box_motion.cpp
   test_dem_core.cpp
   test_dem_shear.cpp

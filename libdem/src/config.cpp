@@ -64,6 +64,11 @@ std::vector<Key> Keys(SimulationConfig* c) {
   number("box", "lower_height_mm", &c->box.lower_height_mm);
   number("box", "upper_height_mm", &c->box.upper_height_mm);
   number("box", "gap_mm", &c->box.gap_mm);
+  keys.push_back({"box", "upper_box", [c](const toml::node& n, const std::string& w) {
+                    const auto v = n.value<std::string>();
+                    if (!v || (*v != "floating" && *v != "fixed")) throw ConfigError(w + ": expected \"floating\" or \"fixed\"");
+                    c->box.upper_box = *v;
+                  }});
   number("shear", "normal_stress_kpa", &c->shear.normal_stress_kpa);
   number("shear", "distance_mm", &c->shear.distance_mm);
   number("shear", "velocity_mm_s", &c->shear.velocity_mm_s);

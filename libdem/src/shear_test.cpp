@@ -237,6 +237,25 @@ struct ShearTest::Impl {
     world->wall(wall).velocity[2] = dz / dt;
   }
 
+  // The floating upper box: it carries no vertical load, so a grain pressed against its edge lifts it
+  // instead of wedging; it never sinks below where it started (the gap only opens).
+  void Float(double max_speed) {
+    if (!floating) return;
+    double force = 0.0;
+    double k = 0.0;
+    for (int i : upper_walls) {
+      force += world->wall_load(i).force[2];
+      k += world->wall_load(i).stiffness;
+    }
+    double dz = k > 0.0 ? 0.5 * force / k : 0.0;
+    dz = std::clamp(dz, -max_speed * dt, max_speed * dt);
+    if (upper_rise + dz < 0.0) dz = -upper_rise;
+    upper_rise += dz;
+    for (int i : upper_walls) world->wall(i).velocity[2] = dz / dt;
+  }
+  bool floating = true;
+  double upper_rise = 0.0;  // m
+
   void SetDrive(double speed) {
     for (int k : lower_walls) world->wall(k).velocity[0] = speed;
   }
@@ -313,6 +332,7 @@ ShearTest::ShearTest(const SimulationConfig& config) : impl_(std::make_unique<Im
   }
   impl_->world->parallel_threshold = static_cast<int64_t>(config.numerics.parallel_threshold);
   impl_->sigma = config.shear.normal_stress_kpa * 1e3;
+  impl_->floating = config.box.upper_box == "floating";
   impl_->BuildApparatus();
   double d = 0.0;
   double weight = 0.0;
@@ -396,6 +416,7 @@ void ShearTest::Run() {
   for (int s = 0; s < max_consolidation; ++s) {
     m.Servo(m.platen, m.area, servo_speed);
     m.Servo(m.lid, m.lid_area, servo_speed);
+    m.Float(servo_speed);
     wd.Step(m.dt);
     m.Check("consolidation");
     if (s % 200 == 0) {
@@ -453,6 +474,7 @@ void ShearTest::Run() {
     p.vertical_disp_mm = (m.Top() - z_start) * 1e3;
     p.upper_wall_vertical_kn = fz / 1e3;
     p.lower_box_force_kn = drive / 1e3;
+    p.upper_box_rise_mm = m.upper_rise * 1e3;
     p.paused = paused;
     summary_.max_upper_wall_share = std::max(summary_.max_upper_wall_share, std::abs(fz) / (m.sigma * m.area));
     if (!paused && p.shear_stress_kpa > summary_.peak_shear_stress_kpa) {
@@ -479,6 +501,7 @@ void ShearTest::Run() {
     for (int64_t s = 0; s < pause_steps; ++s) {
       m.Servo(m.platen, m.area, servo_speed);
       m.Servo(m.lid, m.lid_area, servo_speed);
+      m.Float(servo_speed);
       wd.Step(m.dt);
       m.Check("pause at scan point " + std::string(1, static_cast<char>('A' + k)));
       if (pause_steps >= 4 && s == pause_steps / 2) sample(true);
@@ -502,6 +525,7 @@ void ShearTest::Run() {
     m.SetDrive(step / m.dt);
     m.Servo(m.platen, m.area, servo_speed);
     m.Servo(m.lid, m.lid_area, servo_speed);
+    m.Float(servo_speed);
     wd.Step(m.dt);
     m.Check("shear");
     sheared += step;

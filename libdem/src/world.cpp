@@ -786,8 +786,8 @@ std::vector<ContactReport> World::Contacts() const {
 double World::CriticalTimeStep(double safety) const {
   const Impl& m = *impl_;
   double dt = std::numeric_limits<double>::infinity();
-  double e_max = 0.0;
-  for (const Material& mat : m.materials) e_max = std::max(e_max, mat.modulus);
+  double e_max = 0.0;  // over the materials present
+  for (int mat : m.mat) e_max = std::max(e_max, m.materials[static_cast<std::size_t>(mat)].modulus);
   for (std::size_t c = 0; c < m.x.size(); ++c) {
     const double r = m.rad[c];
     const double arm = m.half[c] + r;

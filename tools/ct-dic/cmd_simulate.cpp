@@ -35,7 +35,8 @@ nlohmann::json ConfigJson(const dem::SimulationConfig& c) {
   j["tire_fraction"] = c.tire_fraction;
   j["box"] = {{"kind", dem::ToString(c.box.kind)},          {"width_mm", c.box.width_mm},
               {"depth_mm", c.box.depth_mm},                 {"lower_height_mm", c.box.lower_height_mm},
-              {"upper_height_mm", c.box.upper_height_mm},   {"gap_mm", c.box.gap_mm}};
+              {"upper_height_mm", c.box.upper_height_mm},   {"gap_mm", c.box.gap_mm},
+              {"upper_box", c.box.upper_box}};
   j["shear"] = {{"normal_stress_kpa", c.shear.normal_stress_kpa}, {"distance_mm", c.shear.distance_mm},
                 {"velocity_mm_s", c.shear.velocity_mm_s},         {"scan_points_mm", c.shear.scan_points_mm},
                 {"pause_s", c.shear.pause_s},                     {"sample_every_mm", c.shear.sample_every_mm}};
@@ -109,12 +110,12 @@ void RunSimulate(const SimulateArgs& args) {
   std::ofstream curves(out / "curves.csv");
   if (!curves) throw UsageError((out / "curves.csv").string() + ": cannot write");
   curves << "time_s,shear_disp_mm,shear_stress_kpa,normal_stress_kpa,vertical_disp_mm,upper_wall_vertical_kn,"
-            "lower_box_force_kn,paused\n";
+            "lower_box_force_kn,upper_box_rise_mm,paused\n";
   test.on_sample = [&curves](const dem::CurvePoint& p) {
     char line[256];
-    std::snprintf(line, sizeof line, "%.9g,%.6f,%.6g,%.6g,%.6g,%.6g,%.6g,%d\n", p.time_s, p.shear_disp_mm,
+    std::snprintf(line, sizeof line, "%.9g,%.6f,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%d\n", p.time_s, p.shear_disp_mm,
                   p.shear_stress_kpa, p.normal_stress_kpa, p.vertical_disp_mm, p.upper_wall_vertical_kn,
-                  p.lower_box_force_kn, p.paused ? 1 : 0);
+                  p.lower_box_force_kn, p.upper_box_rise_mm, p.paused ? 1 : 0);
     curves << line;
     curves.flush();
   };

@@ -36,6 +36,7 @@ struct BoxConfig {
   double lower_height_mm = 20.0;  // soil height in the lower box
   double upper_height_mm = 20.0;  // initial soil height in the upper box
   double gap_mm = 0.5;            // between the lower box's rim and the upper box's walls
+  std::string upper_box = "floating";  // or "fixed" (see shear_test.hpp)
   // The walls are lubricated (frictionless); physics.wall_friction adds friction.
 };
 

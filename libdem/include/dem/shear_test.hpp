@@ -9,7 +9,9 @@
 // between the two boxes' edges. The soil of the lower box outside the shear area is held at the same
 // normal stress by a lid (fixed in x, servo-controlled in z) at the level of the shear plane. The top
 // platen is servo-controlled to the normal stress; walls are frictionless unless physics.wall_friction
-// is on. The vertical force the upper box's walls carry is reported.
+// is on. The upper box floats by default (box.upper_box = "floating"): fixed in x and y, it carries no
+// vertical load and rises when grains press on its edges, so they do not wedge under it; "fixed" holds
+// it. The vertical force the upper box's walls carry, and its rise, are reported.
 //
 // Protocol: clumps placed on a lattice at reduced size, radius expansion at the packing friction to the
 // target void ratio in the box closed at H_l + gap + H_u (no gravity), consolidation under the normal
@@ -38,6 +40,7 @@ struct CurvePoint {
   double vertical_disp_mm = 0.0;       // platen, up positive, since the start of shearing
   double upper_wall_vertical_kn = 0.0;  // vertical force on the upper box's walls (kN, up positive)
   double lower_box_force_kn = 0.0;     // x force the drive applies to the lower box
+  double upper_box_rise_mm = 0.0;      // how far the floating upper box has risen
   bool paused = false;
 };
 
