@@ -4,6 +4,9 @@
 #include <omp.h>
 
 #include <cmath>
+#include <cstdio>
+#include <map>
+#include <string>
 
 #include "dem/clump.hpp"
 #include "dem/physics.hpp"
@@ -195,6 +198,99 @@ TEST(DemWorld, GivesTheSameResultForOneAndTwoThreads) {
   omp_set_num_threads(before);
   ASSERT_EQ(one.size(), two.size());
   for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], two[k]) << k;
+}
+
+}  // namespace
+
+namespace {
+
+// A column of clumps settled under gravity in a box of frictionless walls, pressed sideways against
+// them: the vertical force across any horizontal plane is the weight above it (walls without friction
+// carry nothing vertical); with wall friction the walls carry part of the weight, so the floor less.
+struct Column {
+  double weight = 0.0;
+  double bottom = 0.0;
+  double across_mid = 0.0;  // vertical force across the plane half-way up
+  double weight_above_mid = 0.0;
+};
+
+Column SettleColumn(bool wall_friction) {
+  dem::Material m;
+  m.density = 2650;
+  m.friction = 0.5;
+  m.modulus = 5e7;
+  std::map<std::string, std::map<std::string, double>> modules;
+  if (wall_friction) modules["wall_friction"] = {{"enabled", 1.0}, {"friction_deg", 30.0}};
+  dem::World w({m}, dem::ContactLaw{}, dem::MakeModules(modules));
+  w.verlet_skin = 1e-4;
+  // Rows of three clumps lying along x fill the box's width in x, pressed 10 um together against the
+  // x walls; in y the rows stand apart; layers rest sphere on sphere.
+  const double r = 0.5e-3;
+  const double h = 0.35e-3;
+  const double side_x = 3 * 2 * (r + h) - 10e-6;
+  const double side_y = 6e-3;
+  const auto plate = [&w](int axis, double position) {
+    dem::Wall p;
+    p.axis = axis;
+    p.position = position;
+    p.bound_a = {-1.0, 1.0};
+    p.bound_b = axis == 2 ? std::array<double, 2>{-1.0, 1.0} : std::array<double, 2>{0.0, 1.0};
+    return w.AddWall(p);
+  };
+  const int floor = plate(2, 0.0);
+  plate(0, 0.0);
+  plate(0, side_x);
+  plate(1, 0.0);
+  plate(1, side_y);
+  for (int layer = 0; layer < 8; ++layer) {
+    for (int j = 0; j < 3; ++j) {
+      for (int i = 0; i < 3; ++i) {
+        w.AddClump(0, r, h, {(r + h) * (2 * i + 1) - 5e-6 * (i - 1), 1e-3 + 2e-3 * j, r + 2 * r * layer}, {1, 0, 0, 0});
+      }
+    }
+  }
+  w.damping = 0.5;
+  const double dt = w.CriticalTimeStep(0.2);
+  // Settle, then average over 20,000 steps without damping: grains still rattle (a clump lying on a
+  // frictionless floor rolls on about its axis), and local damping, which opposes each grain's velocity
+  // against a fixed frame, would hold part of a rattling grain's weight; without it the time-averaged
+  // floor force must be the weight.
+  for (int s = 0; s < 20000; ++s) w.Step(dt);
+  w.damping = 0.0;
+  Column c;
+  double zmax = 0.0;
+  for (std::size_t i = 0; i < w.clump_count(); ++i) {
+    c.weight += w.mass(static_cast<int>(i)).mass * w.gravity;
+    zmax = std::max(zmax, w.position(static_cast<int>(i))[2]);
+  }
+  const double mid = 0.5 * zmax;
+  const int samples = 20000;
+  for (int s = 0; s < samples; ++s) {
+    w.Step(dt);
+    c.bottom += -w.wall_load(floor).force[2] / samples;
+    if (s % 100 != 0) continue;
+    for (std::size_t i = 0; i < w.clump_count(); ++i) {
+      if (w.position(static_cast<int>(i))[2] > mid) c.weight_above_mid += w.mass(static_cast<int>(i)).mass * w.gravity / (samples / 100);
+    }
+    for (const dem::ContactReport& contact : w.Contacts()) {
+      const double zi = w.position(contact.clump_i)[2];
+      const double zj = w.position(contact.clump_j)[2];
+      // The force the lower clump of a pair straddling the plane gets from the upper one, downwards.
+      if (zi < mid && zj > mid) c.across_mid -= contact.force_on_i[2] / (samples / 100);
+      if (zj < mid && zi > mid) c.across_mid += contact.force_on_i[2] / (samples / 100);
+    }
+  }
+  return c;
+}
+
+TEST(DemPacking, SettledColumnCarriesItsWeightDownToTheFloor) {
+  const Column smooth = SettleColumn(false);
+  EXPECT_NEAR(smooth.bottom / smooth.weight, 1.0, 0.01);
+  // A plane cuts some clumps in two; their own weight is carried inside them, so allow a few per cent.
+  EXPECT_NEAR(smooth.across_mid / smooth.weight_above_mid, 1.0, 0.08);
+  const Column rough = SettleColumn(true);
+  EXPECT_LT(rough.bottom / rough.weight, 0.97) << "frictional walls should carry part of the weight";
+  EXPECT_GT(rough.bottom / rough.weight, 0.3);
 }
 
 }  // namespace

@@ -146,8 +146,11 @@ struct ShearTest::Impl {
     }
   }
 
-  bool InsideSpecimen(const Vec3& p, double margin) const {
+  // Inside the soil's space: the lower box (moved by `shift` along x) below the lid's level, the upper
+  // box above it. A negative margin is a tolerance.
+  bool InsideSpecimen(Vec3 p, double margin, double shift = 0.0) const {
     const double z = p[2];
+    if (z < hl + gap - margin) p[0] -= shift;
     if (z < margin || z > Top() - margin) return false;
     const bool lower = z < hl + gap - margin;
     if (cylinder) {
@@ -261,7 +264,11 @@ struct ShearTest::Impl {
   }
 
   double PlatenPressure() const { return world->wall_load(platen).force[2] / area; }
-  double LidPressure() const { return world->wall_load(lid).force[2] / lid_area; }
+  // The lid covers the lower box's soil beside the upper box on the side the box comes from; that strip
+  // shrinks as the box moves on (its width is the stroke left).
+  double LidArea() const { return std::max(lid_area * (stroke - shifted) / stroke, 0.02 * lid_area); }
+  double LidPressure() const { return world->wall_load(lid).force[2] / LidArea(); }
+  double shifted = 0.0;  // lower box displacement (m)
 
   // Stops an unstable run: an overlap past the limit, or (with `energy`: not while the grains grow,
   // which puts energy in without work) kinetic energy beyond what the walls and gravity put in.
@@ -415,7 +422,7 @@ void ShearTest::Run() {
   const int max_consolidation = 200000;
   for (int s = 0; s < max_consolidation; ++s) {
     m.Servo(m.platen, m.area, servo_speed);
-    m.Servo(m.lid, m.lid_area, servo_speed);
+    m.Servo(m.lid, m.LidArea(), servo_speed);
     m.Float(servo_speed);
     wd.Step(m.dt);
     m.Check("consolidation");
@@ -500,7 +507,7 @@ void ShearTest::Run() {
     sample(true);
     for (int64_t s = 0; s < pause_steps; ++s) {
       m.Servo(m.platen, m.area, servo_speed);
-      m.Servo(m.lid, m.lid_area, servo_speed);
+      m.Servo(m.lid, m.LidArea(), servo_speed);
       m.Float(servo_speed);
       wd.Step(m.dt);
       m.Check("pause at scan point " + std::string(1, static_cast<char>('A' + k)));
@@ -524,11 +531,12 @@ void ShearTest::Run() {
     step = std::max(step, 1e-15);
     m.SetDrive(step / m.dt);
     m.Servo(m.platen, m.area, servo_speed);
-    m.Servo(m.lid, m.lid_area, servo_speed);
+    m.Servo(m.lid, m.LidArea(), servo_speed);
     m.Float(servo_speed);
     wd.Step(m.dt);
     m.Check("shear");
     sheared += step;
+    m.shifted = sheared;
     ++shear_step;
     summary_.max_overlap_ratio = std::max(summary_.max_overlap_ratio, wd.max_overlap_ratio());
     if ((shear_step & 63) == 0) {
@@ -563,7 +571,9 @@ void ShearTest::Run() {
   const double scale_energy = std::max({std::abs(work), dissipated, 1e-300});
   summary_.energy_balance_error = std::abs(work - stored - dissipated) / scale_energy;
   for (std::size_t k = 0; k < wd.clump_count(); ++k) {
-    if (!m.InsideSpecimen(wd.position(static_cast<int>(k)), -2.0 * m.d_mean)) ++summary_.lost_clumps;
+    // Lost: neither in the (moved) lower box, the strip it uncovered beside the upper box, nor the upper box.
+    const Vec3 p = wd.position(static_cast<int>(k));
+    if (!m.InsideSpecimen(p, -2.0 * m.d_mean, sheared) && !m.InsideSpecimen(p, -2.0 * m.d_mean, 0.0)) ++summary_.lost_clumps;
   }
   summary_.steps = m.steps;
   summary_.verlet_rebuilds = wd.verlet_rebuilds();
