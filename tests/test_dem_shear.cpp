@@ -80,6 +80,21 @@ TEST(DemShear, RefusesAVoidRatioThePackingCannotReach) {
   }
 }
 
+TEST(DemShear, StopsAnUnstableRunNamingTheStepAndTheTimeStep) {
+  dem::SimulationConfig c = SmallBox();
+  c.numerics.time_step_safety = 1.5;  // far past what leapfrog on these contacts takes
+  dem::ShearTest test(c);
+  try {
+    test.Run();
+    FAIL() << "an unstable run went on";
+  } catch (const dem::SimulationUnstable& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("step "), std::string::npos) << m;
+    EXPECT_NE(m.find("time step"), std::string::npos) << m;
+    EXPECT_NE(m.find("time_step_safety"), std::string::npos) << m;
+  }
+}
+
 struct RunResult {
   dem::ShearSummary summary;
   std::vector<dem::CurvePoint> curve;
@@ -132,6 +147,24 @@ TEST(DemShear, SmallBoxKeepsTheInvariantsOfAQuasiStaticTest) {
   EXPECT_EQ(r.scans[1].particles.size(), static_cast<std::size_t>(s.clumps));
   EXPECT_EQ(s.lost_clumps, 0);
   // Shearing loads the upper box: positive shear stress once sheared.
+  EXPECT_GT(r.curve.back().shear_stress_kpa, 10.0);
+}
+
+TEST(DemShear, TheRealApparatusShapeACylinderWorksToo) {
+  dem::SimulationConfig c = SmallBox();
+  c.box.kind = dem::BoxKind::kCylinder;
+  c.box.width_mm = 12.0;  // diameter
+  c.shear.distance_mm = 0.3;
+  c.shear.scan_points_mm = {0.0, 0.3};
+  const RunResult r = Simulate(c);
+  const dem::ShearSummary& s = r.summary;
+  ASSERT_TRUE(s.complete);
+  EXPECT_EQ(s.lost_clumps, 0);
+  const double balance = s.consolidated_platen_n + s.consolidated_lid_n + s.weight_n + s.consolidated_upper_walls_n;
+  EXPECT_NEAR(s.consolidated_bottom_n / balance, 1.0, 0.01);
+  const double area = 3.14159265358979 * 6e-3 * 6e-3;
+  EXPECT_NEAR(s.consolidated_platen_n / (100e3 * area), 1.0, 0.02);
+  EXPECT_LT(s.energy_balance_error, 0.01);
   EXPECT_GT(r.curve.back().shear_stress_kpa, 10.0);
 }
 

@@ -282,8 +282,8 @@ bool SimulationConfig::IsValid(std::string* why) const {
                 " cannot be packed (clumps of two spheres reach about 0.35 at the densest; allowed 0.3..2)");
   }
   if (!(packing.friction_deg >= 0 && packing.friction_deg < 90)) return fail("[packing] friction_deg must be in [0, 90)");
-  if (!(numerics.time_step_safety > 0 && numerics.time_step_safety <= 0.5)) {
-    return fail("[numerics] time_step_safety must be in (0, 0.5]");
+  if (!(numerics.time_step_safety > 0 && numerics.time_step_safety <= 2.0)) {
+    return fail("[numerics] time_step_safety must be in (0, 2] (above 0.3 a run may go unstable)");
   }
   if (!(numerics.damping >= 0 && numerics.damping < 1)) return fail("[numerics] damping must be in [0, 1)");
   if (!(numerics.verlet_skin > 0 && numerics.verlet_skin <= 1)) return fail("[numerics] verlet_skin must be in (0, 1]");

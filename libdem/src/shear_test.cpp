@@ -275,7 +275,12 @@ struct ShearTest::Impl {
   void Check(const std::string& phase, bool energy = true) {
     ++steps;
     const double overlap = world->max_overlap_ratio();
-    if (!energy && std::isfinite(overlap) && overlap > config.numerics.max_overlap) {
+    // Jammed, or unstable: an unstable step flings the grains (kinetic far above elastic energy).
+    const bool flung = !std::isfinite(overlap) || (overlap > config.numerics.max_overlap && [&] {
+                         const Energy e = world->energy();
+                         return !(e.kinetic < e.elastic);
+                       }());
+    if (!energy && overlap > config.numerics.max_overlap && !flung) {
       // While growing: the clumps jam before they reach their size.
       char text[320];
       std::snprintf(text, sizeof text,

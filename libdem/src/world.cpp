@@ -372,9 +372,11 @@ struct World::Impl {
       bool touching = Closest(wl, p, &point);
       Vec3 d = {p[0] - point[0], p[1] - point[1], p[2] - point[2]};
       double dist = touching ? std::sqrt(Dot(d, d)) : 0.0;
-      // The inside of a cylinder or stadium: the sphere is inside, the normal points to the axis.
+      // The inside of a cylinder or stadium, where the centre is level with the wall: the normal points to
+      // the axis. Above or below the wall, the contact is with its rim (the closest point, as for a plate).
       double overlap = r - dist;
-      if (touching && (wl.kind == Wall::Kind::kCylinder || wl.kind == Wall::Kind::kStadium)) {
+      if (touching && (wl.kind == Wall::Kind::kCylinder || wl.kind == Wall::Kind::kStadium) && p[2] >= wl.z0 &&
+          p[2] <= wl.z1) {
         const double ax = wl.kind == Wall::Kind::kStadium ? std::clamp(p[0], wl.cx - wl.length, wl.cx) : wl.cx;
         const double rho = std::hypot(p[0] - ax, p[1] - wl.cy);
         overlap = r - (wl.radius - rho);
@@ -383,7 +385,6 @@ struct World::Impl {
         const double dn = std::sqrt(Dot(d, d));
         for (double& e : d) e /= dn;
         for (double& e : d) e *= std::max(dist, 1e-30);
-        if (p[2] < wl.z0 || p[2] > wl.z1) touching = false;
       }
       if (!touching || overlap <= 0.0 || dist <= 0.0) {
         wc.touching = false;

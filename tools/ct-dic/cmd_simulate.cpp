@@ -188,7 +188,11 @@ Command AddSimulate(CLI::App& app) {
     std::string text;
     for (const dem::ModuleInfo& m : dem::PhysicsCatalogue()) {
       text += "  " + m.name + ": " + m.physics + "\n    parameters:";
-      for (const auto& p : m.parameters) text += " " + p.first + " (default " + std::to_string(p.second) + ")";
+      for (const auto& p : m.parameters) {
+        char value[32];
+        std::snprintf(value, sizeof value, "%g", p.second);
+        text += " " + p.first + " (default " + value + ")";
+      }
       text += "\n";
     }
     return text;
