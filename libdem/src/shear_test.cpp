@@ -250,14 +250,20 @@ struct ShearTest::Impl {
       force += world->wall_load(i).force[2];
       k += world->wall_load(i).stiffness;
     }
-    double dz = k > 0.0 ? 0.5 * force / k : 0.0;
+    // It rests on the soil with a tenth of the normal force (its weight and seating, as on a real
+    // apparatus) and lifts by at most half the smallest grain above the gap it started with, so no grain
+    // can escape between the halves.
+    const double hold = 0.1 * sigma * area;
+    double dz = k > 0.0 ? 0.5 * (force - hold) / k : 0.0;
     dz = std::clamp(dz, -max_speed * dt, max_speed * dt);
     if (upper_rise + dz < 0.0) dz = -upper_rise;
+    if (upper_rise + dz > max_rise) dz = max_rise - upper_rise;
     upper_rise += dz;
     for (int i : upper_walls) world->wall(i).velocity[2] = dz / dt;
   }
   bool floating = true;
   double upper_rise = 0.0;  // m
+  double max_rise = 0.0;    // m
 
   void SetDrive(double speed) {
     for (int k : lower_walls) world->wall(k).velocity[0] = speed;
@@ -345,6 +351,9 @@ ShearTest::ShearTest(const SimulationConfig& config) : impl_(std::make_unique<Im
   impl_->world->parallel_threshold = static_cast<int64_t>(config.numerics.parallel_threshold);
   impl_->sigma = config.shear.normal_stress_kpa * 1e3;
   impl_->floating = config.box.upper_box == "floating";
+  double dmin = 1e300;
+  for (const MaterialConfig& mc : config.materials) dmin = std::min(dmin, mc.diameter_mm * (1 - mc.grading) * 1e-3);
+  impl_->max_rise = std::max(0.0, 0.5 * dmin - config.box.gap_mm * 1e-3);
   impl_->BuildApparatus();
   double d = 0.0;
   double weight = 0.0;
@@ -381,10 +390,25 @@ void ShearTest::Run() {
   wd.verlet_skin = c.numerics.verlet_skin * mean_r;
   const double pack_friction = std::tan(c.packing.friction_deg * kPi / 180.0);
   for (int k = 0; k < 2; ++k) wd.SetFriction(k, pack_friction);
-  // Grow at 0.1 m/s of radius: slow against the contacts' response (sizes change by about 1e-4 of a
-  // radius per step), fast enough to take a few thousand steps.
+  // The packing's geometry is made with every material at the stiffest modulus: soft tire chips would
+  // compress between the growing grains instead of making room. Each material gets its own back for
+  // consolidation.
+  double stiffest = 0.0;
+  for (const MaterialConfig& mc : c.materials) stiffest = std::max(stiffest, mc.stiffness_modulus_pa);
+  for (int k = 0; k < 2; ++k) wd.SetModulus(k, stiffest);
+  // Grow slowly against the softest grains' response: at 1 % of R sqrt(k / m), the speed at which a
+  // contact pushes back (about 0.1 m/s for sand, 0.01 m/s for tire chips).
   m.dt = wd.CriticalTimeStep(c.numerics.time_step_safety);
-  const int growth_steps = std::max(2000, static_cast<int>(std::ceil((1.0 / scale - 1.0) * mean_r * scale / (0.1 * m.dt))));
+  double growth_speed = 1e300;
+  for (std::size_t k = 0; k < wd.clump_count(); ++k) {
+    const int i = static_cast<int>(k);
+    const double r_full = wd.radius(i) / scale;
+    const double modulus = stiffest;
+    const double mass_full = wd.mass(i).mass / (scale * scale * scale);
+    growth_speed = std::min(growth_speed, 0.01 * r_full * std::sqrt(modulus * r_full / mass_full));
+  }
+  const int growth_steps =
+      std::max(2000, static_cast<int>(std::ceil((1.0 / scale - 1.0) * mean_r * scale / (growth_speed * m.dt))));
   const double factor = std::pow(1.0 / scale, 1.0 / growth_steps);
   for (int s = 0; s < growth_steps; ++s) {
     if (scale < 1.0) wd.ScaleSizes(factor);
@@ -417,8 +441,11 @@ void ShearTest::Run() {
   }
   summary_.pack_seconds = Seconds(t_start);
 
-  // 2. Consolidation: the materials' friction, gravity, the platen and lid servo-controlled.
+  // 2. Consolidation: the materials' friction and stiffness, gravity, the platen and lid servo-controlled.
   const auto t_cons = std::chrono::steady_clock::now();
+  for (int k = 0; k < 2; ++k) wd.SetModulus(k, c.materials[static_cast<std::size_t>(k)].stiffness_modulus_pa);
+  m.dt = wd.CriticalTimeStep(c.numerics.time_step_safety);
+  summary_.time_step_s = m.dt;
   for (int k = 0; k < 2; ++k) wd.SetFriction(k, std::tan(c.materials[static_cast<std::size_t>(k)].friction_deg * kPi / 180.0));
   wd.gravity = c.numerics.gravity;
   wd.damping = c.numerics.damping;

@@ -735,6 +735,7 @@ void World::ScaleSizes(double factor) {
 }
 
 void World::SetFriction(int material, double friction) { impl_->materials[static_cast<std::size_t>(material)].friction = friction; }
+void World::SetModulus(int material, double modulus) { impl_->materials[static_cast<std::size_t>(material)].modulus = modulus; }
 void World::SetVelocity(int c, const Vec3& v) { impl_->v[static_cast<std::size_t>(c)] = v; }
 void World::SetPosition(int c, const Vec3& x) {
   impl_->x[static_cast<std::size_t>(c)] = x;

@@ -8,7 +8,7 @@ shift
 here=$(cd "$(dirname "$0")/../.." && pwd)
 bin="$here/build/bin/ct-dic"
 mkdir -p "$out"
-for case in sand mix20 mix50 tire; do
+for case in ${CASES:-sand mix20 mix50 tire}; do
   "$bin" simulate "$here/data_synthetic/configs/$case.toml" -o "$out/$case" --force "$@" 2>"$out/$case.log" || {
     echo "$case: failed, see $out/$case.log"; continue; }
   python3 - "$out/$case/summary.json" "$case" <<'PY'

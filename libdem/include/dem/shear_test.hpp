@@ -9,12 +9,13 @@
 // between the two boxes' edges. The soil of the lower box outside the shear area is held at the same
 // normal stress by a lid (fixed in x, servo-controlled in z) at the level of the shear plane. The top
 // platen is servo-controlled to the normal stress; walls are frictionless unless physics.wall_friction
-// is on. The upper box floats by default (box.upper_box = "floating"): fixed in x and y, it carries no
-// vertical load and rises when grains press on its edges, so they do not wedge under it; "fixed" holds
-// it. The vertical force the upper box's walls carry, and its rise, are reported.
+// is on. The upper box floats by default (box.upper_box = "floating"): fixed in x and y, it rests on the
+// soil with a tenth of the normal force and rises when grains press harder on its edges, so they do not
+// wedge under it, by at most half the smallest grain over the gap, so none escapes; "fixed" holds it. The vertical force the upper box's walls carry, and its rise, are reported.
 //
 // Protocol: clumps placed on a lattice at reduced size, radius expansion at the packing friction to the
-// target void ratio in the box closed at H_l + gap + H_u (no gravity), consolidation under the normal
+// target void ratio in the box closed at H_l + gap + H_u (no gravity, every material at the stiffest
+// modulus so that soft grains make room rather than compress), consolidation under the normal
 // stress (friction and gravity on) until the stress is within 1 % and the kinetic energy has died out,
 // then the lower box is driven at constant velocity, pausing at each scan point with the servo on.
 // Shear stress tau = F_x on the upper box / A; vertical displacement = rise of the platen since the start

@@ -123,6 +123,7 @@ class World {
   // Scales every clump's radius and half-length by `factor` (mass and inertia follow): radius expansion.
   void ScaleSizes(double factor);
   void SetFriction(int material, double friction);
+  void SetModulus(int material, double modulus);
   void SetVelocity(int clump, const Vec3& v);
   void SetOmega(int clump, const Vec3& w);
   void SetPosition(int clump, const Vec3& x);
