@@ -3,6 +3,7 @@ add_library(ctdic_dem
   src/clump.cpp
   src/physics.cpp
   src/world.cpp
+  src/world_contacts.cpp
   src/config.cpp
   src/shear_test.cpp
   src/state_io.cpp

@@ -287,7 +287,7 @@ bool SimulationConfig::IsValid(std::string* why) const {
   }
   if (!(numerics.damping >= 0 && numerics.damping < 1)) return fail("[numerics] damping must be in [0, 1)");
   if (!(numerics.verlet_skin > 0 && numerics.verlet_skin <= 1)) return fail("[numerics] verlet_skin must be in (0, 1]");
-  if (!(numerics.max_overlap > 0 && numerics.max_overlap < 0.5)) return fail("[numerics] max_overlap must be in (0, 0.5)");
+  if (!(numerics.max_overlap > 0 && numerics.max_overlap < 1.0)) return fail("[numerics] max_overlap must be in (0, 1)");
   if (threads < 0) return fail("threads must be >= 0");
   if (!(numerics.parallel_threshold >= 0)) return fail("[numerics] parallel_threshold must be >= 0");
   try {

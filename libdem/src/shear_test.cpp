@@ -300,7 +300,8 @@ struct ShearTest::Impl {
       char text[320];
       std::snprintf(text, sizeof text,
                     "%s: step %ld (t = %.6g s): an overlap reached %.3g of the radius (limit %.3g); likely cause: "
-                    "the time step (%.3g s) is too large for the stiffness, lower numerics.time_step_safety",
+                    "the time step (%.3g s) is too large for the stiffness (lower numerics.time_step_safety), or a "
+                    "soft grain pinched at a box edge",
                     phase.c_str(), static_cast<long>(steps), world->time(), overlap, config.numerics.max_overlap, dt);
       throw SimulationUnstable(text);
     }

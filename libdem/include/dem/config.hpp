@@ -59,7 +59,7 @@ struct NumericsConfig {
   double damping = 0.2;           // local (Cundall) damping coefficient
   double gravity = 9.81;          // m/s^2, along -z
   double verlet_skin = 0.2;       // Verlet skin as a share of the mean sphere radius
-  double max_overlap = 0.2;       // unstable when an overlap exceeds this share of R (tire chips: ~3 % at 100 kPa)
+  double max_overlap = 0.5;       // stop when an overlap exceeds this share of R (sand ~2e-4, tire chips ~3 % at 100 kPa)
   double parallel_threshold = 2048;  // loops over fewer items run on one thread (0: always parallel)
 };
 

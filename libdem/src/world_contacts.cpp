@@ -1,0 +1,330 @@
+// Neighbour lists (cell grid, Verlet) and contact forces between spheres and with the walls.
+#include <algorithm>
+#include <cmath>
+
+#include "detail/contact_spring.hpp"
+#include "detail/world_impl.hpp"
+
+namespace dem {
+
+double World::Impl::MaxRadius() const {
+  double r = 0.0;
+  for (double value : rad) r = std::max(r, value);
+  return r;
+}
+
+void World::Impl::BuildVerlet(double skin) {
+  ++rebuilds;
+  const auto ns = static_cast<int64_t>(sx.size());
+  Vec3 lo = {1e300, 1e300, 1e300};
+  Vec3 hi = {-1e300, -1e300, -1e300};
+  for (const Vec3& p : sx) {
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], p[a]);
+      hi[a] = std::max(hi[a], p[a]);
+    }
+  }
+  const double cell = 2.0 * MaxRadius() + skin;
+  std::array<int64_t, 3> n{};
+  for (int a = 0; a < 3; ++a) n[a] = std::max<int64_t>(1, static_cast<int64_t>((hi[a] - lo[a]) / cell) + 1);
+  const auto cell_of = [&](const Vec3& p, int a) {
+    return std::clamp<int64_t>(static_cast<int64_t>((p[a] - lo[a]) / cell), 0, n[a] - 1);
+  };
+  std::vector<int32_t> head(static_cast<std::size_t>(n[0] * n[1] * n[2]), -1);
+  std::vector<int32_t> next(static_cast<std::size_t>(ns), -1);
+  for (int64_t s = ns - 1; s >= 0; --s) {
+    const Vec3& p = sx[static_cast<std::size_t>(s)];
+    const int64_t c = cell_of(p, 0) + n[0] * (cell_of(p, 1) + n[1] * cell_of(p, 2));
+    next[static_cast<std::size_t>(s)] = head[static_cast<std::size_t>(c)];
+    head[static_cast<std::size_t>(c)] = static_cast<int32_t>(s);
+  }
+  // Candidates per sphere (j > i, other clump), sorted, then concatenated in order.
+  std::vector<std::vector<int32_t>> near(static_cast<std::size_t>(ns));
+#pragma omp parallel for schedule(dynamic, 64) if (ns > serial_below)
+  for (int64_t s = 0; s < ns; ++s) {
+    const Vec3& p = sx[static_cast<std::size_t>(s)];
+    const double ri = rad[static_cast<std::size_t>(s / 2)];
+    std::vector<int32_t>& out = near[static_cast<std::size_t>(s)];
+    const int64_t cx = cell_of(p, 0), cy = cell_of(p, 1), cz = cell_of(p, 2);
+    for (int64_t z = std::max<int64_t>(0, cz - 1); z <= std::min(n[2] - 1, cz + 1); ++z) {
+      for (int64_t y = std::max<int64_t>(0, cy - 1); y <= std::min(n[1] - 1, cy + 1); ++y) {
+        for (int64_t xx = std::max<int64_t>(0, cx - 1); xx <= std::min(n[0] - 1, cx + 1); ++xx) {
+          for (int32_t t = head[static_cast<std::size_t>(xx + n[0] * (y + n[1] * z))]; t >= 0;
+               t = next[static_cast<std::size_t>(t)]) {
+            if (t <= s || t / 2 == s / 2) continue;
+            const Vec3& o = sx[static_cast<std::size_t>(t)];
+            const double d2 = (o[0] - p[0]) * (o[0] - p[0]) + (o[1] - p[1]) * (o[1] - p[1]) + (o[2] - p[2]) * (o[2] - p[2]);
+            const double cut = ri + rad[static_cast<std::size_t>(t / 2)] + skin;
+            if (d2 < cut * cut) out.push_back(t);
+          }
+        }
+      }
+    }
+    std::sort(out.begin(), out.end());
+  }
+  std::vector<Pair> fresh;
+  std::size_t total = 0;
+  for (const auto& list : near) total += list.size();
+  fresh.reserve(total);
+  // Carry each continuing contact's springs over (both lists are sorted by (i, j)).
+  std::size_t old = 0;
+  for (int64_t s = 0; s < ns; ++s) {
+    for (int32_t t : near[static_cast<std::size_t>(s)]) {
+      Pair p{};
+      p.i = static_cast<int32_t>(s);
+      p.j = t;
+      while (old < pairs.size() && (pairs[old].i < p.i || (pairs[old].i == p.i && pairs[old].j < p.j))) ++old;
+      if (old < pairs.size() && pairs[old].i == p.i && pairs[old].j == p.j) {
+        p.ft = pairs[old].ft;
+        p.n = pairs[old].n;
+        p.extra = pairs[old].extra;
+        p.touching = pairs[old].touching;
+      }
+      fresh.push_back(p);
+    }
+  }
+  pairs = std::move(fresh);
+  incidence_start.assign(static_cast<std::size_t>(ns + 1), 0);
+  for (const Pair& p : pairs) {
+    ++incidence_start[static_cast<std::size_t>(p.i + 1)];
+    ++incidence_start[static_cast<std::size_t>(p.j + 1)];
+  }
+  for (int64_t s = 0; s < ns; ++s) incidence_start[static_cast<std::size_t>(s + 1)] += incidence_start[static_cast<std::size_t>(s)];
+  incidence.assign(static_cast<std::size_t>(incidence_start.back()), 0);
+  std::vector<int32_t> fill(incidence_start.begin(), incidence_start.end() - 1);
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    incidence[static_cast<std::size_t>(fill[static_cast<std::size_t>(pairs[k].i)]++)] = static_cast<int32_t>(2 * k);
+    incidence[static_cast<std::size_t>(fill[static_cast<std::size_t>(pairs[k].j)]++)] = static_cast<int32_t>(2 * k + 1);
+  }
+  sx_at_build = sx;
+  growth_since_build = 0.0;
+}
+
+double World::Impl::Stiffness(int a, int b, double ri, double rj) const {
+  const double e = (ri * materials[static_cast<std::size_t>(a)].modulus + rj * materials[static_cast<std::size_t>(b)].modulus) / (ri + rj);
+  return e * 2.0 * ri * rj / (ri + rj);
+}
+
+void World::Impl::PairForces(double dt) {
+  const auto np = static_cast<int64_t>(pairs.size());
+  const bool any_hook = !hooks.empty();
+#pragma omp parallel for schedule(static) if (np > serial_below)
+  for (int64_t k = 0; k < np; ++k) {
+    Pair& p = pairs[static_cast<std::size_t>(k)];
+    const int ci = p.i / 2;
+    const int cj = p.j / 2;
+    const Vec3& pi = sx[static_cast<std::size_t>(p.i)];
+    const Vec3& pj = sx[static_cast<std::size_t>(p.j)];
+    const Vec3 d = {pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]};
+    const double dist = std::sqrt(Dot(d, d));
+    const double ri = rad[static_cast<std::size_t>(ci)];
+    const double rj = rad[static_cast<std::size_t>(cj)];
+    const double overlap = ri + rj - dist;
+    if (overlap <= 0.0 || dist <= 0.0) {
+      p.touching = false;
+      p.ft = {0, 0, 0};
+      p.extra = {0, 0, 0};
+      p.force = {0, 0, 0};
+      p.torque_i = {0, 0, 0};
+      p.torque_j = {0, 0, 0};
+      p.kn = 0.0;
+      p.elastic = 0.0;
+      p.dissipated = 0.0;
+      p.overlap_ratio = 0.0;
+      continue;
+    }
+    const Vec3 n = {d[0] / dist, d[1] / dist, d[2] / dist};
+    const int mi = mat[static_cast<std::size_t>(ci)];
+    const int mj = mat[static_cast<std::size_t>(cj)];
+    const double kn = Stiffness(mi, mj, ri, rj);
+    const double kt = law.tangential_ratio * kn;
+    const double fn = kn * overlap;
+    // Contact point: on the line of centres, in the middle of the overlap.
+    const double to_contact = ri - 0.5 * overlap;
+    const Vec3 c = {pi[0] + n[0] * to_contact, pi[1] + n[1] * to_contact, pi[2] + n[2] * to_contact};
+    const Vec3& xi = x[static_cast<std::size_t>(ci)];
+    const Vec3& xj = x[static_cast<std::size_t>(cj)];
+    const Vec3 arm_i = {c[0] - xi[0], c[1] - xi[1], c[2] - xi[2]};
+    // (x of the clumps, not of the spheres: torques are about the clump centres.)
+    const Vec3 arm_j = {c[0] - xj[0], c[1] - xj[1], c[2] - xj[2]};
+    const Vec3& wi = w[static_cast<std::size_t>(ci)];
+    const Vec3& wj = w[static_cast<std::size_t>(cj)];
+    const Vec3 vi = v[static_cast<std::size_t>(ci)];
+    const Vec3 vj = v[static_cast<std::size_t>(cj)];
+    const Vec3 ui = Cross(wi, arm_i);
+    const Vec3 uj = Cross(wj, arm_j);
+    Vec3 rel = {vj[0] + uj[0] - vi[0] - ui[0], vj[1] + uj[1] - vi[1] - ui[1], vj[2] + uj[2] - vi[2] - ui[2]};
+    const double rn = Dot(rel, n);
+    for (int a = 0; a < 3; ++a) rel[a] -= rn * n[a];
+    // Rotate the stored spring into the new tangent plane: drop its normal part keeping its length,
+    // then turn it with the pair's mean spin about the normal.
+    Vec3 ft = p.touching ? detail::TurnSpring(p.ft, p.n, n, {0.5 * (wi[0] + wj[0]), 0.5 * (wi[1] + wj[1]), 0.5 * (wi[2] + wj[2])}, dt)
+                         : Vec3{0, 0, 0};
+    for (int a = 0; a < 3; ++a) ft[a] += kt * rel[a] * dt;  // on i: dragged along with j
+    const double mu = std::min(materials[static_cast<std::size_t>(mi)].friction, materials[static_cast<std::size_t>(mj)].friction);
+    const double limit = mu * fn;
+    const double len = std::sqrt(Dot(ft, ft));
+    double slip_energy = 0.0;
+    if (len > limit) {
+      slip_energy = (len - limit) * limit / kt;
+      const double s = len > 0 ? limit / len : 0.0;
+      for (double& f : ft) f *= s;
+    }
+    p.ft = ft;
+    p.n = n;
+    p.touching = true;
+    p.kn = kn;
+    // Force on i: the normal push away from j, plus the tangential spring.
+    Vec3 f = {-fn * n[0] + ft[0], -fn * n[1] + ft[1], -fn * n[2] + ft[2]};
+    p.force = f;
+    p.torque_i = Cross(arm_i, f);
+    const Vec3 fj = {-f[0], -f[1], -f[2]};
+    p.torque_j = Cross(arm_j, fj);
+    if (any_hook) {
+      ContactKinematics kin{n, wi, wj, fn, kt, 2.0 * ri * rj / (ri + rj), dt};
+      ContactExtra extra;
+      for (const PhysicsModule* m : hooks) m->ContactHook(kin, &p.extra, &extra);
+      for (int a = 0; a < 3; ++a) {
+        p.torque_i[a] += extra.torque_i[a];
+        p.torque_j[a] += extra.torque_j[a];
+      }
+      slip_energy += extra.dissipated;
+    }
+    p.dissipated = slip_energy;
+    p.overlap_ratio = overlap / std::min(ri, rj);
+    p.elastic = 0.5 * fn * fn / kn + 0.5 * Dot(ft, ft) / kt;
+  }
+}
+
+bool World::Impl::Closest(const Wall& wl, const Vec3& p, Vec3* point) {
+  switch (wl.kind) {
+    case Wall::Kind::kPlate: {
+      const int a = wl.axis;
+      const int b = a == 0 ? 1 : 0;  // bound_a axis
+      const int c = a == 2 ? 1 : 2;  // bound_b axis
+      Vec3 r = p;
+      r[a] = wl.position;
+      r[b] = std::clamp(p[b], wl.bound_a[0], wl.bound_a[1]);
+      r[c] = std::clamp(p[c], wl.bound_b[0], wl.bound_b[1]);
+      if (wl.hole_radius > 0.0 && a == 2) {
+        const double dx = p[0] - wl.hole_cx;
+        const double dy = p[1] - wl.hole_cy;
+        const double rho = std::sqrt(dx * dx + dy * dy);
+        if (rho < wl.hole_radius) {  // over the hole: the nearest point is on its rim
+          if (rho <= 0.0) return false;
+          r[0] = wl.hole_cx + dx / rho * wl.hole_radius;
+          r[1] = wl.hole_cy + dy / rho * wl.hole_radius;
+        }
+      }
+      *point = r;
+      return true;
+    }
+    case Wall::Kind::kCylinder:
+    case Wall::Kind::kStadium: {
+      // Nearest point of the axis segment (a point for the cylinder) in the xy plane.
+      double ax = wl.cx;
+      if (wl.kind == Wall::Kind::kStadium) ax = std::clamp(p[0], wl.cx - wl.length, wl.cx);
+      const double dx = p[0] - ax;
+      const double dy = p[1] - wl.cy;
+      const double rho = std::sqrt(dx * dx + dy * dy);
+      if (rho <= 0.0) return false;
+      Vec3 r = {ax + dx / rho * wl.radius, wl.cy + dy / rho * wl.radius, std::clamp(p[2], wl.z0, wl.z1)};
+      *point = r;
+      return true;
+    }
+  }
+  return false;
+}
+
+void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, double* elastic, double* dissipated,
+                  double* work, double* worst_overlap) {
+  const int c = static_cast<int>(s / 2);
+  const double r = rad[static_cast<std::size_t>(c)];
+  const Vec3& p = sx[static_cast<std::size_t>(s)];
+  const std::size_t nw = walls.size();
+  for (std::size_t k = 0; k < nw; ++k) {
+    const Wall& wl = walls[k];
+    WallContact& wc = wall_contacts[static_cast<std::size_t>(s) * nw + k];
+    wall_force[static_cast<std::size_t>(s) * nw + k] = {0, 0, 0};
+    wall_kn[static_cast<std::size_t>(s) * nw + k] = 0.0;
+    // Cheap rejection: a plate farther than r along its normal, a cylinder's surface farther than r.
+    bool far = false;
+    if (wl.kind == Wall::Kind::kPlate) {
+      far = std::abs(p[static_cast<std::size_t>(wl.axis)] - wl.position) >= r;
+    } else {
+      const double ax = wl.kind == Wall::Kind::kStadium ? std::clamp(p[0], wl.cx - wl.length, wl.cx) : wl.cx;
+      const double gap_to_wall = wl.radius - std::hypot(p[0] - ax, p[1] - wl.cy);
+      far = gap_to_wall >= r || p[2] < wl.z0 - r || p[2] > wl.z1 + r;
+    }
+    if (far) {
+      wc.touching = false;
+      continue;
+    }
+    Vec3 point;
+    bool touching = Closest(wl, p, &point);
+    Vec3 d = {p[0] - point[0], p[1] - point[1], p[2] - point[2]};
+    double dist = touching ? std::sqrt(Dot(d, d)) : 0.0;
+    // The inside of a cylinder or stadium, where the centre is level with the wall: the normal points to
+    // the axis. Above or below the wall, the contact is with its rim (the closest point, as for a plate).
+    double overlap = r - dist;
+    if (touching && (wl.kind == Wall::Kind::kCylinder || wl.kind == Wall::Kind::kStadium) && p[2] >= wl.z0 &&
+        p[2] <= wl.z1) {
+      const double ax = wl.kind == Wall::Kind::kStadium ? std::clamp(p[0], wl.cx - wl.length, wl.cx) : wl.cx;
+      const double rho = std::hypot(p[0] - ax, p[1] - wl.cy);
+      overlap = r - (wl.radius - rho);
+      dist = wl.radius - rho;
+      d = {ax - p[0], wl.cy - p[1], 0.0};
+      const double dn = std::sqrt(Dot(d, d));
+      for (double& e : d) e /= dn;
+      for (double& e : d) e *= std::max(dist, 1e-30);
+    }
+    if (!touching || overlap <= 0.0 || dist <= 0.0) {
+      wc.touching = false;
+      wc.ft = {0, 0, 0};
+      continue;
+    }
+    const Vec3 n = {d[0] / dist, d[1] / dist, d[2] / dist};  // from the wall to the sphere
+    const int m = mat[static_cast<std::size_t>(c)];
+    const double kn = materials[static_cast<std::size_t>(m)].modulus * r;
+    const double fn = kn * overlap;
+    const Vec3 cp = {p[0] - n[0] * (r - 0.5 * overlap), p[1] - n[1] * (r - 0.5 * overlap), p[2] - n[2] * (r - 0.5 * overlap)};
+    const Vec3 arm = {cp[0] - x[static_cast<std::size_t>(c)][0], cp[1] - x[static_cast<std::size_t>(c)][1],
+                      cp[2] - x[static_cast<std::size_t>(c)][2]};
+    Vec3 f = {fn * n[0], fn * n[1], fn * n[2]};
+    double e = 0.5 * fn * fn / kn;
+    if (law.wall_friction > 0.0) {
+      const double kt = law.tangential_ratio * kn;
+      const Vec3 u = Cross(w[static_cast<std::size_t>(c)], arm);
+      Vec3 rel = {wl.velocity[0] - v[static_cast<std::size_t>(c)][0] - u[0],
+                  wl.velocity[1] - v[static_cast<std::size_t>(c)][1] - u[1],
+                  wl.velocity[2] - v[static_cast<std::size_t>(c)][2] - u[2]};
+      const double rn = Dot(rel, n);
+      for (int a = 0; a < 3; ++a) rel[a] -= rn * n[a];
+      Vec3 ft = wc.touching ? detail::TurnSpring(wc.ft, wc.n, n, w[static_cast<std::size_t>(c)], dt) : Vec3{0, 0, 0};
+      for (int a = 0; a < 3; ++a) ft[a] += kt * rel[a] * dt;
+      const double limit = law.wall_friction * fn;
+      const double len = std::sqrt(Dot(ft, ft));
+      if (len > limit) {
+        *dissipated += (len - limit) * limit / kt;
+        for (double& q2 : ft) q2 *= len > 0 ? limit / len : 0.0;
+      }
+      wc.ft = ft;
+      wc.n = n;
+      for (int a = 0; a < 3; ++a) f[a] += ft[a];
+      e += 0.5 * Dot(ft, ft) / kt;
+    }
+    wc.touching = true;
+    const Vec3 t = Cross(arm, f);
+    for (int a = 0; a < 3; ++a) {
+      (*force)[a] += f[a];
+      (*torque)[a] += t[a];
+    }
+    *elastic += e;
+    *work += Dot(f, wl.velocity) * dt;
+    wall_force[static_cast<std::size_t>(s) * nw + k] = f;
+    wall_kn[static_cast<std::size_t>(s) * nw + k] = kn;
+    *worst_overlap = std::max(*worst_overlap, overlap / r);
+  }
+}
+
+}  // namespace dem
