@@ -94,7 +94,7 @@ struct ShearTest::Impl {
       Wall upper;
       upper.kind = Wall::Kind::kCylinder;
       upper.radius = radius;
-      upper.z0 = hl + gap;
+      upper.z0 = hl + 0.5 * gap;  // below the lid's level: the lid meets the wall's face
       upper.z1 = top + 10 * dmax;
       upper_walls.push_back(wd.AddWall(upper));
       Wall cover;  // the lid: over the stadium outside the upper disc
@@ -108,8 +108,8 @@ struct ShearTest::Impl {
       Wall plate;
       plate.axis = 2;
       plate.position = top;
-      plate.bound_a = {-radius, radius};
-      plate.bound_b = {-radius, radius};
+      plate.bound_a = {-radius - 2 * dmax, radius + 2 * dmax};
+      plate.bound_b = {-radius - 2 * dmax, radius + 2 * dmax};
       platen = wd.AddWall(plate);
     } else {
       area = w * b;
@@ -125,11 +125,14 @@ struct ShearTest::Impl {
       lower_walls.push_back(side(0, w, {0, b}, {0, hl}));
       lower_walls.push_back(side(1, 0.0, {-stroke, w}, {0, hl}));
       lower_walls.push_back(side(1, b, {-stroke, w}, {0, hl}));
+      // The upper walls reach down half the gap below the lid's level, so the lid meets a wall's face,
+      // not its edge: no corner for a (soft) grain to squeeze through.
       const double up = top + 10 * dmax;
-      upper_walls.push_back(side(0, 0.0, {0, b}, {hl + gap, up}));
-      upper_walls.push_back(side(0, w, {0, b}, {hl + gap, up}));
-      upper_walls.push_back(side(1, 0.0, {0, w}, {hl + gap, up}));
-      upper_walls.push_back(side(1, b, {0, w}, {hl + gap, up}));
+      const double foot = hl + 0.5 * gap;
+      upper_walls.push_back(side(0, 0.0, {0, b}, {foot, up}));
+      upper_walls.push_back(side(0, w, {0, b}, {foot, up}));
+      upper_walls.push_back(side(1, 0.0, {0, w}, {foot, up}));
+      upper_walls.push_back(side(1, b, {0, w}, {foot, up}));
       Wall cover;
       cover.axis = 2;
       cover.position = hl + gap;
@@ -137,11 +140,12 @@ struct ShearTest::Impl {
       cover.bound_b = {0.0, b};
       lid = wd.AddWall(cover);
       lid_area = stroke * b;
+      // The platen overhangs the walls by two grains: no gap at its edge for a grain to leave by.
       Wall plate;
       plate.axis = 2;
       plate.position = top;
-      plate.bound_a = {0.0, w};
-      plate.bound_b = {0.0, b};
+      plate.bound_a = {-2 * dmax, w + 2 * dmax};
+      plate.bound_b = {-2 * dmax, b + 2 * dmax};
       platen = wd.AddWall(plate);
     }
   }

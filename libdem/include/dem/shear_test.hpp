@@ -5,8 +5,8 @@
 // area A: x in [0, W], y in [0, B] (square) or a disc of diameter W (cylinder). The lower box is longer
 // by the stroke S = distance + one grain: the square [-S, W] x [0, B], or the cylinder swept over S (a
 // stadium), so the soil above the shear plane always rests on soil, never on a rigid lip, and the shear
-// area stays A. Its walls end at z = H_l; the upper box's start at H_l + gap, so no grain is pinched
-// between the two boxes' edges. The soil of the lower box outside the shear area is held at the same
+// area stays A. Its walls end at z = H_l; the upper box's start at H_l + gap / 2, so no grain is pinched
+// between the two boxes' edges, and the lid (at H_l + gap) meets their face; the platen overhangs them. The soil of the lower box outside the shear area is held at the same
 // normal stress by a lid (fixed in x, servo-controlled in z) at the level of the shear plane. The top
 // platen is servo-controlled to the normal stress; walls are frictionless unless physics.wall_friction
 // is on. The upper box floats by default (box.upper_box = "floating"): fixed in x and y, it rests on the
