@@ -36,7 +36,7 @@ struct ShearTest::Impl {
   double w = 0, b = 0, hl = 0, hu = 0, gap = 0, stroke = 0, radius = 0;
   double area = 0, lid_area = 0;
   double sigma = 0;  // Pa
-  int bottom = -1, platen = -1, lid = -1;
+  int bottom = -1, platen = -1, lid = -1, lid_right = -1;  // lid_right: square box only
   std::vector<int> lower_walls;  // move with the lower box (bottom included)
   std::vector<int> upper_walls;
   double d_mean = 0.0;
@@ -100,9 +100,9 @@ struct ShearTest::Impl {
       Wall cover;  // the lid: over the stadium outside the upper disc
       cover.axis = 2;
       cover.position = hl + gap;
-      cover.bound_a = {-stroke - radius, radius};
+      cover.bound_a = {-stroke - radius, radius + stroke};  // both sides of the upper disc
       cover.bound_b = {-radius, radius};
-      cover.hole_radius = radius;
+      cover.hole_radius = radius + 0.05 * dmax;  // a hair outside the upper wall: out of the upper grains' reach
       lid = wd.AddWall(cover);
       lid_area = 2 * radius * stroke;
       Wall plate;
@@ -136,10 +136,18 @@ struct ShearTest::Impl {
       Wall cover;
       cover.axis = 2;
       cover.position = hl + gap;
-      cover.bound_a = {-stroke, 0.0};
+      // The lids stop a hair behind the upper walls' faces: their edges are out of reach of the grains in
+      // the upper box (which the walls hold), so only the soil beside the box bears on them.
+      const double behind = 0.05 * dmax;
+      cover.bound_a = {-stroke, -behind};
       cover.bound_b = {0.0, b};
       lid = wd.AddWall(cover);
       lid_area = stroke * b;
+      // And on the side the box moves to, over the strip it uncovers (soil squeezed out under the upper
+      // box stays confined at the normal stress instead of spilling).
+      Wall right = cover;
+      right.bound_a = {w + behind, w + stroke};
+      lid_right = wd.AddWall(right);
       // The platen overhangs the walls by two grains: no gap at its edge for a grain to leave by.
       Wall plate;
       plate.axis = 2;
@@ -276,7 +284,22 @@ struct ShearTest::Impl {
   double PlatenPressure() const { return world->wall_load(platen).force[2] / area; }
   // The lid covers the lower box's soil beside the upper box on the side the box comes from; that strip
   // shrinks as the box moves on (its width is the stroke left).
-  double LidArea() const { return std::max(lid_area * (stroke - shifted) / stroke, 0.02 * lid_area); }
+  // The cylinder's lid covers both sides of the upper disc: the shifted stadium outside the disc keeps the
+  // area 2 R S. The square box's left lid covers the strip the box comes from (it shrinks), its right lid
+  // the strip it uncovers (it grows).
+  double LidArea() const {
+    if (cylinder) return lid_area;
+    return std::max(lid_area * (stroke - shifted) / stroke, 0.02 * lid_area);
+  }
+  double RightLidArea() const { return std::max(lid_area * shifted / stroke, 0.02 * lid_area); }
+  void ServoLids(double max_speed) {
+    Servo(lid, LidArea(), max_speed);
+    if (lid_right < 0) return;
+    Servo(lid_right, RightLidArea(), max_speed);
+    // Never below the level it starts at (the shear plane's): with nothing under it yet it would fall.
+    Wall& r = world->wall(lid_right);
+    if (r.position + r.velocity[2] * dt < hl + gap) r.velocity[2] = (hl + gap - r.position) / dt;
+  }
   double LidPressure() const { return world->wall_load(lid).force[2] / LidArea(); }
   double shifted = 0.0;  // lower box displacement (m)
 
@@ -459,7 +482,7 @@ void ShearTest::Run() {
   const int max_consolidation = 200000;
   for (int s = 0; s < max_consolidation; ++s) {
     m.Servo(m.platen, m.area, servo_speed);
-    m.Servo(m.lid, m.LidArea(), servo_speed);
+    m.ServoLids(servo_speed);
     m.Float(servo_speed);
     wd.Step(m.dt);
     m.Check("consolidation");
@@ -474,6 +497,7 @@ void ShearTest::Run() {
   for (int k : m.lower_walls) summary_.consolidated_bottom_n -= wd.wall_load(k).force[2];
   summary_.consolidated_platen_n = wd.wall_load(m.platen).force[2];
   summary_.consolidated_lid_n = wd.wall_load(m.lid).force[2];
+  if (m.lid_right >= 0) summary_.consolidated_lid_n += wd.wall_load(m.lid_right).force[2];
   for (int k : m.upper_walls) summary_.consolidated_upper_walls_n += wd.wall_load(k).force[2];
   for (std::size_t k = 0; k < wd.clump_count(); ++k) summary_.weight_n += wd.mass(static_cast<int>(k)).mass * wd.gravity;
   {
@@ -544,7 +568,7 @@ void ShearTest::Run() {
     sample(true);
     for (int64_t s = 0; s < pause_steps; ++s) {
       m.Servo(m.platen, m.area, servo_speed);
-      m.Servo(m.lid, m.LidArea(), servo_speed);
+      m.ServoLids(servo_speed);
       m.Float(servo_speed);
       wd.Step(m.dt);
       m.Check("pause at scan point " + std::string(1, static_cast<char>('A' + k)));
@@ -568,7 +592,7 @@ void ShearTest::Run() {
     step = std::max(step, 1e-15);
     m.SetDrive(step / m.dt);
     m.Servo(m.platen, m.area, servo_speed);
-    m.Servo(m.lid, m.LidArea(), servo_speed);
+    m.ServoLids(servo_speed);
     m.Float(servo_speed);
     wd.Step(m.dt);
     m.Check("shear");
