@@ -6,12 +6,16 @@
 // by the stroke S = distance + one grain: the square [-S, W] x [0, B], or the cylinder swept over S (a
 // stadium), so the soil above the shear plane always rests on soil, never on a rigid lip, and the shear
 // area stays A. Its walls end at z = H_l; the upper box's start at H_l + gap / 2, so no grain is pinched
-// between the two boxes' edges, and the lid (at H_l + gap) meets their face; the platen overhangs them. The soil of the lower box outside the shear area is held at the same
-// normal stress by a lid (fixed in x, servo-controlled in z) at the level of the shear plane. The top
-// platen is servo-controlled to the normal stress; walls are frictionless unless physics.wall_friction
-// is on. The upper box floats by default (box.upper_box = "floating"): fixed in x and y, it rests on the
-// soil with a tenth of the normal force and rises when grains press harder on its edges, so they do not
-// wedge under it, by at most half the smallest grain over the gap, so none escapes; "fixed" holds it. The vertical force the upper box's walls carry, and its rise, are reported.
+// between the two boxes' edges. The lower box's soil beside the upper box is held at the normal stress
+// by lids at H_l + gap (fixed in x, servo-controlled in z): on the side the box comes from (the strip
+// shrinks) and on the side it moves to (the strip it uncovers; a cylinder has one lid around the upper
+// disc). The lids end a hair behind the upper walls, which reach below them, and the platen overhangs the
+// walls: no corner is left for a soft grain to squeeze out by. The platen is servo-controlled to the
+// normal stress; walls are frictionless unless physics.wall_friction is on. The upper box floats by
+// default (box.upper_box = "floating"): fixed in x and y, it rests on the soil with a tenth of the normal
+// force and rises when grains press harder on its edges, so they do not wedge under it, by at most half
+// the smallest grain over the gap, so none escapes; "fixed" holds it. The vertical force the upper box's
+// walls carry, and its rise, are reported.
 //
 // Protocol: clumps placed on a lattice at reduced size, radius expansion at the packing friction to the
 // target void ratio in the box closed at H_l + gap + H_u (no gravity, every material at the stiffest
