@@ -1,5 +1,7 @@
 #include "dem/phantom.hpp"
 
+#include "detail/random.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -12,17 +14,10 @@ constexpr int kWavesPerGrain = 6;
 // A voxel's own integration over its cube, as a Gaussian of the same variance (1/12 per axis).
 constexpr double kVoxelVariance = 1.0 / 12.0;
 
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ull;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-  return x ^ (x >> 31);
-}
+using detail::SplitMix64;
 
 // Uniform in [0, 1) from the counter `i` of stream `key`.
-double Uniform(uint64_t key, uint64_t i) {
-  return static_cast<double>(SplitMix64(key ^ SplitMix64(i)) >> 11) * (1.0 / 9007199254740992.0);
-}
+double Uniform(uint64_t key, uint64_t i) { return detail::ToUnit(SplitMix64(key ^ SplitMix64(i))); }
 
 struct Wave {
   std::array<double, 3> k;  // radians per voxel

@@ -1,5 +1,7 @@
 #include "dem/shear_test.hpp"
 
+#include "detail/random.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -10,16 +12,11 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ull;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-  return x ^ (x >> 31);
-}
+using detail::SplitMix64;
 
 // Deterministic uniforms in [0, 1) from (seed, stream, counter).
 double Uniform(uint64_t seed, uint64_t stream, uint64_t i) {
-  return static_cast<double>(SplitMix64(SplitMix64(seed ^ SplitMix64(stream)) ^ i) >> 11) * (1.0 / 9007199254740992.0);
+  return detail::ToUnit(SplitMix64(SplitMix64(seed ^ SplitMix64(stream)) ^ i));
 }
 
 double Seconds(std::chrono::steady_clock::time_point t0) {

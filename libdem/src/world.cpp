@@ -254,15 +254,9 @@ int World::AddClump(int material, double radius, double half_length, const Vec3&
   m.rad.push_back(radius);
   m.half.push_back(half_length);
   m.mass.push_back(ClumpMassProperties(radius, half_length, m.materials[static_cast<std::size_t>(material)].density));
-  // L = R I R^T omega.
-  const Quat& q = m.q.back();
-  const Quat conj = {q[0], -q[1], -q[2], -q[3]};
-  Vec3 wb = Rotate(conj, omega);
-  wb[0] *= m.mass.back().inertia_axial;
-  wb[1] *= m.mass.back().inertia_transverse;
-  wb[2] *= m.mass.back().inertia_transverse;
-  m.L.push_back(Rotate(q, wb));
-  m.w.push_back(omega);
+  m.L.emplace_back();
+  m.w.emplace_back();
+  SetOmega(static_cast<int>(m.x.size()) - 1, omega);  // L = R I R^T omega
   m.sx.resize(2 * m.x.size());
   m.sx_at_build.clear();  // forces a rebuild
   m.spheres_current = false;

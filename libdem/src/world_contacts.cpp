@@ -153,23 +153,13 @@ void World::Impl::PairForces(double dt) {
     const Vec3 vj = v[static_cast<std::size_t>(cj)];
     const Vec3 ui = Cross(wi, arm_i);
     const Vec3 uj = Cross(wj, arm_j);
-    Vec3 rel = {vj[0] + uj[0] - vi[0] - ui[0], vj[1] + uj[1] - vi[1] - ui[1], vj[2] + uj[2] - vi[2] - ui[2]};
-    const double rn = Dot(rel, n);
-    for (int a = 0; a < 3; ++a) rel[a] -= rn * n[a];
-    // Rotate the stored spring into the new tangent plane: drop its normal part keeping its length,
-    // then turn it with the pair's mean spin about the normal.
-    Vec3 ft = p.touching ? detail::TurnSpring(p.ft, p.n, n, {0.5 * (wi[0] + wj[0]), 0.5 * (wi[1] + wj[1]), 0.5 * (wi[2] + wj[2])}, dt)
-                         : Vec3{0, 0, 0};
-    for (int a = 0; a < 3; ++a) ft[a] += kt * rel[a] * dt;  // on i: dragged along with j
+    const Vec3 rel = {vj[0] + uj[0] - vi[0] - ui[0], vj[1] + uj[1] - vi[1] - ui[1], vj[2] + uj[2] - vi[2] - ui[2]};
     const double mu = std::min(materials[static_cast<std::size_t>(mi)].friction, materials[static_cast<std::size_t>(mj)].friction);
-    const double limit = mu * fn;
-    const double len = std::sqrt(Dot(ft, ft));
     double slip_energy = 0.0;
-    if (len > limit) {
-      slip_energy = (len - limit) * limit / kt;
-      const double s = len > 0 ? limit / len : 0.0;
-      for (double& f : ft) f *= s;
-    }
+    // On i: dragged along with j; turned with the pair's mean spin.
+    const Vec3 ft = detail::StepTangentialSpring(
+        p.ft, p.touching, p.n, n, {0.5 * (wi[0] + wj[0]), 0.5 * (wi[1] + wj[1]), 0.5 * (wi[2] + wj[2])}, rel, kt,
+        mu * fn, dt, &slip_energy);
     p.ft = ft;
     p.n = n;
     p.touching = true;
@@ -295,19 +285,11 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
     if (law.wall_friction > 0.0) {
       const double kt = law.tangential_ratio * kn;
       const Vec3 u = Cross(w[static_cast<std::size_t>(c)], arm);
-      Vec3 rel = {wl.velocity[0] - v[static_cast<std::size_t>(c)][0] - u[0],
-                  wl.velocity[1] - v[static_cast<std::size_t>(c)][1] - u[1],
-                  wl.velocity[2] - v[static_cast<std::size_t>(c)][2] - u[2]};
-      const double rn = Dot(rel, n);
-      for (int a = 0; a < 3; ++a) rel[a] -= rn * n[a];
-      Vec3 ft = wc.touching ? detail::TurnSpring(wc.ft, wc.n, n, w[static_cast<std::size_t>(c)], dt) : Vec3{0, 0, 0};
-      for (int a = 0; a < 3; ++a) ft[a] += kt * rel[a] * dt;
-      const double limit = law.wall_friction * fn;
-      const double len = std::sqrt(Dot(ft, ft));
-      if (len > limit) {
-        *dissipated += (len - limit) * limit / kt;
-        for (double& q2 : ft) q2 *= len > 0 ? limit / len : 0.0;
-      }
+      const Vec3 rel = {wl.velocity[0] - v[static_cast<std::size_t>(c)][0] - u[0],
+                        wl.velocity[1] - v[static_cast<std::size_t>(c)][1] - u[1],
+                        wl.velocity[2] - v[static_cast<std::size_t>(c)][2] - u[2]};
+      const Vec3 ft = detail::StepTangentialSpring(wc.ft, wc.touching, wc.n, n, w[static_cast<std::size_t>(c)], rel, kt,
+                                                   law.wall_friction * fn, dt, dissipated);
       wc.ft = ft;
       wc.n = n;
       for (int a = 0; a < 3; ++a) f[a] += ft[a];

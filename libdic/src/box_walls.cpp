@@ -28,9 +28,10 @@ double Percentile(std::vector<double> values, double q) {
 }
 
 // Wall columns of the slices [z0, z1) with their rim: a (x, y) mask, empty with `why` when there are
-// none; `plates` gets the wall columns alone.
+// none; `plates` gets the wall columns alone and `air_level` the grey of air (2nd percentile of the
+// columns' means).
 std::vector<uint8_t> DetectWallColumns(const Volume& v, int64_t z0, int64_t z1, std::string* why,
-                                       std::vector<uint8_t>* plates) {
+                                       std::vector<uint8_t>* plates, double* air_level) {
   const int64_t columns = v.nx() * v.ny();
   std::vector<double> sum(static_cast<std::size_t>(columns), 0.0);
   std::vector<double> sum2(static_cast<std::size_t>(columns), 0.0);
@@ -60,6 +61,7 @@ std::vector<uint8_t> DetectWallColumns(const Volume& v, int64_t z0, int64_t z1, 
   }
   const double air = Percentile(finite_means, 0.02);
   const double top = Percentile(finite_means, 0.98);
+  *air_level = air;
   if (!(top - air > 1e-6)) {
     *why = "the scan is uniform";
     return {};
@@ -367,6 +369,7 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
   const int64_t keep_out = std::max<int64_t>(4, nz / 8);
   std::vector<uint8_t> columns[2];
   std::vector<uint8_t> plates[2];
+  double air_levels[2] = {0.0, 0.0};
   const char* names[2] = {"lower", "upper"};
   for (int half = 0; half < 2; ++half) {
     const auto p = static_cast<int64_t>(std::lround(coarse_plane));
@@ -377,7 +380,7 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
       return std::nullopt;
     }
     std::string reason;
-    columns[half] = DetectWallColumns(reference, detect0, detect1, &reason, &plates[half]);
+    columns[half] = DetectWallColumns(reference, detect0, detect1, &reason, &plates[half], &air_levels[half]);
     if (columns[half].empty()) {
       *why = std::string(names[half]) + " box: " + reason;
       return std::nullopt;
@@ -405,8 +408,8 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
     }
     if (used > 0) {
       const double wall = Percentile(profile, 0.5);
-      // Air: the darkest grey of the scan's columns, as the detection found it.
-      const double air = Percentile(std::vector<double>(reference.data(), reference.data() + std::min<int64_t>(reference.voxel_count(), 1 << 20)), 0.02);
+      // Air: as the detection found it in the two halves.
+      const double air = 0.5 * (air_levels[0] + air_levels[1]);
       const double level = air + 0.5 * (wall - air);
       const int64_t z_lo = std::max<int64_t>(1, static_cast<int64_t>(coarse_plane) - nz / 4);
       const int64_t z_hi = std::min<int64_t>(nz - 2, static_cast<int64_t>(coarse_plane) + nz / 4);

@@ -37,4 +37,25 @@ inline Vec3 TurnSpring(Vec3 ft, const Vec3& n_old, const Vec3& n, const Vec3& me
   return ft;
 }
 
+// One step of the incremental tangential spring of a contact (particle-particle or particle-wall):
+// `rel` (the relative velocity at the contact point) is projected into the tangent plane of n, the
+// stored force `stored` of a continuing contact is turned with the frame (TurnSpring; a new contact
+// starts from zero), k_t rel dt is added, and the result is capped by Coulomb at `limit`; the energy the
+// slip dissipates, (|F| - limit) limit / k_t, is added to *dissipated.
+inline Vec3 StepTangentialSpring(const Vec3& stored, bool continuing, const Vec3& n_old, const Vec3& n,
+                                 const Vec3& mean_spin, Vec3 rel, double kt, double limit, double dt,
+                                 double* dissipated) {
+  const double rn = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2];
+  for (int a = 0; a < 3; ++a) rel[a] -= rn * n[a];
+  Vec3 ft = continuing ? TurnSpring(stored, n_old, n, mean_spin, dt) : Vec3{0, 0, 0};
+  for (int a = 0; a < 3; ++a) ft[a] += kt * rel[a] * dt;
+  const double len = std::sqrt(ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2]);
+  if (len > limit) {
+    *dissipated += (len - limit) * limit / kt;
+    const double scale = len > 0 ? limit / len : 0.0;
+    for (double& f : ft) f *= scale;
+  }
+  return ft;
+}
+
 }  // namespace dem::detail
