@@ -7,12 +7,14 @@ add_library(ctdic_dem
   src/config.cpp
   src/shear_test.cpp
   src/state_io.cpp
+  src/render.cpp
+  src/ground_truth.cpp
 )
 add_library(ctdic::dem ALIAS ctdic_dem)
 target_include_directories(ctdic_dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ctdic_dem
   PUBLIC ctdic::dic ctdic_build_flags
-  PRIVATE OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus)
+  PRIVATE OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus Eigen3::Eigen)
 
 # Internal headers (src/detail) for white-box tests.
 add_library(ctdic_dem_internal INTERFACE)

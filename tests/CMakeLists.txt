@@ -19,6 +19,7 @@ add_executable(ctdic_tests
   test_real_data.cpp
   test_cli.cpp
   test_phantom.cpp
+  test_render.cpp
   test_bundled_data.cpp
   test_correlation.cpp
   test_cli_correlate.cpp
@@ -29,6 +30,7 @@ add_executable(ctdic_tests
   test_field_io.cpp
   test_cli_series.cpp
   test_cli_simulate.cpp
+  test_cli_render.cpp
   test_box_motion.cpp
   test_dem_core.cpp
   test_dem_shear.cpp

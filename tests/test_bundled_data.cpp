@@ -12,12 +12,12 @@ namespace {
 TEST(BundledData, RegeneratesWithinOneGreyLevel) {
   ctdic_test::TempDir tmp;
   const std::string script = std::string(CTDIC_SOURCE_DIR) + "/data_synthetic/regenerate.sh";
-  const std::string command = "'" + script + "' '" + CTDIC_BINARY + "' '" + tmp.path() + "' >/dev/null";
+  const std::string command = "'" + script + "' '" + CTDIC_BINARY + "' '" + tmp.path() + "' granular-pair >/dev/null";
   ASSERT_EQ(std::system(command.c_str()), 0) << command;
   for (const char* name : {"reference.tif", "deformed.tif"}) {
     SCOPED_TRACE(name);
     const dic::Volume bundled = dic::LoadVolume(std::string(CTDIC_SOURCE_DIR) + "/data_synthetic/granular-pair/" + name);
-    const dic::Volume fresh = dic::LoadVolume(tmp.file(name));
+    const dic::Volume fresh = dic::LoadVolume(tmp.file(std::string("granular-pair/") + name));
     ASSERT_EQ(bundled.dims(), fresh.dims());
     EXPECT_EQ(bundled.spacing_mm, fresh.spacing_mm);
     // Tolerances allow last-bit floating-point differences between compilers to flip a rounding.

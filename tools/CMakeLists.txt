@@ -10,6 +10,10 @@ add_executable(ct-dic
   ct-dic/cmd_series.cpp
   ct-dic/cmd_simulate.cpp
   ct-dic/exports.cpp
+  ct-dic/cmd_render.cpp
+  ct-dic/render_series.cpp
+  ct-dic/cmd_validate.cpp
+  ct-dic/plots.cpp
 )
 target_include_directories(ct-dic PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ct-dic)
 target_link_libraries(ct-dic PRIVATE ctdic::dic ctdic::dem CLI11::CLI11 nlohmann_json::nlohmann_json

@@ -1,5 +1,6 @@
 #include "dem/phantom.hpp"
 
+#include "detail/blur.hpp"
 #include "detail/random.hpp"
 
 #include <algorithm>
@@ -9,11 +10,13 @@
 namespace dem {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using detail::kPi;
 constexpr int kWavesPerGrain = 6;
 // A voxel's own integration over its cube, as a Gaussian of the same variance (1/12 per axis).
 constexpr double kVoxelVariance = 1.0 / 12.0;
 
+using detail::BlurredBall;
+using detail::BlurredSlab;
 using detail::SplitMix64;
 
 // Uniform in [0, 1) from the counter `i` of stream `key`.
@@ -25,17 +28,6 @@ struct Wave {
   double amplitude;
   double blur_factor;  // exp(-|k|^2 sigma^2 / 2): the wave's gain through the Gaussian point spread
 };
-
-// A ball of radius r convolved with an isotropic Gaussian of standard deviation sigma, at distance d
-// from its centre (exact).
-double BlurredBall(double r, double sigma, double d) {
-  const double s2 = std::sqrt(2.0) * sigma;
-  const double inside = 0.5 * (std::erf((r - d) / s2) + std::erf((r + d) / s2));
-  if (d < 1e-9) return inside - 2.0 * r / (std::sqrt(2.0 * kPi) * sigma) * std::exp(-r * r / (2.0 * sigma * sigma));
-  const double a = (r - d) / sigma;
-  const double b = (r + d) / sigma;
-  return inside - sigma / (d * std::sqrt(2.0 * kPi)) * (std::exp(-0.5 * a * a) - std::exp(-0.5 * b * b));
-}
 
 std::array<Wave, kWavesPerGrain> MakeTexture(uint64_t seed, double rms, double sigma) {
   std::array<Wave, kWavesPerGrain> waves{};
@@ -63,12 +55,6 @@ double Texture(const std::array<Wave, kWavesPerGrain>& waves, double qx, double 
     g += w.amplitude * w.blur_factor * std::cos(w.k[0] * qx + w.k[1] * qy + w.k[2] * qz + w.phase);
   }
   return g;
-}
-
-// A unit slab [lo, hi] convolved with a Gaussian of standard deviation sigma, at x (exact).
-double BlurredSlab(double lo, double hi, double sigma, double x) {
-  const double s2 = std::sqrt(2.0) * sigma;
-  return 0.5 * (std::erf((hi - x) / s2) - std::erf((lo - x) / s2));
 }
 
 }  // namespace

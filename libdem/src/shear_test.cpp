@@ -342,6 +342,51 @@ struct ShearTest::Impl {
     }
   }
 
+  // The walls where they stand, with the side the solid is on.
+  std::vector<ApparatusPart> Apparatus() const {
+    std::vector<ApparatusPart> out;
+    const auto add = [&](int index, const std::string& part) {
+      const Wall& wall = world->wall(index);
+      ApparatusPart p;
+      p.part = part;
+      p.kind = wall.kind;
+      p.axis = wall.axis;
+      p.position_mm = wall.position * 1e3;
+      p.bound_a_mm = {wall.bound_a[0] * 1e3, wall.bound_a[1] * 1e3};
+      p.bound_b_mm = {wall.bound_b[0] * 1e3, wall.bound_b[1] * 1e3};
+      p.cx_mm = wall.cx * 1e3;
+      p.cy_mm = wall.cy * 1e3;
+      p.radius_mm = wall.radius * 1e3;
+      p.length_mm = wall.length * 1e3;
+      p.z0_mm = wall.z0 * 1e3;
+      p.z1_mm = wall.z1 * 1e3;
+      p.hole_radius_mm = wall.hole_radius * 1e3;
+      p.hole_cx_mm = wall.hole_cx * 1e3;
+      p.hole_cy_mm = wall.hole_cy * 1e3;
+      if (wall.kind == Wall::Kind::kPlate) {
+        // The soil is on the side of the box's inside: below the platen and lids, above the floor, and
+        // between the side walls (the box's middle is between bound and position).
+        if (wall.axis == 2) {
+          p.outward = index == bottom ? -1 : 1;
+        } else {
+          double middle = 0.5 * b;
+          if (wall.axis == 0) middle = part == "lower_wall" ? 0.5 * (w - stroke) + shifted : 0.5 * w;
+          p.outward = wall.position < middle ? -1 : 1;
+        }
+      }
+      out.push_back(p);
+    };
+    add(bottom, "bottom");
+    for (int k : lower_walls) {
+      if (k != bottom) add(k, "lower_wall");
+    }
+    for (int k : upper_walls) add(k, "upper_wall");
+    add(lid, "lid");
+    if (lid_right >= 0) add(lid_right, "lid");
+    add(platen, "platen");
+    return out;
+  }
+
   std::vector<ParticleState> States() const {
     std::vector<ParticleState> out;
     for (std::size_t c = 0; c < world->clump_count(); ++c) {
@@ -556,7 +601,9 @@ void ShearTest::Run() {
     s.time_s = wd.time();
     s.lower_box_x_mm = sheared * 1e3;
     s.platen_z_mm = m.Top() * 1e3;
+    s.upper_box_rise_mm = m.upper_rise * 1e3;
     s.particles = m.States();
+    s.apparatus = m.Apparatus();
     if (on_scan) on_scan(s);
   };
   const auto pause = [&](std::size_t k) {

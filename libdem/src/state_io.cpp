@@ -118,6 +118,68 @@ std::vector<ParticleState> ReadStatesBinary(const std::string& path) {
   return out;
 }
 
+namespace {
+const char* kApparatusHeader =
+    "part,kind,axis,outward,position_mm,a0_mm,a1_mm,b0_mm,b1_mm,cx_mm,cy_mm,radius_mm,length_mm,z0_mm,z1_mm,"
+    "hole_radius_mm,hole_cx_mm,hole_cy_mm";
+const char* KindName(Wall::Kind k) {
+  return k == Wall::Kind::kPlate ? "plate" : k == Wall::Kind::kCylinder ? "cylinder" : "stadium";
+}
+}  // namespace
+
+void WriteApparatusCsv(const std::vector<ApparatusPart>& parts, const std::string& path) {
+  WriteAtomically(path, [&](std::ofstream& out) {
+    out << kApparatusHeader << "\n";
+    char line[1024];
+    for (const ApparatusPart& p : parts) {
+      std::snprintf(line, sizeof line,
+                    "%s,%s,%d,%d,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
+                    p.part.c_str(), KindName(p.kind), p.axis, p.outward, p.position_mm, p.bound_a_mm[0],
+                    p.bound_a_mm[1], p.bound_b_mm[0], p.bound_b_mm[1], p.cx_mm, p.cy_mm, p.radius_mm, p.length_mm,
+                    p.z0_mm, p.z1_mm, p.hole_radius_mm, p.hole_cx_mm, p.hole_cy_mm);
+      out << line;
+    }
+  });
+}
+
+std::vector<ApparatusPart> ReadApparatusCsv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw StateIoError(path + ": cannot open");
+  std::string line;
+  if (!std::getline(in, line) || line != kApparatusHeader) throw StateIoError(path + ": not an apparatus CSV");
+  std::vector<ApparatusPart> out;
+  int row = 1;
+  while (std::getline(in, line)) {
+    ++row;
+    if (line.empty()) continue;
+    ApparatusPart p;
+    char part[32] = {};
+    char kind[16] = {};
+    const int n = std::sscanf(
+        line.c_str(), "%31[^,],%15[^,],%d,%d,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf", part, kind,
+        &p.axis, &p.outward, &p.position_mm, &p.bound_a_mm[0], &p.bound_a_mm[1], &p.bound_b_mm[0], &p.bound_b_mm[1],
+        &p.cx_mm, &p.cy_mm, &p.radius_mm, &p.length_mm, &p.z0_mm, &p.z1_mm, &p.hole_radius_mm, &p.hole_cx_mm,
+        &p.hole_cy_mm);
+    if (n != 18) throw StateIoError(path + ": line " + std::to_string(row) + ": expected 18 columns");
+    p.part = part;
+    const std::string k = kind;
+    if (k == "plate") {
+      p.kind = Wall::Kind::kPlate;
+    } else if (k == "cylinder") {
+      p.kind = Wall::Kind::kCylinder;
+    } else if (k == "stadium") {
+      p.kind = Wall::Kind::kStadium;
+    } else {
+      throw StateIoError(path + ": line " + std::to_string(row) + ": unknown kind '" + k + "'");
+    }
+    if (p.axis < 0 || p.axis > 2 || (p.outward != 1 && p.outward != -1)) {
+      throw StateIoError(path + ": line " + std::to_string(row) + ": axis must be 0-2 and outward +-1");
+    }
+    out.push_back(p);
+  }
+  return out;
+}
+
 void WriteStatesVtp(const std::vector<ParticleState>& states, const std::string& path) {
   WriteAtomically(path, [&](std::ofstream& out) {
     const std::size_t n = 2 * states.size();

@@ -10,6 +10,7 @@
 
 #include "detail/bspline.hpp"
 #include "detail/gaussian.hpp"
+#include "detail/grey_levels.hpp"
 #include "dic/box_motion.hpp"
 
 namespace dic {
@@ -32,32 +33,51 @@ double Percentile(std::vector<double> values, double q) {
 // columns' means).
 std::vector<uint8_t> DetectWallColumns(const Volume& v, int64_t z0, int64_t z1, std::string* why,
                                        std::vector<uint8_t>* plates, double* air_level) {
+  // Per column, the median and a robust spread (interquartile range / 1.349) of its grey levels along z,
+  // from at most kColumnSamples evenly spaced slices. Robust, so that up to a quarter of the stretch may
+  // be something else at its ends (the box's floor, the platen, air beyond them in a scan of the whole
+  // apparatus) without hiding a wall.
+  constexpr int64_t kColumnSamples = 48;
   const int64_t columns = v.nx() * v.ny();
-  std::vector<double> sum(static_cast<std::size_t>(columns), 0.0);
-  std::vector<double> sum2(static_cast<std::size_t>(columns), 0.0);
-  std::vector<uint8_t> finite(static_cast<std::size_t>(columns), 1);
-  for (int64_t z = z0; z < z1; ++z) {
-    const float* s = v.slice(z);
-#pragma omp parallel for schedule(static)
-    for (int64_t c = 0; c < columns; ++c) {
-      const double value = s[c];
-      if (!std::isfinite(value)) {
-        finite[static_cast<std::size_t>(c)] = 0;
-        continue;
-      }
-      sum[static_cast<std::size_t>(c)] += value;
-      sum2[static_cast<std::size_t>(c)] += value * value;
-    }
-  }
-  const double n = static_cast<double>(z1 - z0);
+  const int64_t stride = std::max<int64_t>(1, (z1 - z0 + kColumnSamples - 1) / kColumnSamples);
+  std::vector<int64_t> slices;
+  for (int64_t z = z0; z < z1; z += stride) slices.push_back(z);
+  const auto samples = static_cast<int64_t>(slices.size());
   std::vector<double> mean(static_cast<std::size_t>(columns));
   std::vector<double> std_dev(static_cast<std::size_t>(columns));
+  std::vector<uint8_t> finite(static_cast<std::size_t>(columns), 1);
+  const int64_t rows_per_block = std::max<int64_t>(1, (1 << 20) / std::max<int64_t>(1, v.nx() * samples));
+  std::vector<float> block;
+  for (int64_t y0 = 0; y0 < v.ny(); y0 += rows_per_block) {
+    const int64_t y1 = std::min(v.ny(), y0 + rows_per_block);
+    const int64_t width = (y1 - y0) * v.nx();
+    block.assign(static_cast<std::size_t>(width * samples), 0.0f);
+    for (int64_t k = 0; k < samples; ++k) {
+      const float* s = v.slice(slices[static_cast<std::size_t>(k)]) + y0 * v.nx();
+      for (int64_t c = 0; c < width; ++c) block[static_cast<std::size_t>(c * samples + k)] = s[c];
+    }
+#pragma omp parallel for schedule(static)
+    for (int64_t c = 0; c < width; ++c) {
+      float* column = block.data() + c * samples;
+      const auto i = static_cast<std::size_t>(y0 * v.nx() + c);
+      for (int64_t k = 0; k < samples; ++k) {
+        if (!std::isfinite(column[k])) finite[i] = 0;
+      }
+      if (!finite[i]) continue;
+      const auto at = [&](double q) {
+        const auto n = static_cast<std::ptrdiff_t>(std::lround(q * static_cast<double>(samples - 1)));
+        std::nth_element(column, column + n, column + samples);
+        return static_cast<double>(column[n]);
+      };
+      mean[i] = at(0.5);
+      const double q1 = at(0.25);
+      const double q3 = at(0.75);
+      std_dev[i] = (q3 - q1) / 1.349;
+    }
+  }
   std::vector<double> finite_means;
   for (int64_t c = 0; c < columns; ++c) {
-    const auto i = static_cast<std::size_t>(c);
-    mean[i] = sum[i] / n;
-    std_dev[i] = std::sqrt(std::max(0.0, sum2[i] / n - mean[i] * mean[i]));
-    if (finite[i]) finite_means.push_back(mean[i]);
+    if (finite[static_cast<std::size_t>(c)]) finite_means.push_back(mean[static_cast<std::size_t>(c)]);
   }
   const double air = Percentile(finite_means, 0.02);
   const double top = Percentile(finite_means, 0.98);
@@ -79,7 +99,12 @@ std::vector<uint8_t> DetectWallColumns(const Volume& v, int64_t z0, int64_t z1, 
     return {};
   }
   const double soil_spread = Percentile(material_std, 0.5);
-  const double noise = Percentile(air_std, 0.5);
+  // The quietest quarter of the air columns: air outside the box. Where there is no clean air (a column
+  // through pores and grains is not), the noise of the voxels themselves bounds it.
+  const double air_noise = Percentile(air_std, 0.25);
+  const double voxel_noise = detail::EstimateNoise(detail::VoxelReader{&v, static_cast<float>(air)},
+                                                   air + 0.1 * (top - air));
+  const double noise = std::min(air_noise, 1.5 * voxel_noise);
   std::vector<uint8_t> wall(static_cast<std::size_t>(columns), 0);
   std::vector<uint8_t> steady(static_cast<std::size_t>(columns), 0);
   int64_t count = 0;
@@ -371,8 +396,10 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
   std::vector<uint8_t> plates[2];
   double air_levels[2] = {0.0, 0.0};
   const char* names[2] = {"lower", "upper"};
+  // A plane estimate near either end cannot be right for a scan of both halves: the middle, then.
+  const double guess = coarse_plane > 0.2 * nz && coarse_plane < 0.8 * nz ? coarse_plane : 0.5 * (nz - 1);
   for (int half = 0; half < 2; ++half) {
-    const auto p = static_cast<int64_t>(std::lround(coarse_plane));
+    const auto p = static_cast<int64_t>(std::lround(guess));
     const int64_t detect0 = half == 0 ? 0 : p + keep_out;
     const int64_t detect1 = half == 0 ? p - keep_out : nz;
     if (detect1 - detect0 < 8) {
@@ -391,7 +418,7 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
   WallMotion out;
   out.wall_columns.assign(columns[0].size(), 0);
   for (std::size_t c = 0; c < columns[0].size(); ++c) out.wall_columns[c] = columns[0][c] | columns[1][c];
-  double plane = coarse_plane;
+  double plane = guess;
   {
     std::vector<double> profile(static_cast<std::size_t>(nz), 0.0);
     int64_t used = 0;
@@ -410,14 +437,18 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
       const double wall = Percentile(profile, 0.5);
       // Air: as the detection found it in the two halves.
       const double air = 0.5 * (air_levels[0] + air_levels[1]);
-      const double level = air + 0.5 * (wall - air);
-      const int64_t z_lo = std::max<int64_t>(1, static_cast<int64_t>(coarse_plane) - nz / 4);
-      const int64_t z_hi = std::min<int64_t>(nz - 2, static_cast<int64_t>(coarse_plane) + nz / 4);
+      // A gap narrower than the point spread does not reach air: it shows as a dip, found when it is
+      // at least a fifth of the way to air, and measured at half its depth.
+      double level = air + 0.5 * (wall - air);
+      const int64_t z_lo = std::max<int64_t>(1, static_cast<int64_t>(guess) - nz / 4);
+      const int64_t z_hi = std::min<int64_t>(nz - 2, static_cast<int64_t>(guess) + nz / 4);
       int64_t darkest = z_lo;
       for (int64_t z = z_lo; z <= z_hi; ++z) {
         if (profile[static_cast<std::size_t>(z)] < profile[static_cast<std::size_t>(darkest)]) darkest = z;
       }
-      if (profile[static_cast<std::size_t>(darkest)] < level) {
+      const double deepest = profile[static_cast<std::size_t>(darkest)];
+      if (deepest >= level && deepest < wall - 0.2 * (wall - air)) level = 0.5 * (wall + deepest);
+      if (deepest < level) {
         // The half-level crossings on either side, interpolated linearly.
         int64_t a = darkest;
         while (a > 0 && profile[static_cast<std::size_t>(a - 1)] < level) --a;

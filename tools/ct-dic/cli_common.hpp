@@ -77,5 +77,7 @@ Command AddCorrelate(CLI::App& app);
 Command AddExport(CLI::App& app);
 Command AddSeries(CLI::App& app);
 Command AddSimulate(CLI::App& app);
+Command AddRender(CLI::App& app);
+Command AddValidate(CLI::App& app);
 
 }  // namespace ctdic

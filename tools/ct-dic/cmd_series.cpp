@@ -59,7 +59,7 @@ std::vector<Scan> ReadExperiment(const std::string& path, CorrelateSettings* set
   };
   refuse_unknown(table, {"experiment", "scan"}, "the file");
   if (const toml::table* e = table["experiment"].as_table()) {
-    refuse_unknown(*e, {"name", "spacing_mm", "shear_direction"}, "[experiment]");
+    refuse_unknown(*e, {"name", "spacing_mm", "shear_direction", "curves"}, "[experiment]");
     if (auto name = (*e)["name"].value<std::string>()) (*info)["name"] = *name;
     if (auto dir = (*e)["shear_direction"].value<std::string>()) {
       if (*dir != "x" && *dir != "y") throw UsageError(path + ": shear_direction must be x or y, got '" + *dir + "'");

@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "cli_common.hpp"
+#include "simulate_run.hpp"
 #include "dem/config.hpp"
 #include "dem/physics.hpp"
 #include "dem/shear_test.hpp"
@@ -24,6 +25,8 @@ struct SimulateArgs {
   std::vector<std::string> overrides;
   bool force = false;
 };
+
+}  // namespace
 
 nlohmann::json ConfigJson(const dem::SimulationConfig& c) {
   nlohmann::json j;
@@ -48,6 +51,8 @@ nlohmann::json ConfigJson(const dem::SimulationConfig& c) {
   j["seed"] = c.seed;
   return j;
 }
+
+namespace {
 
 nlohmann::json SummaryJson(const dem::ShearSummary& s, const dem::SimulationConfig& c, const std::string& config_path) {
   nlohmann::json j = {{"complete", s.complete},
@@ -97,8 +102,14 @@ nlohmann::json SummaryJson(const dem::ShearSummary& s, const dem::SimulationConf
   return j;
 }
 
-void RunSimulate(const SimulateArgs& args) {
-  const dem::SimulationConfig config = dem::LoadConfig(args.config, args.overrides);
+}  // namespace
+
+void RunSimulation(const dem::SimulationConfig& config, const std::string& config_path, const std::string& output,
+                   bool force) {
+  struct {
+    std::string config, output;
+    bool force;
+  } args{config_path, output, force};
   RefuseExistingOutput(args.output, args.force);
   dem::ShearTest test(config);  // validates before anything is written
   std::error_code ec;
@@ -125,11 +136,13 @@ void RunSimulate(const SimulateArgs& args) {
     dem::WriteStatesCsv(s.particles, base.string() + ".csv");
     dem::WriteStatesBinary(s.particles, base.string() + ".bin");
     dem::WriteStatesVtp(s.particles, base.string() + ".vtp");
+    dem::WriteApparatusCsv(s.apparatus, base.string() + ".apparatus.csv");
     scans.push_back({{"name", s.name},
                      {"shear_disp_mm", s.shear_disp_mm},
                      {"time_s", s.time_s},
                      {"lower_box_x_mm", s.lower_box_x_mm},
-                     {"platen_z_mm", s.platen_z_mm}});
+                     {"platen_z_mm", s.platen_z_mm},
+                     {"upper_box_rise_mm", s.upper_box_rise_mm}});
     std::fprintf(stderr, "\rsimulate: scan point %s at %.2f mm written                    \n", s.name.c_str(),
                  s.shear_disp_mm);
   };
@@ -170,6 +183,12 @@ void RunSimulate(const SimulateArgs& args) {
                s.wall_seconds, s.sphere_steps_per_second / 1e6, s.void_ratio_packed, s.void_ratio_consolidated,
                s.peak_shear_stress_kpa, s.peak_at_mm, s.final_vertical_disp_mm, s.energy_balance_error,
                args.output.c_str());
+}
+
+namespace {
+
+void RunSimulate(const SimulateArgs& args) {
+  RunSimulation(dem::LoadConfig(args.config, args.overrides), args.config, args.output, args.force);
 }
 
 }  // namespace

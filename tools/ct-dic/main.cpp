@@ -33,7 +33,8 @@ int main(int argc, char** argv) {
 
   const std::vector<ctdic::Command> commands = {ctdic::AddInfo(app), ctdic::AddConvert(app), ctdic::AddPhantom(app),
                                                 ctdic::AddCorrelate(app), ctdic::AddExport(app), ctdic::AddSeries(app),
-                                                ctdic::AddSimulate(app)};
+                                                ctdic::AddSimulate(app), ctdic::AddRender(app),
+                                                ctdic::AddValidate(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -58,13 +58,30 @@ struct ParticleState {
   double half_length_mm = 0.0;
 };
 
+// One wall of the apparatus where it stands at a scan point (mm), for rendering it: a DEM wall is a
+// surface, and the solid (aluminium) lies on its `outward` side, away from the soil.
+struct ApparatusPart {
+  std::string part;  // "bottom", "lower_wall", "upper_wall", "lid", "platen"
+  Wall::Kind kind = Wall::Kind::kPlate;
+  int axis = 2;      // plates: the normal's axis
+  int outward = 1;   // plates: the solid is on the +1 or -1 side of `position` along `axis`
+  double position_mm = 0.0;
+  std::array<double, 2> bound_a_mm{};  // as Wall::bound_a, bound_b
+  std::array<double, 2> bound_b_mm{};
+  double cx_mm = 0.0, cy_mm = 0.0, radius_mm = 0.0, length_mm = 0.0;  // cylinder, stadium
+  double z0_mm = 0.0, z1_mm = 0.0;
+  double hole_radius_mm = 0.0, hole_cx_mm = 0.0, hole_cy_mm = 0.0;    // a plate's hole (cylinder lid)
+};
+
 struct ScanState {
   std::string name;        // A, B, ...
   double shear_disp_mm = 0.0;
   double time_s = 0.0;
   double lower_box_x_mm = 0.0;  // lower box displacement
   double platen_z_mm = 0.0;
+  double upper_box_rise_mm = 0.0;  // the floating upper box's rise since consolidation
   std::vector<ParticleState> particles;
+  std::vector<ApparatusPart> apparatus;  // every wall, where it stands
 };
 
 struct ShearSummary {

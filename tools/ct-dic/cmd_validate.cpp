@@ -1,0 +1,520 @@
+// ct-dic validate CONFIG -o OUT: the whole measurement chain where the truth is known. Simulates the
+// test (or reuses a simulation), renders its scan points, correlates every increment, computes strain,
+// and holds displacements, strain profiles, the shear band and the box motions against the DEM's exact
+// motion (dem::GroundTruth coarse-grained at the subset's scale).
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <numeric>
+
+#include "cli_common.hpp"
+#include "correlate_pair.hpp"
+#include "dem/config.hpp"
+#include "dem/ground_truth.hpp"
+#include "dem/render.hpp"
+#include "dic/field_io.hpp"
+#include "dic/strain.hpp"
+#include "plots.hpp"
+#include "render_series.hpp"
+#include "simulate_run.hpp"
+
+namespace fs = std::filesystem;
+
+namespace ctdic {
+namespace {
+
+struct ValidateArgs {
+  std::string config;
+  std::vector<std::string> overrides;
+  std::string output;
+  std::string imaging;
+  std::string simulation;  // reuse this simulate output
+  bool strict = false;
+  double band_level = 0.25;  // the band: rows where |gamma_xz| reaches this share of its peak
+  CorrelateSettings settings;
+};
+
+// The acceptance bounds, reported as pass or fail.
+constexpr double kMedianBoundOutside = 0.05;  // voxels
+
+struct ErrorStats {
+  int64_t count = 0;
+  double median = NAN;
+  double p95 = NAN;
+  std::array<double, 3> bias{NAN, NAN, NAN};  // mean error per component (voxels)
+  std::array<double, 3> rms{NAN, NAN, NAN};
+};
+
+double Quantile(std::vector<double> v, double q) {
+  if (v.empty()) return NAN;
+  const auto k = static_cast<std::size_t>(std::clamp(q * static_cast<double>(v.size() - 1), 0.0,
+                                                     static_cast<double>(v.size() - 1)));
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+  return v[k];
+}
+
+ErrorStats Stats(const std::vector<std::array<double, 3>>& errors) {
+  ErrorStats s;
+  s.count = static_cast<int64_t>(errors.size());
+  if (errors.empty()) return s;
+  std::vector<double> norms;
+  std::array<double, 3> sum{}, sum2{};
+  for (const auto& e : errors) {
+    norms.push_back(std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]));
+    for (int a = 0; a < 3; ++a) {
+      sum[static_cast<std::size_t>(a)] += e[static_cast<std::size_t>(a)];
+      sum2[static_cast<std::size_t>(a)] += e[static_cast<std::size_t>(a)] * e[static_cast<std::size_t>(a)];
+    }
+  }
+  s.median = Quantile(norms, 0.5);
+  s.p95 = Quantile(norms, 0.95);
+  for (int a = 0; a < 3; ++a) {
+    s.bias[static_cast<std::size_t>(a)] = sum[static_cast<std::size_t>(a)] / static_cast<double>(errors.size());
+    s.rms[static_cast<std::size_t>(a)] = std::sqrt(sum2[static_cast<std::size_t>(a)] / static_cast<double>(errors.size()));
+  }
+  return s;
+}
+
+nlohmann::json StatsJson(const ErrorStats& s) {
+  const auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  return {{"points", s.count},
+          {"median_voxels", num(s.median)},
+          {"p95_voxels", num(s.p95)},
+          {"bias_voxels", {num(s.bias[0]), num(s.bias[1]), num(s.bias[2])}},
+          {"rms_voxels", {num(s.rms[0]), num(s.rms[1]), num(s.rms[2])}}};
+}
+
+// Mean of gamma_xz per grid row (z) over the valid points inside the shear area's footprint.
+std::vector<double> ShearProfile(const dic::StrainField& strain, const std::vector<uint8_t>& inside) {
+  std::vector<double> profile(static_cast<std::size_t>(strain.grid[2]), NAN);
+  for (int64_t k = 0; k < strain.grid[2]; ++k) {
+    double sum = 0.0;
+    int64_t n = 0;
+    for (int64_t j = 0; j < strain.grid[1]; ++j) {
+      for (int64_t i = 0; i < strain.grid[0]; ++i) {
+        const auto index = static_cast<std::size_t>(i + strain.grid[0] * (j + strain.grid[1] * k));
+        const dic::StrainPoint& p = strain.points[index];
+        if (!p.valid || !inside[index] || !std::isfinite(p.gamma_xz)) continue;
+        sum += p.gamma_xz;
+        ++n;
+      }
+    }
+    if (n >= 3) profile[static_cast<std::size_t>(k)] = sum / static_cast<double>(n);
+  }
+  return profile;
+}
+
+struct Band {
+  bool found = false;
+  double centre_z = NAN;  // voxels
+  double lo_z = NAN, hi_z = NAN;
+  double peak = NAN;
+};
+
+// The rows where |profile| reaches `level` of its peak (the band), and their |profile|-weighted centre.
+Band FindBand(const std::vector<double>& profile, const dic::StrainField& strain, double level) {
+  Band b;
+  double peak = 0.0;
+  std::size_t at = 0;
+  for (std::size_t k = 0; k < profile.size(); ++k) {
+    if (std::isfinite(profile[k]) && std::abs(profile[k]) > peak) {
+      peak = std::abs(profile[k]);
+      at = k;
+    }
+  }
+  if (!(peak > 0.0)) return b;
+  // The contiguous run of rows around the peak above `level` of it; the centre from the rows above half.
+  std::size_t lo = at, hi = at;
+  while (lo > 0 && std::isfinite(profile[lo - 1]) && std::abs(profile[lo - 1]) >= level * peak) --lo;
+  while (hi + 1 < profile.size() && std::isfinite(profile[hi + 1]) && std::abs(profile[hi + 1]) >= level * peak) ++hi;
+  double w = 0.0, wz = 0.0;
+  for (std::size_t k = lo; k <= hi; ++k) {
+    if (std::abs(profile[k]) < 0.5 * peak) continue;
+    const double z = static_cast<double>(strain.origin[2] + static_cast<int64_t>(k) * strain.step);
+    w += std::abs(profile[k]);
+    wz += std::abs(profile[k]) * z;
+  }
+  b.found = true;
+  b.peak = peak;
+  b.centre_z = wz / w;
+  b.lo_z = static_cast<double>(strain.origin[2] + static_cast<int64_t>(lo) * strain.step) - 0.5 * strain.step;
+  b.hi_z = static_cast<double>(strain.origin[2] + static_cast<int64_t>(hi) * strain.step) + 0.5 * strain.step;
+  return b;
+}
+
+std::array<double, 3> JsonTriple(const nlohmann::json& j) { return j.get<std::array<double, 3>>(); }
+
+struct IncrementResult {
+  std::string name;
+  nlohmann::json json;
+  ErrorStats outside, inside, all;
+  Band measured, truth;
+  cv::Mat figure;
+  bool box_ok = true;
+};
+
+IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& ref, const dem::ScanState& def,
+                                 const dem::FieldOfView& fov, const std::string& folder, const CorrelateSettings& settings,
+                                 const nlohmann::json& box_config, const nlohmann::json& truth_scans, std::size_t k,
+                                 double band_level) {
+  IncrementResult r;
+  r.name = name;
+  const dic::DisplacementField field = dic::ReadPointsCsv((fs::path(folder) / "points.csv").string());
+  const dem::GroundTruth truth(ref.particles, def.particles);
+  // The truth at every grid point: the solid's motion fitted over the subset (voxels).
+  const double half_voxels = 0.5 * settings.options.subset;
+  const dem::Vec3 half = {half_voxels * fov.voxel_mm[0], half_voxels * fov.voxel_mm[1], half_voxels * fov.voxel_mm[2]};
+  dic::DisplacementField truth_field = field;
+  const auto n = static_cast<int64_t>(field.points.size());
+#pragma omp parallel for schedule(dynamic, 16)
+  for (int64_t i = 0; i < n; ++i) {
+    dic::PointResult& p = truth_field.points[static_cast<std::size_t>(i)];
+    const std::array<double, 3> mm = fov.ToMm(p.position);
+    const auto u = truth.SubsetDisplacement({mm[0], mm[1], mm[2]}, half, settings.options.subset);
+    p.gradient.fill(0.0);
+    if (u) {
+      for (int a = 0; a < 3; ++a) p.displacement[static_cast<std::size_t>(a)] = (*u)[static_cast<std::size_t>(a)] / fov.voxel_mm[static_cast<std::size_t>(a)];
+      p.status = dic::PointStatus::kConverged;
+      p.zncc = 1.0;
+    } else {
+      p.displacement.fill(NAN);
+      p.status = dic::PointStatus::kOutsideSpecimen;
+    }
+  }
+  // Points inside the upper box's footprint (the shear area), where the band is.
+  const double width = box_config.value("width_mm", 0.0);
+  const double depth = box_config.value("kind", std::string("square")) == "square" ? box_config.value("depth_mm", 0.0) : width;
+  std::vector<uint8_t> inside(field.points.size(), 0);
+  for (std::size_t i = 0; i < field.points.size(); ++i) {
+    const std::array<double, 3> mm = fov.ToMm(field.points[i].position);
+    if (box_config.value("kind", std::string("square")) == "square") {
+      inside[i] = mm[0] > 0.0 && mm[0] < width && mm[1] > 0.0 && mm[1] < depth;
+    } else {
+      inside[i] = std::hypot(mm[0], mm[1]) < 0.5 * width;
+    }
+  }
+  const dic::StrainField strain = dic::ComputeStrain(field, fov.voxel_mm, settings.exports.strain);
+  const dic::StrainField truth_strain = dic::ComputeStrain(truth_field, fov.voxel_mm, settings.exports.strain);
+  const std::vector<double> profile = ShearProfile(strain, inside);
+  const std::vector<double> truth_profile = ShearProfile(truth_strain, inside);
+  r.measured = FindBand(profile, strain, band_level);
+  r.truth = FindBand(truth_profile, truth_strain, band_level);
+
+  // Errors, split by the true band (widened by half a subset: a subset that reaches into it sees it).
+  std::vector<std::array<double, 3>> in_band, out_band, all;
+  std::vector<double> error_norm(field.points.size(), NAN);
+  const double band_lo = r.truth.found ? r.truth.lo_z - half_voxels : NAN;
+  const double band_hi = r.truth.found ? r.truth.hi_z + half_voxels : NAN;
+  for (std::size_t i = 0; i < field.points.size(); ++i) {
+    const dic::PointResult& m = field.points[i];
+    const dic::PointResult& t = truth_field.points[i];
+    if (m.status != dic::PointStatus::kConverged || t.status != dic::PointStatus::kConverged) continue;
+    const std::array<double, 3> e = {m.displacement[0] - t.displacement[0], m.displacement[1] - t.displacement[1],
+                                     m.displacement[2] - t.displacement[2]};
+    error_norm[i] = std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+    all.push_back(e);
+    const bool band = r.truth.found && m.position[2] >= band_lo && m.position[2] <= band_hi;
+    (band ? in_band : out_band).push_back(e);
+  }
+  r.outside = Stats(out_band);
+  r.inside = Stats(in_band);
+  r.all = Stats(all);
+
+  // Box motions: the correlation's (from the walls, or the soil) against the DEM's.
+  nlohmann::json boxes = nullptr;
+  {
+    std::ifstream in(fs::path(folder) / "summary.json");
+    const nlohmann::json summary = nlohmann::json::parse(in);
+    const nlohmann::json& ref_truth = truth_scans.at(k - 1);
+    const nlohmann::json& def_truth = truth_scans.at(k);
+    std::array<double, 3> lower_true{}, upper_true{};
+    for (int a = 0; a < 3; ++a) {
+      lower_true[static_cast<std::size_t>(a)] = def_truth.at("lower_box_voxels")[a].get<double>() - ref_truth.at("lower_box_voxels")[a].get<double>();
+      upper_true[static_cast<std::size_t>(a)] = def_truth.at("upper_box_voxels")[a].get<double>() - ref_truth.at("upper_box_voxels")[a].get<double>();
+    }
+    if (summary.contains("box_motion") && !summary["box_motion"].is_null()) {
+      const auto lower = JsonTriple(summary["box_motion"]["lower"]["translation_voxels"]);
+      const auto upper = JsonTriple(summary["box_motion"]["upper"]["translation_voxels"]);
+      double worst = 0.0;
+      for (int a = 0; a < 3; ++a) {
+        worst = std::max({worst, std::abs(lower[static_cast<std::size_t>(a)] - lower_true[static_cast<std::size_t>(a)]),
+                          std::abs(upper[static_cast<std::size_t>(a)] - upper_true[static_cast<std::size_t>(a)])});
+      }
+      boxes = {{"method", summary["box_motion"]["method"]},
+               {"lower_voxels", lower},
+               {"lower_true_voxels", lower_true},
+               {"upper_voxels", upper},
+               {"upper_true_voxels", upper_true},
+               {"largest_error_voxels", worst},
+               {"shear_plane_z_voxels", summary["box_motion"]["shear_plane_z_voxels"]}};
+    }
+  }
+  const auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  const auto band_json = [&](const Band& b) {
+    return nlohmann::json{{"found", b.found},
+                          {"centre_z_voxels", num(b.centre_z)},
+                          {"centre_z_mm", num(b.found ? fov.ToMm({0, 0, b.centre_z})[2] : NAN)},
+                          {"from_z_voxels", num(b.lo_z)},
+                          {"to_z_voxels", num(b.hi_z)},
+                          {"peak_gamma_xz", num(b.peak)}};
+  };
+  r.json = {{"increment", name},
+            {"shear_displacement_mm", {ref.shear_disp_mm, def.shear_disp_mm}},
+            {"correlation", folder},
+            {"errors", {{"outside_band", StatsJson(r.outside)}, {"inside_band", StatsJson(r.inside)}, {"all", StatsJson(r.all)}}},
+            {"band", {{"measured", band_json(r.measured)},
+                      {"truth", band_json(r.truth)},
+                      {"centre_error_voxels", num(r.measured.centre_z - r.truth.centre_z)}}},
+            {"box_motion", boxes},
+            {"profile", {{"z_voxels", nlohmann::json::array()}, {"gamma_xz_measured", nlohmann::json::array()},
+                         {"gamma_xz_truth", nlohmann::json::array()}}}};
+  for (std::size_t z = 0; z < profile.size(); ++z) {
+    r.json["profile"]["z_voxels"].push_back(field.origin[2] + static_cast<int64_t>(z) * field.step);
+    r.json["profile"]["gamma_xz_measured"].push_back(num(profile[z]));
+    r.json["profile"]["gamma_xz_truth"].push_back(num(truth_profile[z]));
+  }
+
+  // Figure: the error map on the middle x-z section, and the shear-strain profiles.
+  const int64_t j = field.grid[1] / 2;
+  std::vector<double> section(static_cast<std::size_t>(field.grid[0] * field.grid[2]), NAN);
+  for (int64_t kz = 0; kz < field.grid[2]; ++kz) {
+    for (int64_t i = 0; i < field.grid[0]; ++i) {
+      section[static_cast<std::size_t>(i + field.grid[0] * kz)] =
+          error_norm[static_cast<std::size_t>(i + field.grid[0] * (j + field.grid[1] * kz))];
+    }
+  }
+  MapOptions map;
+  map.title = name + ": |DVC - truth| on the section y = " +
+              std::to_string(static_cast<int>(std::lround(fov.ToMm({0, static_cast<double>(field.origin[1] + j * field.step), 0})[1] * 10)) / 10.0).substr(0, 5) + " mm";
+  map.unit = "voxels";
+  map.lo = 0.0;
+  map.hi = 0.2;
+  map.cell_width_mm = field.step * fov.voxel_mm[0];
+  map.cell_height_mm = field.step * fov.voxel_mm[2];
+  if (r.truth.found) {
+    const auto row = [&](double z) { return (z - static_cast<double>(field.origin[2])) / field.step + 0.5; };
+    map.row_marks = {{row(band_lo), "band (truth)"}, {row(band_hi), ""}};
+  }
+  PlotOptions plot;
+  plot.title = name + ": shear strain gamma_xz across the height (shear area)";
+  plot.x_label = "gamma_xz";
+  plot.y_label = "z (mm)";
+  plot.width = 520;
+  plot.height = std::max(360, map.cell_height_mm > 0 ? 0 : 0);
+  std::vector<PlotLine> lines(2);
+  lines[0].label = "DVC";
+  lines[0].colour = SeriesColour(0);
+  lines[0].markers = true;
+  lines[1].label = "truth (DEM)";
+  lines[1].colour = SeriesColour(1);
+  lines[1].dashed = true;
+  for (std::size_t z = 0; z < profile.size(); ++z) {
+    const double zmm = fov.ToMm({0, 0, static_cast<double>(field.origin[2] + static_cast<int64_t>(z) * field.step)})[2];
+    lines[0].x.push_back(profile[z]);
+    lines[0].y.push_back(zmm);
+    lines[1].x.push_back(truth_profile[z]);
+    lines[1].y.push_back(zmm);
+  }
+  if (r.truth.found) plot.y_bands = {{fov.ToMm({0, 0, r.truth.lo_z})[2], fov.ToMm({0, 0, r.truth.hi_z})[2]}};
+  const cv::Mat left = DrawScalarMap(section, static_cast<int>(field.grid[0]), static_cast<int>(field.grid[2]), map);
+  plot.height = std::max(360, left.rows);
+  r.figure = Stack({left, DrawLinePlot(lines, plot)}, true);
+  return r;
+}
+
+std::string Cell(double v, int digits = 3) {
+  if (!std::isfinite(v)) return "-";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.*f", digits, v);
+  return b;
+}
+
+void RunValidate(ValidateArgs& args) {
+  PrepareSettings(&args.settings);
+  const dem::SimulationConfig config = dem::LoadConfig(args.config, args.overrides);
+  dem::ImagingModel model = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
+  const fs::path out(args.output);
+  std::error_code ec;
+  if (fs::exists(out, ec) && !fs::is_directory(out, ec)) throw UsageError(args.output + ": exists and is not a folder");
+  fs::create_directories(out / "increments", ec);
+  fs::create_directories(out / "figures", ec);
+  if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto seconds = [] (std::chrono::steady_clock::time_point since) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+  };
+  nlohmann::json timing;
+
+  // 1. The simulation: given, or reused when OUT/simulation ran this very configuration.
+  std::string sim_folder = args.simulation;
+  if (sim_folder.empty()) {
+    sim_folder = (out / "simulation").string();
+    bool reuse = false;
+    std::ifstream in(fs::path(sim_folder) / "summary.json");
+    if (in) {
+      try {
+        const nlohmann::json s = nlohmann::json::parse(in);
+        reuse = s.value("complete", false) && s.contains("config") && s["config"] == ConfigJson(config);
+      } catch (const nlohmann::json::exception&) {
+        reuse = false;
+      }
+    }
+    if (reuse) {
+      std::fprintf(stderr, "validate: reusing the simulation in %s (same configuration)\n", sim_folder.c_str());
+    } else {
+      std::fprintf(stderr, "validate: simulating %s -> %s\n", args.config.c_str(), sim_folder.c_str());
+      const auto ts = std::chrono::steady_clock::now();
+      RunSimulation(config, args.config, sim_folder, true);
+      timing["simulate"] = seconds(ts);
+    }
+  }
+  const SimulationOutput sim = ReadSimulationOutput(sim_folder);
+  if (sim.scans.size() < 2) throw UsageError(sim_folder + ": a validation needs at least two scan points");
+
+  // 2. The recording.
+  const auto tr = std::chrono::steady_clock::now();
+  const std::string recording = (out / "recording").string();
+  const RenderedSeries series = RenderSeries(sim, model, args.imaging, recording, true);
+  timing["render"] = seconds(tr);
+  std::ifstream truth_in(fs::path(recording) / "truth" / "truth.json");
+  const nlohmann::json truth_scans = nlohmann::json::parse(truth_in).at("scans");
+
+  // 3. Correlate each increment and compare.
+  CorrelateSettings settings = args.settings;
+  settings.force = true;
+  std::vector<IncrementResult> results;
+  const nlohmann::json box_config = sim.summary.at("config").at("box");
+  double correlate_seconds = 0.0, compare_seconds = 0.0;
+  dic::Volume previous;
+  for (std::size_t k = 1; k < sim.scans.size(); ++k) {
+    const std::string name = sim.scans[k - 1].name + "-" + sim.scans[k].name;
+    std::fprintf(stderr, "validate: [%zu/%zu] increment %s\n", k, sim.scans.size() - 1, name.c_str());
+    const auto tc = std::chrono::steady_clock::now();
+    dic::Volume ref = previous.empty() ? LoadScan(series.scans[k - 1].folder, sim.scans[k - 1].name, settings)
+                                       : std::move(previous);
+    dic::Volume def = LoadScan(series.scans[k].folder, sim.scans[k].name, settings);
+    const std::string folder = (out / "increments" / name).string();
+    settings.exports.maps.title_prefix = name + ": ";
+    CorrelatePair(ref, def, {series.scans[k - 1].folder, series.scans[k].folder, 0.0}, settings, folder);
+    previous = std::move(def);
+    correlate_seconds += seconds(tc);
+    const auto tm = std::chrono::steady_clock::now();
+    IncrementResult r = CompareIncrement(name, sim.scans[k - 1], sim.scans[k], series.fov, folder, settings, box_config,
+                                         truth_scans, k, args.band_level);
+    WritePng(r.figure, (out / "figures" / ("increment_" + name + ".png")).string());
+    compare_seconds += seconds(tm);
+    std::fprintf(stderr,
+                 "validate: %s: median error %.4f voxel outside the band (%lld points), %.4f inside (%lld); band at z = "
+                 "%.1f voxels (truth %.1f)\n",
+                 name.c_str(), r.outside.median, static_cast<long long>(r.outside.count), r.inside.median,
+                 static_cast<long long>(r.inside.count), r.measured.centre_z, r.truth.centre_z);
+    results.push_back(std::move(r));
+  }
+  timing["correlate"] = correlate_seconds;
+  timing["compare"] = compare_seconds;
+  timing["total"] = seconds(t0);
+
+  // 4. Verdicts, validation.json and the report.
+  bool pass = true;
+  nlohmann::json increments = nlohmann::json::array();
+  const double step = args.settings.options.step;
+  for (const IncrementResult& r : results) {
+    const bool median_ok = r.outside.count > 0 && r.outside.median < kMedianBoundOutside;
+    // The band: found where the truth has it, within one grid step.
+    const bool band_ok = !r.truth.found || (r.measured.found && std::abs(r.measured.centre_z - r.truth.centre_z) <= step);
+    nlohmann::json j = r.json;
+    j["checks"] = {{"median_outside_band_below_voxels", kMedianBoundOutside},
+                   {"median_outside_band_ok", median_ok},
+                   {"band_centre_within_voxels", step},
+                   {"band_ok", band_ok}};
+    pass = pass && median_ok && band_ok;
+    increments.push_back(j);
+  }
+  const nlohmann::json validation = {{"config", args.config},
+                                     {"simulation", sim_folder},
+                                     {"recording", recording},
+                                     {"imaging", {{"voxel_mm", series.fov.voxel_mm},
+                                                  {"dims", {series.fov.dims.nx, series.fov.dims.ny, series.fov.dims.nz}}}},
+                                     {"subset", args.settings.options.subset},
+                                     {"step", args.settings.options.step},
+                                     {"increments", increments},
+                                     {"pass", pass},
+                                     {"seconds", timing}};
+  {
+    std::ofstream f(out / "validation.json");
+    f << validation.dump(2) << "\n";
+    if (!f) throw UsageError((out / "validation.json").string() + ": cannot write");
+  }
+  std::string md = "# Synthetic validation: " + args.config + "\n\n";
+  md += "The DEM test was rendered as CT scans (" + dic::ToString(series.fov.dims) + " voxels of " +
+        FormatTriple(series.fov.voxel_mm, 4) + " mm) and every increment correlated with " +
+        std::to_string(args.settings.options.subset) + "^3-voxel subsets every " + std::to_string(args.settings.options.step) +
+        " voxels. The truth at a point is the DEM clumps' rigid motion fitted over the subset (first order, at its "
+        "centre). Errors are |DVC - truth| in voxels over the converged points; the band is where the true mean shear "
+        "strain gamma_xz of a height reaches " + Cell(args.band_level, 2) + " of its peak, widened by half a subset; its "
+        "centre is the strain-weighted height of the rows above half the peak.\n\n";
+  md += "| increment | shear (mm) | outside band: median | p95 | bias x, y, z | points | inside band: median | p95 | "
+        "points | band centre z, DVC / truth (voxels) | box motion, largest error (voxels) |\n";
+  md += "|---|---|---|---|---|---|---|---|---|---|---|\n";
+  for (std::size_t k = 0; k < results.size(); ++k) {
+    const IncrementResult& r = results[k];
+    const auto& j = r.json;
+    const std::string box = j["box_motion"].is_null() ? "-" : Cell(j["box_motion"]["largest_error_voxels"].get<double>());
+    md += "| " + r.name + " | " + Cell(j["shear_displacement_mm"][0].get<double>(), 2) + "-" +
+          Cell(j["shear_displacement_mm"][1].get<double>(), 2) + " | " + Cell(r.outside.median, 4) + " | " +
+          Cell(r.outside.p95, 4) + " | " + Cell(r.outside.bias[0], 4) + ", " + Cell(r.outside.bias[1], 4) + ", " +
+          Cell(r.outside.bias[2], 4) + " | " + std::to_string(r.outside.count) + " | " + Cell(r.inside.median, 4) +
+          " | " + Cell(r.inside.p95, 4) + " | " + std::to_string(r.inside.count) + " | " + Cell(r.measured.centre_z, 1) +
+          " / " + Cell(r.truth.centre_z, 1) + " | " + box + " |\n";
+  }
+  md += std::string("\nVerdict: ") + (pass ? "**pass**" : "**fail**") + " (median error outside the band below " +
+        Cell(kMedianBoundOutside, 2) + " voxel, and the band centre within one grid step of the truth, in every "
+        "increment).\n\n";
+  for (const IncrementResult& r : results) {
+    md += "![" + r.name + "](figures/increment_" + r.name + ".png)\n\n";
+  }
+  char line[256];
+  std::snprintf(line, sizeof line, "Time: %.1f s in all (render %.1f s, correlate %.1f s, compare %.1f s).\n",
+                timing["total"].get<double>(), timing["render"].get<double>(), correlate_seconds, compare_seconds);
+  md += line;
+  {
+    std::ofstream f(out / "report.md");
+    f << md;
+    if (!f) throw UsageError((out / "report.md").string() + ": cannot write");
+  }
+  std::fprintf(stderr, "validate: %s -> %s (report.md, validation.json, figures/)\n", pass ? "pass" : "FAIL",
+               args.output.c_str());
+  if (args.strict && !pass) throw UsageError("validation failed its bounds (see " + (out / "report.md").string() + ")");
+}
+
+}  // namespace
+
+Command AddValidate(CLI::App& app) {
+  auto args = std::make_shared<ValidateArgs>();
+  args->settings.options.step = 8;
+  CLI::App* cmd = app.add_subcommand(
+      "validate",
+      "Simulate, render, correlate and compare with the DEM's exact motion: error tables, band height, box motion");
+  cmd->add_option("config", args->config, "simulate configuration (TOML)")->required();
+  cmd->add_option("-o,--output", args->output,
+                  "output folder: simulation/, recording/, increments/, figures/, report.md, validation.json")
+      ->required();
+  cmd->add_option("--set", args->overrides, "override a config key (repeatable), as for simulate");
+  cmd->add_option("--imaging", args->imaging, "imaging model (TOML), as for render");
+  cmd->add_option("--simulation", args->simulation, "reuse this `ct-dic simulate` output instead of simulating");
+  cmd->add_flag("--strict", args->strict, "exit with an error when a bound is not met");
+  cmd->add_option("--band-level", args->band_level,
+                  "the shear band: heights where the true |gamma_xz| reaches this share of its peak")
+      ->check(CLI::Range(0.05, 0.95))
+      ->capture_default_str();
+  AddCorrelateOptions(cmd, &args->settings);
+  return {cmd, [args] { RunValidate(*args); }};
+}
+
+}  // namespace ctdic
