@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# The main job on the bundled synthetic data, end to end, with what ct-dic can do today.
+# The main job on the bundled synthetic data, end to end.
 #   data_synthetic/run-demo.sh CT_DIC_BINARY OUT_DIR
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 ctdic="${1:?usage: run-demo.sh CT_DIC_BINARY OUT_DIR}"
 out="${2:?usage: run-demo.sh CT_DIC_BINARY OUT_DIR}"
 pair="$here/granular-pair"
+series="$here/shear-series"
 rm -rf "$out"
 mkdir -p "$out"
 
@@ -26,4 +27,15 @@ awk -F, 'NR > 1 && $10 == 1 { n++; ux += $4; uy += $5; uz += $6 }
          END { if (n) printf "mean displacement of %d converged points: %.4f, %.4f, %.4f voxels\n", n, ux/n, uy/n, uz/n }' \
   "$out/dvc/points.csv"
 echo
-echo "demo finished: outputs in $out"
+echo "== ct-dic render: the bundled DEM shear test (scan points A-E) as CT scans, with ground truth"
+"$ctdic" render "$series/simulation" -o "$out/recording" --imaging "$series/imaging.toml"
+echo
+echo "== ct-dic series: the rendered recording as a user's scans (increments A-B ... D-E, cumulative)"
+"$ctdic" series --experiment "$out/recording/experiment.toml" -o "$out/series" --step 10
+echo
+echo "== ct-dic validate: the same series against the DEM's exact motion"
+"$ctdic" validate "$here/configs/small-series.toml" --simulation "$series/simulation" \
+  --imaging "$series/imaging.toml" -o "$out/validation"
+sed -n '/^| increment/,/^Verdict/p' "$out/validation/report.md"
+echo
+echo "demo finished: outputs in $out (series/overview.png, validation/report.md)"

@@ -4,3 +4,6 @@ target_link_libraries(bench_volume_io PRIVATE ctdic::dic ctdic::dem benchmark::b
 add_executable(bench_correlation bench_correlation.cpp)
 target_link_libraries(bench_correlation PRIVATE ctdic::dic ctdic::dem benchmark::benchmark OpenMP::OpenMP_CXX
   ctdic_build_flags)
+add_executable(bench_render bench_render.cpp)
+target_link_libraries(bench_render PRIVATE ctdic::dic ctdic::dem benchmark::benchmark OpenMP::OpenMP_CXX
+  ctdic_build_flags)

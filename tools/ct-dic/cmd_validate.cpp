@@ -175,8 +175,11 @@ IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& 
 #pragma omp parallel for schedule(dynamic, 16)
   for (int64_t i = 0; i < n; ++i) {
     dic::PointResult& p = truth_field.points[static_cast<std::size_t>(i)];
+    // Only where the correlation saw specimen (walls, air and the scan's edges are not compared).
+    const bool specimen = p.status != dic::PointStatus::kOutsideSpecimen && p.status != dic::PointStatus::kOutOfBounds;
     const std::array<double, 3> mm = fov.ToMm(p.position);
-    const auto u = truth.SubsetDisplacement({mm[0], mm[1], mm[2]}, half, settings.options.subset);
+    const auto u = specimen ? truth.SubsetDisplacement({mm[0], mm[1], mm[2]}, half, settings.options.subset)
+                            : std::nullopt;
     p.gradient.fill(0.0);
     if (u) {
       for (int a = 0; a < 3; ++a) p.displacement[static_cast<std::size_t>(a)] = (*u)[static_cast<std::size_t>(a)] / fov.voxel_mm[static_cast<std::size_t>(a)];
@@ -302,7 +305,7 @@ IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& 
     map.row_marks = {{row(band_lo), "band (truth)"}, {row(band_hi), ""}};
   }
   PlotOptions plot;
-  plot.title = name + ": shear strain gamma_xz across the height (shear area)";
+  plot.title = name + ": gamma_xz profile over the shear area";
   plot.x_label = "gamma_xz";
   plot.y_label = "z (mm)";
   plot.width = 520;
