@@ -133,6 +133,8 @@ TEST(CtDicValidate, BundledSeriesMeetsItsBounds) {
   EXPECT_TRUE(fs::exists(out + "/report.md"));
   EXPECT_TRUE(fs::exists(out + "/figures/increment_C-D.png"));
   EXPECT_TRUE(fs::exists(out + "/increments/D-E/points.csv"));
+  EXPECT_TRUE(fs::exists(out + "/truth/D-E/points.csv"));
+  EXPECT_TRUE(fs::exists(out + "/truth/D-E/strain.csv"));
 }
 
 }  // namespace

@@ -320,6 +320,40 @@ TEST(Render, SameScanForAnyThreadCountAndNoiseAsAsked) {
   EXPECT_NEAR(variance / (pm.grey_air / pm.photons), 1.0, 0.05);
 }
 
+TEST(Render, CuppingDarkensTheMiddleAndRingsCircleTheAxis) {
+  // A slab of aluminium filling the field of view: flat without artefacts.
+  dem::ScanState scan;
+  dem::ApparatusPart slab;
+  slab.part = "bottom";
+  slab.axis = 2;
+  slab.outward = -1;
+  slab.position_mm = 10.0;
+  slab.bound_a_mm = {-100, 100};
+  slab.bound_b_mm = {-100, 100};
+  scan.apparatus = {slab};
+  dem::ImagingModel m = Plain();
+  m.wall_thickness_mm = 20.0;
+  const dem::FieldOfView fov = Fov({65, 65, 4}, m.voxel_mm, {0.0, 0.0, 1.0});
+  const double al = m.grey_aluminium * 65535, air = m.grey_air * 65535;
+  const dic::Volume flat = dem::RenderScan(scan, m, fov, 0);
+  EXPECT_NEAR(flat(32, 32, 2), al, 1.0);
+  EXPECT_NEAR(flat(0, 32, 2), al, 1.0);
+  // Cupping 0.2: the contrast to air is 20 % lower on the axis, and near full at the corner.
+  m.cupping = 0.2;
+  const dic::Volume cupped = dem::RenderScan(scan, m, fov, 0);
+  EXPECT_NEAR(cupped(32, 32, 2), air + 0.8 * (al - air), 2.0);
+  EXPECT_NEAR(cupped(0, 0, 2), al, 0.01 * (al - air));
+  // Rings: the same offset all round a circle about the axis, and in every slice.
+  m.cupping = 0.0;
+  m.ring_amplitude = 0.03;
+  const dic::Volume rings = dem::RenderScan(scan, m, fov, 0);
+  double spread = 0.0;
+  for (int64_t x = 0; x < 65; ++x) spread = std::max(spread, std::abs(rings(x, 32, 2) - al));
+  EXPECT_GT(spread, 0.01 * 65535);
+  EXPECT_NEAR(rings(32 + 20, 32, 2), rings(32, 32 + 20, 2), 1.0);
+  EXPECT_NEAR(rings(32 - 20, 32, 1), rings(32, 32 - 20, 3), 1.0);
+}
+
 TEST(Render, ImagingFileIsCheckedKeyByKey) {
   const dem::ImagingModel m = dem::ParseImagingModel(
       "voxel_mm = [0.1, 0.1, 0.12]\nbits = 16\n[noise]\nkind = \"poisson\"\nphotons = 800\n[fov]\nx_mm = [0, 5]\n"

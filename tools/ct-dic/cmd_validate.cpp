@@ -162,7 +162,7 @@ struct IncrementResult {
 IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& ref, const dem::ScanState& def,
                                  const dem::FieldOfView& fov, const std::string& folder, const CorrelateSettings& settings,
                                  const nlohmann::json& box_config, const nlohmann::json& truth_scans, std::size_t k,
-                                 double band_level) {
+                                 double band_level, const std::string& truth_folder) {
   IncrementResult r;
   r.name = name;
   const dic::DisplacementField field = dic::ReadPointsCsv((fs::path(folder) / "points.csv").string());
@@ -204,6 +204,12 @@ IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& 
   }
   const dic::StrainField strain = dic::ComputeStrain(field, fov.voxel_mm, settings.exports.strain);
   const dic::StrainField truth_strain = dic::ComputeStrain(truth_field, fov.voxel_mm, settings.exports.strain);
+  // The truth on the correlation's grid, in the correlation's own formats (compare in ParaView or a script).
+  std::error_code ec;
+  fs::create_directories(truth_folder, ec);
+  if (ec) throw UsageError(truth_folder + ": cannot create the folder: " + ec.message());
+  dic::WritePointsCsv(truth_field, fov.voxel_mm, (fs::path(truth_folder) / "points.csv").string());
+  dic::WriteStrainCsv(truth_strain, (fs::path(truth_folder) / "strain.csv").string());
   const std::vector<double> profile = ShearProfile(strain, inside);
   const std::vector<double> truth_profile = ShearProfile(truth_strain, inside);
   r.measured = FindBand(profile, strain, band_level);
@@ -409,7 +415,7 @@ void RunValidate(ValidateArgs& args) {
     correlate_seconds += seconds(tc);
     const auto tm = std::chrono::steady_clock::now();
     IncrementResult r = CompareIncrement(name, sim.scans[k - 1], sim.scans[k], series.fov, folder, settings, box_config,
-                                         truth_scans, k, args.band_level);
+                                         truth_scans, k, args.band_level, (out / "truth" / name).string());
     WritePng(r.figure, (out / "figures" / ("increment_" + name + ".png")).string());
     compare_seconds += seconds(tm);
     std::fprintf(stderr,
@@ -506,7 +512,8 @@ Command AddValidate(CLI::App& app) {
       "Simulate, render, correlate and compare with the DEM's exact motion: error tables, band height, box motion");
   cmd->add_option("config", args->config, "simulate configuration (TOML)")->required();
   cmd->add_option("-o,--output", args->output,
-                  "output folder: simulation/, recording/, increments/, figures/, report.md, validation.json")
+                  "output folder: simulation/, recording/, increments/ (DVC), truth/ (the truth on the same grid), figures/, "
+                  "report.md, validation.json")
       ->required();
   cmd->add_option("--set", args->overrides, "override a config key (repeatable), as for simulate");
   cmd->add_option("--imaging", args->imaging, "imaging model (TOML), as for render");
