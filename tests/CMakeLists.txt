@@ -20,6 +20,7 @@ add_executable(ctdic_tests
   test_cli.cpp
   test_phantom.cpp
   test_render.cpp
+  test_physics.cpp
   test_bundled_data.cpp
   test_correlation.cpp
   test_cli_correlate.cpp

@@ -220,7 +220,7 @@ Column SettleColumn(bool wall_friction) {
   m.friction = 0.5;
   m.modulus = 5e7;
   std::map<std::string, std::map<std::string, double>> modules;
-  if (wall_friction) modules["wall_friction"] = {{"enabled", 1.0}, {"friction_deg", 30.0}};
+  if (wall_friction) modules["wall_friction"] = {{"mu_w", std::tan(30.0 * 3.14159265358979323846 / 180.0)}};
   dem::World w({m}, dem::ContactLaw{}, dem::MakeModules(modules));
   w.verlet_skin = 1e-4;
   // Rows of three clumps lying along x fill the box's width in x, pressed 10 um together against the

@@ -287,6 +287,30 @@ TEST(Render, WallsAreDrawnWhereTheApparatusStandsAndMoveWithIt) {
   EXPECT_NEAR(w(30, 20, 10), 0.5 * (al + air), 0.01 * 65535);
 }
 
+TEST(Render, ATiltedPlatenIsDrawnTilted) {
+  // The platen (physics.platen_tilt) at z = 2 mm, tilted 0.2 rad about y through x = 2 mm, 0.8 mm thick.
+  dem::ScanState scan;
+  dem::ApparatusPart platen;
+  platen.part = "platen";
+  platen.axis = 2;
+  platen.outward = 1;
+  platen.position_mm = 2.0;
+  platen.bound_a_mm = {0.0, 4.0};
+  platen.bound_b_mm = {0.0, 4.0};
+  platen.tilt_rad = 0.2;
+  platen.tilt_cx_mm = 2.0;
+  scan.apparatus = {platen};
+  dem::ImagingModel m = Plain();
+  m.wall_thickness_mm = 0.8;
+  const dem::FieldOfView fov = Fov({41, 41, 41}, m.voxel_mm, {0.0, 0.0, 0.0});
+  const dic::Volume v = dem::RenderScan(scan, m, fov, 0);
+  const double al = m.grey_aluminium * 65535, air = m.grey_air * 65535;
+  // At x = 2 mm it spans z = 2.0-2.8; at x = 3.5 mm about 0.3 mm higher, at x = 0.5 mm 0.3 mm lower.
+  EXPECT_NEAR(v(20, 20, 24), al, 0.02 * (al - air));  // z = 2.4
+  EXPECT_NEAR(v(35, 20, 29), al, 0.02 * (al - air));  // z = 2.9: inside only because it is tilted
+  EXPECT_NEAR(v(5, 20, 29), air, 0.02 * (al - air));  // the other end went down
+}
+
 TEST(Render, SameScanForAnyThreadCountAndNoiseAsAsked) {
   const dem::ScanState scan = Packing(5);
   dem::ImagingModel m;

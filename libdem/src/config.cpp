@@ -108,7 +108,7 @@ std::vector<Key> Keys(SimulationConfig* c) {
   for (const ModuleInfo& m : PhysicsCatalogue()) {
     const std::string s = "physics." + m.name;
     std::vector<std::string> params = {"enabled"};
-    for (const auto& p : m.parameters) params.push_back(p.first);
+    for (const auto& p : m.parameters) params.push_back(p.name);
     for (const std::string& p : params) {
       keys.push_back({s, p, [c, name = m.name, p](const toml::node& n, const std::string& w) {
                         double v = 0.0;

@@ -1,12 +1,11 @@
 #include "dem/physics.hpp"
 
 #include <cmath>
+#include <functional>
 #include <stdexcept>
 
 namespace dem {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 class RollingResistance : public PhysicsModule {
  public:
@@ -49,15 +48,17 @@ class RollingResistance : public PhysicsModule {
   double beta_;
 };
 
-class WallFriction : public PhysicsModule {
+// A module that acts through the contact law alone.
+class LawModule : public PhysicsModule {
  public:
-  explicit WallFriction(double angle_deg) : angle_deg_(angle_deg) {}
+  LawModule(std::string name, std::function<void(ContactLaw*)> configure)
+      : name_(std::move(name)), configure_(std::move(configure)) {}
   const std::string& name() const override { return name_; }
-  void Configure(ContactLaw* law) const override { law->wall_friction = std::tan(angle_deg_ * kPi / 180.0); }
+  void Configure(ContactLaw* law) const override { configure_(law); }
 
  private:
-  std::string name_ = "wall_friction";
-  double angle_deg_;
+  std::string name_;
+  std::function<void(ContactLaw*)> configure_;
 };
 
 }  // namespace
@@ -65,10 +66,40 @@ class WallFriction : public PhysicsModule {
 const std::vector<ModuleInfo>& PhysicsCatalogue() {
   static const std::vector<ModuleInfo> catalogue = {
       {"rolling_resistance",
-       "a rolling moment at each contact resists relative rotation, elastic up to mu_r R F_n (grain angularity)",
-       {{"coefficient", 0.1}, {"stiffness_ratio", 1.0}}},
-      {"wall_friction", "Coulomb friction between the grains and the box walls (the base walls are lubricated)",
-       {{"friction_deg", 10.0}}},
+       "a rolling moment at each contact resists the grains' relative rotation, elastic up to mu_r R F_n "
+       "(grain angularity that two-sphere clumps lack)",
+       {{"mu_r", 0.1, "", 0.0, 0.5, false}, {"stiffness_ratio", 1.0, "", 0.1, 10.0, true}},
+       "higher peak and residual shear stress, more dilation, a thicker band; grains in the band turn less"},
+      {"wall_friction",
+       "Coulomb friction mu_w between the grains and every wall of the box, the upper box's included as the "
+       "soil rises (the base walls are lubricated)",
+       {{"mu_w", 0.2, "", 0.0, 0.7, false}},
+       "soil near the walls lags the centre (near-wall versus centre contrast in displacement and shear strain), "
+       "less dilation, more vertical force on the upper box's walls, a slightly higher measured shear stress"},
+      {"pause_relaxation",
+       "while the drive is paused for a scan, the tangential contact forces creep away with relaxation time "
+       "tau (contact creep; tau in the simulation's time, whose pauses are milliseconds)",
+       {{"tau_ms", 5.0, "ms", 0.3, 100.0, true}},
+       "the shear stress drops during every scan pause (the more, the shorter tau), then recovers on reloading; "
+       "a little compaction at the pauses; the fields barely change"},
+      {"asperity_wear",
+       "contact friction softens with the sliding work a grain has done: mu (1 - softening (1 - exp(-W / W0))), "
+       "as asperities wear and surfaces polish",
+       {{"softening", 0.3, "", 0.0, 0.8, false}, {"work_mj", 0.05, "mJ", 0.001, 10.0, true}},
+       "post-peak softening: the residual shear stress falls below the peak by more, dilation stops earlier, "
+       "the band narrows and its strain grows in the later increments"},
+      {"hertz_compliance",
+       "non-linear (Hertz-Mindlin type) contact compliance, F_n proportional to delta^(3/2) and k_t to "
+       "sqrt(delta), equal to the linear spring at the overlap overlap_ref R (soft rubber grains)",
+       {{"overlap_ref", 0.01, "", 0.001, 0.3, true}},
+       "a softer start (lower initial slope of the shear stress curve) and more compression under the normal "
+       "stress for soft grains (tire chips), little change for sand"},
+      {"platen_tilt",
+       "the top platen turns about the axis across the shear direction under the moment of the contact "
+       "forces, against the stiffness k_theta, instead of being held level",
+       {{"stiffness_nm_per_rad", 5.0, "N m/rad", 0.1, 1000.0, true}},
+       "left-right asymmetry along x: the platen rises at the leading side, the volumetric strain and the "
+       "vertical displacement differ between the box's two ends; a slightly lower peak"},
   };
   return catalogue;
 }
@@ -86,27 +117,50 @@ std::vector<std::unique_ptr<PhysicsModule>> MakeModules(
       for (const ModuleInfo& m : PhysicsCatalogue()) allowed += (allowed.empty() ? "" : ", ") + m.name;
       throw std::invalid_argument("unknown physics module '" + name + "' (allowed: " + allowed + ")");
     }
-    std::map<std::string, double> p(info->parameters.begin(), info->parameters.end());
-    p["enabled"] = 0.0;
+    std::map<std::string, double> p;
+    for (const ModuleParameter& q : info->parameters) p[q.name] = q.value;
+    p["enabled"] = 1.0;  // a module named in the config is on unless it says enabled = false
     for (const auto& [key, value] : given) {
       if (p.count(key) == 0) {
         std::string allowed = "enabled";
-        for (const auto& q : info->parameters) allowed += ", " + q.first;
+        for (const auto& q : info->parameters) allowed += ", " + q.name;
         throw std::invalid_argument("physics." + name + ": unknown parameter '" + key + "' (allowed: " + allowed + ")");
       }
+      if (!std::isfinite(value)) throw std::invalid_argument("physics." + name + "." + key + " must be finite");
       p[key] = value;
     }
     if (p["enabled"] == 0.0) continue;
+    // Values outside what is physical are refused; the plausible range is advice (a fit stays in it).
+    const auto require = [&name](bool ok, const std::string& what) {
+      if (!ok) throw std::invalid_argument("physics." + name + ": " + what);
+    };
     if (name == "rolling_resistance") {
-      if (!(p["coefficient"] >= 0.0) || !(p["stiffness_ratio"] > 0.0)) {
-        throw std::invalid_argument("physics.rolling_resistance: coefficient must be >= 0 and stiffness_ratio > 0");
-      }
-      out.push_back(std::make_unique<RollingResistance>(p["coefficient"], p["stiffness_ratio"]));
+      require(p["mu_r"] >= 0.0 && p["stiffness_ratio"] > 0.0, "mu_r must be >= 0 and stiffness_ratio > 0");
+      out.push_back(std::make_unique<RollingResistance>(p["mu_r"], p["stiffness_ratio"]));
     } else if (name == "wall_friction") {
-      if (!(p["friction_deg"] >= 0.0 && p["friction_deg"] < 90.0)) {
-        throw std::invalid_argument("physics.wall_friction: friction_deg must be in [0, 90)");
-      }
-      out.push_back(std::make_unique<WallFriction>(p["friction_deg"]));
+      const double mu = p["mu_w"];
+      require(mu >= 0.0 && mu < 2.0, "mu_w must be in [0, 2)");
+      out.push_back(std::make_unique<LawModule>(name, [mu](ContactLaw* law) { law->wall_friction = mu; }));
+    } else if (name == "pause_relaxation") {
+      const double tau = p["tau_ms"] * 1e-3;
+      require(tau > 0.0, "tau_ms must be > 0");
+      out.push_back(std::make_unique<LawModule>(name, [tau](ContactLaw* law) { law->pause_relaxation_rate = 1.0 / tau; }));
+    } else if (name == "asperity_wear") {
+      const double s = p["softening"];
+      const double w0 = p["work_mj"] * 1e-3;
+      require(s >= 0.0 && s < 1.0 && w0 > 0.0, "softening must be in [0, 1) and work_mj > 0");
+      out.push_back(std::make_unique<LawModule>(name, [s, w0](ContactLaw* law) {
+        law->wear_softening = s;
+        law->wear_work_j = w0;
+      }));
+    } else if (name == "hertz_compliance") {
+      const double ref = p["overlap_ref"];
+      require(ref > 0.0 && ref <= 1.0, "overlap_ref must be in (0, 1]");
+      out.push_back(std::make_unique<LawModule>(name, [ref](ContactLaw* law) { law->hertz_overlap_ref = ref; }));
+    } else if (name == "platen_tilt") {
+      const double k = p["stiffness_nm_per_rad"];
+      require(k > 0.0, "stiffness_nm_per_rad must be > 0");
+      out.push_back(std::make_unique<LawModule>(name, [k](ContactLaw* law) { law->platen_tilt_stiffness = k; }));
     }
   }
   return out;

@@ -70,6 +70,8 @@ struct Solid {
   double hi[3] = {0, 0, 0};
   double hole_radius = 0.0, hole_cx = 0.0, hole_cy = 0.0;
   double cx = 0.0, cy = 0.0, length = 0.0, r_in = 0.0, r_out = 0.0;  // tube: segment (cx - length, cy)-(cx, cy)
+  // A cuboid tilted about y through (tilt_cx, tilt_z): lo/hi of x and z are then along and across it.
+  double tilt = 0.0, tilt_cx = 0.0, tilt_z = 0.0;
 };
 
 // The share of the voxel at distance rho from a vertical edge of radius R (flat-surface form), inside.
@@ -92,6 +94,16 @@ double SolidShare(const Solid& q, const double s[3], const double p[3]) {
     if (rho < q.r_in - kReach * sr || rho > q.r_out + kReach * sr) return 0.0;
     const double bore = q.r_in > 0.0 ? InsideDisc(q.r_in, sr, rho) : 0.0;
     return (InsideDisc(q.r_out, sr, rho) - bore) * BlurredSlab(q.lo[2], q.hi[2], s[2], p[2]);
+  }
+  if (q.tilt != 0.0) {
+    // In the tilted frame: along (x') and across (z') the plate, each with the point spread projected.
+    const double sn = std::sin(q.tilt), cs = std::cos(q.tilt);
+    const double dx = p[0] - q.tilt_cx, dz = p[2] - q.tilt_z;
+    const double along = cs * dx + sn * dz, across = -sn * dx + cs * dz;
+    const double s_along = std::sqrt(cs * cs * s[0] * s[0] + sn * sn * s[2] * s[2]);
+    const double s_across = std::sqrt(sn * sn * s[0] * s[0] + cs * cs * s[2] * s[2]);
+    return BlurredSlab(q.lo[0], q.hi[0], s_along, along) * BlurredSlab(q.lo[1], q.hi[1], s[1], p[1]) *
+           BlurredSlab(q.lo[2], q.hi[2], s_across, across);
   }
   double f = 1.0;
   for (int a = 0; a < 3; ++a) f *= BlurredSlab(q.lo[a], q.hi[a], s[a], p[a]);
@@ -172,6 +184,16 @@ std::vector<Solid> SolidsOf(const std::vector<ApparatusPart>& parts, double t) {
           q.hi[b] = inner_hi[b];
         }
       }
+      if (a == 2 && part.tilt_rad != 0.0) {
+        // Tilted (physics.platen_tilt): x and z in the plate's own frame about (tilt_cx, position).
+        q.tilt = part.tilt_rad;
+        q.tilt_cx = part.tilt_cx_mm;
+        q.tilt_z = part.position_mm;
+        q.lo[0] -= part.tilt_cx_mm;
+        q.hi[0] -= part.tilt_cx_mm;
+        q.lo[2] -= part.position_mm;
+        q.hi[2] -= part.position_mm;
+      }
       if (part.part == "lid") {
         if (square) {
           // Left of the upper box, or right of it: never under its walls.
@@ -200,8 +222,32 @@ std::vector<Solid> SolidsOf(const std::vector<ApparatusPart>& parts, double t) {
   return out;
 }
 
+// The solid's axis-aligned bounding box in the simulation's frame (mm).
+void WorldBox(const Solid& q, double lo[3], double hi[3]) {
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = q.lo[a];
+    hi[a] = q.hi[a];
+  }
+  if (q.tilt == 0.0) return;
+  const double sn = std::sin(q.tilt), cs = std::cos(q.tilt);
+  lo[0] = lo[2] = 1e300;
+  hi[0] = hi[2] = -1e300;
+  for (double u : {q.lo[0], q.hi[0]}) {
+    for (double w : {q.lo[2], q.hi[2]}) {
+      const double x = q.tilt_cx + cs * u - sn * w, z = q.tilt_z + sn * u + cs * w;
+      lo[0] = std::min(lo[0], x);
+      hi[0] = std::max(hi[0], x);
+      lo[2] = std::min(lo[2], z);
+      hi[2] = std::max(hi[2], z);
+    }
+  }
+}
+
 // Span of a solid's surface for the field of view (mm): side walls count on their axis only.
-void Extend(const Solid& q, const ApparatusPart& part, double lo[3], double hi[3]) {
+void Extend(const Solid& solid, const ApparatusPart& part, double lo[3], double hi[3]) {
+  Solid q = solid;
+  WorldBox(solid, q.lo, q.hi);
+  q.tilt = 0.0;
   if (part.kind != Wall::Kind::kPlate) {
     for (int a = 0; a < 2; ++a) {
       lo[a] = std::min(lo[a], q.lo[a]);
@@ -515,9 +561,11 @@ dic::Volume RenderScan(const ScanState& scan, const ImagingModel& model, const F
   int64_t parts_drawn = 0;
   for (const Solid& q : solids) {
     SolidRange r;
-    range(q.lo[0] - kReach * sigma[0], q.hi[0] + kReach * sigma[0], 0, nx, &r.x0, &r.x1);
-    range(q.lo[1] - kReach * sigma[1], q.hi[1] + kReach * sigma[1], 1, ny, &r.y0, &r.y1);
-    range(q.lo[2] - kReach * sigma[2], q.hi[2] + kReach * sigma[2], 2, nz, &r.z0, &r.z1);
+    double lo[3], hi[3];
+    WorldBox(q, lo, hi);
+    range(lo[0] - kReach * sigma[0], hi[0] + kReach * sigma[0], 0, nx, &r.x0, &r.x1);
+    range(lo[1] - kReach * sigma[1], hi[1] + kReach * sigma[1], 1, ny, &r.y0, &r.y1);
+    range(lo[2] - kReach * sigma[2], hi[2] + kReach * sigma[2], 2, nz, &r.z0, &r.z1);
     if (r.x0 <= r.x1 && r.y0 <= r.y1 && r.z0 <= r.z1) ++parts_drawn;
     solid_ranges.push_back(r);
   }

@@ -107,6 +107,7 @@ struct ShearTest::Impl {
       plate.position = top;
       plate.bound_a = {-radius - 2 * dmax, radius + 2 * dmax};
       plate.bound_b = {-radius - 2 * dmax, radius + 2 * dmax};
+      plate.tilt_cx = 0.0;
       platen = wd.AddWall(plate);
     } else {
       area = w * b;
@@ -151,6 +152,7 @@ struct ShearTest::Impl {
       plate.position = top;
       plate.bound_a = {-2 * dmax, w + 2 * dmax};
       plate.bound_b = {-2 * dmax, b + 2 * dmax};
+      plate.tilt_cx = 0.5 * w;
       platen = wd.AddWall(plate);
     }
   }
@@ -240,6 +242,7 @@ struct ShearTest::Impl {
 
   // Moves a plate towards the normal stress: a proportional servo on the plate's contact stiffness.
   void Servo(int wall, double plate_area, double max_speed) {
+    if (wall == platen) Tilt();
     const WallLoad& load = world->wall_load(wall);
     const double target = sigma * plate_area;
     double k = load.stiffness;
@@ -247,6 +250,17 @@ struct ShearTest::Impl {
     double dz = -0.5 * (target - load.force[2]) / k;
     dz = std::clamp(dz, -max_speed * dt, max_speed * dt);
     world->wall(wall).velocity[2] = dz / dt;
+  }
+
+  // physics.platen_tilt: the platen turns about y towards the tilt where its stiffness balances the
+  // moment of the contact forces (a positive moment about y lowers its +x end), relaxing over 0.1 ms,
+  // at most 0.1 rad.
+  void Tilt() {
+    const double k = world->law().platen_tilt_stiffness;
+    if (!(k > 0.0)) return;
+    Wall& p = world->wall(platen);
+    const double target = std::clamp(-world->wall_load(platen).moment_y / k, -0.1, 0.1);
+    p.tilt += (target - p.tilt) * std::min(1.0, dt / 1e-4);
   }
 
   // The floating upper box: it carries no vertical load, so a grain pressed against its edge lifts it
@@ -363,6 +377,8 @@ struct ShearTest::Impl {
       p.hole_radius_mm = wall.hole_radius * 1e3;
       p.hole_cx_mm = wall.hole_cx * 1e3;
       p.hole_cy_mm = wall.hole_cy * 1e3;
+      p.tilt_rad = wall.tilt;
+      p.tilt_cx_mm = wall.tilt_cx * 1e3;
       if (wall.kind == Wall::Kind::kPlate) {
         // The soil is on the side of the box's inside: below the platen and lids, above the floor, and
         // between the side walls (the box's middle is between bound and position).
@@ -416,7 +432,7 @@ ShearTest::ShearTest(const SimulationConfig& config) : impl_(std::make_unique<Im
   impl_->world = std::make_unique<World>(materials, ContactLaw{}, MakeModules(config.physics.modules));
   for (const auto& [name, p] : config.physics.modules) {
     const auto on = p.find("enabled");
-    if (on != p.end() && on->second != 0.0) summary_.modules.push_back(name);
+    if (on == p.end() || on->second != 0.0) summary_.modules.push_back(name);  // named and not switched off
   }
   impl_->world->parallel_threshold = static_cast<int64_t>(config.numerics.parallel_threshold);
   impl_->sigma = config.shear.normal_stress_kpa * 1e3;
@@ -563,6 +579,7 @@ void ShearTest::Run() {
   }
   summary_.inertial_number = v / (10.0 * m.d_mean) * m.d_mean * std::sqrt(rho / m.sigma);
   const double z_start = m.Top();
+  wd.ResetWear();  // asperity wear counts the sliding work of shearing
   const double distance = c.shear.distance_mm * 1e-3;
   double sheared = 0.0;
   double next_sample = 0.0;
@@ -585,6 +602,7 @@ void ShearTest::Run() {
     p.upper_wall_vertical_kn = fz / 1e3;
     p.lower_box_force_kn = drive / 1e3;
     p.upper_box_rise_mm = m.upper_rise * 1e3;
+    p.platen_tilt_rad = wd.wall(m.platen).tilt;
     p.paused = paused;
     summary_.max_upper_wall_share = std::max(summary_.max_upper_wall_share, std::abs(fz) / (m.sigma * m.area));
     if (!paused && p.shear_stress_kpa > summary_.peak_shear_stress_kpa) {
@@ -608,6 +626,7 @@ void ShearTest::Run() {
   };
   const auto pause = [&](std::size_t k) {
     m.SetDrive(0.0);
+    wd.SetPaused(true);
     const auto pause_steps = static_cast<int64_t>(std::ceil(c.shear.pause_s / m.dt));
     sample(true);
     for (int64_t s = 0; s < pause_steps; ++s) {
@@ -618,6 +637,7 @@ void ShearTest::Run() {
       m.Check("pause at scan point " + std::string(1, static_cast<char>('A' + k)));
       if (pause_steps >= 4 && s == pause_steps / 2) sample(true);
     }
+    wd.SetPaused(false);
     sample(true);
     scan(k);
   };

@@ -121,6 +121,10 @@ std::vector<ParticleState> ReadStatesBinary(const std::string& path) {
 namespace {
 const char* kApparatusHeader =
     "part,kind,axis,outward,position_mm,a0_mm,a1_mm,b0_mm,b1_mm,cx_mm,cy_mm,radius_mm,length_mm,z0_mm,z1_mm,"
+    "hole_radius_mm,hole_cx_mm,hole_cy_mm,tilt_rad,tilt_cx_mm";
+// Files written before the platen could tilt.
+const char* kApparatusHeaderLevel =
+    "part,kind,axis,outward,position_mm,a0_mm,a1_mm,b0_mm,b1_mm,cx_mm,cy_mm,radius_mm,length_mm,z0_mm,z1_mm,"
     "hole_radius_mm,hole_cx_mm,hole_cy_mm";
 const char* KindName(Wall::Kind k) {
   return k == Wall::Kind::kPlate ? "plate" : k == Wall::Kind::kCylinder ? "cylinder" : "stadium";
@@ -133,10 +137,11 @@ void WriteApparatusCsv(const std::vector<ApparatusPart>& parts, const std::strin
     char line[1024];
     for (const ApparatusPart& p : parts) {
       std::snprintf(line, sizeof line,
-                    "%s,%s,%d,%d,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
+                    "%s,%s,%d,%d,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,"
+                    "%.17g,%.17g\n",
                     p.part.c_str(), KindName(p.kind), p.axis, p.outward, p.position_mm, p.bound_a_mm[0],
                     p.bound_a_mm[1], p.bound_b_mm[0], p.bound_b_mm[1], p.cx_mm, p.cy_mm, p.radius_mm, p.length_mm,
-                    p.z0_mm, p.z1_mm, p.hole_radius_mm, p.hole_cx_mm, p.hole_cy_mm);
+                    p.z0_mm, p.z1_mm, p.hole_radius_mm, p.hole_cx_mm, p.hole_cy_mm, p.tilt_rad, p.tilt_cx_mm);
       out << line;
     }
   });
@@ -146,7 +151,10 @@ std::vector<ApparatusPart> ReadApparatusCsv(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw StateIoError(path + ": cannot open");
   std::string line;
-  if (!std::getline(in, line) || line != kApparatusHeader) throw StateIoError(path + ": not an apparatus CSV");
+  if (!std::getline(in, line) || (line != kApparatusHeader && line != kApparatusHeaderLevel)) {
+    throw StateIoError(path + ": not an apparatus CSV");
+  }
+  const int columns = line == kApparatusHeader ? 20 : 18;
   std::vector<ApparatusPart> out;
   int row = 1;
   while (std::getline(in, line)) {
@@ -156,11 +164,13 @@ std::vector<ApparatusPart> ReadApparatusCsv(const std::string& path) {
     char part[32] = {};
     char kind[16] = {};
     const int n = std::sscanf(
-        line.c_str(), "%31[^,],%15[^,],%d,%d,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf", part, kind,
-        &p.axis, &p.outward, &p.position_mm, &p.bound_a_mm[0], &p.bound_a_mm[1], &p.bound_b_mm[0], &p.bound_b_mm[1],
-        &p.cx_mm, &p.cy_mm, &p.radius_mm, &p.length_mm, &p.z0_mm, &p.z1_mm, &p.hole_radius_mm, &p.hole_cx_mm,
-        &p.hole_cy_mm);
-    if (n != 18) throw StateIoError(path + ": line " + std::to_string(row) + ": expected 18 columns");
+        line.c_str(), "%31[^,],%15[^,],%d,%d,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf", part,
+        kind, &p.axis, &p.outward, &p.position_mm, &p.bound_a_mm[0], &p.bound_a_mm[1], &p.bound_b_mm[0],
+        &p.bound_b_mm[1], &p.cx_mm, &p.cy_mm, &p.radius_mm, &p.length_mm, &p.z0_mm, &p.z1_mm, &p.hole_radius_mm,
+        &p.hole_cx_mm, &p.hole_cy_mm, &p.tilt_rad, &p.tilt_cx_mm);
+    if (n != columns) {
+      throw StateIoError(path + ": line " + std::to_string(row) + ": expected " + std::to_string(columns) + " columns");
+    }
     p.part = part;
     const std::string k = kind;
     if (k == "plate") {

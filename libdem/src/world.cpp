@@ -139,7 +139,8 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
   const int64_t clump_blocks = (nc + kBlock - 1) / kBlock;
   const int64_t pair_blocks = (np + kBlock - 1) / kBlock;
   constexpr int kClumpSums = 6;  // damping, friction at walls, boundary work, gravity work, wall elastic, -
-  const std::size_t per_block = kClumpSums + 5 * nw;  // then per wall: fx, fy, fz, stiffness, contacts
+  constexpr std::size_t kWallSums = 6;  // per wall: fx, fy, fz, stiffness, contacts, moment about y
+  const std::size_t per_block = kClumpSums + kWallSums * nw;
   block_sums.assign(static_cast<std::size_t>(clump_blocks) * per_block, 0.0);
   pair_sums.assign(static_cast<std::size_t>(pair_blocks) * 3, 0.0);
 #pragma omp parallel if (nc > serial_below / 2)
@@ -158,10 +159,17 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
           for (std::size_t k = 0; k < nw; ++k) {
             const double kn = wall_kn[s * nw + k];
             if (kn <= 0.0) continue;
-            double* wk = out + kClumpSums + 5 * k;
-            for (int ax = 0; ax < 3; ++ax) wk[ax] -= wall_force[s * nw + k][static_cast<std::size_t>(ax)];
+            double* wk = out + kClumpSums + kWallSums * k;
+            const Vec3& f = wall_force[s * nw + k];
+            for (int ax = 0; ax < 3; ++ax) wk[ax] -= f[static_cast<std::size_t>(ax)];
             wk[3] += kn;
             wk[4] += 1.0;
+            const Wall& wl = walls[k];
+            if (wl.kind == Wall::Kind::kPlate && wl.axis == 2) {
+              // The force on the wall is -f, applied about where the sphere is.
+              const double rx = sx[s][0] - wl.tilt_cx, rz = sx[s][2] - wl.position;
+              wk[5] += rz * -f[0] - rx * -f[2];
+            }
           }
         }
       }
@@ -179,11 +187,11 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
     }
   }
   double totals[kClumpSums] = {};
-  std::vector<double> wall_totals(5 * nw, 0.0);
+  std::vector<double> wall_totals(kWallSums * nw, 0.0);
   for (int64_t blk = 0; blk < clump_blocks; ++blk) {
     const double* in = &block_sums[static_cast<std::size_t>(blk) * per_block];
     for (int k = 0; k < kClumpSums; ++k) totals[k] += in[k];
-    for (std::size_t k = 0; k < 5 * nw; ++k) wall_totals[k] += in[kClumpSums + k];
+    for (std::size_t k = 0; k < kWallSums * nw; ++k) wall_totals[k] += in[kClumpSums + k];
   }
   double pair_dissipated = 0.0;
   double elastic = 0.0;
@@ -192,6 +200,14 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
     pair_dissipated += pair_sums[static_cast<std::size_t>(blk) * 3];
     elastic += pair_sums[static_cast<std::size_t>(blk) * 3 + 1];
     touching += pair_sums[static_cast<std::size_t>(blk) * 3 + 2];
+  }
+  // Asperity wear: each clump counts half of its contacts' sliding work, pair by pair in a fixed order.
+  if (law.wear_softening > 0.0 && wear_counting) {
+    for (const Pair& p : pairs) {
+      if (!p.touching || p.dissipated <= 0.0) continue;
+      wear[static_cast<std::size_t>(p.i / 2)] += 0.5 * p.dissipated;
+      wear[static_cast<std::size_t>(p.j / 2)] += 0.5 * p.dissipated;
+    }
   }
   energy.damping += totals[0];
   energy.friction += totals[1] + pair_dissipated;
@@ -203,9 +219,10 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
   for (double o : clump_overlap) max_overlap = std::max(max_overlap, o);
   for (std::size_t k = 0; k < nw; ++k) {
     WallLoad load;
-    for (int ax = 0; ax < 3; ++ax) load.force[static_cast<std::size_t>(ax)] = wall_totals[5 * k + static_cast<std::size_t>(ax)];
-    load.stiffness = wall_totals[5 * k + 3];
-    load.contacts = static_cast<int>(wall_totals[5 * k + 4]);
+    for (int ax = 0; ax < 3; ++ax) load.force[static_cast<std::size_t>(ax)] = wall_totals[kWallSums * k + static_cast<std::size_t>(ax)];
+    load.stiffness = wall_totals[kWallSums * k + 3];
+    load.contacts = static_cast<int>(wall_totals[kWallSums * k + 4]);
+    load.moment_y = wall_totals[kWallSums * k + 5];
     loads[k] = load;
     Wall& wl = walls[k];
     // Move: plates along every axis, cylinders and stadiums in x and y, all in z.
@@ -219,6 +236,7 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
       wl.bound_b[1] += wl.velocity[c] * dt;
       wl.hole_cx += wl.velocity[0] * dt;
       wl.hole_cy += wl.velocity[1] * dt;
+      wl.tilt_cx += wl.velocity[0] * dt;
     } else {
       wl.cx += wl.velocity[0] * dt;
       wl.cy += wl.velocity[1] * dt;
@@ -256,6 +274,7 @@ int World::AddClump(int material, double radius, double half_length, const Vec3&
   m.mass.push_back(ClumpMassProperties(radius, half_length, m.materials[static_cast<std::size_t>(material)].density));
   m.L.emplace_back();
   m.w.emplace_back();
+  m.wear.push_back(0.0);
   SetOmega(static_cast<int>(m.x.size()) - 1, omega);  // L = R I R^T omega
   m.sx.resize(2 * m.x.size());
   m.sx_at_build.clear();  // forces a rebuild
@@ -312,6 +331,13 @@ void World::ScaleSizes(double factor) {
   m.spheres_current = false;
 }
 
+void World::SetPaused(bool paused) { impl_->paused = paused; }
+void World::ResetWear() {
+  std::fill(impl_->wear.begin(), impl_->wear.end(), 0.0);
+  impl_->wear_counting = true;
+}
+double World::wear_work(int clump) const { return impl_->wear[static_cast<std::size_t>(clump)]; }
+const ContactLaw& World::law() const { return impl_->law; }
 void World::SetFriction(int material, double friction) { impl_->materials[static_cast<std::size_t>(material)].friction = friction; }
 void World::SetModulus(int material, double modulus) { impl_->materials[static_cast<std::size_t>(material)].modulus = modulus; }
 void World::SetVelocity(int c, const Vec3& v) { impl_->v[static_cast<std::size_t>(c)] = v; }
@@ -374,7 +400,10 @@ double World::CriticalTimeStep(double safety) const {
     const double m_eff = std::min(m.mass[c].mass, m.mass[c].inertia_transverse / (arm * arm));
     // Stiffest contact: with the stiffest material at the same radius (eq. 4), or a wall.
     const double e_own = m.materials[static_cast<std::size_t>(m.mat[c])].modulus;
-    const double k = std::max(0.5 * (e_own + e_max) * r, e_own * r);
+    double k = std::max(0.5 * (e_own + e_max) * r, e_own * r);
+    // A Hertzian contact stiffens with overlap: its tangent stiffness 1.5 k_n sqrt(delta / delta_ref),
+    // bounded here at an overlap of 5 % of R.
+    if (m.law.hertz_overlap_ref > 0.0) k *= std::max(1.0, 1.5 * std::sqrt(0.05 / m.law.hertz_overlap_ref));
     dt = std::min(dt, std::sqrt(m_eff / k));
   }
   return safety * dt;

@@ -136,9 +136,18 @@ void World::Impl::PairForces(double dt) {
     const Vec3 n = {d[0] / dist, d[1] / dist, d[2] / dist};
     const int mi = mat[static_cast<std::size_t>(ci)];
     const int mj = mat[static_cast<std::size_t>(cj)];
-    const double kn = Stiffness(mi, mj, ri, rj);
+    const double r_ij = 2.0 * ri * rj / (ri + rj);
+    double kn = Stiffness(mi, mj, ri, rj);
+    double fn = kn * overlap;
+    double normal_energy = 0.5 * fn * overlap;
+    if (law.hertz_overlap_ref > 0.0) {
+      // Hertz: F = k_n delta sqrt(delta / delta_ref); its tangent stiffness 1.5 F / delta; energy 0.4 F delta.
+      const double ratio = std::sqrt(overlap / (law.hertz_overlap_ref * r_ij));
+      fn = kn * overlap * ratio;
+      kn *= 1.5 * ratio;
+      normal_energy = 0.4 * fn * overlap;
+    }
     const double kt = law.tangential_ratio * kn;
-    const double fn = kn * overlap;
     // Contact point: on the line of centres, in the middle of the overlap.
     const double to_contact = ri - 0.5 * overlap;
     const Vec3 c = {pi[0] + n[0] * to_contact, pi[1] + n[1] * to_contact, pi[2] + n[2] * to_contact};
@@ -154,12 +163,22 @@ void World::Impl::PairForces(double dt) {
     const Vec3 ui = Cross(wi, arm_i);
     const Vec3 uj = Cross(wj, arm_j);
     const Vec3 rel = {vj[0] + uj[0] - vi[0] - ui[0], vj[1] + uj[1] - vi[1] - ui[1], vj[2] + uj[2] - vi[2] - ui[2]};
-    const double mu = std::min(materials[static_cast<std::size_t>(mi)].friction, materials[static_cast<std::size_t>(mj)].friction);
+    double mu = std::min(materials[static_cast<std::size_t>(mi)].friction, materials[static_cast<std::size_t>(mj)].friction);
+    if (law.wear_softening > 0.0) {
+      const double worn = 0.5 * (wear[static_cast<std::size_t>(ci)] + wear[static_cast<std::size_t>(cj)]);
+      mu *= 1.0 - law.wear_softening * (1.0 - std::exp(-worn / law.wear_work_j));
+    }
     double slip_energy = 0.0;
     // On i: dragged along with j; turned with the pair's mean spin.
-    const Vec3 ft = detail::StepTangentialSpring(
+    Vec3 ft = detail::StepTangentialSpring(
         p.ft, p.touching, p.n, n, {0.5 * (wi[0] + wj[0]), 0.5 * (wi[1] + wj[1]), 0.5 * (wi[2] + wj[2])}, rel, kt,
         mu * fn, dt, &slip_energy);
+    if (paused && law.pause_relaxation_rate > 0.0) {
+      // Contact creep while the drive waits for a scan: the spring relaxes, its energy is dissipated.
+      const double keep = std::exp(-law.pause_relaxation_rate * dt);
+      slip_energy += 0.5 * (1.0 - keep * keep) * Dot(ft, ft) / kt;
+      for (double& f : ft) f *= keep;
+    }
     p.ft = ft;
     p.n = n;
     p.touching = true;
@@ -171,7 +190,7 @@ void World::Impl::PairForces(double dt) {
     const Vec3 fj = {-f[0], -f[1], -f[2]};
     p.torque_j = Cross(arm_j, fj);
     if (any_hook) {
-      ContactKinematics kin{n, wi, wj, fn, kt, 2.0 * ri * rj / (ri + rj), dt};
+      ContactKinematics kin{n, wi, wj, fn, kt, r_ij, dt};
       ContactExtra extra;
       for (const PhysicsModule* m : hooks) m->ContactHook(kin, &p.extra, &extra);
       for (int a = 0; a < 3; ++a) {
@@ -182,13 +201,22 @@ void World::Impl::PairForces(double dt) {
     }
     p.dissipated = slip_energy;
     p.overlap_ratio = overlap / std::min(ri, rj);
-    p.elastic = 0.5 * fn * fn / kn + 0.5 * Dot(ft, ft) / kt;
+    p.elastic = normal_energy + 0.5 * Dot(ft, ft) / kt;
   }
 }
 
 bool World::Impl::Closest(const Wall& wl, const Vec3& p, Vec3* point) {
   switch (wl.kind) {
     case Wall::Kind::kPlate: {
+      if (wl.axis == 2 && wl.tilt != 0.0) {
+        // A tilted plate: the nearest point of the plane through (tilt_cx, y, position) with normal
+        // (-sin t, 0, cos t), within its bounds measured along it.
+        const double sn = std::sin(wl.tilt), cs = std::cos(wl.tilt);
+        const double dx = p[0] - wl.tilt_cx, dz = p[2] - wl.position;
+        const double along = std::clamp(cs * dx + sn * dz, wl.bound_a[0] - wl.tilt_cx, wl.bound_a[1] - wl.tilt_cx);
+        *point = {wl.tilt_cx + cs * along, std::clamp(p[1], wl.bound_b[0], wl.bound_b[1]), wl.position + sn * along};
+        return true;
+      }
       const int a = wl.axis;
       const int b = a == 0 ? 1 : 0;  // bound_a axis
       const int c = a == 2 ? 1 : 2;  // bound_b axis
@@ -240,7 +268,11 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
     // Cheap rejection: a plate farther than r along its normal, a cylinder's surface farther than r.
     bool far = false;
     if (wl.kind == Wall::Kind::kPlate) {
-      far = std::abs(p[static_cast<std::size_t>(wl.axis)] - wl.position) >= r;
+      if (wl.axis == 2 && wl.tilt != 0.0) {
+        far = std::abs(-std::sin(wl.tilt) * (p[0] - wl.tilt_cx) + std::cos(wl.tilt) * (p[2] - wl.position)) >= r;
+      } else {
+        far = std::abs(p[static_cast<std::size_t>(wl.axis)] - wl.position) >= r;
+      }
     } else {
       const double ax = wl.kind == Wall::Kind::kStadium ? std::clamp(p[0], wl.cx - wl.length, wl.cx) : wl.cx;
       const double gap_to_wall = wl.radius - std::hypot(p[0] - ax, p[1] - wl.cy);
@@ -275,21 +307,32 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
     }
     const Vec3 n = {d[0] / dist, d[1] / dist, d[2] / dist};  // from the wall to the sphere
     const int m = mat[static_cast<std::size_t>(c)];
-    const double kn = materials[static_cast<std::size_t>(m)].modulus * r;
-    const double fn = kn * overlap;
+    double kn = materials[static_cast<std::size_t>(m)].modulus * r;
+    double fn = kn * overlap;
+    double e = 0.5 * fn * overlap;
+    if (law.hertz_overlap_ref > 0.0) {
+      const double ratio = std::sqrt(overlap / (law.hertz_overlap_ref * r));
+      fn = kn * overlap * ratio;
+      kn *= 1.5 * ratio;
+      e = 0.4 * fn * overlap;
+    }
     const Vec3 cp = {p[0] - n[0] * (r - 0.5 * overlap), p[1] - n[1] * (r - 0.5 * overlap), p[2] - n[2] * (r - 0.5 * overlap)};
     const Vec3 arm = {cp[0] - x[static_cast<std::size_t>(c)][0], cp[1] - x[static_cast<std::size_t>(c)][1],
                       cp[2] - x[static_cast<std::size_t>(c)][2]};
     Vec3 f = {fn * n[0], fn * n[1], fn * n[2]};
-    double e = 0.5 * fn * fn / kn;
     if (law.wall_friction > 0.0) {
       const double kt = law.tangential_ratio * kn;
       const Vec3 u = Cross(w[static_cast<std::size_t>(c)], arm);
       const Vec3 rel = {wl.velocity[0] - v[static_cast<std::size_t>(c)][0] - u[0],
                         wl.velocity[1] - v[static_cast<std::size_t>(c)][1] - u[1],
                         wl.velocity[2] - v[static_cast<std::size_t>(c)][2] - u[2]};
-      const Vec3 ft = detail::StepTangentialSpring(wc.ft, wc.touching, wc.n, n, w[static_cast<std::size_t>(c)], rel, kt,
-                                                   law.wall_friction * fn, dt, dissipated);
+      Vec3 ft = detail::StepTangentialSpring(wc.ft, wc.touching, wc.n, n, w[static_cast<std::size_t>(c)], rel, kt,
+                                             law.wall_friction * fn, dt, dissipated);
+      if (paused && law.pause_relaxation_rate > 0.0) {
+        const double keep = std::exp(-law.pause_relaxation_rate * dt);
+        *dissipated += 0.5 * (1.0 - keep * keep) * Dot(ft, ft) / kt;
+        for (double& component : ft) component *= keep;
+      }
       wc.ft = ft;
       wc.n = n;
       for (int a = 0; a < 3; ++a) f[a] += ft[a];

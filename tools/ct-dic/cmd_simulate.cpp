@@ -121,12 +121,12 @@ void RunSimulation(const dem::SimulationConfig& config, const std::string& confi
   std::ofstream curves(out / "curves.csv");
   if (!curves) throw UsageError((out / "curves.csv").string() + ": cannot write");
   curves << "time_s,shear_disp_mm,shear_stress_kpa,normal_stress_kpa,vertical_disp_mm,upper_wall_vertical_kn,"
-            "lower_box_force_kn,upper_box_rise_mm,paused\n";
+            "lower_box_force_kn,upper_box_rise_mm,paused,platen_tilt_rad\n";
   test.on_sample = [&curves](const dem::CurvePoint& p) {
     char line[256];
-    std::snprintf(line, sizeof line, "%.9g,%.6f,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%d\n", p.time_s, p.shear_disp_mm,
+    std::snprintf(line, sizeof line, "%.9g,%.6f,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%d,%.6g\n", p.time_s, p.shear_disp_mm,
                   p.shear_stress_kpa, p.normal_stress_kpa, p.vertical_disp_mm, p.upper_wall_vertical_kn,
-                  p.lower_box_force_kn, p.upper_box_rise_mm, p.paused ? 1 : 0);
+                  p.lower_box_force_kn, p.upper_box_rise_mm, p.paused ? 1 : 0, p.platen_tilt_rad);
     curves << line;
     curves.flush();
   };
@@ -203,16 +203,18 @@ Command AddSimulate(CLI::App& app) {
       ->required();
   cmd->add_option("--set", args->overrides, "override a config key, e.g. --set shear.distance_mm=2 (repeatable)");
   cmd->add_flag("--force", args->force, "replace the output folder if it exists");
-  cmd->footer("Physics modules (physics.NAME.enabled = true):\n" + [] {
+  cmd->footer("Physics modules (a table [physics.NAME] in the config, or --set physics.NAME.PARAM=VALUE, switches "
+              "one on; enabled = false switches it off):\n" + [] {
     std::string text;
     for (const dem::ModuleInfo& m : dem::PhysicsCatalogue()) {
       text += "  " + m.name + ": " + m.physics + "\n    parameters:";
       for (const auto& p : m.parameters) {
-        char value[32];
-        std::snprintf(value, sizeof value, "%g", p.second);
-        text += " " + p.first + " (default " + value + ")";
+        char value[160];
+        std::snprintf(value, sizeof value, " %s = %g%s%s (plausible %g-%g)", p.name.c_str(), p.value,
+                      p.unit.empty() ? "" : " ", p.unit.c_str(), p.lo, p.hi);
+        text += value;
       }
-      text += "\n";
+      text += "\n    signature: " + m.signature + "\n";
     }
     return text;
   }());

@@ -46,6 +46,7 @@ struct CurvePoint {
   double upper_wall_vertical_kn = 0.0;  // vertical force on the upper box's walls (kN, up positive)
   double lower_box_force_kn = 0.0;     // x force the drive applies to the lower box
   double upper_box_rise_mm = 0.0;      // how far the floating upper box has risen
+  double platen_tilt_rad = 0.0;        // physics.platen_tilt: + when its +x end is higher
   bool paused = false;
 };
 
@@ -71,6 +72,7 @@ struct ApparatusPart {
   double cx_mm = 0.0, cy_mm = 0.0, radius_mm = 0.0, length_mm = 0.0;  // cylinder, stadium
   double z0_mm = 0.0, z1_mm = 0.0;
   double hole_radius_mm = 0.0, hole_cx_mm = 0.0, hole_cy_mm = 0.0;    // a plate's hole (cylinder lid)
+  double tilt_rad = 0.0, tilt_cx_mm = 0.0;  // a tilted plate along z (the platen, physics.platen_tilt)
 };
 
 struct ScanState {

@@ -22,8 +22,8 @@ std::vector<ParticleState> ReadStatesCsv(const std::string& path);
 void WriteStatesBinary(const std::vector<ParticleState>& states, const std::string& path);
 std::vector<ParticleState> ReadStatesBinary(const std::string& path);
 // The apparatus at a scan point: columns part,kind,axis,outward,position_mm,a0_mm,a1_mm,b0_mm,b1_mm,
-// cx_mm,cy_mm,radius_mm,length_mm,z0_mm,z1_mm,hole_radius_mm,hole_cx_mm,hole_cy_mm (kind: plate,
-// cylinder, stadium).
+// cx_mm,cy_mm,radius_mm,length_mm,z0_mm,z1_mm,hole_radius_mm,hole_cx_mm,hole_cy_mm,tilt_rad,tilt_cx_mm
+// (kind: plate, cylinder, stadium); files without the last two (a level platen) are read too.
 void WriteApparatusCsv(const std::vector<ApparatusPart>& parts, const std::string& path);
 std::vector<ApparatusPart> ReadApparatusCsv(const std::string& path);
 void WriteStatesVtp(const std::vector<ParticleState>& states, const std::string& path);

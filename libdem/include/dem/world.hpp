@@ -57,6 +57,10 @@ struct Wall {
   double hole_cy = 0.0;
   double z0 = -1e9;
   double z1 = 1e9;
+  // A plate along z may be tilted about the y axis through (tilt_cx, position): its surface is then
+  // z = position + tan(tilt) (x - tilt_cx), its x bounds measured along it (physics.platen_tilt).
+  double tilt = 0.0;
+  double tilt_cx = 0.0;
   Vec3 velocity{};
 };
 
@@ -65,6 +69,7 @@ struct WallLoad {
   Vec3 force{};               // N, on the wall
   double stiffness = 0.0;     // sum of k_n of its contacts (for servo control)
   int contacts = 0;
+  double moment_y = 0.0;      // N m, about the y axis through (tilt_cx, position) (plates along z)
 };
 
 // A particle-particle contact of the last step.
@@ -124,6 +129,14 @@ class World {
   void ScaleSizes(double factor);
   void SetFriction(int material, double friction);
   void SetModulus(int material, double modulus);
+  // While paused (the drive stopped for a scan), physics.pause_relaxation relaxes tangential forces.
+  void SetPaused(bool paused);
+  // Starts counting the sliding work that physics.asperity_wear softens friction with, from zero (at the
+  // start of shearing; before the first call nothing wears).
+  void ResetWear();
+  // The sliding work clump `c` has done since the last ResetWear (J; counted when asperity_wear is on).
+  double wear_work(int clump) const;
+  const ContactLaw& law() const;
   void SetVelocity(int clump, const Vec3& v);
   void SetOmega(int clump, const Vec3& w);
   void SetPosition(int clump, const Vec3& x);

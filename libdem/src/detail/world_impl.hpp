@@ -71,6 +71,9 @@ struct World::Impl {
 
   std::vector<Material> materials;
   ContactLaw law;
+  bool paused = false;
+  std::vector<double> wear;  // sliding work per clump since ResetWear (J), with asperity_wear
+  bool wear_counting = false;  // from the first ResetWear (the start of shearing) on
   std::vector<std::unique_ptr<PhysicsModule>> modules;
   std::vector<const PhysicsModule*> hooks;
   // Clumps.
