@@ -9,6 +9,7 @@ add_library(ctdic_dem
   src/state_io.cpp
   src/render.cpp
   src/ground_truth.cpp
+  src/observables.cpp
 )
 add_library(ctdic::dem ALIAS ctdic_dem)
 target_include_directories(ctdic_dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

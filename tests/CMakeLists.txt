@@ -21,6 +21,7 @@ add_executable(ctdic_tests
   test_phantom.cpp
   test_render.cpp
   test_physics.cpp
+  test_observables.cpp
   test_bundled_data.cpp
   test_correlation.cpp
   test_cli_correlate.cpp

@@ -1,0 +1,105 @@
+// What a recording and a simulation measured the same way are compared by (the explain loop's inputs):
+// the load-frame curves, and per increment the fields of the DVC. Every observable carries the
+// recording's own uncertainty of it, so misfits are in units of what the measurement can tell apart.
+//
+// Curve observables: shear stress and vertical displacement at given shear displacements (linear
+// interpolation of the samples while the drive moves), the peak stress and where it is, and the stress
+// drop over every scan pause. Their uncertainty is the curve's own scatter: the RMS of the moving samples
+// about a running mean over five neighbours (at least 0.5 % of the largest stress, 1 um).
+//
+// Field observables of one increment, over the shear area (the upper box's inside, away from its walls):
+// profiles of gamma_xz and of the volumetric strain over height bins, the shear band's centre and
+// thickness (the heights where |gamma_xz| is at least half its peak), the near-wall versus centre
+// contrast of the x displacement (mean of the strip next to the walls minus the centre's, voxels), and
+// the left-right asymmetry of the volumetric strain (right third minus left third). Their uncertainty
+// follows from the DVC's predicted error of each point (from noise and texture): a strain fitted over
+// 3 x 3 x 3 points of spacing h has sigma_grad ~ sigma_u / (h sqrt(18)); a bin mean over N points,
+// whose windows overlap, counts N / 9 independent ones.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "dic/correlation.hpp"
+#include "dic/strain.hpp"
+
+namespace dem {
+
+class ObservableError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct LoadCurve {
+  std::vector<double> shear_mm;     // never decreasing
+  std::vector<double> stress_kpa;
+  std::vector<double> vertical_mm;  // up positive
+  std::vector<uint8_t> paused;      // 1 while the drive waits for a scan
+};
+
+// Reads a load-frame CSV whose header names the shear displacement (shear_disp_mm or
+// shear_displacement_mm), the shear stress (shear_stress_kpa) and the vertical displacement
+// (vertical_disp_mm or vertical_displacement_mm), and optionally `paused`; other columns are ignored.
+// Throws ObservableError naming the file, the line and the reason: a missing column, a value that is
+// not a finite number, a shear displacement that goes backwards, fewer than 3 rows.
+LoadCurve ReadLoadCurve(const std::string& path);
+
+struct Observable {
+  std::string name;       // shear_stress, vertical_displacement, peak_stress, peak_at, pause_drop,
+                          // gamma_xz, volumetric, band_centre, band_thickness, wall_contrast, asymmetry
+  std::string region;     // where: "global", "at 1.5 mm", "pause C", "z 4.0-4.5 mm", "near walls", ...
+  std::string increment;  // "" for the curves, else "A-B", ...
+  std::string unit;
+  double at = 0.0;        // where along its axis: the shear displacement (mm) or the bin's height (mm)
+  double value = 0.0;
+  double sigma = 0.0;     // the recording's uncertainty of it (> 0)
+};
+
+std::vector<Observable> CurveObservables(const LoadCurve& curve, const std::vector<double>& at_mm);
+
+// Where the field lies in the simulation's frame, and the bins of its profiles (mm).
+struct FieldFrame {
+  std::array<double, 3> origin_mm{};  // centre of voxel (0, 0, 0)
+  std::array<double, 3> voxel_mm{1.0, 1.0, 1.0};
+  std::array<double, 2> x_mm{};       // the shear area
+  std::array<double, 2> y_mm{};
+  std::vector<double> z_edges_mm;     // profile bins, increasing
+  double wall_strip_mm = 1.0;         // the near-wall strip's width
+};
+
+// The observables of one increment. Points that did not converge are left out; a bin with fewer than
+// 4 points gives no profile value.
+std::vector<Observable> FieldObservables(const dic::DisplacementField& field, const dic::StrainField& strain,
+                                         const FieldFrame& frame, const std::string& increment);
+
+struct MisfitTerm {
+  Observable recording;
+  double simulation = 0.0;
+  double z = 0.0;  // (simulation - recording) / sigma
+};
+
+struct Misfit {
+  std::vector<MisfitTerm> terms;
+  double chi2 = 0.0;        // mean of z^2 over the terms
+  int64_t unmatched = 0;    // observables only one side has
+};
+
+// Pairs the observables by name, region and increment and weighs each residual by the recording's sigma.
+Misfit CompareObservables(const std::vector<Observable>& recording, const std::vector<Observable>& simulation);
+
+struct MisfitShare {
+  std::string name;
+  std::string region;
+  std::string increment;
+  double share = 0.0;  // of the sum of z^2
+  double worst_z = 0.0;
+};
+
+// The misfit by observable x region x increment, largest share first; profile bins are grouped into
+// "below the band", "band" and "above the band" by where the recording's band is.
+std::vector<MisfitShare> RankMisfit(const Misfit& misfit);
+
+}  // namespace dem

@@ -1,0 +1,367 @@
+#include "dem/observables.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+namespace dem {
+namespace {
+
+std::vector<std::string> SplitCsv(const std::string& line) {
+  std::vector<std::string> out;
+  std::stringstream ss(line);
+  std::string cell;
+  while (std::getline(ss, cell, ',')) {
+    while (!cell.empty() && (cell.back() == '\r' || cell.back() == ' ')) cell.pop_back();
+    while (!cell.empty() && cell.front() == ' ') cell.erase(cell.begin());
+    out.push_back(cell);
+  }
+  return out;
+}
+
+std::string Mm(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", v);
+  return b;
+}
+
+// Linear interpolation of y(x) at a, x never decreasing; NaN outside.
+double Interpolate(const std::vector<double>& x, const std::vector<double>& y, double a) {
+  if (x.empty() || a < x.front() || a > x.back()) return NAN;
+  const auto it = std::lower_bound(x.begin(), x.end(), a);
+  const auto k = static_cast<std::size_t>(it - x.begin());
+  if (k == 0) return y[0];
+  const double x0 = x[k - 1], x1 = x[k];
+  if (x1 <= x0) return y[k];
+  const double t = (a - x0) / (x1 - x0);
+  return y[k - 1] + t * (y[k] - y[k - 1]);
+}
+
+// RMS of the samples about their running mean over `half` neighbours on each side.
+double Scatter(const std::vector<double>& y, int half) {
+  if (y.size() < 3) return 0.0;
+  double sum2 = 0.0;
+  for (std::size_t k = 0; k < y.size(); ++k) {
+    const std::size_t a = k >= static_cast<std::size_t>(half) ? k - half : 0;
+    const std::size_t b = std::min(y.size() - 1, k + half);
+    double mean = 0.0;
+    for (std::size_t j = a; j <= b; ++j) mean += y[j];
+    mean /= static_cast<double>(b - a + 1);
+    sum2 += (y[k] - mean) * (y[k] - mean);
+  }
+  return std::sqrt(sum2 / static_cast<double>(y.size()));
+}
+
+}  // namespace
+
+LoadCurve ReadLoadCurve(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ObservableError(path + ": cannot open");
+  std::string line;
+  if (!std::getline(in, line)) throw ObservableError(path + ": empty");
+  const std::vector<std::string> header = SplitCsv(line);
+  const auto column = [&](std::initializer_list<const char*> names) -> int {
+    for (const char* n : names) {
+      for (std::size_t k = 0; k < header.size(); ++k) {
+        if (header[k] == n) return static_cast<int>(k);
+      }
+    }
+    return -1;
+  };
+  const int cs = column({"shear_disp_mm", "shear_displacement_mm"});
+  const int ct = column({"shear_stress_kpa"});
+  const int cv = column({"vertical_disp_mm", "vertical_displacement_mm"});
+  const int cp = column({"paused"});
+  if (cs < 0 || ct < 0 || cv < 0) {
+    throw ObservableError(path + ": the header must name shear_disp_mm (or shear_displacement_mm), shear_stress_kpa "
+                          "and vertical_disp_mm (or vertical_displacement_mm)");
+  }
+  LoadCurve c;
+  int row = 1;
+  while (std::getline(in, line)) {
+    ++row;
+    if (line.empty() || line == "\r") continue;
+    const std::vector<std::string> cells = SplitCsv(line);
+    const auto value = [&](int col, const char* what) {
+      if (col >= static_cast<int>(cells.size())) {
+        throw ObservableError(path + ": line " + std::to_string(row) + ": no " + what + " column");
+      }
+      const std::string& text = cells[static_cast<std::size_t>(col)];
+      char* end = nullptr;
+      const double v = std::strtod(text.c_str(), &end);
+      if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(v)) {
+        throw ObservableError(path + ": line " + std::to_string(row) + ": " + what + " '" + text +
+                              "' is not a finite number");
+      }
+      return v;
+    };
+    const double s = value(cs, "shear displacement");
+    if (!c.shear_mm.empty() && s < c.shear_mm.back() - 1e-9) {
+      throw ObservableError(path + ": line " + std::to_string(row) + ": the shear displacement goes back (" +
+                            std::to_string(c.shear_mm.back()) + " then " + std::to_string(s) +
+                            " mm): the curve must not decrease");
+    }
+    c.shear_mm.push_back(s);
+    c.stress_kpa.push_back(value(ct, "shear stress"));
+    c.vertical_mm.push_back(value(cv, "vertical displacement"));
+    c.paused.push_back(cp >= 0 ? static_cast<uint8_t>(value(cp, "paused") != 0.0) : 0);
+  }
+  if (c.shear_mm.size() < 3) throw ObservableError(path + ": fewer than 3 rows");
+  return c;
+}
+
+std::vector<Observable> CurveObservables(const LoadCurve& curve, const std::vector<double>& at_mm) {
+  std::vector<double> s, t, v;
+  for (std::size_t k = 0; k < curve.shear_mm.size(); ++k) {
+    if (curve.paused.size() == curve.shear_mm.size() && curve.paused[k]) continue;
+    // Equal displacements (a sample at the same place): keep the last.
+    if (!s.empty() && curve.shear_mm[k] <= s.back()) {
+      t.back() = curve.stress_kpa[k];
+      v.back() = curve.vertical_mm[k];
+      continue;
+    }
+    s.push_back(curve.shear_mm[k]);
+    t.push_back(curve.stress_kpa[k]);
+    v.push_back(curve.vertical_mm[k]);
+  }
+  std::vector<Observable> out;
+  if (s.size() < 3) return out;
+  double largest = 0.0;
+  for (double x : t) largest = std::max(largest, std::abs(x));
+  const double sigma_t = std::max(Scatter(t, 2), 0.005 * largest + 1e-6);
+  const double sigma_v = std::max(Scatter(v, 2), 1e-3);
+  for (double a : at_mm) {
+    const double ta = Interpolate(s, t, a), va = Interpolate(s, v, a);
+    if (!std::isfinite(ta)) continue;
+    out.push_back({"shear_stress", "at " + Mm(a) + " mm", "", "kPa", a, ta, sigma_t});
+    out.push_back({"vertical_displacement", "at " + Mm(a) + " mm", "", "mm", a, va, sigma_v});
+  }
+  // The peak of the curve smoothed over five samples (a single noisy sample is not the peak).
+  std::size_t peak = 0;
+  double peak_value = -1e300;
+  for (std::size_t k = 0; k < t.size(); ++k) {
+    const std::size_t a = k >= 2 ? k - 2 : 0, b = std::min(t.size() - 1, k + 2);
+    double mean = 0.0;
+    for (std::size_t j = a; j <= b; ++j) mean += t[j];
+    mean /= static_cast<double>(b - a + 1);
+    if (mean > peak_value) {
+      peak_value = mean;
+      peak = k;
+    }
+  }
+  std::vector<double> spacing;
+  for (std::size_t k = 1; k < s.size(); ++k) spacing.push_back(s[k] - s[k - 1]);
+  std::nth_element(spacing.begin(), spacing.begin() + static_cast<std::ptrdiff_t>(spacing.size() / 2), spacing.end());
+  const double step = spacing[spacing.size() / 2];
+  out.push_back({"peak_stress", "global", "", "kPa", s[peak], peak_value, sigma_t});
+  out.push_back({"peak_at", "global", "", "mm", s[peak], s[peak], std::max(2.0 * step, 0.02)});
+  // Pauses: the stress drop from the first to the last sample of each, once shearing has begun.
+  if (curve.paused.size() == curve.shear_mm.size()) {
+    for (std::size_t k = 0; k < curve.paused.size(); ++k) {
+      if (!curve.paused[k]) continue;
+      std::size_t end = k;
+      while (end + 1 < curve.paused.size() && curve.paused[end + 1]) ++end;
+      if (curve.shear_mm[k] > curve.shear_mm.front() + 1e-9 && end > k) {
+        out.push_back({"pause_drop", "pause at " + Mm(curve.shear_mm[k]) + " mm", "", "kPa", curve.shear_mm[k],
+                       curve.stress_kpa[k] - curve.stress_kpa[end], std::sqrt(2.0) * sigma_t});
+      }
+      k = end;
+    }
+  }
+  return out;
+}
+
+std::vector<Observable> FieldObservables(const dic::DisplacementField& field, const dic::StrainField& strain,
+                                         const FieldFrame& f, const std::string& increment) {
+  std::vector<Observable> out;
+  if (field.points.size() != strain.points.size() || f.z_edges_mm.size() < 2) return out;
+  const double h = field.step * f.voxel_mm[0];  // grid spacing (mm), for the strain's noise
+  struct P {
+    double x, y, z, ux, gamma, vol, sigma_u;
+  };
+  std::vector<P> points;
+  for (std::size_t i = 0; i < field.points.size(); ++i) {
+    const dic::PointResult& r = field.points[i];
+    const dic::StrainPoint& e = strain.points[i];
+    if (r.status != dic::PointStatus::kConverged || !e.valid) continue;
+    P p;
+    p.x = f.origin_mm[0] + r.position[0] * f.voxel_mm[0];
+    p.y = f.origin_mm[1] + r.position[1] * f.voxel_mm[1];
+    p.z = f.origin_mm[2] + r.position[2] * f.voxel_mm[2];
+    if (p.x < f.x_mm[0] || p.x > f.x_mm[1] || p.y < f.y_mm[0] || p.y > f.y_mm[1]) continue;
+    p.ux = r.displacement[0];
+    p.gamma = e.gamma_xz;
+    p.vol = e.volumetric;
+    p.sigma_u = std::isfinite(r.predicted_error) && r.predicted_error > 0 ? r.predicted_error : 0.02;
+    points.push_back(p);
+  }
+  // Strain noise of one point: the gradient of a 27-point fit, sigma_u voxel / (h sqrt(18)).
+  const auto grad_sigma = [&](const std::vector<const P*>& ps) {
+    double s2 = 0.0;
+    for (const P* p : ps) s2 += p->sigma_u * p->sigma_u;
+    const double sigma_u = ps.empty() ? 0.02 : std::sqrt(s2 / static_cast<double>(ps.size()));
+    return sigma_u * f.voxel_mm[0] / (h * std::sqrt(18.0));
+  };
+  const std::size_t bins = f.z_edges_mm.size() - 1;
+  std::vector<double> gamma(bins, NAN), gamma_sigma(bins, NAN);
+  for (std::size_t b = 0; b < bins; ++b) {
+    std::vector<const P*> in;
+    for (const P& p : points) {
+      if (p.z >= f.z_edges_mm[b] && p.z < f.z_edges_mm[b + 1]) in.push_back(&p);
+    }
+    if (in.size() < 4) continue;
+    double g = 0.0, v = 0.0;
+    for (const P* p : in) {
+      g += p->gamma;
+      v += p->vol;
+    }
+    g /= static_cast<double>(in.size());
+    v /= static_cast<double>(in.size());
+    const double independent = std::max(1.0, static_cast<double>(in.size()) / 9.0);
+    const double sg = std::max(std::sqrt(2.0) * grad_sigma(in) / std::sqrt(independent), 1e-5);
+    const double sv = std::max(std::sqrt(3.0) * grad_sigma(in) / std::sqrt(independent), 1e-5);
+    const double centre = 0.5 * (f.z_edges_mm[b] + f.z_edges_mm[b + 1]);
+    const std::string region = "z " + Mm(f.z_edges_mm[b]) + "-" + Mm(f.z_edges_mm[b + 1]) + " mm";
+    out.push_back({"gamma_xz", region, increment, "", centre, g, sg});
+    out.push_back({"volumetric", region, increment, "", centre, v, sv});
+    gamma[b] = g;
+    gamma_sigma[b] = sg;
+  }
+  // The band: the run of bins around the peak of |gamma_xz| at half of it or more.
+  std::size_t at = bins;
+  double peak = 0.0;
+  for (std::size_t b = 0; b < bins; ++b) {
+    if (std::isfinite(gamma[b]) && std::abs(gamma[b]) > peak) {
+      peak = std::abs(gamma[b]);
+      at = b;
+    }
+  }
+  double band_lo = f.z_edges_mm.front(), band_hi = f.z_edges_mm.back();
+  if (at < bins && peak > 3.0 * gamma_sigma[at]) {
+    std::size_t lo = at, hi = at;
+    while (lo > 0 && std::isfinite(gamma[lo - 1]) && std::abs(gamma[lo - 1]) >= 0.5 * peak) --lo;
+    while (hi + 1 < bins && std::isfinite(gamma[hi + 1]) && std::abs(gamma[hi + 1]) >= 0.5 * peak) ++hi;
+    double w = 0.0, wz = 0.0;
+    for (std::size_t b = lo; b <= hi; ++b) {
+      const double c = 0.5 * (f.z_edges_mm[b] + f.z_edges_mm[b + 1]);
+      w += std::abs(gamma[b]);
+      wz += std::abs(gamma[b]) * c;
+    }
+    band_lo = f.z_edges_mm[lo];
+    band_hi = f.z_edges_mm[hi + 1];
+    const double width = f.z_edges_mm[at + 1] - f.z_edges_mm[at];
+    out.push_back({"band_centre", "global", increment, "mm", wz / w, wz / w, 0.5 * width});
+    out.push_back({"band_thickness", "global", increment, "mm", wz / w, band_hi - band_lo, width});
+  }
+  // Near-wall versus centre (x displacement, voxels) and left-right asymmetry (volumetric strain), over
+  // the band's heights.
+  std::vector<const P*> wall, centre, left, right;
+  const double yc = 0.5 * (f.y_mm[0] + f.y_mm[1]);
+  const double third = (f.x_mm[1] - f.x_mm[0]) / 3.0;
+  for (const P& p : points) {
+    if (p.z < band_lo || p.z > band_hi) continue;
+    if (p.y - f.y_mm[0] < f.wall_strip_mm || f.y_mm[1] - p.y < f.wall_strip_mm) wall.push_back(&p);
+    if (std::abs(p.y - yc) < f.wall_strip_mm) centre.push_back(&p);
+    if (p.x < f.x_mm[0] + third) left.push_back(&p);
+    if (p.x > f.x_mm[1] - third) right.push_back(&p);
+  }
+  const auto mean = [](const std::vector<const P*>& ps, double P::*member) {
+    double s = 0.0;
+    for (const P* p : ps) s += p->*member;
+    return s / static_cast<double>(ps.size());
+  };
+  const auto rms_u = [](const std::vector<const P*>& ps) {
+    double s = 0.0;
+    for (const P* p : ps) s += p->sigma_u * p->sigma_u;
+    return std::sqrt(s / static_cast<double>(ps.size()));
+  };
+  if (wall.size() >= 4 && centre.size() >= 4) {
+    const double sigma = std::max(std::sqrt(rms_u(wall) * rms_u(wall) / wall.size() + rms_u(centre) * rms_u(centre) / centre.size()), 1e-3);
+    out.push_back({"wall_contrast", "near walls", increment, "voxels", 0.0, mean(wall, &P::ux) - mean(centre, &P::ux),
+                   sigma});
+  }
+  if (left.size() >= 4 && right.size() >= 4) {
+    const double sl = std::sqrt(3.0) * grad_sigma(left) / std::sqrt(std::max(1.0, left.size() / 9.0));
+    const double sr = std::sqrt(3.0) * grad_sigma(right) / std::sqrt(std::max(1.0, right.size() / 9.0));
+    out.push_back({"asymmetry", "right - left", increment, "", 0.0, mean(right, &P::vol) - mean(left, &P::vol),
+                   std::max(std::hypot(sl, sr), 1e-5)});
+  }
+  return out;
+}
+
+Misfit CompareObservables(const std::vector<Observable>& recording, const std::vector<Observable>& simulation) {
+  std::map<std::string, const Observable*> sim;
+  const auto key = [](const Observable& o) { return o.name + "|" + o.region + "|" + o.increment; };
+  for (const Observable& o : simulation) sim[key(o)] = &o;
+  Misfit m;
+  double sum = 0.0;
+  std::size_t matched = 0;
+  for (const Observable& o : recording) {
+    const auto it = sim.find(key(o));
+    if (it == sim.end()) {
+      ++m.unmatched;
+      continue;
+    }
+    ++matched;
+    MisfitTerm t;
+    t.recording = o;
+    t.simulation = it->second->value;
+    t.z = (t.simulation - o.value) / std::max(o.sigma, 1e-300);
+    sum += t.z * t.z;
+    m.terms.push_back(t);
+  }
+  m.unmatched += static_cast<int64_t>(simulation.size() - matched);
+  m.chi2 = m.terms.empty() ? 0.0 : sum / static_cast<double>(m.terms.size());
+  return m;
+}
+
+std::vector<MisfitShare> RankMisfit(const Misfit& misfit) {
+  // The recording's band per increment, to say where a profile's misfit is.
+  std::map<std::string, std::pair<double, double>> band;  // increment -> centre, thickness
+  for (const MisfitTerm& t : misfit.terms) {
+    if (t.recording.name == "band_centre") band[t.recording.increment].first = t.recording.value;
+    if (t.recording.name == "band_thickness") band[t.recording.increment].second = t.recording.value;
+  }
+  std::map<std::string, MisfitShare> groups;
+  double total = 0.0;
+  for (const MisfitTerm& t : misfit.terms) {
+    std::string region = t.recording.region;
+    if (t.recording.name == "gamma_xz" || t.recording.name == "volumetric") {
+      const auto b = band.find(t.recording.increment);
+      if (b == band.end()) {
+        region = "profile";
+      } else if (t.recording.at < b->second.first - 0.5 * b->second.second) {
+        region = "below the band";
+      } else if (t.recording.at > b->second.first + 0.5 * b->second.second) {
+        region = "above the band";
+      } else {
+        region = "band";
+      }
+    } else if (t.recording.name == "shear_stress" || t.recording.name == "vertical_displacement") {
+      region = "curve";
+    } else if (t.recording.name == "pause_drop") {
+      region = "pauses";
+    }
+    MisfitShare& g = groups[t.recording.name + "|" + region + "|" + t.recording.increment];
+    g.name = t.recording.name;
+    g.region = region;
+    g.increment = t.recording.increment;
+    g.share += t.z * t.z;
+    if (std::abs(t.z) > std::abs(g.worst_z)) g.worst_z = t.z;
+    total += t.z * t.z;
+  }
+  std::vector<MisfitShare> out;
+  for (auto& [k, g] : groups) {
+    (void)k;
+    g.share = total > 0.0 ? g.share / total : 0.0;
+    out.push_back(g);
+  }
+  std::stable_sort(out.begin(), out.end(), [](const MisfitShare& a, const MisfitShare& b) { return a.share > b.share; });
+  return out;
+}
+
+}  // namespace dem
