@@ -10,6 +10,7 @@ add_library(ctdic_dem
   src/render.cpp
   src/ground_truth.cpp
   src/observables.cpp
+  src/explain.cpp
 )
 add_library(ctdic::dem ALIAS ctdic_dem)
 target_include_directories(ctdic_dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

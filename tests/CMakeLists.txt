@@ -22,6 +22,7 @@ add_executable(ctdic_tests
   test_render.cpp
   test_physics.cpp
   test_observables.cpp
+  test_explain.cpp
   test_bundled_data.cpp
   test_correlation.cpp
   test_cli_correlate.cpp

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 
 #include "dem/clump.hpp"
@@ -82,10 +83,13 @@ TEST(Render, OneClumpHasItsExactVolumeAndCentroid) {
   std::array<double, 3> centroid{};
   Moments(v, fov, m.grey_air * 65535, m.grey_sand * 65535, &volume, &centroid);
   const double exact = dem::ClumpMassProperties(0.9e-3, 0.63e-3, 1000.0).volume * 1e9;  // mm^3
-  EXPECT_NEAR(volume / exact, 1.0, 2e-3) << volume << " vs " << exact;
+  std::printf("one clump: volume %.5f mm^3 (exact %.5f, %+.3f %%), centroid off by %.4f, %.4f, %.4f mm\n", volume,
+              exact, 100.0 * (volume / exact - 1.0), centroid[0] - p.position_mm[0], centroid[1] - p.position_mm[1],
+              centroid[2] - p.position_mm[2]);
+  EXPECT_NEAR(volume / exact, 1.0, 5e-4) << volume << " vs " << exact;
   for (int a = 0; a < 3; ++a) {
-    EXPECT_NEAR(centroid[static_cast<std::size_t>(a)], p.position_mm[static_cast<std::size_t>(a)], 0.003)
-        << "axis " << a;  // 3 % of a voxel
+    EXPECT_NEAR(centroid[static_cast<std::size_t>(a)], p.position_mm[static_cast<std::size_t>(a)], 0.001)
+        << "axis " << a;  // 1 % of a voxel
   }
   // The sum of the two balls would overcount the lens they share by 10 % of the volume: f1 + f2 - f1 f2 does not.
   const double balls = 2 * 4.0 / 3.0 * kPi * 0.9 * 0.9 * 0.9;
@@ -170,6 +174,8 @@ TEST(Render, RigidTranslationCorrelatesWithinTwoHundredthsOfAVoxel) {
     std::vector<double> abs_errors;
     for (double e : errors[k]) abs_errors.push_back(std::abs(e));
     std::nth_element(abs_errors.begin(), abs_errors.begin() + static_cast<std::ptrdiff_t>(abs_errors.size() / 2), abs_errors.end());
+    std::printf("rigid translation, axis %d: mean error %+.4f voxel, median |error| %.4f (%zu points)\n", k, mean,
+                abs_errors[abs_errors.size() / 2], errors[k].size());
     EXPECT_LT(std::abs(mean), 0.02) << "axis " << k;
     EXPECT_LT(abs_errors[abs_errors.size() / 2], 0.02) << "axis " << k;
   }

@@ -315,7 +315,6 @@ IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& 
   plot.x_label = "gamma_xz";
   plot.y_label = "z (mm)";
   plot.width = 520;
-  plot.height = std::max(360, map.cell_height_mm > 0 ? 0 : 0);
   std::vector<PlotLine> lines(2);
   lines[0].label = "DVC";
   lines[0].colour = SeriesColour(0);
