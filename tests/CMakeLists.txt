@@ -34,6 +34,7 @@ add_executable(ctdic_tests
   test_cli_series.cpp
   test_cli_simulate.cpp
   test_cli_render.cpp
+  test_cli_explain.cpp
   test_box_motion.cpp
   test_dem_core.cpp
   test_dem_shear.cpp

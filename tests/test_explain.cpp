@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <stdexcept>
 
 #include "dem/explain.hpp"
 #include "dem/physics.hpp"
@@ -124,6 +125,21 @@ TEST(Explain, AnEffectBeyondTheRangeIsNotExplained) {
   EXPECT_EQ(r.ranked.front().module, "wall_friction");
   EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
   EXPECT_NE(r.reason.find("edge of its plausible range"), std::string::npos) << r.reason;
+}
+
+TEST(Explain, AProbeThatFailsIsReportedAndTheOthersStillCount) {
+  // Hertz compliance goes unstable in this model: it is reported, and wall friction is still found.
+  const dem::MeasureModel model = [](const dem::ModuleSettings& modules, const std::string&) {
+    if (modules.count("hertz_compliance")) throw std::runtime_error("consolidation: unstable");
+    return Observe(modules);
+  };
+  const dem::ExplainResult r = dem::Explain(Observe({{"wall_friction", {{"mu_w", 0.4}}}}, {}, 9), model);
+  EXPECT_EQ(r.verdict, "wall_friction") << r.reason;
+  bool reported = false;
+  for (const auto& a : r.ranked) {
+    if (a.module == "hertz_compliance") reported = a.failure.find("unstable") != std::string::npos && a.explained == 0.0;
+  }
+  EXPECT_TRUE(reported);
 }
 
 TEST(Explain, TheModelItselfIsNoSignificantMismatch) {

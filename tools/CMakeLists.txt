@@ -14,6 +14,8 @@ add_executable(ct-dic
   ct-dic/render_series.cpp
   ct-dic/cmd_validate.cpp
   ct-dic/plots.cpp
+  ct-dic/experiment.cpp
+  ct-dic/cmd_explain.cpp
 )
 target_include_directories(ct-dic PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ct-dic)
 target_link_libraries(ct-dic PRIVATE ctdic::dic ctdic::dem CLI11::CLI11 nlohmann_json::nlohmann_json

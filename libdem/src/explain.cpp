@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "dem/physics.hpp"
 
@@ -62,7 +63,16 @@ ExplainResult Explain(const std::vector<Observable>& recording, const MeasureMod
     a.module = info.name;
     a.parameter = p.name;
     a.probe = p.value;
-    const Misfit probe = CompareObservables(recording, measure({{info.name, {{p.name, p.value}}}}, "probe " + info.name));
+    Misfit probe;
+    try {
+      probe = CompareObservables(recording, measure({{info.name, {{p.name, p.value}}}}, "probe " + info.name));
+    } catch (const std::exception& e) {
+      ++r.measurements;
+      a.failure = e.what();
+      a.chi2_probe = NAN;
+      r.ranked.push_back(a);
+      continue;
+    }
     ++r.measurements;
     a.chi2_probe = probe.chi2;
     const std::map<std::string, double> pz = Residuals(probe);
@@ -112,8 +122,13 @@ ExplainResult Explain(const std::vector<Observable>& recording, const MeasureMod
   std::vector<std::pair<double, Misfit>> tried;
   const auto evaluate = [&](double u) {
     const double v = from_u(u);
-    const Misfit m = CompareObservables(
-        recording, measure({{best.module, {{p.name, v}}}}, "fit " + best.module + " " + p.name + "=" + Number(v)));
+    Misfit m;
+    try {
+      m = CompareObservables(recording,
+                             measure({{best.module, {{p.name, v}}}}, "fit " + best.module + " " + p.name + "=" + Number(v)));
+    } catch (const std::exception&) {
+      m.chi2 = std::numeric_limits<double>::infinity();  // a failed run fits nothing
+    }
     ++r.measurements;
     r.fit_path.push_back({v, m.chi2});
     tried.emplace_back(u, m);

@@ -118,9 +118,9 @@ double SolidShare(const Solid& q, const double s[3], const double p[3]) {
 std::vector<Solid> SolidsOf(const std::vector<ApparatusPart>& parts, double t) {
   std::vector<Solid> out;
   constexpr double kFar = 1e6;
-  // The upper box's inside: the platen is drawn inside it and the lids outside its walls, as on the
-  // apparatus (the DEM's platen overhangs the walls and its lids reach under them, to leave no corner
-  // for a grain to escape by; a scanner would see a loading cap inside the box).
+  // The upper box's inside: the platen is drawn inside it, as on the apparatus (the DEM's platen
+  // overhangs the walls, to leave no corner for a grain to escape by; a scanner would see a loading cap
+  // inside the box).
   double inner_lo[2] = {kFar, kFar}, inner_hi[2] = {-kFar, -kFar};
   double upper_radius = 0.0, upper_cx = 0.0, upper_cy = 0.0;
   for (const ApparatusPart& part : parts) {
@@ -137,6 +137,10 @@ std::vector<Solid> SolidsOf(const std::vector<ApparatusPart>& parts, double t) {
   const bool square = inner_hi[0] > inner_lo[0] && inner_hi[1] > inner_lo[1];
   for (const ApparatusPart& part : parts) {
     Solid q;
+    // The lids are the DEM's device for holding the soil beside the upper box at the normal stress; the
+    // apparatus has none, and a scanner would not see them (drawn, they would also move against the
+    // upper box's walls they touch and spoil its registration).
+    if (part.part == "lid") continue;
     if (part.part == "platen" && upper_radius > 0.0) {
       // A round cap: a disc of the box's radius (a tube without a bore).
       q.tube = true;
@@ -193,15 +197,6 @@ std::vector<Solid> SolidsOf(const std::vector<ApparatusPart>& parts, double t) {
         q.hi[0] -= part.tilt_cx_mm;
         q.lo[2] -= part.position_mm;
         q.hi[2] -= part.position_mm;
-      }
-      if (part.part == "lid") {
-        if (square) {
-          // Left of the upper box, or right of it: never under its walls.
-          if (q.hi[0] <= inner_lo[0] + 1e-9) q.hi[0] = std::min(q.hi[0], inner_lo[0] - t);
-          if (q.lo[0] >= inner_hi[0] - 1e-9) q.lo[0] = std::max(q.lo[0], inner_hi[0] + t);
-        } else if (upper_radius > 0.0) {
-          q.hole_radius = std::max(q.hole_radius, upper_radius + t);
-        }
       }
     } else {
       q.tube = true;

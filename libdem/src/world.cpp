@@ -401,9 +401,12 @@ double World::CriticalTimeStep(double safety) const {
     // Stiffest contact: with the stiffest material at the same radius (eq. 4), or a wall.
     const double e_own = m.materials[static_cast<std::size_t>(m.mat[c])].modulus;
     double k = std::max(0.5 * (e_own + e_max) * r, e_own * r);
-    // A Hertzian contact stiffens with overlap: its tangent stiffness 1.5 k_n sqrt(delta / delta_ref),
-    // bounded here at an overlap of 5 % of R.
-    if (m.law.hertz_overlap_ref > 0.0) k *= std::max(1.0, 1.5 * std::sqrt(0.05 / m.law.hertz_overlap_ref));
+    // A Hertzian contact stiffens with overlap: its tangent stiffness is 1.5 k_n sqrt(delta / delta_ref), at
+    // twice the largest overlap of the last step (at least 5 % of R), so the step follows the packing.
+    if (m.law.hertz_overlap_ref > 0.0) {
+      const double worst = std::max(0.05, 2.0 * m.max_overlap);
+      k *= std::max(1.0, 1.5 * std::sqrt(worst / m.law.hertz_overlap_ref));
+    }
     dt = std::min(dt, std::sqrt(m_eff / k));
   }
   return safety * dt;

@@ -138,6 +138,9 @@ void World::Impl::PairForces(double dt) {
     const int mj = mat[static_cast<std::size_t>(cj)];
     const double r_ij = 2.0 * ri * rj / (ri + rj);
     double kn = Stiffness(mi, mj, ri, rj);
+    // The tangential spring keeps the linear stiffness (an incremental spring whose stiffness changed
+    // with the overlap would not conserve the energy it stores).
+    const double kt = law.tangential_ratio * kn;
     double fn = kn * overlap;
     double normal_energy = 0.5 * fn * overlap;
     if (law.hertz_overlap_ref > 0.0) {
@@ -147,7 +150,6 @@ void World::Impl::PairForces(double dt) {
       kn *= 1.5 * ratio;
       normal_energy = 0.4 * fn * overlap;
     }
-    const double kt = law.tangential_ratio * kn;
     // Contact point: on the line of centres, in the middle of the overlap.
     const double to_contact = ri - 0.5 * overlap;
     const Vec3 c = {pi[0] + n[0] * to_contact, pi[1] + n[1] * to_contact, pi[2] + n[2] * to_contact};
@@ -308,6 +310,7 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
     const Vec3 n = {d[0] / dist, d[1] / dist, d[2] / dist};  // from the wall to the sphere
     const int m = mat[static_cast<std::size_t>(c)];
     double kn = materials[static_cast<std::size_t>(m)].modulus * r;
+    const double kt_linear = law.tangential_ratio * kn;
     double fn = kn * overlap;
     double e = 0.5 * fn * overlap;
     if (law.hertz_overlap_ref > 0.0) {
@@ -321,7 +324,7 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
                       cp[2] - x[static_cast<std::size_t>(c)][2]};
     Vec3 f = {fn * n[0], fn * n[1], fn * n[2]};
     if (law.wall_friction > 0.0) {
-      const double kt = law.tangential_ratio * kn;
+      const double kt = kt_linear;
       const Vec3 u = Cross(w[static_cast<std::size_t>(c)], arm);
       const Vec3 rel = {wl.velocity[0] - v[static_cast<std::size_t>(c)][0] - u[0],
                         wl.velocity[1] - v[static_cast<std::size_t>(c)][1] - u[1],

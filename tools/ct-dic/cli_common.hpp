@@ -79,5 +79,6 @@ Command AddSeries(CLI::App& app);
 Command AddSimulate(CLI::App& app);
 Command AddRender(CLI::App& app);
 Command AddValidate(CLI::App& app);
+Command AddExplain(CLI::App& app);
 
 }  // namespace ctdic

@@ -3,7 +3,6 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <toml++/toml.h>
 
 #include <chrono>
 #include <cstdio>
@@ -17,17 +16,12 @@
 #include "dic/field_io.hpp"
 #include "dic/section_maps.hpp"
 #include "dic/strain.hpp"
+#include "experiment.hpp"
 
 namespace ctdic {
 namespace {
 
 namespace fs = std::filesystem;
-
-struct Scan {
-  std::string name;
-  std::string path;
-  std::optional<double> shear_mm;
-};
 
 struct SeriesArgs {
   std::vector<std::string> scans;
@@ -36,64 +30,20 @@ struct SeriesArgs {
   CorrelateSettings settings;
 };
 
-// Reads the experiment file: [experiment] name, spacing_mm, shear_direction; [[scan]] name, path,
-// shear_displacement_mm. Unknown keys are refused with the allowed ones.
+// The experiment file's scans, with its spacing and shear direction put into the settings.
 std::vector<Scan> ReadExperiment(const std::string& path, CorrelateSettings* settings, nlohmann::json* info) {
-  toml::table table;
-  try {
-    table = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    throw UsageError(path + ": not valid TOML: " + std::string(e.description()));
+  const Experiment e = ReadExperimentFile(path);
+  if (!e.name.empty()) (*info)["name"] = e.name;
+  if (!e.shear_direction.empty()) {
+    (*info)["shear_direction"] = e.shear_direction;
+    settings->box_options.shear_axis = e.shear_direction == "x" ? 0 : 1;
   }
-  const auto refuse_unknown = [&path](const toml::table& t, const std::vector<std::string>& allowed,
-                                      const std::string& where) {
-    for (const auto& [key, value] : t) {
-      (void)value;
-      if (std::find(allowed.begin(), allowed.end(), std::string(key.str())) == allowed.end()) {
-        std::string list;
-        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-        throw UsageError(path + ": unknown key '" + std::string(key.str()) + "' in " + where + " (allowed: " + list +
-                         ")");
-      }
-    }
-  };
-  refuse_unknown(table, {"experiment", "scan"}, "the file");
-  if (const toml::table* e = table["experiment"].as_table()) {
-    refuse_unknown(*e, {"name", "spacing_mm", "shear_direction", "curves"}, "[experiment]");
-    if (auto name = (*e)["name"].value<std::string>()) (*info)["name"] = *name;
-    if (auto dir = (*e)["shear_direction"].value<std::string>()) {
-      if (*dir != "x" && *dir != "y") throw UsageError(path + ": shear_direction must be x or y, got '" + *dir + "'");
-      (*info)["shear_direction"] = *dir;
-      settings->box_options.shear_axis = *dir == "x" ? 0 : 1;
-    }
-    if (const toml::array* s = (*e)["spacing_mm"].as_array()) {
-      if (s->size() != 3) throw UsageError(path + ": spacing_mm must hold 3 values (x, y, z in mm)");
-      std::string text;
-      for (std::size_t k = 0; k < 3; ++k) {
-        const auto v = (*s)[k].value<double>();
-        if (!v || !(*v > 0)) throw UsageError(path + ": spacing_mm must hold 3 positive numbers");
-        text += (k ? "," : "") + std::to_string(*v);
-      }
-      if (settings->spacing.empty()) settings->spacing = text;
-    }
+  if (e.spacing_mm && settings->spacing.empty()) {
+    std::string text;
+    for (std::size_t k = 0; k < 3; ++k) text += (k ? "," : "") + std::to_string((*e.spacing_mm)[k]);
+    settings->spacing = text;
   }
-  const toml::array* scans = table["scan"].as_array();
-  if (scans == nullptr || scans->empty()) throw UsageError(path + ": no [[scan]] entries");
-  std::vector<Scan> out;
-  const fs::path base = fs::path(path).parent_path();
-  for (const auto& node : *scans) {
-    const toml::table* s = node.as_table();
-    if (s == nullptr) throw UsageError(path + ": every [[scan]] must be a table");
-    refuse_unknown(*s, {"name", "path", "shear_displacement_mm"}, "[[scan]]");
-    Scan scan;
-    const auto p = (*s)["path"].value<std::string>();
-    if (!p) throw UsageError(path + ": a [[scan]] has no path");
-    scan.path = fs::path(*p).is_absolute() ? *p : (base / *p).string();
-    scan.name = (*s)["name"].value<std::string>().value_or(std::string(1, static_cast<char>('A' + out.size())));
-    scan.shear_mm = (*s)["shear_displacement_mm"].value<double>();
-    out.push_back(scan);
-  }
-  return out;
+  return e.scans;
 }
 
 // Redraws each increment's maps into OUT/overview/<pair>/ with one colour range per map across all

@@ -11,6 +11,7 @@
 //    explained = 1 - |r + alpha s|^2 / |r|^2. Modules are ranked by it.
 // 4. Model: the best module's first parameter is fitted by golden-section search over its plausible
 //    range (in log space where the range spans decades), every evaluation a full measurement.
+//    A measurement that fails (an unstable simulation) is reported and counts as no improvement.
 // 5. Verdict: the module, if it explains at least `min_explained` of the residual, its fitted value is
 //    not at the edge of the range, and the misfit falls; otherwise "not explained by the catalogue".
 #pragma once
@@ -47,6 +48,7 @@ struct Attribution {
   double step = 0.0;       // alpha: the best multiple of the signature
   double estimate = 0.0;   // the parameter the linear step suggests (probe * alpha, in the range)
   double chi2_probe = 0.0;
+  std::string failure;     // the probe's run failed (an unstable simulation): why; the module explains nothing
 };
 
 struct FitPoint {

@@ -13,9 +13,11 @@
 //   waves in the clump's body frame, g(q) = a sum_k cos(k_k . q + phi_k), each passed with its exact
 //   gain exp(-sum_a k_a^2 sigma_a^2 / 2). Seeded by the clump's index: the same grain looks the same
 //   in every scan.
-// - The aluminium walls of both boxes, the lids and the platen, each a cuboid (exact: a product of erf
-//   differences per axis) or a tube about a vertical axis (round boxes: erf of the radial distance),
-//   of `wall_thickness_mm`, on the outer side of the DEM's wall surfaces, where they stand at the scan.
+// - The aluminium walls of both boxes, their floor and the platen (inside the upper box, tilted if
+//   physics.platen_tilt turned it), each a cuboid (exact: a product of erf differences per axis) or a
+//   tube about a vertical axis (round boxes: erf of the radial distance), of `wall_thickness_mm`, on the
+//   outer side of the DEM's wall surfaces, where they stand at the scan. The DEM's lids (its device for
+//   holding the soil beside the upper box) are not drawn: the apparatus has none.
 // - Grey level: each material's level, a share-weighted mean where solids touch (contact overlaps),
 //   air in the rest; then beam-hardening cupping (solids darker towards the rotation axis), ring
 //   artefacts (concentric about the rotation axis, the same in every slice), noise (Gaussian or

@@ -1,0 +1,487 @@
+// ct-dic explain --recording R --model M -o OUT: where and why a DEM model and a recording of the same
+// shear test differ. The model is measured as the recording was (rendered at its voxel size and field of
+// view, correlated with the same settings), the misfit located, attributed to the physics catalogue,
+// the best module fitted, and the result reported (explain.json, report.md, figures/). Intermediate runs
+// are kept in OUT/work/ and reused when run again with the same settings.
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cctype>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+
+#include "cli_common.hpp"
+#include "correlate_pair.hpp"
+#include "dem/config.hpp"
+#include "dem/explain.hpp"
+#include "dem/observables.hpp"
+#include "dem/physics.hpp"
+#include "dem/render.hpp"
+#include "dic/field_io.hpp"
+#include "dic/strain.hpp"
+#include "experiment.hpp"
+#include "plots.hpp"
+#include "render_series.hpp"
+#include "simulate_run.hpp"
+
+namespace fs = std::filesystem;
+
+namespace ctdic {
+namespace {
+
+struct ExplainArgs {
+  std::string recording;
+  std::string model;
+  std::vector<std::string> overrides;
+  std::string output;
+  std::string modules;
+  int fit_evaluations = 8;
+  CorrelateSettings settings;
+};
+
+// What a measurement gave: its observables, and the curve and profiles for the figures.
+struct Measured {
+  std::vector<dem::Observable> observables;
+  dem::LoadCurve curve;
+  bool has_curve = false;
+};
+
+std::string Slug(const std::string& label) {
+  std::string s;
+  for (char c : label) s += std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' ? c : '_';
+  return s;
+}
+
+// The model's frame for the field observables: the shear area (the upper box's inside) and height bins
+// of half a grain.
+dem::FieldFrame FrameOf(const dem::SimulationConfig& c, const dem::FieldOfView& fov) {
+  dem::FieldFrame f;
+  f.origin_mm = fov.origin_mm;
+  f.voxel_mm = fov.voxel_mm;
+  const double w = c.box.width_mm;
+  if (c.box.kind == dem::BoxKind::kSquare) {
+    f.x_mm = {0.0, w};
+    f.y_mm = {0.0, c.box.depth_mm};
+  } else {
+    const double h = 0.5 * w / std::sqrt(2.0);  // the square inside the disc
+    f.x_mm = {-h, h};
+    f.y_mm = {-h, h};
+  }
+  double d = 0.0;
+  for (const auto& m : c.materials) d = std::max(d, m.diameter_mm);
+  const double top = c.box.lower_height_mm + c.box.gap_mm + c.box.upper_height_mm;
+  for (double z = 0.0; z <= top + 1e-9; z += 0.5 * d) f.z_edges_mm.push_back(z);
+  f.wall_strip_mm = d;
+  return f;
+}
+
+std::vector<double> CurvePoints(const Experiment& e) {
+  double last = 0.0;
+  for (const Scan& s : e.scans) last = std::max(last, s.shear_mm.value_or(0.0));
+  std::vector<double> at;
+  for (int k = 1; k <= 10; ++k) at.push_back(last * k / 10.0);
+  return at;
+}
+
+// Correlates the increments of `scans` into `folder`/<pair> (kept if already there) and returns their
+// field observables.
+std::vector<dem::Observable> MeasureFields(const std::vector<Scan>& scans, const CorrelateSettings& settings,
+                                           const dem::FieldFrame& frame, const fs::path& folder) {
+  std::vector<dem::Observable> out;
+  dic::Volume previous;
+  for (std::size_t k = 1; k < scans.size(); ++k) {
+    const std::string name = scans[k - 1].name + "-" + scans[k].name;
+    const fs::path pair = folder / name;
+    if (!HoldsResults(pair.string())) {
+      dic::Volume ref = previous.empty() ? LoadScan(scans[k - 1].path, scans[k - 1].name, settings) : std::move(previous);
+      dic::Volume def = LoadScan(scans[k].path, scans[k].name, settings);
+      CorrelateSettings s = settings;
+      s.force = true;
+      s.exports.maps.title_prefix = name + ": ";
+      CorrelatePair(ref, def, {scans[k - 1].path, scans[k].path, 0.0}, s, pair.string());
+      previous = std::move(def);
+    } else {
+      previous = dic::Volume();
+    }
+    std::ifstream in(pair / "summary.json");
+    const nlohmann::json summary = nlohmann::json::parse(in);
+    const auto spacing = summary.at("inputs").at("spacing_mm").get<std::array<double, 3>>();
+    const dic::DisplacementField field = dic::ReadPointsCsv((pair / "points.csv").string());
+    const dic::StrainField strain = dic::ComputeStrain(field, spacing, settings.exports.strain);
+    const auto obs = dem::FieldObservables(field, strain, frame, name);
+    out.insert(out.end(), obs.begin(), obs.end());
+  }
+  return out;
+}
+
+nlohmann::json ObservableJson(const dem::Observable& o) {
+  return {{"observable", o.name}, {"region", o.region}, {"increment", o.increment}, {"value", o.value},
+          {"sigma", o.sigma},     {"unit", o.unit}};
+}
+
+// A bar chart of the largest misfit shares.
+cv::Mat DrawShares(const std::vector<dem::MisfitShare>& shares) {
+  const int rows = static_cast<int>(std::min<std::size_t>(shares.size(), 12));
+  const int height = 60 + 30 * rows, width = 900, left = 420, bar = 420;
+  cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  cv::putText(img, "Where the model misses the recording (share of the misfit)", {12, 30}, cv::FONT_HERSHEY_SIMPLEX,
+              0.6, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  for (int k = 0; k < rows; ++k) {
+    const dem::MisfitShare& s = shares[static_cast<std::size_t>(k)];
+    const int y = 50 + 30 * k;
+    const std::string label = s.name + ", " + s.region + (s.increment.empty() ? "" : ", " + s.increment);
+    cv::putText(img, label, {12, y + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    const int w = std::max(1, static_cast<int>(std::lround(s.share * bar)));
+    cv::rectangle(img, cv::Rect(left, y + 4, w, 20), SeriesColour(s.worst_z > 0 ? 1 : 0), cv::FILLED);
+    char text[64];
+    std::snprintf(text, sizeof text, "%.0f %%  (worst z %+.1f)", 100.0 * s.share, s.worst_z);
+    cv::putText(img, text, {left + w + 8, y + 19}, cv::FONT_HERSHEY_SIMPLEX, 0.42, cv::Scalar(60, 60, 60), 1,
+                cv::LINE_AA);
+  }
+  return img;
+}
+
+std::vector<double> ProfileOf(const std::vector<dem::Observable>& obs, const std::string& name,
+                              const std::string& increment, std::vector<double>* z) {
+  std::vector<double> v;
+  z->clear();
+  for (const auto& o : obs) {
+    if (o.name != name || o.increment != increment) continue;
+    z->push_back(o.at);
+    v.push_back(o.value);
+  }
+  return v;
+}
+
+void RunExplain(ExplainArgs& args) {
+  const auto t0 = std::chrono::steady_clock::now();
+  PrepareSettings(&args.settings);
+  const dem::SimulationConfig config = dem::LoadConfig(args.model, args.overrides);
+  std::vector<std::string> modules;
+  for (std::size_t a = 0, b; a < args.modules.size(); a = b + 1) {
+    b = args.modules.find(',', a);
+    if (b == std::string::npos) b = args.modules.size();
+    const std::string name = args.modules.substr(a, b - a);
+    bool known = false;
+    for (const auto& m : dem::PhysicsCatalogue()) known = known || m.name == name;
+    if (!known) throw UsageError("--modules: '" + name + "' is not in the physics catalogue");
+    modules.push_back(name);
+  }
+  // 1. The recording, checked before anything is written.
+  const std::string experiment_path =
+      fs::is_directory(args.recording) ? (fs::path(args.recording) / "experiment.toml").string() : args.recording;
+  const Experiment e = ReadExperimentFile(experiment_path);
+  if (e.scans.size() < 2) throw UsageError(experiment_path + ": a recording needs at least two scans");
+  for (const Scan& s : e.scans) {
+    if (!fs::exists(s.path)) throw UsageError(experiment_path + ": scan " + s.name + ": " + s.path + ": no such file or folder");
+    if (!s.shear_mm) throw UsageError(experiment_path + ": scan " + s.name + " has no shear_displacement_mm");
+  }
+  dem::LoadCurve curve;
+  const bool has_curve = !e.curves.empty();
+  if (has_curve) {
+    try {
+      curve = dem::ReadLoadCurve(e.curves);
+    } catch (const dem::ObservableError& err) {
+      throw UsageError(err.what());
+    }
+  }
+  // The frame: imaging.json beside the experiment (a rendered recording), or [experiment] origin_mm.
+  dem::ImagingModel imaging;
+  std::optional<std::array<double, 3>> origin = e.origin_mm;
+  const fs::path imaging_json = fs::path(experiment_path).parent_path() / "imaging.json";
+  if (fs::exists(imaging_json)) {
+    std::ifstream in(imaging_json);
+    const nlohmann::json j = nlohmann::json::parse(in);
+    if (!origin) origin = j.at("origin_mm").get<std::array<double, 3>>();
+    const nlohmann::json& m = j.at("model");
+    imaging.blur_mm = m.value("blur_mm", imaging.blur_mm);
+    imaging.bits = m.value("bits", imaging.bits);
+    imaging.wall_thickness_mm = m.value("wall_thickness_mm", imaging.wall_thickness_mm);
+    imaging.noise_sigma = m.at("noise").value("sigma", imaging.noise_sigma);
+    const std::string kind = m.at("noise").value("kind", std::string("gaussian"));
+    imaging.noise = kind == "none" ? dem::NoiseKind::kNone : kind == "poisson" ? dem::NoiseKind::kPoisson : dem::NoiseKind::kGaussian;
+    imaging.photons = m.at("noise").value("photons", imaging.photons);
+  }
+  if (!origin) {
+    throw UsageError(experiment_path + ": where the scans lie in the model's frame is unknown: give [experiment] "
+                     "origin_mm (the centre of voxel 0,0,0 in mm, the model's x along the shear, z up)");
+  }
+  // Every scan: readable, the same size, and the spacing the experiment file says.
+  dem::FieldOfView fov;
+  for (std::size_t k = 0; k < e.scans.size(); ++k) {
+    const dic::Volume v = LoadScan(e.scans[k].path, e.scans[k].name, CorrelateSettings{});
+    if (e.spacing_mm && v.spacing_source != dic::SpacingSource::kDefault) {
+      for (int a = 0; a < 3; ++a) {
+        if (std::abs(v.spacing_mm[a] - (*e.spacing_mm)[a]) > 0.01 * (*e.spacing_mm)[a]) {
+          throw UsageError("scan " + e.scans[k].name + " (" + e.scans[k].path + ") has a voxel spacing of " +
+                           FormatTriple(v.spacing_mm) + " mm, the experiment file says " + FormatTriple(*e.spacing_mm) +
+                           " mm (" + experiment_path + ")");
+        }
+      }
+    }
+    if (k == 0) {
+      fov.dims = v.dims();
+      fov.voxel_mm = e.spacing_mm ? *e.spacing_mm : v.spacing_mm;
+      fov.origin_mm = *origin;
+    } else if (v.dims() != fov.dims) {
+      throw UsageError("scan " + e.scans[k].name + " is " + dic::ToString(v.dims()) + " voxels, scan " +
+                       e.scans[0].name + " " + dic::ToString(fov.dims));
+    }
+  }
+  imaging.voxel_mm = fov.voxel_mm;
+  imaging.fov_mm = std::array<double, 6>{};
+  for (int a = 0; a < 3; ++a) {
+    const auto n = static_cast<double>(a == 0 ? fov.dims.nx : a == 1 ? fov.dims.ny : fov.dims.nz);
+    (*imaging.fov_mm)[static_cast<std::size_t>(2 * a)] = fov.origin_mm[static_cast<std::size_t>(a)];
+    (*imaging.fov_mm)[static_cast<std::size_t>(2 * a + 1)] =
+        fov.origin_mm[static_cast<std::size_t>(a)] + (n - 1) * fov.voxel_mm[static_cast<std::size_t>(a)];
+  }
+  // 2. Output.
+  const fs::path out(args.output);
+  std::error_code ec;
+  if (fs::exists(out / "explain.json") && !args.settings.force) {
+    throw UsageError(args.output + ": holds an explanation already (use --force to redo it; OUT/work is reused)");
+  }
+  fs::create_directories(out / "work" / "runs", ec);
+  fs::create_directories(out / "figures", ec);
+  if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
+  CorrelateSettings settings = args.settings;
+  if (settings.spacing.empty()) {
+    settings.spacing = std::to_string(fov.voxel_mm[0]) + "," + std::to_string(fov.voxel_mm[1]) + "," +
+                       std::to_string(fov.voxel_mm[2]);
+  }
+  const dem::FieldFrame frame = FrameOf(config, fov);
+  const std::vector<double> at = CurvePoints(e);
+
+  // 3. The recording's observables.
+  std::fprintf(stderr, "explain: measuring the recording (%zu scans)\n", e.scans.size());
+  Measured recording;
+  recording.observables = MeasureFields(e.scans, settings, frame, out / "work" / "recording");
+  if (has_curve) {
+    const auto c = dem::CurveObservables(curve, at);
+    recording.observables.insert(recording.observables.end(), c.begin(), c.end());
+    recording.curve = curve;
+    recording.has_curve = true;
+  }
+
+  // 4. The model, measured the same way, with any modules switched on.
+  std::map<std::string, Measured> runs;
+  const dem::MeasureModel measure = [&](const dem::ModuleSettings& extra, const std::string& label) {
+    dem::SimulationConfig c = config;
+    for (const auto& [name, params] : extra) {
+      for (const auto& [key, value] : params) c.physics.modules[name][key] = value;
+    }
+    const fs::path run = out / "work" / "runs" / Slug(label);
+    const std::string sim = (run / "simulation").string();
+    bool reuse = false;
+    {
+      std::ifstream in(fs::path(sim) / "summary.json");
+      if (in) {
+        try {
+          const nlohmann::json s = nlohmann::json::parse(in);
+          reuse = s.value("complete", false) && s.at("config") == ConfigJson(c);
+        } catch (const nlohmann::json::exception&) {
+          reuse = false;
+        }
+      }
+    }
+    std::fprintf(stderr, "explain: %s%s\n", label.c_str(), reuse ? " (reused)" : "");
+    if (!reuse) {
+      fs::remove_all(run, ec);
+      RunSimulation(c, args.model, sim, true);
+    }
+    const SimulationOutput output = ReadSimulationOutput(sim);
+    const fs::path rendered = run / "recording";
+    if (!fs::exists(rendered / "experiment.toml")) RenderSeries(output, imaging, "explain", rendered.string(), true);
+    const Experiment re = ReadExperimentFile((rendered / "experiment.toml").string());
+    Measured m;
+    m.observables = MeasureFields(re.scans, settings, frame, run / "increments");
+    m.curve = dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string());
+    m.has_curve = true;
+    if (has_curve) {
+      const auto co = dem::CurveObservables(m.curve, at);
+      m.observables.insert(m.observables.end(), co.begin(), co.end());
+    }
+    runs[label] = m;
+    return m.observables;
+  };
+  dem::ExplainOptions options;
+  options.modules = modules;
+  options.fit_evaluations = args.fit_evaluations;
+  const dem::ExplainResult r = dem::Explain(recording.observables, measure, options);
+
+  // 5. Report.
+  const Measured& base = runs.at("baseline");
+  const Measured* fitted = nullptr;
+  std::string fitted_label;
+  if (!r.fitted_module.empty()) {
+    double best = 1e300;
+    for (const auto& [label, m] : runs) {
+      if (label.rfind("fit ", 0) != 0) continue;
+      const double chi2 = dem::CompareObservables(recording.observables, m.observables).chi2;
+      if (chi2 < best) {
+        best = chi2;
+        fitted = &m;
+        fitted_label = label;
+      }
+    }
+  }
+  nlohmann::json j;
+  j["verdict"] = r.verdict;
+  j["reason"] = r.reason;
+  j["misfit_before"] = r.before.chi2;
+  j["misfit_after"] = r.after.chi2;
+  j["ranked"] = nlohmann::json::array();
+  for (const dem::Attribution& a : r.ranked) {
+    nlohmann::json params = {{a.parameter, a.module == r.fitted_module ? r.fitted_value : a.estimate}};
+    j["ranked"].push_back({{"module", a.module},
+                           {"explained", a.explained},
+                           {"params", params},
+                           {"probe", {{a.parameter, a.probe}}},
+                           {"misfit_at_probe", a.chi2_probe}});
+  }
+  j["located"] = nlohmann::json::array();
+  for (const dem::MisfitShare& s : r.located) {
+    j["located"].push_back({{"observable", s.name},
+                            {"region", s.region},
+                            {"increment", s.increment},
+                            {"share", s.share},
+                            {"worst_z", s.worst_z}});
+  }
+  if (!r.fitted_module.empty()) {
+    j["fit"] = {{"module", r.fitted_module}, {"parameter", r.fitted_parameter}, {"value", r.fitted_value}};
+    j["fit"]["path"] = nlohmann::json::array();
+    for (const auto& p : r.fit_path) j["fit"]["path"].push_back({{"value", p.value}, {"misfit", p.chi2}});
+  }
+  j["measurements"] = r.measurements;
+  j["recording_observables"] = nlohmann::json::array();
+  for (const auto& o : recording.observables) j["recording_observables"].push_back(ObservableJson(o));
+  j["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  // Figures: the located misfit, the curves, the shear-strain profiles per increment.
+  WritePng(DrawShares(r.located), (out / "figures" / "located.png").string());
+  std::vector<std::string> figures = {"located.png"};
+  if (recording.has_curve) {
+    const auto lines = [&](bool stress) {
+      std::vector<PlotLine> ls;
+      const auto add = [&](const dem::LoadCurve& c, const std::string& label, int colour, bool dashed) {
+        PlotLine l;
+        l.label = label;
+        l.colour = SeriesColour(colour);
+        l.dashed = dashed;
+        l.x = c.shear_mm;
+        l.y = stress ? c.stress_kpa : c.vertical_mm;
+        ls.push_back(l);
+      };
+      add(recording.curve, "recording", 7, false);
+      add(base.curve, "model", 1, true);
+      if (fitted) add(fitted->curve, "model + " + r.fitted_module, 0, false);
+      return ls;
+    };
+    PlotOptions a, b;
+    a.title = "Shear stress";
+    a.x_label = "shear displacement (mm)";
+    a.y_label = "shear stress (kPa)";
+    b.title = "Vertical displacement (up +)";
+    b.x_label = a.x_label;
+    b.y_label = "vertical displacement (mm)";
+    WritePng(Stack({DrawLinePlot(lines(true), a), DrawLinePlot(lines(false), b)}, true),
+             (out / "figures" / "curves.png").string());
+    figures.push_back("curves.png");
+  }
+  for (std::size_t k = 1; k < e.scans.size(); ++k) {
+    const std::string inc = e.scans[k - 1].name + "-" + e.scans[k].name;
+    std::vector<PlotLine> ls;
+    const auto add = [&](const std::vector<dem::Observable>& obs, const std::string& label, int colour, bool dashed) {
+      PlotLine l;
+      l.label = label;
+      l.colour = SeriesColour(colour);
+      l.dashed = dashed;
+      l.markers = true;
+      l.x = ProfileOf(obs, "gamma_xz", inc, &l.y);
+      ls.push_back(l);
+    };
+    add(recording.observables, "recording", 7, false);
+    add(base.observables, "model", 1, true);
+    if (fitted) add(fitted->observables, "model + " + r.fitted_module, 0, false);
+    PlotOptions p;
+    p.title = inc + ": gamma_xz over the shear area";
+    p.x_label = "gamma_xz";
+    p.y_label = "z (mm)";
+    p.width = 560;
+    WritePng(DrawLinePlot(ls, p), (out / "figures" / ("profile_" + inc + ".png")).string());
+    figures.push_back("profile_" + inc + ".png");
+  }
+  {
+    std::ofstream f(out / "explain.json");
+    f << j.dump(2) << "\n";
+    if (!f) throw UsageError((out / "explain.json").string() + ": cannot write");
+  }
+  std::string md = "# Explain: " + args.model + " against " + experiment_path + "\n\n";
+  md += "**Verdict: " + r.verdict + "**. " + r.reason + ".\n\n";
+  char line[512];
+  std::snprintf(line, sizeof line,
+                "Misfit (mean squared residual, in units of the recording's uncertainty): %.3g before, %.3g after; %d "
+                "measurements of the model (each simulated, rendered and correlated as the recording was).\n\n",
+                r.before.chi2, r.after.chi2, r.measurements);
+  md += line;
+  md += "## Where\n\n| observable | region | increment | share of the misfit | worst z |\n|---|---|---|---|---|\n";
+  for (std::size_t k = 0; k < std::min<std::size_t>(r.located.size(), 10); ++k) {
+    const auto& s = r.located[k];
+    std::snprintf(line, sizeof line, "| %s | %s | %s | %.0f %% | %+.1f |\n", s.name.c_str(), s.region.c_str(),
+                  s.increment.empty() ? "-" : s.increment.c_str(), 100.0 * s.share, s.worst_z);
+    md += line;
+  }
+  md += "\n## Which physics\n\n| module | explains | parameter at the probe | misfit at the probe |\n|---|---|---|---|\n";
+  for (const auto& a : r.ranked) {
+    std::snprintf(line, sizeof line, "| %s | %.0f %% | %s = %.3g | %.3g |\n", a.module.c_str(), 100.0 * a.explained,
+                  a.parameter.c_str(), a.probe, a.chi2_probe);
+    md += line;
+  }
+  if (!r.fitted_module.empty()) {
+    md += "\n## Fit\n\n" + r.fitted_module + "." + r.fitted_parameter + ":";
+    for (const auto& p : r.fit_path) {
+      std::snprintf(line, sizeof line, " %.3g (misfit %.3g);", p.value, p.chi2);
+      md += line;
+    }
+    md += "\n";
+  }
+  md += "\n";
+  for (const std::string& f : figures) md += "![" + f + "](figures/" + f + ")\n\n";
+  {
+    std::ofstream f(out / "report.md");
+    f << md;
+    if (!f) throw UsageError((out / "report.md").string() + ": cannot write");
+  }
+  std::fprintf(stderr, "explain: %s (misfit %.3g -> %.3g) -> %s (report.md, explain.json)\n", r.verdict.c_str(),
+               r.before.chi2, r.after.chi2, args.output.c_str());
+}
+
+}  // namespace
+
+Command AddExplain(CLI::App& app) {
+  auto args = std::make_shared<ExplainArgs>();
+  args->settings.options.step = 10;
+  CLI::App* cmd = app.add_subcommand(
+      "explain", "Locate where a DEM model and a recording differ, name the missing physics, fit it, report");
+  cmd->add_option("--recording", args->recording,
+                  "experiment file (TOML) or its folder: scans A-E, spacing, curves, origin (or imaging.json)")
+      ->required();
+  cmd->add_option("--model", args->model, "simulate configuration (TOML)")->required();
+  cmd->add_option("-o,--output", args->output, "output folder: explain.json, report.md, figures/, work/")->required();
+  cmd->add_option("--set", args->overrides, "override a model config key (repeatable)");
+  cmd->add_option("--modules", args->modules, "catalogue modules to try, comma-separated (default: all)");
+  cmd->add_option("--fit-evaluations", args->fit_evaluations, "golden-section steps of the fit")
+      ->check(CLI::Range(3, 40))
+      ->capture_default_str();
+  AddCorrelateOptions(cmd, &args->settings);
+  return {cmd, [args] { RunExplain(*args); }};
+}
+
+}  // namespace ctdic
