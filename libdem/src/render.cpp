@@ -24,6 +24,7 @@ using detail::SplitMix64;
 using detail::ToUnit;
 
 constexpr int kWaves = 6;
+constexpr double kCapClearance = 0.5;  // mm between the platen's edge and the upper box's walls
 constexpr double kReach = 4.5;  // point spreads beyond this many sigma are taken as zero
 
 double Uniform(uint64_t key, uint64_t i) { return ToUnit(SplitMix64(key ^ SplitMix64(i))); }
@@ -147,7 +148,7 @@ std::vector<Solid> SolidsOf(const std::vector<ApparatusPart>& parts, double t) {
       q.cx = upper_cx;
       q.cy = upper_cy;
       q.r_in = 0.0;
-      q.r_out = upper_radius;
+      q.r_out = upper_radius - kCapClearance;
       q.lo[0] = q.cx - q.r_out;
       q.hi[0] = q.cx + q.r_out;
       q.lo[1] = q.cy - q.r_out;
@@ -183,9 +184,11 @@ std::vector<Solid> SolidsOf(const std::vector<ApparatusPart>& parts, double t) {
       q.hole_cx = part.hole_cx_mm;
       q.hole_cy = part.hole_cy_mm;
       if (part.part == "platen" && square) {
+        // With a clearance to the walls, as a loading cap has (and so that its motion does not show in
+        // the walls' columns, where the upper box is registered).
         for (int b = 0; b < 2; ++b) {
-          q.lo[b] = inner_lo[b];
-          q.hi[b] = inner_hi[b];
+          q.lo[b] = inner_lo[b] + kCapClearance;
+          q.hi[b] = inner_hi[b] - kCapClearance;
         }
       }
       if (a == 2 && part.tilt_rad != 0.0) {

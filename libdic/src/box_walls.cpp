@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -380,6 +381,69 @@ RigidMotion RegisterHalf(const Volume& reference, const Volume& deformed, std::v
   return m;
 }
 
+// The height shift of one half's wall ends at the gap, from the plates' mean grey along z in both scans
+// (the deformed scan's columns moved by the guess's x and y), matched over +-24 voxels on the half's side
+// of the gap, refined by a parabola. The walls are uniform along z but for that end, so a registration
+// started further than the end's blur from it would not find it; the soil's motion (the coarse guess)
+// can be that far off when the specimen dilates.
+std::optional<double> WallEndShift(const Volume& reference, const Volume& deformed, const std::vector<uint8_t>& plate,
+                                   const std::array<double, 3>& guess, double plane, int half) {
+  constexpr int64_t kReachZ = 24;
+  constexpr int64_t kSide = 32;
+  const int64_t nz = reference.nz();
+  const auto p = static_cast<int64_t>(std::floor(plane));
+  const int64_t lo = std::max<int64_t>(0, p - kSide - kReachZ), hi = std::min<int64_t>(nz - 1, p + kSide + kReachZ);
+  if (hi - lo < 2 * kReachZ) return std::nullopt;
+  const auto sx = static_cast<int64_t>(std::lround(guess[0])), sy = static_cast<int64_t>(std::lround(guess[1]));
+  std::vector<int64_t> columns;
+  for (int64_t y = 0; y < reference.ny(); ++y) {
+    for (int64_t x = 0; x < reference.nx(); ++x) {
+      if (!plate[static_cast<std::size_t>(x + reference.nx() * y)]) continue;
+      if (x + sx < 0 || x + sx >= reference.nx() || y + sy < 0 || y + sy >= reference.ny()) continue;
+      columns.push_back(x + reference.nx() * y);
+    }
+  }
+  if (columns.size() < 16) return std::nullopt;
+  const int64_t offset = sx + reference.nx() * sy;
+  std::vector<double> pr(static_cast<std::size_t>(hi - lo + 1)), pd(pr.size());
+  for (int64_t z = lo; z <= hi; ++z) {
+    const float* r = reference.slice(z);
+    const float* d = deformed.slice(z);
+    double a = 0.0, b = 0.0;
+    for (int64_t c : columns) {
+      a += r[c];
+      b += d[c + offset];
+    }
+    pr[static_cast<std::size_t>(z - lo)] = a / static_cast<double>(columns.size());
+    pd[static_cast<std::size_t>(z - lo)] = b / static_cast<double>(columns.size());
+  }
+  // The window: the half's own side of the gap, with the end in it.
+  const int64_t w0 = half == 0 ? p - kSide : p - 8, w1 = half == 0 ? p + 8 : p + kSide;
+  std::vector<double> cost(2 * kReachZ + 1, std::numeric_limits<double>::infinity());
+  for (int64_t shift = -kReachZ; shift <= kReachZ; ++shift) {
+    double sum = 0.0;
+    int64_t n = 0;
+    for (int64_t z = std::max(w0, lo); z <= std::min(w1, hi); ++z) {
+      const int64_t zd = z + shift;
+      if (zd < lo || zd > hi) continue;
+      const double e = pd[static_cast<std::size_t>(zd - lo)] - pr[static_cast<std::size_t>(z - lo)];
+      sum += e * e;
+      ++n;
+    }
+    if (n >= 8) cost[static_cast<std::size_t>(shift + kReachZ)] = sum / static_cast<double>(n);
+  }
+  const auto best = static_cast<int64_t>(std::min_element(cost.begin(), cost.end()) - cost.begin());
+  if (!std::isfinite(cost[static_cast<std::size_t>(best)])) return std::nullopt;
+  double refined = static_cast<double>(best - kReachZ);
+  if (best > 0 && best < 2 * kReachZ) {
+    const double cm = cost[static_cast<std::size_t>(best - 1)], c0 = cost[static_cast<std::size_t>(best)],
+                 cp = cost[static_cast<std::size_t>(best + 1)];
+    const double den = cm - 2.0 * c0 + cp;
+    if (std::isfinite(cm) && std::isfinite(cp) && den > 0.0) refined += 0.5 * (cm - cp) / den;
+  }
+  return refined;
+}
+
 }  // namespace
 
 std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume& deformed,
@@ -475,33 +539,73 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
     const int64_t z0 = half == 0 ? 0 : split + 1;
     const int64_t z1 = half == 0 ? split + 1 : nz;
     const std::vector<uint8_t>& mask = columns[half];
+    const std::vector<uint8_t>& plate = plates[half];
+    // Next to the gap the wall's end is what fixes the half's height; there only the plates' own columns
+    // count (the rim's air-side columns hold the soil of the other box there, which moves with the soil).
+    constexpr int64_t kNearGap = 8;
+    const auto near_gap = [&](int64_t z) { return std::abs(static_cast<double>(z) - plane) < kNearGap; };
     // The half's wall voxels, by cube.
     std::vector<Block> blocks;
+    std::vector<uint8_t> at_gap;
     for (int64_t bz = z0; bz < z1; bz += kBlock) {
       for (int64_t by = 0; by < reference.ny(); by += kBlock) {
         for (int64_t bx = 0; bx < reference.nx(); bx += kBlock) {
           Block b;
           b.lo = {bx, by, bz};
           b.hi = {std::min(bx + kBlock, reference.nx()), std::min(by + kBlock, reference.ny()), std::min(bz + kBlock, z1)};
+          bool gap_edge = false;
           for (int64_t y = b.lo[1]; y < b.hi[1]; ++y) {
             for (int64_t x = b.lo[0]; x < b.hi[0]; ++x) {
-              if (!mask[static_cast<std::size_t>(x + reference.nx() * y)]) continue;
-              for (int64_t z = b.lo[2]; z < b.hi[2]; ++z) b.voxels.push_back({x, y, z});
+              const auto c = static_cast<std::size_t>(x + reference.nx() * y);
+              if (!mask[c]) continue;
+              for (int64_t z = b.lo[2]; z < b.hi[2]; ++z) {
+                if (near_gap(z)) {
+                  if (!plate[c]) continue;
+                  gap_edge = true;
+                }
+                b.voxels.push_back({x, y, z});
+              }
             }
           }
-          if (!b.voxels.empty()) blocks.push_back(std::move(b));
+          if (!b.voxels.empty()) {
+            blocks.push_back(std::move(b));
+            at_gap.push_back(gap_edge ? 1 : 0);
+          }
         }
       }
     }
     if (blocks.size() > kMaxBlocks) {
-      std::vector<Block> chosen;
-      for (std::size_t k = 0; k < kMaxBlocks; ++k) chosen.push_back(std::move(blocks[k * blocks.size() / kMaxBlocks]));
+      // Every cube at the wall's end near the gap (up to half the budget), the rest evenly chosen.
+      std::vector<Block> chosen, rest;
+      for (std::size_t k = 0; k < blocks.size(); ++k) {
+        if (at_gap[k] && chosen.size() < kMaxBlocks / 2) {
+          chosen.push_back(std::move(blocks[k]));
+        } else {
+          rest.push_back(std::move(blocks[k]));
+        }
+      }
+      const std::size_t more = kMaxBlocks - chosen.size();
+      for (std::size_t k = 0; k < more && !rest.empty(); ++k) chosen.push_back(std::move(rest[k * rest.size() / more]));
       blocks = std::move(chosen);
     }
     double correlation = 0.0;
     std::string unfixed;
-    const RigidMotion m =
-        RegisterHalf(reference, deformed, blocks, half == 0 ? coarse.lower : coarse.upper, &correlation, &unfixed);
+    // From the coarse (soil) guess, and, where the wall ends at the gap moved otherwise, from theirs:
+    // the registration that correlates better wins.
+    const std::array<double, 3> start = half == 0 ? coarse.lower : coarse.upper;
+    RigidMotion m = RegisterHalf(reference, deformed, blocks, start, &correlation, &unfixed);
+    if (const auto dz = WallEndShift(reference, deformed, plate, start, plane, half); dz && std::abs(*dz - start[2]) > 0.5) {
+      std::array<double, 3> from_ends = start;
+      from_ends[2] = *dz;
+      double other_correlation = 0.0;
+      std::string other_unfixed;
+      const RigidMotion other = RegisterHalf(reference, deformed, blocks, from_ends, &other_correlation, &other_unfixed);
+      if (other_correlation > correlation) {
+        m = other;
+        correlation = other_correlation;
+        unfixed = other_unfixed;
+      }
+    }
     if (!(correlation >= kMinCorrelation)) {
       char text[160];
       std::snprintf(text, sizeof text, "%s box: the walls' registration did not hold (ZNCC %.3f, below %.1f)", name,

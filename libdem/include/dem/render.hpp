@@ -13,8 +13,8 @@
 //   waves in the clump's body frame, g(q) = a sum_k cos(k_k . q + phi_k), each passed with its exact
 //   gain exp(-sum_a k_a^2 sigma_a^2 / 2). Seeded by the clump's index: the same grain looks the same
 //   in every scan.
-// - The aluminium walls of both boxes, their floor and the platen (inside the upper box, tilted if
-//   physics.platen_tilt turned it), each a cuboid (exact: a product of erf differences per axis) or a
+// - The aluminium walls of both boxes, their floor and the platen (inside the upper box with 0.5 mm of
+//   clearance to its walls, tilted if physics.platen_tilt turned it), each a cuboid (exact: a product of erf differences per axis) or a
 //   tube about a vertical axis (round boxes: erf of the radial distance), of `wall_thickness_mm`, on the
 //   outer side of the DEM's wall surfaces, where they stand at the scan. The DEM's lids (its device for
 //   holding the soil beside the upper box) are not drawn: the apparatus has none.
