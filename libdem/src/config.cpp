@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "dem/physics.hpp"
+#include "detail/toml_file.hpp"
 
 namespace dem {
 namespace {
@@ -213,14 +214,7 @@ SimulationConfig ParseConfig(const std::string& text, const std::string& origin,
                              const std::vector<std::string>& overrides) {
   SimulationConfig c = DefaultConfig();
   const std::vector<Key> keys = Keys(&c);
-  toml::table table;
-  try {
-    table = toml::parse(text, origin);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream os;
-    os << origin << ":" << e.source().begin.line << ": " << e.description();
-    throw ConfigError(os.str());
-  }
+  const toml::table table = detail::ParseToml(text, origin);
   Apply(table, "", keys, origin);
   for (const std::string& o : overrides) ApplyOverride(o, keys);
   std::string why;
@@ -229,11 +223,7 @@ SimulationConfig ParseConfig(const std::string& text, const std::string& origin,
 }
 
 SimulationConfig LoadConfig(const std::string& path, const std::vector<std::string>& overrides) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError(path + ": cannot open the file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ParseConfig(ss.str(), path, overrides);
+  return ParseConfig(detail::ReadTextFile(path), path, overrides);
 }
 
 bool SimulationConfig::IsValid(std::string* why) const {

@@ -17,10 +17,10 @@ constexpr double kVoxelVariance = 1.0 / 12.0;
 
 using detail::BlurredBall;
 using detail::BlurredSlab;
+using detail::NormalAt;
 using detail::SplitMix64;
+using detail::UniformAt;
 
-// Uniform in [0, 1) from the counter `i` of stream `key`.
-double Uniform(uint64_t key, uint64_t i) { return detail::ToUnit(SplitMix64(key ^ SplitMix64(i))); }
 
 struct Wave {
   std::array<double, 3> k;  // radians per voxel
@@ -34,14 +34,14 @@ std::array<Wave, kWavesPerGrain> MakeTexture(uint64_t seed, double rms, double s
   const double amplitude = rms * std::sqrt(2.0 / kWavesPerGrain);
   for (int w = 0; w < kWavesPerGrain; ++w) {
     const uint64_t base = static_cast<uint64_t>(w) * 8;
-    const double wavelength = 4.0 + 6.0 * Uniform(seed, base);  // voxels
-    const double cos_theta = 2.0 * Uniform(seed, base + 1) - 1.0;
-    const double azimuth = 2.0 * kPi * Uniform(seed, base + 2);
+    const double wavelength = 4.0 + 6.0 * UniformAt(seed, base);  // voxels
+    const double cos_theta = 2.0 * UniformAt(seed, base + 1) - 1.0;
+    const double azimuth = 2.0 * kPi * UniformAt(seed, base + 2);
     const double sin_theta = std::sqrt(std::max(0.0, 1.0 - cos_theta * cos_theta));
     const double k = 2.0 * kPi / wavelength;
     Wave& wave = waves[static_cast<std::size_t>(w)];
     wave.k = {k * sin_theta * std::cos(azimuth), k * sin_theta * std::sin(azimuth), k * cos_theta};
-    wave.phase = 2.0 * kPi * Uniform(seed, base + 3);
+    wave.phase = 2.0 * kPi * UniformAt(seed, base + 3);
     wave.amplitude = amplitude;
     wave.blur_factor = std::exp(-0.5 * k * k * sigma * sigma);
   }
@@ -135,10 +135,10 @@ std::vector<PhantomGrain> PlaceGrains(const PhantomOptions& o) {
   for (uint64_t i = 0; solid < target && static_cast<int>(grains.size()) < o.max_grains; ++i) {
     const uint64_t b = i * 8;
     PhantomGrain g;
-    g.centre = {lo_axis[0] + Uniform(key, b) * box[0], lo_axis[1] + Uniform(key, b + 1) * box[1],
-                lo_axis[2] + Uniform(key, b + 2) * box[2]};
-    g.radius = o.radius_min + (o.radius_max - o.radius_min) * Uniform(key, b + 3);
-    g.phase = Uniform(key, b + 4) < o.tire_chip_fraction ? PhantomPhase::kTireChip : PhantomPhase::kSand;
+    g.centre = {lo_axis[0] + UniformAt(key, b) * box[0], lo_axis[1] + UniformAt(key, b + 1) * box[1],
+                lo_axis[2] + UniformAt(key, b + 2) * box[2]};
+    g.radius = o.radius_min + (o.radius_max - o.radius_min) * UniformAt(key, b + 3);
+    g.phase = UniformAt(key, b + 4) < o.tire_chip_fraction ? PhantomPhase::kTireChip : PhantomPhase::kSand;
     g.texture_seed = SplitMix64(key ^ (b + 5));
     solid += 4.0 / 3.0 * kPi * g.radius * g.radius * g.radius;
     grains.push_back(g);
@@ -428,10 +428,7 @@ dic::Volume RenderPhantom(const std::vector<PhantomGrain>& grains, const Phantom
   for (int64_t i = 0; i < count; ++i) {
     double value = v[i];
     if (o.noise_sigma > 0.0) {
-      // Box-Muller from two counter-based uniforms.
-      const double u1 = std::max(Uniform(noise_key, 2 * static_cast<uint64_t>(i)), 1e-300);
-      const double u2 = Uniform(noise_key, 2 * static_cast<uint64_t>(i) + 1);
-      value += o.noise_sigma * std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
+      value += o.noise_sigma * NormalAt(noise_key, static_cast<uint64_t>(i));
     }
     v[i] = static_cast<float>(std::clamp(value, 0.0, 255.0));
   }

@@ -13,6 +13,7 @@
 #include "dem/config.hpp"
 #include "detail/blur.hpp"
 #include "detail/random.hpp"
+#include "detail/toml_file.hpp"
 
 namespace dem {
 namespace {
@@ -21,19 +22,13 @@ using detail::BlurredBall;
 using detail::BlurredSlab;
 using detail::kPi;
 using detail::SplitMix64;
-using detail::ToUnit;
+using detail::NormalAt;
+using detail::UniformAt;
 
 constexpr int kWaves = 6;
 constexpr double kCapClearance = 0.5;  // mm between the platen's edge and the upper box's walls
 constexpr double kReach = 4.5;  // point spreads beyond this many sigma are taken as zero
 
-double Uniform(uint64_t key, uint64_t i) { return ToUnit(SplitMix64(key ^ SplitMix64(i))); }
-
-double Normal(uint64_t key, uint64_t i) {
-  const double u1 = std::max(Uniform(key, 2 * i), 1e-300);
-  const double u2 = Uniform(key, 2 * i + 1);
-  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
-}
 
 // A counter-based engine for the standard distributions (Poisson noise): one stream per voxel.
 struct CounterEngine {
@@ -308,14 +303,7 @@ bool ImagingModel::IsValid(std::string* why) const {
 }
 
 ImagingModel ParseImagingModel(const std::string& text, const std::string& origin) {
-  toml::table table;
-  try {
-    table = toml::parse(text, origin);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream os;
-    os << origin << ":" << e.source().begin.line << ": " << e.description();
-    throw ConfigError(os.str());
-  }
+  const toml::table table = detail::ParseToml(text, origin);
   ImagingModel m;
   const auto number = [&origin](const toml::node& n, const std::string& key) {
     if (auto v = n.value<double>()) return *v;
@@ -404,11 +392,7 @@ ImagingModel ParseImagingModel(const std::string& text, const std::string& origi
 }
 
 ImagingModel LoadImagingModel(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError(path + ": cannot open the file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ParseImagingModel(ss.str(), path);
+  return ParseImagingModel(detail::ReadTextFile(path), path);
 }
 
 std::array<double, 3> FieldOfView::ToVoxel(const std::array<double, 3>& p) const {
@@ -517,15 +501,15 @@ dic::Volume RenderScan(const ScanState& scan, const ImagingModel& model, const F
       const uint64_t b = static_cast<uint64_t>(w) * 8;
       const double wavelength =
           voxel_min * (model.texture_wavelength_min_voxels +
-                       (model.texture_wavelength_max_voxels - model.texture_wavelength_min_voxels) * Uniform(key, b));
-      const double cos_theta = 2.0 * Uniform(key, b + 1) - 1.0;
-      const double azimuth = 2.0 * kPi * Uniform(key, b + 2);
+                       (model.texture_wavelength_max_voxels - model.texture_wavelength_min_voxels) * UniformAt(key, b));
+      const double cos_theta = 2.0 * UniformAt(key, b + 1) - 1.0;
+      const double azimuth = 2.0 * kPi * UniformAt(key, b + 2);
       const double sin_theta = std::sqrt(std::max(0.0, 1.0 - cos_theta * cos_theta));
       const double k = 2.0 * kPi / wavelength;
       const Vec3 body = {k * sin_theta * std::cos(azimuth), k * sin_theta * std::sin(azimuth), k * cos_theta};
       Wave& wave = c.waves[static_cast<std::size_t>(w)];
       wave.k = Rotate(p.orientation, body);
-      wave.phase = 2.0 * kPi * Uniform(key, b + 3);
+      wave.phase = 2.0 * kPi * UniformAt(key, b + 3);
       double attenuation = 0.0;
       for (int a = 0; a < 3; ++a) {
         const double ka = wave.k[static_cast<std::size_t>(a)] * sigma[a];
@@ -638,8 +622,8 @@ dic::Volume RenderScan(const ScanState& scan, const ImagingModel& model, const F
     std::vector<double> ring_radius, ring_level;
     if (model.ring_amplitude > 0.0) {
       for (int k = 0; k < model.rings; ++k) {
-        ring_radius.push_back(rho_max * Uniform(ring_key, static_cast<uint64_t>(k)));
-        ring_level.push_back(model.ring_amplitude * full * Normal(ring_key ^ 0x5a5a, static_cast<uint64_t>(k)));
+        ring_radius.push_back(rho_max * UniformAt(ring_key, static_cast<uint64_t>(k)));
+        ring_level.push_back(model.ring_amplitude * full * NormalAt(ring_key ^ 0x5a5a, static_cast<uint64_t>(k)));
       }
     }
     for (int64_t y = 0; y < ny; ++y) {
@@ -670,7 +654,7 @@ dic::Volume RenderScan(const ScanState& scan, const ImagingModel& model, const F
       double value = share > 1.0 ? v[i] / share : v[i] + air * (1.0 - share);
       value = air + (value - air) * cup[static_cast<std::size_t>(j)] + ring[static_cast<std::size_t>(j)];
       if (model.noise == NoiseKind::kGaussian && model.noise_sigma > 0.0) {
-        value += model.noise_sigma * full * Normal(noise_key, static_cast<uint64_t>(i));
+        value += model.noise_sigma * full * NormalAt(noise_key, static_cast<uint64_t>(i));
       } else if (model.noise == NoiseKind::kPoisson) {
         const double mean = std::max(0.0, value / full * model.photons);
         CounterEngine engine{SplitMix64(noise_key ^ SplitMix64(static_cast<uint64_t>(i)))};

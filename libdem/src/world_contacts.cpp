@@ -141,15 +141,8 @@ void World::Impl::PairForces(double dt) {
     // The tangential spring keeps the linear stiffness (an incremental spring whose stiffness changed
     // with the overlap would not conserve the energy it stores).
     const double kt = law.tangential_ratio * kn;
-    double fn = kn * overlap;
-    double normal_energy = 0.5 * fn * overlap;
-    if (law.hertz_overlap_ref > 0.0) {
-      // Hertz: F = k_n delta sqrt(delta / delta_ref); its tangent stiffness 1.5 F / delta; energy 0.4 F delta.
-      const double ratio = std::sqrt(overlap / (law.hertz_overlap_ref * r_ij));
-      fn = kn * overlap * ratio;
-      kn *= 1.5 * ratio;
-      normal_energy = 0.4 * fn * overlap;
-    }
+    double normal_energy = 0.0;
+    const double fn = detail::NormalForce(overlap, r_ij, law.hertz_overlap_ref, &kn, &normal_energy);
     // Contact point: on the line of centres, in the middle of the overlap.
     const double to_contact = ri - 0.5 * overlap;
     const Vec3 c = {pi[0] + n[0] * to_contact, pi[1] + n[1] * to_contact, pi[2] + n[2] * to_contact};
@@ -175,12 +168,7 @@ void World::Impl::PairForces(double dt) {
     Vec3 ft = detail::StepTangentialSpring(
         p.ft, p.touching, p.n, n, {0.5 * (wi[0] + wj[0]), 0.5 * (wi[1] + wj[1]), 0.5 * (wi[2] + wj[2])}, rel, kt,
         mu * fn, dt, &slip_energy);
-    if (paused && law.pause_relaxation_rate > 0.0) {
-      // Contact creep while the drive waits for a scan: the spring relaxes, its energy is dissipated.
-      const double keep = std::exp(-law.pause_relaxation_rate * dt);
-      slip_energy += 0.5 * (1.0 - keep * keep) * Dot(ft, ft) / kt;
-      for (double& f : ft) f *= keep;
-    }
+    if (paused && law.pause_relaxation_rate > 0.0) detail::RelaxSpring(law.pause_relaxation_rate, dt, kt, &ft, &slip_energy);
     p.ft = ft;
     p.n = n;
     p.touching = true;
@@ -310,15 +298,9 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
     const Vec3 n = {d[0] / dist, d[1] / dist, d[2] / dist};  // from the wall to the sphere
     const int m = mat[static_cast<std::size_t>(c)];
     double kn = materials[static_cast<std::size_t>(m)].modulus * r;
-    const double kt_linear = law.tangential_ratio * kn;
-    double fn = kn * overlap;
-    double e = 0.5 * fn * overlap;
-    if (law.hertz_overlap_ref > 0.0) {
-      const double ratio = std::sqrt(overlap / (law.hertz_overlap_ref * r));
-      fn = kn * overlap * ratio;
-      kn *= 1.5 * ratio;
-      e = 0.4 * fn * overlap;
-    }
+    const double kt_linear = law.tangential_ratio * kn;  // the tangential spring stays linear
+    double e = 0.0;
+    const double fn = detail::NormalForce(overlap, r, law.hertz_overlap_ref, &kn, &e);
     const Vec3 cp = {p[0] - n[0] * (r - 0.5 * overlap), p[1] - n[1] * (r - 0.5 * overlap), p[2] - n[2] * (r - 0.5 * overlap)};
     const Vec3 arm = {cp[0] - x[static_cast<std::size_t>(c)][0], cp[1] - x[static_cast<std::size_t>(c)][1],
                       cp[2] - x[static_cast<std::size_t>(c)][2]};
@@ -331,11 +313,7 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
                         wl.velocity[2] - v[static_cast<std::size_t>(c)][2] - u[2]};
       Vec3 ft = detail::StepTangentialSpring(wc.ft, wc.touching, wc.n, n, w[static_cast<std::size_t>(c)], rel, kt,
                                              law.wall_friction * fn, dt, dissipated);
-      if (paused && law.pause_relaxation_rate > 0.0) {
-        const double keep = std::exp(-law.pause_relaxation_rate * dt);
-        *dissipated += 0.5 * (1.0 - keep * keep) * Dot(ft, ft) / kt;
-        for (double& component : ft) component *= keep;
-      }
+      if (paused && law.pause_relaxation_rate > 0.0) detail::RelaxSpring(law.pause_relaxation_rate, dt, kt, &ft, dissipated);
       wc.ft = ft;
       wc.n = n;
       for (int a = 0; a < 3; ++a) f[a] += ft[a];

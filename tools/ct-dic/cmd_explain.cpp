@@ -279,18 +279,7 @@ void RunExplain(ExplainArgs& args) {
     }
     const fs::path run = out / "work" / "runs" / Slug(label);
     const std::string sim = (run / "simulation").string();
-    bool reuse = false;
-    {
-      std::ifstream in(fs::path(sim) / "summary.json");
-      if (in) {
-        try {
-          const nlohmann::json s = nlohmann::json::parse(in);
-          reuse = s.value("complete", false) && s.at("config") == ConfigJson(c);
-        } catch (const nlohmann::json::exception&) {
-          reuse = false;
-        }
-      }
-    }
+    const bool reuse = HoldsSimulationOf(sim, c);
     std::fprintf(stderr, "explain: %s%s\n", label.c_str(), reuse ? " (reused)" : "");
     if (!reuse) {
       fs::remove_all(run, ec);

@@ -104,6 +104,17 @@ nlohmann::json SummaryJson(const dem::ShearSummary& s, const dem::SimulationConf
 
 }  // namespace
 
+bool HoldsSimulationOf(const std::string& folder, const dem::SimulationConfig& config) {
+  std::ifstream in(fs::path(folder) / "summary.json");
+  if (!in) return false;
+  try {
+    const nlohmann::json s = nlohmann::json::parse(in);
+    return s.value("complete", false) && s.contains("config") && s["config"] == ConfigJson(config);
+  } catch (const nlohmann::json::exception&) {
+    return false;
+  }
+}
+
 void RunSimulation(const dem::SimulationConfig& config, const std::string& config_path, const std::string& output,
                    bool force) {
   struct {

@@ -363,17 +363,7 @@ void RunValidate(ValidateArgs& args) {
   std::string sim_folder = args.simulation;
   if (sim_folder.empty()) {
     sim_folder = (out / "simulation").string();
-    bool reuse = false;
-    std::ifstream in(fs::path(sim_folder) / "summary.json");
-    if (in) {
-      try {
-        const nlohmann::json s = nlohmann::json::parse(in);
-        reuse = s.value("complete", false) && s.contains("config") && s["config"] == ConfigJson(config);
-      } catch (const nlohmann::json::exception&) {
-        reuse = false;
-      }
-    }
-    if (reuse) {
+    if (HoldsSimulationOf(sim_folder, config)) {
       std::fprintf(stderr, "validate: reusing the simulation in %s (same configuration)\n", sim_folder.c_str());
     } else {
       std::fprintf(stderr, "validate: simulating %s -> %s\n", args.config.c_str(), sim_folder.c_str());

@@ -58,4 +58,28 @@ inline Vec3 StepTangentialSpring(const Vec3& stored, bool continuing, const Vec3
   return ft;
 }
 
+// The normal force of an overlap: linear (F = k_n delta) or, with overlap_ref > 0, Hertzian
+// (F = k_n delta sqrt(delta / (overlap_ref R)), equal to the linear one at that overlap). `kn` comes in
+// as the linear stiffness and leaves as the tangent one (1.5 F / delta for Hertz, for servo control);
+// `energy` gets what the spring stores (0.5 F delta, or 0.4 F delta).
+inline double NormalForce(double overlap, double radius, double overlap_ref, double* kn, double* energy) {
+  double fn = *kn * overlap;
+  *energy = 0.5 * fn * overlap;
+  if (overlap_ref > 0.0) {
+    const double ratio = std::sqrt(overlap / (overlap_ref * radius));
+    fn *= ratio;
+    *kn *= 1.5 * ratio;
+    *energy = 0.4 * fn * overlap;
+  }
+  return fn;
+}
+
+// physics.pause_relaxation: one step of the tangential spring's creep while the drive is paused,
+// F_t <- F_t exp(-rate dt); the energy it releases is added to *dissipated.
+inline void RelaxSpring(double rate, double dt, double kt, Vec3* ft, double* dissipated) {
+  const double keep = std::exp(-rate * dt);
+  *dissipated += 0.5 * (1.0 - keep * keep) * ((*ft)[0] * (*ft)[0] + (*ft)[1] * (*ft)[1] + (*ft)[2] * (*ft)[2]) / kt;
+  for (double& component : *ft) component *= keep;
+}
+
 }  // namespace dem::detail
