@@ -199,14 +199,7 @@ void RunExplain(ExplainArgs& args) {
     std::ifstream in(imaging_json);
     const nlohmann::json j = nlohmann::json::parse(in);
     if (!origin) origin = j.at("origin_mm").get<std::array<double, 3>>();
-    const nlohmann::json& m = j.at("model");
-    imaging.blur_mm = m.value("blur_mm", imaging.blur_mm);
-    imaging.bits = m.value("bits", imaging.bits);
-    imaging.wall_thickness_mm = m.value("wall_thickness_mm", imaging.wall_thickness_mm);
-    imaging.noise_sigma = m.at("noise").value("sigma", imaging.noise_sigma);
-    const std::string kind = m.at("noise").value("kind", std::string("gaussian"));
-    imaging.noise = kind == "none" ? dem::NoiseKind::kNone : kind == "poisson" ? dem::NoiseKind::kPoisson : dem::NoiseKind::kGaussian;
-    imaging.photons = m.at("noise").value("photons", imaging.photons);
+    imaging = ImagingModelFromJson(j);  // the recording's own imaging, grey levels, texture and noise included
   }
   if (!origin) {
     throw UsageError(experiment_path + ": where the scans lie in the model's frame is unknown: give [experiment] "

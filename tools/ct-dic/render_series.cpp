@@ -63,8 +63,6 @@ SimulationOutput ReadSimulationOutput(const std::string& folder) {
   return out;
 }
 
-namespace {
-
 nlohmann::json ImagingJson(const dem::ImagingModel& m) {
   nlohmann::json j = {{"blur_mm", m.blur_mm},
                       {"grey", {{"air", m.grey_air}, {"tire", m.grey_tire}, {"aluminium", m.grey_aluminium},
@@ -80,7 +78,49 @@ nlohmann::json ImagingJson(const dem::ImagingModel& m) {
   return j;
 }
 
-}  // namespace
+
+dem::ImagingModel ImagingModelFromJson(const nlohmann::json& imaging) {
+  dem::ImagingModel m;
+  try {
+    if (imaging.contains("voxel_mm")) m.voxel_mm = imaging.at("voxel_mm").get<std::array<double, 3>>();
+    const nlohmann::json& j = imaging.at("model");
+    m.blur_mm = j.value("blur_mm", m.blur_mm);
+    const nlohmann::json& grey = j.at("grey");
+    m.grey_air = grey.value("air", m.grey_air);
+    m.grey_tire = grey.value("tire", m.grey_tire);
+    m.grey_aluminium = grey.value("aluminium", m.grey_aluminium);
+    m.grey_sand = grey.value("sand", m.grey_sand);
+    const nlohmann::json& texture = j.at("texture");
+    m.texture_rms = texture.value("rms", m.texture_rms);
+    m.texture_wavelength_min_voxels = texture.value("wavelength_min_voxels", m.texture_wavelength_min_voxels);
+    m.texture_wavelength_max_voxels = texture.value("wavelength_max_voxels", m.texture_wavelength_max_voxels);
+    const nlohmann::json& noise = j.at("noise");
+    const std::string kind = noise.value("kind", std::string(dem::ToString(m.noise)));
+    if (kind == "none") {
+      m.noise = dem::NoiseKind::kNone;
+    } else if (kind == "poisson") {
+      m.noise = dem::NoiseKind::kPoisson;
+    } else if (kind == "gaussian") {
+      m.noise = dem::NoiseKind::kGaussian;
+    } else {
+      throw UsageError("imaging.json: unknown noise kind '" + kind + "'");
+    }
+    m.noise_sigma = noise.value("sigma", m.noise_sigma);
+    m.photons = noise.value("photons", m.photons);
+    const nlohmann::json& artefacts = j.at("artefacts");
+    m.ring_amplitude = artefacts.value("ring_amplitude", m.ring_amplitude);
+    m.rings = artefacts.value("rings", m.rings);
+    m.cupping = artefacts.value("cupping", m.cupping);
+    m.bits = j.value("bits", m.bits);
+    m.wall_thickness_mm = j.value("wall_thickness_mm", m.wall_thickness_mm);
+    m.seed = j.value("seed", m.seed);
+  } catch (const nlohmann::json::exception& e) {
+    throw UsageError(std::string("imaging.json: ") + e.what());
+  }
+  std::string why;
+  if (!m.IsValid(&why)) throw UsageError("imaging.json: " + why);
+  return m;
+}
 
 namespace {
 void WriteRecording(const SimulationOutput& sim, const dem::ImagingModel& model, const std::string& imaging_source,

@@ -40,6 +40,10 @@ struct RenderedSeries {
 RenderedSeries RenderSeries(const SimulationOutput& simulation, const dem::ImagingModel& model,
                             const std::string& imaging_source, const std::string& output, bool force);
 
+// The imaging model as imaging.json records it ("model", and "voxel_mm" beside it), and back.
+nlohmann::json ImagingJson(const dem::ImagingModel& model);
+dem::ImagingModel ImagingModelFromJson(const nlohmann::json& imaging);
+
 // Reads imaging.json of a rendered recording (voxel size, origin, dimensions).
 dem::FieldOfView ReadFieldOfView(const std::string& recording);
 
