@@ -1,8 +1,12 @@
-// The explain loop's reasoning on a manufactured measurement: every module of the catalogue moves 40
-// observables by its own pattern times a monotone function of its parameter. A recording made with one
-// module at a hidden value (and noise) must be attributed to it, its parameter recovered within 25 % and
-// the misfit more than halved; a residual outside the catalogue is "not explained"; the model itself
-// (plus noise) is "no significant mismatch".
+// The explain loop's reasoning on a manufactured measurement, with what makes a DEM recording hard:
+// every module of the catalogue moves 40 observables (four names) by its own pattern times a monotone
+// function of its parameter; an ordinary parameter (a friction) moves them by another pattern; every
+// packing (realisation) adds its own scatter, twice the measurement noise, and every run a little
+// chaos. A recording made on another packing, with one module at a hidden value and the friction moved
+// to hide part of it, must be attributed to the module, its parameter recovered within 25 % and the
+// misfit more than halved; a residual outside the catalogue is "not explained"; the model itself (on
+// another packing, plus noise) and a model that only has its friction wrong are "no significant
+// mismatch".
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -16,84 +20,134 @@
 namespace {
 
 constexpr int kObservables = 40;
-constexpr double kSigma = 0.05;
+constexpr double kSigma = 0.05;       // the recording's measurement noise
+constexpr double kPacking = 0.1;      // scatter between packings
+constexpr double kChaos = 0.01;       // scatter between runs on one packing
+constexpr double kFriction = 30.0;    // the model's friction (degrees)
+const char* const kFrictionKey = "sand.friction_deg";
 
 // The module's pattern over the observables.
 double Pattern(std::size_t module, int k) {
   return std::cos(1.7 * static_cast<double>(module + 1) * k + 0.9 * static_cast<double>(module));
 }
+double FrictionPattern(int k) { return 0.8 + 0.3 * std::sin(0.5 * k); }
 
-// The module's strength: 0 at the low end of its range, 1 at its default, monotone (log where the range
-// spans decades).
+// The module's strength: 0 at the end of its range where it is weakest, 1 at its default, linear in
+// the fit's space (log where the range spans decades) and growing the way `grows` says.
 double Strength(const dem::ModuleParameter& p, double v) {
   const auto u = [&p](double x) { return p.log_scale ? std::log(x) : x; };
-  return (u(v) - u(p.lo)) / (u(p.value) - u(p.lo));
+  const double off = p.grows > 0 ? p.lo : p.hi;
+  return (u(v) - u(off)) / (u(p.value) - u(off));
 }
 
-double Noise(uint64_t seed, int k) {
-  const double u1 = std::max(dem::detail::ToUnit(dem::detail::SplitMix64(seed * 1000 + 2 * k)), 1e-300);
-  const double u2 = dem::detail::ToUnit(dem::detail::SplitMix64(seed * 1000 + 2 * k + 1));
-  return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+double Noise(uint64_t seed, int k) { return dem::detail::NormalAt(seed, static_cast<uint64_t>(k)); }
+
+uint64_t Hash(const dem::ModelChange& c) {
+  uint64_t h = 0x9e3779b97f4a7c15ull;
+  for (const auto& [m, params] : c.modules) {
+    for (char ch : m) h = dem::detail::SplitMix64(h ^ static_cast<uint64_t>(ch));
+    for (const auto& [k, v] : params) h = dem::detail::SplitMix64(h ^ static_cast<uint64_t>(std::llround(v * 1e6)));
+  }
+  for (const auto& [k, v] : c.settings) h = dem::detail::SplitMix64(h ^ static_cast<uint64_t>(std::llround(v * 1e6)));
+  return h;
 }
 
-std::vector<dem::Observable> Observe(const dem::ModuleSettings& modules, const std::vector<double>& extra = {},
-                                     uint64_t noise_seed = 0) {
+// The observables of a run with `change` on packing `packing`; `extra` adds an effect outside the
+// catalogue, `noise_seed` the recording's measurement noise.
+std::vector<dem::Observable> Observe(const dem::ModelChange& change, uint64_t packing,
+                                     const std::vector<double>& extra = {}, uint64_t noise_seed = 0) {
   std::vector<double> value(kObservables);
   for (int k = 0; k < kObservables; ++k) value[static_cast<std::size_t>(k)] = std::sin(0.37 * k);
   const auto& catalogue = dem::PhysicsCatalogue();
   for (std::size_t m = 0; m < catalogue.size(); ++m) {
-    const auto it = modules.find(catalogue[m].name);
-    if (it == modules.end()) continue;
+    const auto it = change.modules.find(catalogue[m].name);
+    if (it == change.modules.end()) continue;
     const dem::ModuleParameter& p = catalogue[m].parameters.front();
     const double g = Strength(p, it->second.at(p.name));
     for (int k = 0; k < kObservables; ++k) value[static_cast<std::size_t>(k)] += 0.5 * g * Pattern(m, k);
   }
+  const auto f = change.settings.find(kFrictionKey);
+  const double friction = f == change.settings.end() ? kFriction : f->second;
+  const uint64_t chaos = Hash(change);
   std::vector<dem::Observable> out;
   for (int k = 0; k < kObservables; ++k) {
-    double v = value[static_cast<std::size_t>(k)];
+    double v = value[static_cast<std::size_t>(k)] + 0.05 * (friction - kFriction) * FrictionPattern(k);
+    v += kPacking * Noise(1000 + packing, k) + kChaos * Noise(chaos ^ packing, k);
     if (!extra.empty()) v += extra[static_cast<std::size_t>(k)];
     if (noise_seed) v += kSigma * Noise(noise_seed, k);
-    out.push_back({"o", "r" + std::to_string(k), "", "", static_cast<double>(k), v, kSigma});
+    const std::string name = std::string("o") + static_cast<char>('a' + k % 4);
+    out.push_back({name, "r" + std::to_string(k), "", "", static_cast<double>(k), v, kSigma});
   }
   return out;
 }
 
 dem::MeasureModel Model() {
-  return [](const dem::ModuleSettings& modules, const std::string&) { return Observe(modules); };
+  return [](const dem::ModelChange& c, const std::string&) { return Observe(c, static_cast<uint64_t>(c.realisation)); };
+}
+
+dem::ExplainOptions Options() {
+  dem::ExplainOptions o;
+  o.ordinary = {{kFrictionKey, kFriction, 2.0, 10.0, 50.0}};
+  o.realisations = 4;
+  return o;
+}
+
+dem::ModelChange With(const std::string& module, const std::string& parameter, double value, double friction) {
+  dem::ModelChange c;
+  c.modules[module][parameter] = value;
+  c.settings[kFrictionKey] = friction;
+  return c;
 }
 
 TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
   const auto& catalogue = dem::PhysicsCatalogue();
   for (std::size_t m = 0; m < catalogue.size(); ++m) {
     const dem::ModuleParameter& p = catalogue[m].parameters.front();
-    // Hidden value: 60 % of the way from the default to the top of the range (in the fit's space).
+    // Hidden value: 60 % of the way from the default towards the strong end of the range (in the fit's
+    // space); the friction 3 degrees lower, as if the model had been tuned to hide it.
     const auto u = [&p](double x) { return p.log_scale ? std::log(x) : x; };
-    const double hidden_u = u(p.value) + 0.6 * (u(p.hi) - u(p.value));
+    const double strong = p.grows > 0 ? p.hi : p.lo;
+    const double hidden_u = u(p.value) + 0.6 * (u(strong) - u(p.value));
     const double hidden = p.log_scale ? std::exp(hidden_u) : hidden_u;
     SCOPED_TRACE(catalogue[m].name + " " + p.name + " = " + std::to_string(hidden));
-    const auto recording = Observe({{catalogue[m].name, {{p.name, hidden}}}}, {}, 7 + m);
-    dem::ExplainOptions options;
-    options.fit_evaluations = 12;
+    const auto recording = Observe(With(catalogue[m].name, p.name, hidden, kFriction - 3.0), 77 + m, {}, 7 + m);
+    const dem::ExplainOptions options = Options();
     const dem::ExplainResult r = dem::Explain(recording, Model(), options);
-    std::printf("%s: hidden %s = %.4g, fitted %.4g (%+.1f %%); explained %.0f %%; misfit %.1f -> %.2f\n",
+    const double friction = r.fitted_ordinary.count(kFrictionKey) ? r.fitted_ordinary.at(kFrictionKey) : NAN;
+    std::printf("%s: hidden %s = %.4g, fitted %.4g (%+.1f %%), friction %.2f (hidden %.1f); explained %.0f %%; misfit "
+                "%.1f -> %.2f in %d measurements\n",
                 catalogue[m].name.c_str(), p.name.c_str(), hidden, r.fitted_value, 100.0 * (r.fitted_value / hidden - 1.0),
-                100.0 * (r.ranked.empty() ? 0.0 : r.ranked.front().explained), r.before.chi2, r.after.chi2);
+                friction, kFriction - 3.0, 100.0 * (r.ranked.empty() ? 0.0 : r.ranked.front().explained), r.before.chi2,
+                r.after.chi2, r.measurements);
     EXPECT_EQ(r.verdict, catalogue[m].name) << r.reason;
     ASSERT_FALSE(r.ranked.empty());
     EXPECT_EQ(r.ranked.front().module, catalogue[m].name);
     EXPECT_NEAR(r.fitted_value / hidden, 1.0, 0.25);
+    EXPECT_NEAR(friction, kFriction - 3.0, 1.0);
     EXPECT_LT(r.after.chi2, 0.5 * r.before.chi2);
-    EXPECT_EQ(r.measurements, 1 + static_cast<int>(catalogue.size()) + options.fit_evaluations);
+    // The baseline on 4 packings, 1 friction probe, 6 module probes, at most 5 fit runs and the fitted run.
+    EXPECT_LE(r.measurements, 4 + 1 + static_cast<int>(catalogue.size()) + options.fit_evaluations + 1);
+    EXPECT_EQ(r.realisations, 4);
   }
 }
 
+TEST(Explain, TheModelsScatterBetweenPackingsIsInTheUncertainty) {
+  const dem::ExplainResult r = dem::Explain(Observe({}, 99, {}, 11), Model(), Options());
+  ASSERT_EQ(r.spread.size(), 4u);
+  for (const dem::Spread& s : r.spread) {
+    EXPECT_NEAR(s.measurement, kSigma, 1e-12) << s.name;
+    EXPECT_NEAR(s.realisation, kPacking, 0.6 * kPacking) << s.name;  // from 4 packings, pooled over 10
+  }
+  for (const dem::Observable& o : r.recording) EXPECT_GT(o.sigma, 1.5 * kSigma);
+}
+
 TEST(Explain, SaysNotExplainedWhenTheResidualIsOutsideTheCatalogue) {
-  // A residual orthogonal to every module's pattern (Gram-Schmidt against all six).
+  // A residual orthogonal to every module's pattern and the friction's (Gram-Schmidt against all seven).
   const auto& catalogue = dem::PhysicsCatalogue();
   std::vector<std::vector<double>> basis;
-  for (std::size_t m = 0; m < catalogue.size(); ++m) {
+  for (std::size_t m = 0; m <= catalogue.size(); ++m) {
     std::vector<double> b(kObservables);
-    for (int k = 0; k < kObservables; ++k) b[static_cast<std::size_t>(k)] = Pattern(m, k);
+    for (int k = 0; k < kObservables; ++k) b[k] = m < catalogue.size() ? Pattern(m, k) : FrictionPattern(k);
     for (const auto& q : basis) {
       double d = 0.0;
       for (int k = 0; k < kObservables; ++k) d += b[k] * q[k];
@@ -105,23 +159,24 @@ TEST(Explain, SaysNotExplainedWhenTheResidualIsOutsideTheCatalogue) {
     basis.push_back(b);
   }
   std::vector<double> extra(kObservables);
-  for (int k = 0; k < kObservables; ++k) extra[static_cast<std::size_t>(k)] = (k % 3 == 0 ? 1.0 : -0.5) + 0.02 * k;
+  for (int k = 0; k < kObservables; ++k) extra[k] = (k % 3 == 0 ? 1.0 : -0.5) + 0.02 * k;
   for (const auto& q : basis) {
     double d = 0.0;
     for (int k = 0; k < kObservables; ++k) d += extra[k] * q[k];
     for (int k = 0; k < kObservables; ++k) extra[k] -= d * q[k];
   }
-  const dem::ExplainResult r = dem::Explain(Observe({}, extra, 3), Model());
+  const dem::ExplainResult r = dem::Explain(Observe({}, 55, extra, 3), Model(), Options());
   EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
   EXPECT_GT(r.before.chi2, 10.0);
-  EXPECT_LT(r.ranked.front().explained, 0.2);
+  EXPECT_LT(r.ranked.front().explained, 0.3);
   EXPECT_EQ(r.after.chi2, r.before.chi2);  // nothing was fitted
 }
 
 TEST(Explain, AnEffectBeyondTheRangeIsNotExplained) {
   // Wall friction far beyond its plausible range (mu_w = 2.5 would be 3.6 times the top of 0.7): the
   // fit stops at the range's end, which the verdict refuses.
-  const dem::ExplainResult r = dem::Explain(Observe({{"wall_friction", {{"mu_w", 2.5}}}}, {}, 5), Model());
+  const dem::ExplainResult r =
+      dem::Explain(Observe(With("wall_friction", "mu_w", 2.5, kFriction), 5, {}, 5), Model(), Options());
   EXPECT_EQ(r.ranked.front().module, "wall_friction");
   EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
   EXPECT_NE(r.reason.find("edge of its plausible range"), std::string::npos) << r.reason;
@@ -129,11 +184,12 @@ TEST(Explain, AnEffectBeyondTheRangeIsNotExplained) {
 
 TEST(Explain, AProbeThatFailsIsReportedAndTheOthersStillCount) {
   // Hertz compliance goes unstable in this model: it is reported, and wall friction is still found.
-  const dem::MeasureModel model = [](const dem::ModuleSettings& modules, const std::string&) {
-    if (modules.count("hertz_compliance")) throw std::runtime_error("consolidation: unstable");
-    return Observe(modules);
+  const dem::MeasureModel model = [](const dem::ModelChange& c, const std::string&) {
+    if (c.modules.count("hertz_compliance")) throw std::runtime_error("consolidation: unstable");
+    return Observe(c, static_cast<uint64_t>(c.realisation));
   };
-  const dem::ExplainResult r = dem::Explain(Observe({{"wall_friction", {{"mu_w", 0.4}}}}, {}, 9), model);
+  const dem::ExplainResult r =
+      dem::Explain(Observe(With("wall_friction", "mu_w", 0.4, kFriction), 9, {}, 9), model, Options());
   EXPECT_EQ(r.verdict, "wall_friction") << r.reason;
   bool reported = false;
   for (const auto& a : r.ranked) {
@@ -143,10 +199,24 @@ TEST(Explain, AProbeThatFailsIsReportedAndTheOthersStillCount) {
 }
 
 TEST(Explain, TheModelItselfIsNoSignificantMismatch) {
-  const dem::ExplainResult r = dem::Explain(Observe({}, {}, 11), Model());
+  // Another packing of the same model, measured with noise: its scatter is in the uncertainty.
+  const dem::ExplainResult r = dem::Explain(Observe({}, 11, {}, 11), Model(), Options());
   EXPECT_EQ(r.verdict, "no significant mismatch") << r.reason;
   EXPECT_LT(r.before.chi2, 2.0);
-  EXPECT_EQ(r.measurements, 1);
+  EXPECT_EQ(r.measurements, 4);
+  // Without the model's spread the same recording is a mismatch of many sigma.
+  dem::ExplainOptions blind = Options();
+  blind.realisations = 1;
+  EXPECT_GT(dem::Explain(Observe({}, 11, {}, 11), Model(), blind).before.chi2, 4.0);
+}
+
+TEST(Explain, AModelThatOnlyHasItsFrictionWrongIsNoMissingPhysics) {
+  dem::ModelChange c;
+  c.settings[kFrictionKey] = kFriction + 8.0;
+  const dem::ExplainResult r = dem::Explain(Observe(c, 13, {}, 13), Model(), Options());
+  EXPECT_GT(r.before.chi2, 4.0);
+  EXPECT_EQ(r.verdict, "no significant mismatch") << r.reason;
+  EXPECT_NEAR(r.ordinary_fit.at(kFrictionKey), kFriction + 8.0, 1.0);
 }
 
 }  // namespace

@@ -133,15 +133,17 @@ TEST(Observables, MisfitIsZeroForTheSameAndRanksWhatDiffers) {
   sim[5].value = 0.004;    // 4 sigma above the band
   sim.push_back({"asymmetry", "right - left", "A-B", "", 0.0, 0.0, 1.0});  // only the simulation has it
   const dem::Misfit m = dem::CompareObservables(rec, sim);
-  EXPECT_NEAR(m.chi2, (9.0 + 16.0) / 6.0, 1e-9);
+  // Five names weigh the same: a name's single observable 1/5, each of the two gamma_xz bins 1/10.
+  EXPECT_NEAR(m.chi2, 9.0 / 5.0 + 16.0 / 10.0, 1e-9);
   EXPECT_EQ(m.unmatched, 1);
   const auto ranked = dem::RankMisfit(m);
   ASSERT_GE(ranked.size(), 2u);
-  EXPECT_EQ(ranked[0].name, "gamma_xz");
-  EXPECT_EQ(ranked[0].region, "above the band");
-  EXPECT_NEAR(ranked[0].share, 16.0 / 25.0, 1e-9);
-  EXPECT_EQ(ranked[1].name, "vertical_displacement");
-  EXPECT_NEAR(ranked[1].worst_z, 3.0, 1e-9);
+  EXPECT_EQ(ranked[0].name, "vertical_displacement");
+  EXPECT_NEAR(ranked[0].share, 1.8 / 3.4, 1e-9);
+  EXPECT_NEAR(ranked[0].worst_z, 3.0, 1e-9);
+  EXPECT_EQ(ranked[1].name, "gamma_xz");
+  EXPECT_EQ(ranked[1].region, "above the band");
+  EXPECT_NEAR(ranked[1].share, 1.6 / 3.4, 1e-9);
 }
 
 }  // namespace

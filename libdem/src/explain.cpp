@@ -4,19 +4,16 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <set>
 
 #include "dem/physics.hpp"
 
 namespace dem {
 namespace {
 
-std::string Key(const Observable& o) { return o.name + "|" + o.region + "|" + o.increment; }
+using Vector = std::vector<double>;
 
-std::map<std::string, double> Residuals(const Misfit& m) {
-  std::map<std::string, double> z;
-  for (const MisfitTerm& t : m.terms) z[Key(t.recording)] = t.z;
-  return z;
-}
+std::string Key(const Observable& o) { return o.name + "|" + o.region + "|" + o.increment; }
 
 std::string Percent(double share) {
   char b[32];
@@ -30,30 +27,186 @@ std::string Number(double v) {
   return b;
 }
 
+double Norm2(const Vector& v) {
+  double s = 0.0;
+  for (double x : v) s += x * x;
+  return s;
+}
+
+// The weighted residual sqrt(w) z of each of the recording's observables, in the order of `keys`; one
+// the run lacks takes `fallback`'s (no change).
+Vector Residual(const Misfit& m, const std::vector<std::string>& keys, const Vector* fallback) {
+  std::map<std::string, double> by_key;
+  for (const MisfitTerm& t : m.terms) by_key[Key(t.recording)] = std::sqrt(t.weight) * t.z;
+  Vector v(keys.size(), 0.0);
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    const auto it = by_key.find(keys[k]);
+    v[k] = it != by_key.end() ? it->second : fallback ? (*fallback)[k] : 0.0;
+  }
+  return v;
+}
+
+// min over x of |r + sum_j x_j c_j|^2 (normal equations, at most a few columns); x_0 >= 0 when
+// `first_nonnegative` (a module can only be added). Returns x; `left` gets the residual's norm^2.
+Vector LeastSquares(const Vector& r, const std::vector<Vector>& columns, bool first_nonnegative, double* left) {
+  const std::size_t m = columns.size();
+  Vector x(m, 0.0);
+  const auto solve = [&](std::size_t from) {
+    const std::size_t n = m - from;
+    std::vector<Vector> a(n, Vector(n + 1, 0.0));
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::size_t j = 0; j < n; ++j) {
+        for (std::size_t k = 0; k < r.size(); ++k) a[i][j] += columns[from + i][k] * columns[from + j][k];
+      }
+      for (std::size_t k = 0; k < r.size(); ++k) a[i][n] -= columns[from + i][k] * r[k];
+      a[i][i] += 1e-12 * (1.0 + a[i][i]);
+    }
+    for (std::size_t i = 0; i < n; ++i) {  // Gauss-Jordan with partial pivoting
+      std::size_t p = i;
+      for (std::size_t q = i + 1; q < n; ++q) {
+        if (std::abs(a[q][i]) > std::abs(a[p][i])) p = q;
+      }
+      std::swap(a[i], a[p]);
+      if (a[i][i] == 0.0) continue;
+      for (std::size_t q = 0; q < n; ++q) {
+        if (q == i) continue;
+        const double f = a[q][i] / a[i][i];
+        for (std::size_t c = i; c <= n; ++c) a[q][c] -= f * a[i][c];
+      }
+    }
+    std::fill(x.begin(), x.end(), 0.0);
+    for (std::size_t i = 0; i < n; ++i) x[from + i] = a[i][i] != 0.0 ? a[i][n] / a[i][i] : 0.0;
+  };
+  if (m > 0) solve(0);
+  if (m > 0 && first_nonnegative && x[0] < 0.0) solve(1);
+  Vector res = r;
+  for (std::size_t j = 0; j < m; ++j) {
+    for (std::size_t k = 0; k < r.size(); ++k) res[k] += x[j] * columns[j][k];
+  }
+  if (left) *left = Norm2(res);
+  return x;
+}
+
+// The recording's observables with the model's scatter between the packings `runs` in their sigma
+// (see the header), and the spread by name.
+std::vector<Observable> WithModelSpread(const std::vector<Observable>& recording,
+                                        const std::vector<std::vector<Observable>>& runs, std::vector<Spread>* spread) {
+  std::map<std::string, std::vector<double>> values;
+  for (const auto& run : runs) {
+    for (const Observable& o : run) values[Key(o)].push_back(o.value);
+  }
+  std::map<std::string, double> variance;                 // per observable
+  std::map<std::string, std::pair<double, int>> by_name;  // sum of variances, count
+  for (const Observable& o : recording) {
+    const auto it = values.find(Key(o));
+    if (it == values.end() || it->second.size() < 2) continue;
+    const std::vector<double>& v = it->second;
+    double mean = 0.0;
+    for (double x : v) mean += x;
+    mean /= static_cast<double>(v.size());
+    double ss = 0.0;
+    for (double x : v) ss += (x - mean) * (x - mean);
+    const double var = ss / static_cast<double>(v.size() - 1);
+    variance[Key(o)] = var;
+    by_name[o.name].first += var;
+    by_name[o.name].second += 1;
+  }
+  std::map<std::string, Spread> s;
+  std::vector<Observable> out = recording;
+  for (Observable& o : out) {
+    Spread& g = s[o.name];
+    g.name = o.name;
+    g.measurement += o.sigma * o.sigma;
+    ++g.observables;
+    const auto v = variance.find(Key(o));
+    if (v == variance.end()) continue;
+    const auto& n = by_name.at(o.name);
+    const double real = 0.5 * (v->second + n.first / n.second);
+    g.realisation += real;
+    o.sigma = std::sqrt(o.sigma * o.sigma + 2.0 * real);
+  }
+  spread->clear();
+  for (auto& [name, g] : s) {
+    (void)name;
+    g.measurement = std::sqrt(g.measurement / g.observables);
+    g.realisation = std::sqrt(g.realisation / g.observables);
+    spread->push_back(g);
+  }
+  return out;
+}
+
 }  // namespace
 
-ExplainResult Explain(const std::vector<Observable>& recording, const MeasureModel& measure,
+ExplainResult Explain(const std::vector<Observable>& recording_in, const MeasureModel& measure,
                       const ExplainOptions& options) {
   ExplainResult r;
-  const std::vector<Observable> base = measure({}, "baseline");
+  // 1. Baseline on its packings.
+  std::vector<std::vector<Observable>> base_runs;
+  base_runs.push_back(measure({}, "baseline"));
   ++r.measurements;
-  r.before = CompareObservables(recording, base);
+  for (int k = 1; k < options.realisations; ++k) {
+    ModelChange c;
+    c.realisation = k;
+    try {
+      base_runs.push_back(measure(c, "baseline seed+" + std::to_string(k)));
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "explain: the baseline on packing %d failed (%s); its spread is left out\n", k, e.what());
+    }
+    ++r.measurements;
+  }
+  r.realisations = static_cast<int>(base_runs.size());
+  r.recording = WithModelSpread(recording_in, base_runs, &r.spread);
+  const std::vector<Observable>& recording = r.recording;
+  r.before = CompareObservables(recording, base_runs.front());
   if (r.before.terms.empty()) throw ObservableError("explain: the recording and the model share no observable");
   r.after = r.before;
+  r.after_label = "baseline";
   r.located = RankMisfit(r.before);
   if (r.before.chi2 < options.significant_chi2) {
     r.verdict = "no significant mismatch";
     r.reason = "the model's misfit is " + Number(r.before.chi2) +
-               " (mean squared residual in units of the recording's uncertainty), below " +
+               " (mean squared residual in units of the uncertainty, the model's own scatter included), below " +
                Number(options.significant_chi2);
     return r;
   }
+  std::vector<std::string> keys;
+  for (const MisfitTerm& t : r.before.terms) keys.push_back(Key(t.recording));
+  const Vector base = Residual(r.before, keys, nullptr);
+  const double norm2 = Norm2(base);
 
-  // Attribution: each module's signature against the baseline residual.
-  const std::map<std::string, double> rz = Residuals(r.before);
-  double norm2 = 0.0;
-  for (const auto& [k, z] : rz) norm2 += z * z;
-  for (const ModuleInfo& info : PhysicsCatalogue()) {
+  // 4. The ordinary parameters' signatures (per step) and what they explain alone.
+  std::vector<Vector> ordinary;
+  for (const OrdinaryParameter& p : options.ordinary) {
+    ModelChange c;
+    c.settings[p.key] = p.value + p.step;
+    Vector s(keys.size(), 0.0);
+    try {
+      const Vector z = Residual(CompareObservables(recording, measure(c, "probe " + p.key)), keys, &base);
+      for (std::size_t k = 0; k < keys.size(); ++k) s[k] = z[k] - base[k];
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "explain: the probe of %s failed (%s); it is not fitted\n", p.key.c_str(), e.what());
+    }
+    ++r.measurements;
+    ordinary.push_back(s);
+  }
+  // Steps are kept within the ordinary parameters' ranges by clamping the fitted values.
+  const auto ordinary_values = [&](const Vector& steps, std::size_t from) {
+    std::map<std::string, double> v;
+    for (std::size_t j = 0; j < options.ordinary.size(); ++j) {
+      const OrdinaryParameter& p = options.ordinary[j];
+      v[p.key] = std::clamp(p.value + steps[from + j] * p.step, p.lo, p.hi);
+    }
+    return v;
+  };
+  double ordinary_left = norm2;
+  const Vector ordinary_steps = LeastSquares(base, ordinary, false, &ordinary_left);
+  r.ordinary_explained = norm2 > 0.0 ? std::clamp(1.0 - ordinary_left / norm2, 0.0, 1.0) : 0.0;
+  r.ordinary_fit = ordinary_values(ordinary_steps, 0);
+
+  // 5. Attribution: each module's signature against the residual the ordinary parameters leave.
+  const auto& catalogue = PhysicsCatalogue();
+  std::map<std::string, Vector> probes;  // module -> its probe's residual
+  for (const ModuleInfo& info : catalogue) {
     if (!options.modules.empty() &&
         std::find(options.modules.begin(), options.modules.end(), info.name) == options.modules.end()) {
       continue;
@@ -65,7 +218,9 @@ ExplainResult Explain(const std::vector<Observable>& recording, const MeasureMod
     a.probe = p.value;
     Misfit probe;
     try {
-      probe = CompareObservables(recording, measure({{info.name, {{p.name, p.value}}}}, "probe " + info.name));
+      ModelChange c;
+      c.modules[info.name][p.name] = p.value;
+      probe = CompareObservables(recording, measure(c, "probe " + info.name));
     } catch (const std::exception& e) {
       ++r.measurements;
       a.failure = e.what();
@@ -75,24 +230,24 @@ ExplainResult Explain(const std::vector<Observable>& recording, const MeasureMod
     }
     ++r.measurements;
     a.chi2_probe = probe.chi2;
-    const std::map<std::string, double> pz = Residuals(probe);
-    double ss = 0.0, rs = 0.0;
-    for (const auto& [k, z] : rz) {
-      const auto it = pz.find(k);
-      if (it == pz.end()) continue;
-      const double s = it->second - z;
-      ss += s * s;
-      rs += z * s;
-    }
-    a.step = ss > 0.0 ? std::max(0.0, -rs / ss) : 0.0;
+    const Vector z = Residual(probe, keys, &base);
+    probes[info.name] = z;
+    std::vector<Vector> columns = {Vector(keys.size())};
+    for (std::size_t k = 0; k < keys.size(); ++k) columns[0][k] = z[k] - base[k];
+    columns.insert(columns.end(), ordinary.begin(), ordinary.end());
     double left = 0.0;
-    for (const auto& [k, z] : rz) {
-      const auto it = pz.find(k);
-      const double s = it == pz.end() ? 0.0 : it->second - z;
-      left += (z + a.step * s) * (z + a.step * s);
-    }
-    a.explained = norm2 > 0.0 ? std::clamp(1.0 - left / norm2, 0.0, 1.0) : 0.0;
-    a.estimate = std::clamp(a.probe * a.step, p.lo, p.hi);
+    const Vector x = LeastSquares(base, columns, true, &left);
+    a.step = x[0];
+    a.explained = ordinary_left > 0.0 ? std::clamp(1.0 - left / ordinary_left, 0.0, 1.0) : 0.0;
+    const auto to_u = [&p](double v) { return p.log_scale ? std::log(v) : v; };
+    const auto from_u = [&p](double u) { return p.log_scale ? std::exp(u) : u; };
+    // The parameter the step suggests: for a range from 0 (the module's off state), alpha times the probe.
+    // For a range in decades, a step alpha > 1 (more effect than the probe gave) moves the value the way
+    // the effect grows, by log(alpha), at most a third of the range.
+    const double third = (to_u(p.hi) - to_u(p.lo)) / 3.0;
+    const double u = p.log_scale ? to_u(p.value) + p.grows * std::clamp(std::log(std::max(a.step, 1e-300)), -third, third)
+                                 : a.step * p.value;
+    a.estimate = std::clamp(from_u(u), p.lo, p.hi);
     r.ranked.push_back(a);
   }
   std::stable_sort(r.ranked.begin(), r.ranked.end(),
@@ -100,6 +255,14 @@ ExplainResult Explain(const std::vector<Observable>& recording, const MeasureMod
   if (r.ranked.empty()) {
     r.verdict = "not explained by the catalogue";
     r.reason = "no module was tried";
+    return r;
+  }
+  if (ordinary_left / std::max(1e-300, norm2) * r.before.chi2 < options.significant_chi2 && !options.ordinary.empty()) {
+    std::string values;
+    for (const auto& [k, v] : r.ordinary_fit) values += (values.empty() ? "" : ", ") + k + " = " + Number(v);
+    r.verdict = "no significant mismatch";
+    r.reason = "the ordinary parameters alone (" + values + ") would bring the misfit from " + Number(r.before.chi2) +
+               " to " + Number(ordinary_left) + " (linear prediction); no physics is missing";
     return r;
   }
   const Attribution& best = r.ranked.front();
@@ -110,57 +273,93 @@ ExplainResult Explain(const std::vector<Observable>& recording, const MeasureMod
     return r;
   }
 
-  // Fit the best module's parameter: golden-section search over its plausible range.
+  // 6. Fit the best module's parameter: secant steps on the measured residuals, the ordinary
+  //    parameters profiled out.
   const ModuleInfo* info = nullptr;
-  for (const ModuleInfo& m : PhysicsCatalogue()) {
+  for (const ModuleInfo& m : catalogue) {
     if (m.name == best.module) info = &m;
   }
   const ModuleParameter& p = info->parameters.front();
   const auto to_u = [&p](double v) { return p.log_scale ? std::log(v) : v; };
   const auto from_u = [&p](double u) { return p.log_scale ? std::exp(u) : u; };
   const double u_lo = to_u(p.lo), u_hi = to_u(p.hi);
-  std::vector<std::pair<double, Misfit>> tried;
+  struct Point {
+    double u;
+    Vector z;
+    double profiled;
+    Vector steps;  // the ordinary parameters' fitted steps
+  };
+  std::vector<Point> points;
+  const auto profile = [&](double u, const Vector& z) {
+    Point q{u, z, 0.0, {}};
+    q.steps = LeastSquares(z, ordinary, false, &q.profiled);
+    return q;
+  };
+  points.push_back(profile(to_u(best.probe), probes.at(best.module)));
+  if (!p.log_scale && p.lo == 0.0) points.push_back(profile(0.0, base));  // off is the range's low end
   const auto evaluate = [&](double u) {
     const double v = from_u(u);
-    Misfit m;
+    ModelChange c;
+    c.modules[best.module][p.name] = v;
+    FitPoint f{v, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
     try {
-      m = CompareObservables(recording,
-                             measure({{best.module, {{p.name, v}}}}, "fit " + best.module + " " + p.name + "=" + Number(v)));
-    } catch (const std::exception&) {
-      m.chi2 = std::numeric_limits<double>::infinity();  // a failed run fits nothing
+      const Misfit m = CompareObservables(recording, measure(c, "fit " + best.module + " " + p.name + "=" + Number(v)));
+      const Point q = profile(u, Residual(m, keys, &base));
+      f.chi2 = m.chi2;
+      f.profiled = q.profiled;
+      points.push_back(q);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "explain: the fit's run at %s = %s failed (%s)\n", p.name.c_str(), Number(v).c_str(), e.what());
     }
     ++r.measurements;
-    r.fit_path.push_back({v, m.chi2});
-    tried.emplace_back(u, m);
-    return m.chi2;
+    r.fit_path.push_back(f);
   };
-  constexpr double kGolden = 0.6180339887498949;
-  double a = u_lo, b = u_hi;
-  double c = b - kGolden * (b - a), d = a + kGolden * (b - a);
-  double fc = evaluate(c), fd = evaluate(d);
-  for (int k = 2; k < options.fit_evaluations; ++k) {
-    if (fc <= fd) {
-      b = d;
-      d = c;
-      fd = fc;
-      c = b - kGolden * (b - a);
-      fc = evaluate(c);
-    } else {
-      a = c;
-      c = d;
-      fc = fd;
-      d = a + kGolden * (b - a);
-      fd = evaluate(d);
-    }
+  const double tolerance = 0.01 * (u_hi - u_lo);
+  const auto by_profile = [](const Point& x, const Point& y) { return x.profiled < y.profiled; };
+  double next = std::clamp(to_u(best.estimate), u_lo, u_hi);
+  for (int k = 0; k < options.fit_evaluations; ++k) {
+    bool near = false;
+    for (const Point& q : points) near = near || std::abs(q.u - next) < tolerance;
+    if (near) break;
+    evaluate(next);
+    // The two best points so far, the residual taken as linear in u between them; its minimum with the
+    // ordinary parameters refitted is the next point, at most twice their distance beyond the best.
+    std::sort(points.begin(), points.end(), by_profile);
+    if (points.size() < 2) break;
+    const Point& a = points[0];
+    const Point& b = points[1];
+    Vector d(keys.size());
+    for (std::size_t i = 0; i < keys.size(); ++i) d[i] = b.z[i] - a.z[i];
+    std::vector<Vector> columns = {d};
+    columns.insert(columns.end(), ordinary.begin(), ordinary.end());
+    const Vector x = LeastSquares(a.z, columns, false, nullptr);
+    next = std::clamp(a.u + std::clamp(x[0], -2.0, 2.0) * (b.u - a.u), u_lo, u_hi);
   }
-  const auto lowest = std::min_element(tried.begin(), tried.end(), [](const auto& x, const auto& y) {
-    return x.second.chi2 < y.second.chi2;
-  });
+  std::sort(points.begin(), points.end(), [](const Point& a, const Point& b) { return a.profiled < b.profiled; });
+  const Point& fitted = points.front();
   r.fitted_module = best.module;
   r.fitted_parameter = p.name;
-  r.fitted_value = from_u(lowest->first);
-  r.after = lowest->second;
-  const double t = (lowest->first - u_lo) / (u_hi - u_lo);
+  r.fitted_value = from_u(fitted.u);
+  r.fitted_ordinary = ordinary_values(fitted.steps, 0);
+  // The fitted model, run: the module at its fitted value and the ordinary parameters moved.
+  {
+    ModelChange c;
+    c.modules[best.module][p.name] = r.fitted_value;
+    for (const auto& [k, v] : r.fitted_ordinary) c.settings[k] = v;
+    std::string label = "fitted " + best.module + " " + p.name + "=" + Number(r.fitted_value);
+    for (const auto& [k, v] : r.fitted_ordinary) label += " " + k + "=" + Number(v);
+    try {
+      r.after = CompareObservables(recording, measure(c, label));
+      r.after_label = label;
+    } catch (const std::exception& e) {
+      r.verdict = "not explained by the catalogue";
+      r.reason = "the fitted model (" + label + ") failed to run: " + e.what();
+      ++r.measurements;
+      return r;
+    }
+    ++r.measurements;
+  }
+  const double t = (fitted.u - u_lo) / (u_hi - u_lo);
   if (t < options.edge || t > 1.0 - options.edge) {
     r.verdict = "not explained by the catalogue";
     r.reason = best.module + " explains " + Percent(best.explained) + " of the residual, but its fitted " + p.name +

@@ -298,7 +298,6 @@ Misfit CompareObservables(const std::vector<Observable>& recording, const std::v
   const auto key = [](const Observable& o) { return o.name + "|" + o.region + "|" + o.increment; };
   for (const Observable& o : simulation) sim[key(o)] = &o;
   Misfit m;
-  double sum = 0.0;
   std::size_t matched = 0;
   for (const Observable& o : recording) {
     const auto it = sim.find(key(o));
@@ -311,11 +310,15 @@ Misfit CompareObservables(const std::vector<Observable>& recording, const std::v
     t.recording = o;
     t.simulation = it->second->value;
     t.z = (t.simulation - o.value) / std::max(o.sigma, 1e-300);
-    sum += t.z * t.z;
     m.terms.push_back(t);
   }
   m.unmatched += static_cast<int64_t>(simulation.size() - matched);
-  m.chi2 = m.terms.empty() ? 0.0 : sum / static_cast<double>(m.terms.size());
+  std::map<std::string, int> per_name;
+  for (const MisfitTerm& t : m.terms) ++per_name[t.recording.name];
+  for (MisfitTerm& t : m.terms) {
+    t.weight = 1.0 / (static_cast<double>(per_name.size()) * per_name.at(t.recording.name));
+    m.chi2 += t.weight * t.z * t.z;
+  }
   return m;
 }
 
@@ -350,9 +353,9 @@ std::vector<MisfitShare> RankMisfit(const Misfit& misfit) {
     g.name = t.recording.name;
     g.region = region;
     g.increment = t.recording.increment;
-    g.share += t.z * t.z;
+    g.share += t.weight * t.z * t.z;
     if (std::abs(t.z) > std::abs(g.worst_z)) g.worst_z = t.z;
-    total += t.z * t.z;
+    total += t.weight * t.z * t.z;
   }
   std::vector<MisfitShare> out;
   for (auto& [k, g] : groups) {

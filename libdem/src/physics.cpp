@@ -79,13 +79,13 @@ const std::vector<ModuleInfo>& PhysicsCatalogue() {
       {"pause_relaxation",
        "while the drive is paused for a scan, the tangential contact forces creep away with relaxation time "
        "tau (contact creep; tau in the simulation's time, whose pauses are milliseconds)",
-       {{"tau_ms", 5.0, "ms", 0.3, 100.0, true}},
+       {{"tau_ms", 5.0, "ms", 0.3, 100.0, true, -1}},
        "the shear stress drops during every scan pause (the more, the shorter tau), then recovers on reloading; "
        "a little compaction at the pauses; the fields barely change"},
       {"asperity_wear",
        "contact friction softens with the sliding work a grain has done: mu (1 - softening (1 - exp(-W / W0))), "
        "as asperities wear and surfaces polish",
-       {{"softening", 0.3, "", 0.0, 0.8, false}, {"work_mj", 0.05, "mJ", 0.001, 10.0, true}},
+       {{"softening", 0.3, "", 0.0, 0.8, false}, {"work_mj", 0.05, "mJ", 0.001, 10.0, true, -1}},
        "post-peak softening: the residual shear stress falls below the peak by more, dilation stops earlier, "
        "the band narrows and its strain grows in the later increments"},
       {"hertz_compliance",
@@ -97,7 +97,7 @@ const std::vector<ModuleInfo>& PhysicsCatalogue() {
       {"platen_tilt",
        "the top platen turns about the axis across the shear direction under the moment of the contact "
        "forces, against the stiffness k_theta, instead of being held level",
-       {{"stiffness_nm_per_rad", 5.0, "N m/rad", 0.1, 1000.0, true}},
+       {{"stiffness_nm_per_rad", 5.0, "N m/rad", 0.1, 1000.0, true, -1}},
        "left-right asymmetry along x: the platen rises at the leading side, the volumetric strain and the "
        "vertical displacement differ between the box's two ends; a slightly lower peak"},
   };

@@ -41,7 +41,9 @@ struct ExplainArgs {
   std::vector<std::string> overrides;
   std::string output;
   std::string modules;
-  int fit_evaluations = 8;
+  int fit_evaluations = 5;
+  int realisations = 3;
+  bool ordinary = true;
   CorrelateSettings settings;
 };
 
@@ -265,11 +267,18 @@ void RunExplain(ExplainArgs& args) {
 
   // 4. The model, measured the same way, with any modules switched on.
   std::map<std::string, Measured> runs;
-  const dem::MeasureModel measure = [&](const dem::ModuleSettings& extra, const std::string& label) {
-    dem::SimulationConfig c = config;
-    for (const auto& [name, params] : extra) {
+  const dem::MeasureModel measure = [&](const dem::ModelChange& change, const std::string& label) {
+    std::vector<std::string> sets = args.overrides;
+    for (const auto& [key, value] : change.settings) {
+      char v[64];
+      std::snprintf(v, sizeof v, "%.17g", value);
+      sets.push_back(key + "=" + v);
+    }
+    dem::SimulationConfig c = change.settings.empty() ? config : dem::LoadConfig(args.model, sets);
+    for (const auto& [name, params] : change.modules) {
       for (const auto& [key, value] : params) c.physics.modules[name][key] = value;
     }
+    c.seed = config.seed + static_cast<uint64_t>(change.realisation);
     const fs::path run = out / "work" / "runs" / Slug(label);
     const std::string sim = (run / "simulation").string();
     const bool reuse = HoldsSimulationOf(sim, c);
@@ -296,24 +305,22 @@ void RunExplain(ExplainArgs& args) {
   dem::ExplainOptions options;
   options.modules = modules;
   options.fit_evaluations = args.fit_evaluations;
+  options.realisations = args.realisations;
+  if (args.ordinary) {
+    // The grains' friction, of each material the model has: what a model is usually tuned by.
+    for (std::size_t m = 0; m < config.materials.size() && m < 2; ++m) {
+      const bool present = m == 0 ? config.tire_fraction < 1.0 : config.tire_fraction > 0.0;
+      if (!present) continue;
+      const double f = config.materials[m].friction_deg;
+      options.ordinary.push_back({config.materials[m].name + ".friction_deg", f, 2.0, std::max(0.0, f - 15.0),
+                                  std::min(60.0, f + 15.0)});
+    }
+  }
   const dem::ExplainResult r = dem::Explain(recording.observables, measure, options);
 
   // 5. Report.
   const Measured& base = runs.at("baseline");
-  const Measured* fitted = nullptr;
-  std::string fitted_label;
-  if (!r.fitted_module.empty()) {
-    double best = 1e300;
-    for (const auto& [label, m] : runs) {
-      if (label.rfind("fit ", 0) != 0) continue;
-      const double chi2 = dem::CompareObservables(recording.observables, m.observables).chi2;
-      if (chi2 < best) {
-        best = chi2;
-        fitted = &m;
-        fitted_label = label;
-      }
-    }
-  }
+  const Measured* fitted = r.fitted_module.empty() || !runs.count(r.after_label) ? nullptr : &runs.at(r.after_label);
   nlohmann::json j;
   j["verdict"] = r.verdict;
   j["reason"] = r.reason;
@@ -339,11 +346,22 @@ void RunExplain(ExplainArgs& args) {
   if (!r.fitted_module.empty()) {
     j["fit"] = {{"module", r.fitted_module}, {"parameter", r.fitted_parameter}, {"value", r.fitted_value}};
     j["fit"]["path"] = nlohmann::json::array();
-    for (const auto& p : r.fit_path) j["fit"]["path"].push_back({{"value", p.value}, {"misfit", p.chi2}});
+    for (const auto& p : r.fit_path) {
+      j["fit"]["path"].push_back({{"value", p.value}, {"misfit", p.chi2}, {"misfit_friction_refitted", p.profiled}});
+    }
   }
+  j["ordinary"] = {{"explained_alone", r.ordinary_explained}, {"fitted_alone", r.ordinary_fit},
+                   {"fitted_with_module", r.fitted_ordinary}};
+  j["spread"] = nlohmann::json::array();
+  for (const dem::Spread& s : r.spread) {
+    j["spread"].push_back({{"observable", s.name}, {"measurement", s.measurement}, {"model_between_packings", s.realisation},
+                           {"count", s.observables}});
+  }
+  j["realisations"] = r.realisations;
+  j["fitted_run"] = r.after_label;
   j["measurements"] = r.measurements;
   j["recording_observables"] = nlohmann::json::array();
-  for (const auto& o : recording.observables) j["recording_observables"].push_back(ObservableJson(o));
+  for (const auto& o : r.recording) j["recording_observables"].push_back(ObservableJson(o));
   j["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   // Figures: the located misfit, the curves, the shear-strain profiles per increment.
@@ -429,10 +447,24 @@ void RunExplain(ExplainArgs& args) {
   if (!r.fitted_module.empty()) {
     md += "\n## Fit\n\n" + r.fitted_module + "." + r.fitted_parameter + ":";
     for (const auto& p : r.fit_path) {
-      std::snprintf(line, sizeof line, " %.3g (misfit %.3g);", p.value, p.chi2);
+      std::snprintf(line, sizeof line, " %.3g (misfit %.3g, %.3g with the friction refitted);", p.value, p.chi2,
+                    p.profiled);
       md += line;
     }
-    md += "\n";
+    md += "\n\nThe fitted run: " + r.after_label + ".\n";
+  }
+  md += "\n## Uncertainty\n\nThe model's own scatter between " + std::to_string(r.realisations) +
+        " packings is part of every observable's uncertainty (sigma^2 = measurement^2 + 2 scatter^2).\n\n"
+        "| observable | count | measurement (RMS) | model between packings (RMS) |\n|---|---|---|---|\n";
+  for (const dem::Spread& s : r.spread) {
+    std::snprintf(line, sizeof line, "| %s | %d | %.3g | %.3g |\n", s.name.c_str(), s.observables, s.measurement,
+                  s.realisation);
+    md += line;
+  }
+  if (!r.ordinary_fit.empty()) {
+    std::snprintf(line, sizeof line, "\nThe grains' friction alone explains %.0f %% of the residual (linear prediction).\n",
+                  100.0 * r.ordinary_explained);
+    md += line;
   }
   md += "\n";
   for (const std::string& f : figures) md += "![" + f + "](figures/" + f + ")\n\n";
@@ -459,7 +491,12 @@ Command AddExplain(CLI::App& app) {
   cmd->add_option("-o,--output", args->output, "output folder: explain.json, report.md, figures/, work/")->required();
   cmd->add_option("--set", args->overrides, "override a model config key (repeatable)");
   cmd->add_option("--modules", args->modules, "catalogue modules to try, comma-separated (default: all)");
-  cmd->add_option("--fit-evaluations", args->fit_evaluations, "golden-section steps of the fit")
+  cmd->add_option("--realisations", args->realisations,
+                  "packings (seeds) the baseline runs on, for the model's own scatter (1: none)")
+      ->check(CLI::Range(1, 20))
+      ->capture_default_str();
+  cmd->add_flag("!--no-ordinary", args->ordinary, "do not refit the grains' friction alongside the physics");
+  cmd->add_option("--fit-evaluations", args->fit_evaluations, "runs of the fit")
       ->check(CLI::Range(3, 40))
       ->capture_default_str();
   AddCorrelateOptions(cmd, &args->settings);

@@ -1,19 +1,29 @@
 // The explain loop's reasoning, apart from how observables are measured: given the recording's
-// observables and a way to measure the model with any physics modules switched on, it locates the
-// mismatch, attributes it to the catalogue's modules, fits the best one and says what the fit gained.
+// observables and a way to measure the model with any physics modules switched on (or an ordinary
+// parameter changed, or on another packing), it locates the mismatch, attributes it to the catalogue's
+// modules, fits the best one and says what the fit gained.
 //
-// 1. Baseline: the model as configured. If its misfit (mean z^2, z = (model - recording) / sigma) is
-//    below `significant_chi2`, the verdict is "no significant mismatch".
-// 2. Locate: the misfit's shares by observable x region x increment (RankMisfit).
-// 3. Attribute: each module is switched on at its default ("probe") value; its signature is how the
-//    observables move, s = z_probe - z_base. The part of the baseline residual r = z_base it explains is
-//    that of the best step along s: alpha = -(r . s)/(s . s) (>= 0: the module can only be added),
-//    explained = 1 - |r + alpha s|^2 / |r|^2. Modules are ranked by it.
-// 4. Model: the best module's first parameter is fitted by golden-section search over its plausible
-//    range (in log space where the range spans decades), every evaluation a full measurement.
-//    A measurement that fails (an unstable simulation) is reported and counts as no improvement.
-// 5. Verdict: the module, if it explains at least `min_explained` of the residual, its fitted value is
-//    not at the edge of the range, and the misfit falls; otherwise "not explained by the catalogue".
+// 1. Baseline and spread: the model as configured, on `realisations` packings (seeds). A DEM test of a
+//    few hundred grains is chaotic: two packings, or one packing with a time step 0.05 % apart, differ
+//    in their stress curves by tens of per cent. So the uncertainty of every observable is
+//    sigma^2 = sigma_recording^2 + 2 s^2, with s the model's scatter between packings (per observable,
+//    pooled with the others of its name), twice because the recording's specimen is one packing and the
+//    model's another. z = (model - recording) / sigma.
+// 2. Misfit: sum of w z^2, each observable's name (shear_stress, gamma_xz, ...) weighing the same in all
+//    (w = 1 / (names x observables of that name)). Below `significant_chi2`: "no significant mismatch".
+// 3. Locate: the misfit's shares by observable x region x increment (RankMisfit).
+// 4. Ordinary parameters (friction, ...), that the model may simply have wrong: each is probed by one
+//    step; their signatures are fitted to the residual by least squares before any physics is named.
+// 5. Attribute: each module is switched on at its default ("probe"); its signature is s = z_probe -
+//    z_base, on the baseline's packing. The share it explains is that of the residual the ordinary
+//    parameters leave that the best non-negative step along s (with the ordinary parameters refitted)
+//    removes. Modules are ranked by it.
+// 6. Model: the best module's first parameter is fitted by secant steps on the measured residuals (in
+//    log space where the range spans decades), the ordinary parameters profiled out linearly at each
+//    step; then the model is run once more with the fitted module and the ordinary parameters moved to
+//    their fitted values, and that run's misfit is "after". A run that fails is reported.
+// 7. Verdict: the module, if it explains at least `min_explained`, its fitted value is not at the edge
+//    of the range, and the misfit falls to 3/4 or less; otherwise "not explained by the catalogue".
 #pragma once
 
 #include <functional>
@@ -28,32 +38,60 @@ namespace dem {
 // Physics modules as a simulate config holds them: module -> parameter -> value.
 using ModuleSettings = std::map<std::string, std::map<std::string, double>>;
 
-// Measures the model with `modules` switched on (on top of those the model has), as the recording was
-// measured; `label` names the run for progress and files ("baseline", "probe rolling_resistance", ...).
-using MeasureModel = std::function<std::vector<Observable>(const ModuleSettings& modules, const std::string& label)>;
+// One measurement's change to the model as configured.
+struct ModelChange {
+  ModuleSettings modules;                  // switched on, on top of those the model has
+  std::map<std::string, double> settings;  // ordinary config keys ("sand.friction_deg") set to values
+  int realisation = 0;                     // 0: the model's packing; k > 0: another seed (seed + k)
+};
+
+// Measures the model with `change`, as the recording was measured; `label` names the run for progress
+// and files ("baseline", "probe rolling_resistance", ...). Throws if the run fails.
+using MeasureModel = std::function<std::vector<Observable>(const ModelChange& change, const std::string& label)>;
+
+// A parameter of the model that is not physics it lacks but may be set wrong (fitted alongside).
+struct OrdinaryParameter {
+  std::string key;     // config key, e.g. "sand.friction_deg"
+  double value = 0.0;  // the model's
+  double step = 0.0;   // the probe's change
+  double lo = 0.0;     // plausible range of the fitted value
+  double hi = 0.0;
+};
 
 struct ExplainOptions {
-  std::vector<std::string> modules;  // the catalogue's names to try; empty: all
-  double significant_chi2 = 2.0;     // below: no significant mismatch
-  double min_explained = 0.5;        // the least share of the residual a verdict needs
-  int fit_evaluations = 8;           // golden-section steps
-  double edge = 0.03;                // a fit this close to a range's end (share of the range) is at its edge
+  std::vector<std::string> modules;           // the catalogue's names to try; empty: all
+  std::vector<OrdinaryParameter> ordinary;    // fitted alongside every module
+  int realisations = 3;                       // packings of the baseline (1: no model spread)
+  double significant_chi2 = 2.0;              // below: no significant mismatch
+  double min_explained = 0.5;                 // the least share of the residual a verdict needs
+  int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
+  double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
 };
 
 struct Attribution {
   std::string module;
   std::string parameter;
   double probe = 0.0;      // the value the signature was taken at
-  double explained = 0.0;  // share of the baseline residual, 0..1
+  double explained = 0.0;  // share of the residual the ordinary parameters leave, 0..1
   double step = 0.0;       // alpha: the best multiple of the signature
-  double estimate = 0.0;   // the parameter the linear step suggests (probe * alpha, in the range)
+  double estimate = 0.0;   // the parameter the linear step suggests (in the range)
   double chi2_probe = 0.0;
   std::string failure;     // the probe's run failed (an unstable simulation): why; the module explains nothing
 };
 
 struct FitPoint {
   double value = 0.0;
-  double chi2 = 0.0;
+  double chi2 = 0.0;       // measured, with the ordinary parameters as the model has them
+  double profiled = 0.0;   // with the ordinary parameters refitted (linear prediction)
+};
+
+// How uncertain the observables of one name are: the recording's own (DVC noise, curve scatter) and
+// the model's scatter between packings, RMS over the observables of that name.
+struct Spread {
+  std::string name;
+  double measurement = 0.0;
+  double realisation = 0.0;
+  int observables = 0;
 };
 
 struct ExplainResult {
@@ -61,12 +99,19 @@ struct ExplainResult {
   std::string reason;    // one sentence
   Misfit before;
   Misfit after;          // the fitted model's (equal to before when nothing was fitted)
+  std::string after_label;  // the run `after` is from ("baseline" when nothing was fitted)
   std::vector<MisfitShare> located;
   std::vector<Attribution> ranked;
+  double ordinary_explained = 0.0;              // share of the residual the ordinary parameters alone explain
+  std::map<std::string, double> ordinary_fit;   // their values alone (linear), key -> value
   std::string fitted_module;
   std::string fitted_parameter;
   double fitted_value = 0.0;
-  std::vector<FitPoint> fit_path;  // every evaluation of the fit, in order
+  std::map<std::string, double> fitted_ordinary;  // the ordinary parameters with the fitted module
+  std::vector<FitPoint> fit_path;                 // every measurement of the fit, in order
+  std::vector<Spread> spread;
+  std::vector<Observable> recording;              // the recording's observables with the model spread in sigma
+  int realisations = 0;                           // baseline packings that ran
   int measurements = 0;
 };
 

@@ -78,23 +78,25 @@ std::vector<Observable> FieldObservables(const dic::DisplacementField& field, co
 struct MisfitTerm {
   Observable recording;
   double simulation = 0.0;
-  double z = 0.0;  // (simulation - recording) / sigma
+  double z = 0.0;       // (simulation - recording) / sigma
+  double weight = 0.0;  // 1 / (names x observables of this name): every name weighs the same
 };
 
 struct Misfit {
   std::vector<MisfitTerm> terms;
-  double chi2 = 0.0;        // mean of z^2 over the terms
+  double chi2 = 0.0;        // sum of weight z^2: the mean of z^2 per name, averaged over the names
   int64_t unmatched = 0;    // observables only one side has
 };
 
-// Pairs the observables by name, region and increment and weighs each residual by the recording's sigma.
+// Pairs the observables by name, region and increment and weighs each residual by the recording's sigma;
+// each name (a curve, a profile kind) counts the same, however many observables it has.
 Misfit CompareObservables(const std::vector<Observable>& recording, const std::vector<Observable>& simulation);
 
 struct MisfitShare {
   std::string name;
   std::string region;
   std::string increment;
-  double share = 0.0;  // of the sum of z^2
+  double share = 0.0;  // of the misfit (sum of weight z^2)
   double worst_z = 0.0;
 };
 

@@ -42,6 +42,7 @@ struct ModuleParameter {
   double lo = 0.0;      // plausible range (what a fit searches)
   double hi = 0.0;
   bool log_scale = false;  // searched in log space (ranges of decades)
+  int grows = +1;          // +1: the module's effect grows with the value; -1: it shrinks (a time, a stiffness)
 };
 
 struct ModuleInfo {
