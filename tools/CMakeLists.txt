@@ -16,6 +16,7 @@ add_executable(ct-dic
   ct-dic/plots.cpp
   ct-dic/experiment.cpp
   ct-dic/cmd_explain.cpp
+  ct-dic/cmd_conceal.cpp
 )
 target_include_directories(ct-dic PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ct-dic)
 target_link_libraries(ct-dic PRIVATE ctdic::dic ctdic::dem CLI11::CLI11 nlohmann_json::nlohmann_json

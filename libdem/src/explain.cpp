@@ -135,6 +135,47 @@ std::vector<Observable> WithModelSpread(const std::vector<Observable>& recording
   return out;
 }
 
+// The upper tail quantile of chi^2 with n degrees of freedom at probability p (Wilson-Hilferty), with
+// z_p the standard normal's.
+double ChiSquareQuantile(double n, double z_p) {
+  const double a = 2.0 / (9.0 * n);
+  const double c = 1.0 - a + z_p * std::sqrt(a);
+  return n * c * c * c;
+}
+
+// The standard normal's upper quantile at probability p (Acklam's rational approximation, tail branch;
+// p < 0.02 here).
+double NormalUpperQuantile(double p) {
+  const double q = std::sqrt(-2.0 * std::log(p));
+  const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
+                      -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
+  const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00};
+  return -(((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
+         ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0);
+}
+
+// The name whose mismatch alone is significant: its sum of z^2 beyond chi^2's quantile at 1 % over
+// the number of names (a localised effect, say in the pauses only, which the mean over all names
+// dilutes). Empty if none.
+std::string SignificantName(const Misfit& m, double* excess) {
+  std::map<std::string, std::pair<double, int>> by_name;
+  for (const MisfitTerm& t : m.terms) {
+    by_name[t.recording.name].first += t.z * t.z;
+    by_name[t.recording.name].second += 1;
+  }
+  const double z_p = NormalUpperQuantile(0.01 / static_cast<double>(std::max<std::size_t>(1, by_name.size())));
+  std::string worst;
+  *excess = 0.0;
+  for (const auto& [name, g] : by_name) {
+    const double ratio = g.first / ChiSquareQuantile(g.second, z_p);
+    if (ratio > 1.0 && ratio > *excess) {
+      *excess = ratio;
+      worst = name;
+    }
+  }
+  return worst;
+}
+
 }  // namespace
 
 ExplainResult Explain(const std::vector<Observable>& recording_in, const MeasureModel& measure,
@@ -162,11 +203,13 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.after = r.before;
   r.after_label = "baseline";
   r.located = RankMisfit(r.before);
-  if (r.before.chi2 < options.significant_chi2) {
+  double excess = 0.0;
+  const std::string localised = SignificantName(r.before, &excess);
+  if (r.before.chi2 < options.significant_chi2 && localised.empty()) {
     r.verdict = "no significant mismatch";
     r.reason = "the model's misfit is " + Number(r.before.chi2) +
                " (mean squared residual in units of the uncertainty, the model's own scatter included), below " +
-               Number(options.significant_chi2);
+               Number(options.significant_chi2) + ", and no observable's mismatch is significant alone";
     return r;
   }
   std::vector<std::string> keys;
@@ -206,6 +249,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // 5. Attribution: each module's signature against the residual the ordinary parameters leave.
   const auto& catalogue = PhysicsCatalogue();
   std::map<std::string, Vector> probes;  // module -> its probe's residual
+  std::map<std::string, Misfit> probe_misfits;
   for (const ModuleInfo& info : catalogue) {
     if (!options.modules.empty() &&
         std::find(options.modules.begin(), options.modules.end(), info.name) == options.modules.end()) {
@@ -232,6 +276,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     a.chi2_probe = probe.chi2;
     const Vector z = Residual(probe, keys, &base);
     probes[info.name] = z;
+    probe_misfits[info.name] = probe;
     std::vector<Vector> columns = {Vector(keys.size())};
     for (std::size_t k = 0; k < keys.size(); ++k) columns[0][k] = z[k] - base[k];
     columns.insert(columns.end(), ordinary.begin(), ordinary.end());
@@ -257,12 +302,28 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     r.reason = "no module was tried";
     return r;
   }
-  if (ordinary_left / std::max(1e-300, norm2) * r.before.chi2 < options.significant_chi2 && !options.ordinary.empty()) {
+  // What the ordinary parameters leave, as a misfit (the weighted residual back to z).
+  Misfit after_ordinary = r.before;
+  {
+    Vector left = base;
+    for (std::size_t j = 0; j < ordinary.size(); ++j) {
+      for (std::size_t k = 0; k < keys.size(); ++k) left[k] += ordinary_steps[j] * ordinary[j][k];
+    }
+    after_ordinary.chi2 = 0.0;
+    for (std::size_t k = 0; k < keys.size(); ++k) {
+      MisfitTerm& t = after_ordinary.terms[k];
+      t.z = left[k] / std::sqrt(t.weight);
+      after_ordinary.chi2 += t.weight * t.z * t.z;
+    }
+  }
+  double ordinary_excess = 0.0;
+  if (!options.ordinary.empty() && after_ordinary.chi2 < options.significant_chi2 &&
+      SignificantName(after_ordinary, &ordinary_excess).empty()) {
     std::string values;
     for (const auto& [k, v] : r.ordinary_fit) values += (values.empty() ? "" : ", ") + k + " = " + Number(v);
     r.verdict = "no significant mismatch";
     r.reason = "the ordinary parameters alone (" + values + ") would bring the misfit from " + Number(r.before.chi2) +
-               " to " + Number(ordinary_left) + " (linear prediction); no physics is missing";
+               " to " + Number(after_ordinary.chi2) + " (linear prediction); no physics is missing";
     return r;
   }
   const Attribution& best = r.ranked.front();
@@ -288,23 +349,34 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     Vector z;
     double profiled;
     Vector steps;  // the ordinary parameters' fitted steps
+    Misfit misfit;  // measured, the ordinary parameters as the model has them
+    std::string label;
   };
   std::vector<Point> points;
   const auto profile = [&](double u, const Vector& z) {
-    Point q{u, z, 0.0, {}};
+    Point q{u, z, 0.0, {}, {}, {}};
     q.steps = LeastSquares(z, ordinary, false, &q.profiled);
     return q;
   };
   points.push_back(profile(to_u(best.probe), probes.at(best.module)));
-  if (!p.log_scale && p.lo == 0.0) points.push_back(profile(0.0, base));  // off is the range's low end
+  points.back().misfit = probe_misfits.at(best.module);
+  points.back().label = "probe " + best.module;
+  if (!p.log_scale && p.lo == 0.0) {  // off is the range's low end
+    points.push_back(profile(0.0, base));
+    points.back().misfit = r.before;
+    points.back().label = "baseline";
+  }
   const auto evaluate = [&](double u) {
     const double v = from_u(u);
     ModelChange c;
     c.modules[best.module][p.name] = v;
     FitPoint f{v, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+    const std::string label = "fit " + best.module + " " + p.name + "=" + Number(v);
     try {
-      const Misfit m = CompareObservables(recording, measure(c, "fit " + best.module + " " + p.name + "=" + Number(v)));
-      const Point q = profile(u, Residual(m, keys, &base));
+      const Misfit m = CompareObservables(recording, measure(c, label));
+      Point q = profile(u, Residual(m, keys, &base));
+      q.misfit = m;
+      q.label = label;
       f.chi2 = m.chi2;
       f.profiled = q.profiled;
       points.push_back(q);
@@ -341,23 +413,34 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.fitted_parameter = p.name;
   r.fitted_value = from_u(fitted.u);
   r.fitted_ordinary = ordinary_values(fitted.steps, 0);
-  // The fitted model, run: the module at its fitted value and the ordinary parameters moved.
-  {
+  // The fitted model, run: the module at its fitted value and the ordinary parameters moved (when they
+  // move; else the fit's best run is it). The better of it and the fit's best run is "after".
+  r.after = fitted.misfit;
+  r.after_label = fitted.label;
+  bool moved = false;
+  for (std::size_t j = 0; j < options.ordinary.size(); ++j) {
+    moved = moved || std::abs(r.fitted_ordinary.at(options.ordinary[j].key) - options.ordinary[j].value) >
+                         0.05 * std::abs(options.ordinary[j].step);
+  }
+  if (moved) {
     ModelChange c;
     c.modules[best.module][p.name] = r.fitted_value;
     for (const auto& [k, v] : r.fitted_ordinary) c.settings[k] = v;
     std::string label = "fitted " + best.module + " " + p.name + "=" + Number(r.fitted_value);
     for (const auto& [k, v] : r.fitted_ordinary) label += " " + k + "=" + Number(v);
     try {
-      r.after = CompareObservables(recording, measure(c, label));
-      r.after_label = label;
+      const Misfit m = CompareObservables(recording, measure(c, label));
+      if (m.chi2 < r.after.chi2) {
+        r.after = m;
+        r.after_label = label;
+      }
     } catch (const std::exception& e) {
-      r.verdict = "not explained by the catalogue";
-      r.reason = "the fitted model (" + label + ") failed to run: " + e.what();
-      ++r.measurements;
-      return r;
+      std::fprintf(stderr, "explain: the fitted model (%s) failed to run (%s)\n", label.c_str(), e.what());
     }
     ++r.measurements;
+  }
+  if (r.after_label == fitted.label) {
+    for (const OrdinaryParameter& o : options.ordinary) r.fitted_ordinary[o.key] = o.value;
   }
   const double t = (fitted.u - u_lo) / (u_hi - u_lo);
   if (t < options.edge || t > 1.0 - options.edge) {

@@ -166,8 +166,13 @@ std::vector<Observable> CurveObservables(const LoadCurve& curve, const std::vect
       std::size_t end = k;
       while (end + 1 < curve.paused.size() && curve.paused[end + 1]) ++end;
       if (curve.shear_mm[k] > curve.shear_mm.front() + 1e-9 && end > k) {
+        // The stress decays smoothly while the drive waits: the drop's noise is the paused samples'
+        // own scatter, not the moving curve's.
+        const std::vector<double> held(curve.stress_kpa.begin() + static_cast<std::ptrdiff_t>(k),
+                                       curve.stress_kpa.begin() + static_cast<std::ptrdiff_t>(end) + 1);
+        const double sigma_p = held.size() >= 5 ? std::max(Scatter(held, 2), 0.005 * largest + 1e-6) : sigma_t;
         out.push_back({"pause_drop", "pause at " + Mm(curve.shear_mm[k]) + " mm", "", "kPa", curve.shear_mm[k],
-                       curve.stress_kpa[k] - curve.stress_kpa[end], std::sqrt(2.0) * sigma_t});
+                       curve.stress_kpa[k] - curve.stress_kpa[end], std::sqrt(2.0) * sigma_p});
       }
       k = end;
     }

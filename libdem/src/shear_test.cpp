@@ -635,7 +635,8 @@ void ShearTest::Run() {
       m.Float(servo_speed);
       wd.Step(m.dt);
       m.Check("pause at scan point " + std::string(1, static_cast<char>('A' + k)));
-      if (pause_steps >= 4 && s == pause_steps / 2) sample(true);
+      // 16 samples over the pause, so that its decay (and its noise) can be seen.
+      if (pause_steps >= 32 && (s + 1) % (pause_steps / 16) == 0 && s + 1 < pause_steps) sample(true);
     }
     wd.SetPaused(false);
     sample(true);

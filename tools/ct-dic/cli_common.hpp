@@ -80,5 +80,6 @@ Command AddSimulate(CLI::App& app);
 Command AddRender(CLI::App& app);
 Command AddValidate(CLI::App& app);
 Command AddExplain(CLI::App& app);
+Command AddConceal(CLI::App& app);
 
 }  // namespace ctdic

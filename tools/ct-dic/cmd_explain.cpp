@@ -40,6 +40,8 @@ struct ExplainArgs {
   std::string model;
   std::vector<std::string> overrides;
   std::string output;
+  std::string work;
+  std::string answer;
   std::string modules;
   int fit_evaluations = 5;
   int realisations = 3;
@@ -161,6 +163,51 @@ std::vector<double> ProfileOf(const std::vector<dem::Observable>& obs, const std
   return v;
 }
 
+// Scores the explanation against what `ct-dic conceal` hid (its concealed.json), by the bar: a
+// catalogue module named first, its parameter within 25 %, the misfit at least halved; an effect
+// outside the catalogue "not explained by the catalogue". Explain itself never reads the answer.
+nlohmann::json ScoreAnswer(const std::string& path, const dem::ExplainResult& r) {
+  std::ifstream in(path);
+  if (!in) throw UsageError("--answer " + path + ": cannot open");
+  nlohmann::json a;
+  try {
+    a = nlohmann::json::parse(in);
+  } catch (const std::exception& e) {
+    throw UsageError("--answer " + path + ": not JSON: " + e.what());
+  }
+  nlohmann::json s;
+  s["hidden"] = a.value("hidden", nlohmann::json::array());
+  std::string module, parameter;
+  double value = NAN;
+  for (const auto& h : s["hidden"]) {
+    const std::string text = h.get<std::string>();
+    if (text.rfind("physics.", 0) != 0) continue;
+    const std::size_t dot = text.find('.', 8), eq = text.find('=');
+    if (dot == std::string::npos || eq == std::string::npos || dot > eq) continue;
+    module = text.substr(8, dot - 8);
+    parameter = text.substr(dot + 1, eq - dot - 1);
+    value = std::stod(text.substr(eq + 1));
+  }
+  const double ratio = r.before.chi2 > 0.0 ? r.after.chi2 / r.before.chi2 : 1.0;
+  s["misfit_ratio"] = ratio;
+  if (module.empty()) {
+    s["expected"] = "not explained by the catalogue";
+    s["pass"] = r.verdict == "not explained by the catalogue";
+  } else {
+    s["expected"] = module;
+    s["named_first"] = !r.ranked.empty() && r.ranked.front().module == module;
+    s["hidden_value"] = value;
+    bool recovered = false;
+    if (r.fitted_module == module && r.fitted_parameter == parameter) {
+      s["fitted_value"] = r.fitted_value;
+      s["error"] = r.fitted_value / value - 1.0;
+      recovered = std::abs(r.fitted_value / value - 1.0) <= 0.25;
+    }
+    s["pass"] = r.verdict == module && s["named_first"].get<bool>() && recovered && ratio <= 0.5;
+  }
+  return s;
+}
+
 void RunExplain(ExplainArgs& args) {
   const auto t0 = std::chrono::steady_clock::now();
   PrepareSettings(&args.settings);
@@ -175,6 +222,7 @@ void RunExplain(ExplainArgs& args) {
     if (!known) throw UsageError("--modules: '" + name + "' is not in the physics catalogue");
     modules.push_back(name);
   }
+  if (!args.answer.empty() && !fs::is_regular_file(args.answer)) throw UsageError("--answer " + args.answer + ": no such file");
   // 1. The recording, checked before anything is written.
   const std::string experiment_path =
       fs::is_directory(args.recording) ? (fs::path(args.recording) / "experiment.toml").string() : args.recording;
@@ -243,7 +291,8 @@ void RunExplain(ExplainArgs& args) {
   if (fs::exists(out / "explain.json") && !args.settings.force) {
     throw UsageError(args.output + ": holds an explanation already (use --force to redo it; OUT/work is reused)");
   }
-  fs::create_directories(out / "work" / "runs", ec);
+  const fs::path work = args.work.empty() ? out / "work" : fs::path(args.work);
+  fs::create_directories(work / "runs", ec);
   fs::create_directories(out / "figures", ec);
   if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
   CorrelateSettings settings = args.settings;
@@ -257,7 +306,7 @@ void RunExplain(ExplainArgs& args) {
   // 3. The recording's observables.
   std::fprintf(stderr, "explain: measuring the recording (%zu scans)\n", e.scans.size());
   Measured recording;
-  recording.observables = MeasureFields(e.scans, settings, frame, out / "work" / "recording");
+  recording.observables = MeasureFields(e.scans, settings, frame, out / "recording");
   if (has_curve) {
     const auto c = dem::CurveObservables(curve, at);
     recording.observables.insert(recording.observables.end(), c.begin(), c.end());
@@ -266,6 +315,17 @@ void RunExplain(ExplainArgs& args) {
   }
 
   // 4. The model, measured the same way, with any modules switched on.
+  const std::string measurement_key = [&] {
+    nlohmann::json k;
+    k["imaging"] = ImagingJson(imaging);
+    k["dims"] = {fov.dims.nx, fov.dims.ny, fov.dims.nz};
+    k["origin_mm"] = fov.origin_mm;
+    const dic::CorrelationOptions& o = settings.options;
+    k["correlation"] = {{"subset", o.subset}, {"step", o.step}, {"search", o.search_radius},
+                        {"smoothing", o.smoothing}, {"min_zncc", o.min_zncc}, {"spacing", settings.spacing},
+                        {"box_motion", settings.box_motion}};
+    return k.dump();
+  }();
   std::map<std::string, Measured> runs;
   const dem::MeasureModel measure = [&](const dem::ModelChange& change, const std::string& label) {
     std::vector<std::string> sets = args.overrides;
@@ -279,7 +339,7 @@ void RunExplain(ExplainArgs& args) {
       for (const auto& [key, value] : params) c.physics.modules[name][key] = value;
     }
     c.seed = config.seed + static_cast<uint64_t>(change.realisation);
-    const fs::path run = out / "work" / "runs" / Slug(label);
+    const fs::path run = work / "runs" / Slug(label);
     const std::string sim = (run / "simulation").string();
     const bool reuse = HoldsSimulationOf(sim, c);
     std::fprintf(stderr, "explain: %s%s\n", label.c_str(), reuse ? " (reused)" : "");
@@ -288,8 +348,24 @@ void RunExplain(ExplainArgs& args) {
       RunSimulation(c, args.model, sim, true);
     }
     const SimulationOutput output = ReadSimulationOutput(sim);
+    // The rendering and the fields are kept with the key of how they were made (imaging, field of view,
+    // correlation settings): a recording measured otherwise gets them made again.
     const fs::path rendered = run / "recording";
+    const std::string key = measurement_key;
+    std::string kept;
+    {
+      std::ifstream in(run / "measurement.key");
+      std::getline(in, kept, '\0');
+    }
+    if (kept != key) {
+      fs::remove_all(rendered, ec);
+      fs::remove_all(run / "increments", ec);
+    }
     if (!fs::exists(rendered / "experiment.toml")) RenderSeries(output, imaging, "explain", rendered.string(), true);
+    {
+      std::ofstream f(run / "measurement.key");
+      f << key;
+    }
     const Experiment re = ReadExperimentFile((rendered / "experiment.toml").string());
     Measured m;
     m.observables = MeasureFields(re.scans, settings, frame, run / "increments");
@@ -363,36 +439,15 @@ void RunExplain(ExplainArgs& args) {
   j["recording_observables"] = nlohmann::json::array();
   for (const auto& o : r.recording) j["recording_observables"].push_back(ObservableJson(o));
   j["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!args.answer.empty()) j["answer"] = ScoreAnswer(args.answer, r);
 
   // Figures: the located misfit, the curves, the shear-strain profiles per increment.
   WritePng(DrawShares(r.located), (out / "figures" / "located.png").string());
   std::vector<std::string> figures = {"located.png"};
   if (recording.has_curve) {
-    const auto lines = [&](bool stress) {
-      std::vector<PlotLine> ls;
-      const auto add = [&](const dem::LoadCurve& c, const std::string& label, int colour, bool dashed) {
-        PlotLine l;
-        l.label = label;
-        l.colour = SeriesColour(colour);
-        l.dashed = dashed;
-        l.x = c.shear_mm;
-        l.y = stress ? c.stress_kpa : c.vertical_mm;
-        ls.push_back(l);
-      };
-      add(recording.curve, "recording", 7, false);
-      add(base.curve, "model", 1, true);
-      if (fitted) add(fitted->curve, "model + " + r.fitted_module, 0, false);
-      return ls;
-    };
-    PlotOptions a, b;
-    a.title = "Shear stress";
-    a.x_label = "shear displacement (mm)";
-    a.y_label = "shear stress (kPa)";
-    b.title = "Vertical displacement (up +)";
-    b.x_label = a.x_label;
-    b.y_label = "vertical displacement (mm)";
-    WritePng(Stack({DrawLinePlot(lines(true), a), DrawLinePlot(lines(false), b)}, true),
-             (out / "figures" / "curves.png").string());
+    std::vector<CurveLine> lines = {{"recording", &recording.curve, 7, false}, {"model", &base.curve, 1, true}};
+    if (fitted) lines.push_back({"model + " + r.fitted_module, &fitted->curve, 0, false});
+    WritePng(DrawLoadCurves(lines, "Shear stress"), (out / "figures" / "curves.png").string());
     figures.push_back("curves.png");
   }
   for (std::size_t k = 1; k < e.scans.size(); ++k) {
@@ -453,6 +508,19 @@ void RunExplain(ExplainArgs& args) {
     }
     md += "\n\nThe fitted run: " + r.after_label + ".\n";
   }
+  if (j.contains("answer")) {
+    const nlohmann::json& a = j["answer"];
+    md += "\n## Against the answer (" + args.answer + ")\n\nHidden: " + a["hidden"].dump() + "; expected verdict " +
+          a["expected"].get<std::string>() + "; ";
+    if (a.contains("fitted_value")) {
+      std::snprintf(line, sizeof line, "fitted %.4g against %.4g (%+.1f %%); ", a["fitted_value"].get<double>(),
+                    a["hidden_value"].get<double>(), 100.0 * a["error"].get<double>());
+      md += line;
+    }
+    std::snprintf(line, sizeof line, "misfit after / before %.2f; **%s**.\n", a["misfit_ratio"].get<double>(),
+                  a["pass"].get<bool>() ? "pass" : "fail");
+    md += line;
+  }
   md += "\n## Uncertainty\n\nThe model's own scatter between " + std::to_string(r.realisations) +
         " packings is part of every observable's uncertainty (sigma^2 = measurement^2 + 2 scatter^2).\n\n"
         "| observable | count | measurement (RMS) | model between packings (RMS) |\n|---|---|---|---|\n";
@@ -475,6 +543,7 @@ void RunExplain(ExplainArgs& args) {
   }
   std::fprintf(stderr, "explain: %s (misfit %.3g -> %.3g) -> %s (report.md, explain.json)\n", r.verdict.c_str(),
                r.before.chi2, r.after.chi2, args.output.c_str());
+  if (j.contains("answer")) std::fprintf(stderr, "explain: against the answer: %s\n", j["answer"].dump().c_str());
 }
 
 }  // namespace
@@ -490,6 +559,11 @@ Command AddExplain(CLI::App& app) {
   cmd->add_option("--model", args->model, "simulate configuration (TOML)")->required();
   cmd->add_option("-o,--output", args->output, "output folder: explain.json, report.md, figures/, work/")->required();
   cmd->add_option("--set", args->overrides, "override a model config key (repeatable)");
+  cmd->add_option("--work", args->work,
+                  "folder for the model's runs (default OUT/work), reused by later explains of the same model");
+  cmd->add_option("--answer", args->answer,
+                  "concealed.json of a recording made by `ct-dic conceal`: score the explanation against it "
+                  "(read only after the explanation)");
   cmd->add_option("--modules", args->modules, "catalogue modules to try, comma-separated (default: all)");
   cmd->add_option("--realisations", args->realisations,
                   "packings (seeds) the baseline runs on, for the model's own scatter (1: none)")

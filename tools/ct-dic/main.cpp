@@ -34,7 +34,8 @@ int main(int argc, char** argv) {
   const std::vector<ctdic::Command> commands = {ctdic::AddInfo(app), ctdic::AddConvert(app), ctdic::AddPhantom(app),
                                                 ctdic::AddCorrelate(app), ctdic::AddExport(app), ctdic::AddSeries(app),
                                                 ctdic::AddSimulate(app), ctdic::AddRender(app),
-                                                ctdic::AddValidate(app), ctdic::AddExplain(app)};
+                                                ctdic::AddValidate(app), ctdic::AddConceal(app),
+                                                ctdic::AddExplain(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -262,4 +262,28 @@ cv::Mat Stack(const std::vector<cv::Mat>& images, bool horizontal) {
   return out;
 }
 
+cv::Mat DrawLoadCurves(const std::vector<CurveLine>& lines, const std::string& stress_title) {
+  const auto plot_lines = [&](bool stress) {
+    std::vector<PlotLine> out;
+    for (const CurveLine& c : lines) {
+      PlotLine l;
+      l.label = c.label;
+      l.colour = SeriesColour(c.colour);
+      l.dashed = c.dashed;
+      l.x = c.curve->shear_mm;
+      l.y = stress ? c.curve->stress_kpa : c.curve->vertical_mm;
+      out.push_back(l);
+    }
+    return out;
+  };
+  PlotOptions a, b;
+  a.title = stress_title;
+  a.x_label = "shear displacement (mm)";
+  a.y_label = "shear stress (kPa)";
+  b.title = "Vertical displacement (up +)";
+  b.x_label = a.x_label;
+  b.y_label = "vertical displacement (mm)";
+  return Stack({DrawLinePlot(plot_lines(true), a), DrawLinePlot(plot_lines(false), b)}, true);
+}
+
 }  // namespace ctdic

@@ -3,6 +3,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "dem/observables.hpp"
+
 #include <optional>
 #include <string>
 #include <utility>
@@ -56,5 +58,15 @@ cv::Mat DrawScalarMap(const std::vector<double>& values, int cols, int rows, con
 
 // Stacks images vertically or side by side (white padding).
 cv::Mat Stack(const std::vector<cv::Mat>& images, bool horizontal);
+
+// Load-frame curves overlaid: shear stress and vertical displacement against the shear displacement,
+// side by side.
+struct CurveLine {
+  std::string label;
+  const dem::LoadCurve* curve = nullptr;
+  int colour = 0;  // SeriesColour index
+  bool dashed = false;
+};
+cv::Mat DrawLoadCurves(const std::vector<CurveLine>& lines, const std::string& stress_title);
 
 }  // namespace ctdic

@@ -1,0 +1,48 @@
+#!/bin/sh
+# The concealed cases of `ct-dic explain`: for each module of the physics catalogue, a recording of
+# the model (model.toml) on another packing with that module switched on at a value explain is not
+# told, the grains' friction moved until the mean shear stress matches the model's (`ct-dic conceal`),
+# rendered with noise; and a negative control whose hidden effect (a wider grading) is outside the
+# catalogue. Each is explained against the model, the model's runs shared between the cases, and
+# scored against the answer. Results: OUT/<case>/{recording,explain}, OUT/summary.md.
+#
+#   data_synthetic/concealed/run-cases.sh [CT_DIC] [OUT] [CASE...]
+#
+# About an hour on two cores for all seven (the shared model runs about 8 minutes, each case 5-8).
+set -eu
+here=$(cd "$(dirname "$0")" && pwd)
+ct_dic=${1:-$here/../../build/bin/ct-dic}
+out=${2:-concealed-cases}
+[ $# -gt 2 ] && shift 2 || set --
+cases=${*:-"rolling_resistance wall_friction pause_relaxation asperity_wear hertz_compliance platen_tilt control"}
+model=${CONCEALED_MODEL:-$here/model.toml}
+seed=${CONCEALED_SEED:-11}
+mkdir -p "$out"
+summary="$out/summary.md"
+printf '| case | hidden | verdict | named first | fitted | error | misfit before -> after | pass | time (s) |\n|---|---|---|---|---|---|---|---|---|\n' > "$summary"
+for c in $cases; do
+  case $c in
+    rolling_resistance) hide=physics.rolling_resistance.mu_r=0.2 ;;
+    wall_friction) hide=physics.wall_friction.mu_w=0.4 ;;
+    pause_relaxation) hide=physics.pause_relaxation.tau_ms=0.5 ;;
+    asperity_wear) hide=physics.asperity_wear.softening=0.5 ;;
+    hertz_compliance) hide=physics.hertz_compliance.overlap_ref=0.03 ;;
+    platen_tilt) hide=physics.platen_tilt.stiffness_nm_per_rad=0.5 ;;
+    control) hide=sand.grading=0.3 ;;
+    *) echo "run-cases.sh: unknown case '$c'" >&2; exit 2 ;;
+  esac
+  echo "== $c: hiding $hide" >&2
+  start=$(date +%s)
+  "$ct_dic" conceal "$model" --hide "$hide" --set seed="$seed" -o "$out/$c/recording" --force
+  "$ct_dic" explain --recording "$out/$c/recording" --model "$model" --work "$out/model-runs" \
+    --answer "$out/$c/recording/concealed.json" -o "$out/$c/explain" --force 2> "$out/$c/explain.log" ||
+    { tail -5 "$out/$c/explain.log" >&2; exit 1; }
+  grep '^explain: ' "$out/$c/explain.log" | tail -2 >&2
+  end=$(date +%s)
+  j="$out/$c/explain/explain.json"
+  field() { grep -o "\"$1\": [^,}]*" "$j" | head -1 | sed 's/^[^:]*: //; s/"//g'; }
+  printf '| %s | %s | %s | %s | %s | %s | %s -> %s | %s | %s |\n' "$c" "$hide" "$(field verdict)" \
+    "$(field named_first)" "$(field fitted_value)" "$(field error)" "$(field misfit_before)" "$(field misfit_after)" \
+    "$(field pass)" "$((end - start))" >> "$summary"
+done
+cat "$summary"

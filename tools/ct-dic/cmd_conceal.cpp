@@ -1,0 +1,210 @@
+// ct-dic conceal MODEL.toml --hide physics.NAME.PARAM=VALUE -o REC: a recording with physics the model
+// lacks, hidden in the shear-stress curve. The model is simulated as configured (the target), then with
+// the hidden module switched on while the grains' friction is moved (secant steps) until the mean shear
+// stress matches the target's; that run is rendered as a CT recording. What was hidden and how well it
+// is hidden goes into REC/concealed.json (the answer, which `explain` does not read).
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include "cli_common.hpp"
+#include "dem/config.hpp"
+#include "dem/observables.hpp"
+#include "dem/render.hpp"
+#include "plots.hpp"
+#include "render_series.hpp"
+#include "simulate_run.hpp"
+
+namespace fs = std::filesystem;
+
+namespace ctdic {
+namespace {
+
+struct ConcealArgs {
+  std::string model;
+  std::vector<std::string> hide;
+  std::vector<std::string> overrides;
+  std::string output;
+  std::string imaging;
+  double tolerance = 0.03;
+  int iterations = 5;
+  bool force = false;
+};
+
+// The mean shear stress while the drive moves, past the first tenth of the travel (kPa).
+double MeanStress(const dem::LoadCurve& c) {
+  const double from = 0.1 * c.shear_mm.back();
+  double sum = 0.0;
+  int n = 0;
+  for (std::size_t k = 0; k < c.shear_mm.size(); ++k) {
+    if (c.paused[k] || c.shear_mm[k] < from) continue;
+    sum += c.stress_kpa[k];
+    ++n;
+  }
+  if (n == 0) throw UsageError("conceal: the shear-stress curve has no samples while shearing");
+  return sum / n;
+}
+
+std::vector<std::string> FrictionSets(const dem::SimulationConfig& base, double delta) {
+  std::vector<std::string> sets;
+  for (std::size_t m = 0; m < base.materials.size() && m < 2; ++m) {
+    const bool present = m == 0 ? base.tire_fraction < 1.0 : base.tire_fraction > 0.0;
+    if (!present) continue;
+    char v[96];
+    std::snprintf(v, sizeof v, "%s.friction_deg=%.17g", base.materials[m].name.c_str(),
+                  std::clamp(base.materials[m].friction_deg + delta, 0.0, 89.0));
+    sets.push_back(v);
+  }
+  return sets;
+}
+
+void RunConceal(const ConcealArgs& args) {
+  if (args.hide.empty()) throw UsageError("conceal: --hide names the physics to hide, e.g. physics.pause_relaxation.tau_ms=2");
+  for (const std::string& h : args.hide) {
+    if (h.find('=') == std::string::npos) throw UsageError("--hide " + h + ": give physics.MODULE.PARAMETER=VALUE or KEY=VALUE");
+  }
+  const dem::SimulationConfig base = dem::LoadConfig(args.model, args.overrides);
+  std::vector<std::string> hidden_sets = args.overrides;
+  hidden_sets.insert(hidden_sets.end(), args.hide.begin(), args.hide.end());
+  const dem::SimulationConfig hidden = dem::LoadConfig(args.model, hidden_sets);  // checks the modules' names
+  dem::ImagingModel imaging = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
+  std::string why;
+  if (!imaging.IsValid(&why)) throw UsageError("imaging: " + why);
+  const fs::path out(args.output);
+  if (fs::exists(out) && !args.force) throw UsageError(args.output + ": already exists; pass --force to replace it");
+  const fs::path work = fs::path(args.output + ".conceal-work");
+  std::error_code ec;
+  fs::create_directories(work, ec);
+  if (ec) throw UsageError(work.string() + ": cannot create the folder: " + ec.message());
+
+  // The target: the model as configured.
+  std::fprintf(stderr, "conceal: the model as configured (the target)\n");
+  const std::string target_sim = (work / "target").string();
+  if (!HoldsSimulationOf(target_sim, base)) RunSimulation(base, args.model, target_sim, true);
+  const dem::LoadCurve target = dem::ReadLoadCurve((fs::path(target_sim) / "curves.csv").string());
+  const double goal = MeanStress(target);
+
+  // The hidden module, with the friction moved until the mean stress matches.
+  struct Try {
+    double delta;
+    double mean;
+    std::string folder;
+  };
+  std::vector<Try> tries;
+  double delta = 0.0;
+  for (int k = 0; k < args.iterations; ++k) {
+    std::vector<std::string> sets = hidden_sets;
+    const auto f = FrictionSets(base, delta);
+    sets.insert(sets.end(), f.begin(), f.end());
+    const dem::SimulationConfig c = dem::LoadConfig(args.model, sets);
+    char name[64];
+    std::snprintf(name, sizeof name, "hidden_%+.3f", delta);
+    const std::string sim = (work / name).string();
+    std::fprintf(stderr, "conceal: the hidden physics with the friction moved by %+.2f degrees\n", delta);
+    if (!HoldsSimulationOf(sim, c)) RunSimulation(c, args.model, sim, true);
+    const double mean = MeanStress(dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string()));
+    tries.push_back({delta, mean, sim});
+    std::fprintf(stderr, "conceal: mean shear stress %.2f kPa, the target's %.2f\n", mean, goal);
+    if (std::abs(mean - goal) <= args.tolerance * std::abs(goal)) break;
+    // Secant on the last two tries; the first step assumes tan(phi) scales the stress.
+    double next;
+    if (tries.size() == 1) {
+      const double phi = base.materials[base.tire_fraction < 1.0 ? 0 : 1].friction_deg * M_PI / 180.0;
+      const double dphi = std::atan(std::tan(phi) * goal / mean) - phi;
+      next = delta + dphi * 180.0 / M_PI;
+    } else {
+      const Try& a = tries[tries.size() - 2];
+      const Try& b = tries.back();
+      const double slope = (b.mean - a.mean) / (b.delta - a.delta);
+      next = std::abs(slope) > 1e-9 ? b.delta + (goal - b.mean) / slope : b.delta;
+    }
+    delta = std::clamp(next, delta - 10.0, delta + 10.0);
+  }
+  const Try& best = *std::min_element(tries.begin(), tries.end(), [goal](const Try& a, const Try& b) {
+    return std::abs(a.mean - goal) < std::abs(b.mean - goal);
+  });
+
+  // How well the stress curve is hidden: at 10 points, in units of the target curve's own scatter.
+  const dem::LoadCurve concealed = dem::ReadLoadCurve((fs::path(best.folder) / "curves.csv").string());
+  std::vector<double> at;
+  for (int k = 1; k <= 10; ++k) at.push_back(target.shear_mm.back() * k / 10.0);
+  const auto t_obs = dem::CurveObservables(target, at);
+  const auto c_obs = dem::CurveObservables(concealed, at);
+  const dem::Misfit m = dem::CompareObservables(t_obs, c_obs);
+  double worst_stress = 0.0, worst_vertical = 0.0, rms_stress = 0.0;
+  int n_stress = 0;
+  for (const dem::MisfitTerm& t : m.terms) {
+    if (t.recording.name == "shear_stress") {
+      worst_stress = std::max(worst_stress, std::abs(t.z));
+      rms_stress += t.z * t.z;
+      ++n_stress;
+    }
+    if (t.recording.name == "vertical_displacement") worst_vertical = std::max(worst_vertical, std::abs(t.z));
+  }
+  rms_stress = n_stress ? std::sqrt(rms_stress / n_stress) : 0.0;
+
+  // The recording.
+  const SimulationOutput sim = ReadSimulationOutput(best.folder);
+  RenderSeries(sim, imaging, args.imaging, args.output, true);
+  nlohmann::json j;
+  j["hidden"] = args.hide;
+  j["model"] = args.model;
+  j["overrides"] = args.overrides;
+  j["friction_moved_deg"] = best.delta;
+  j["friction_sets"] = FrictionSets(base, best.delta);
+  j["mean_shear_stress_kpa"] = {{"target", goal}, {"concealed", best.mean}};
+  j["stress_curve_z"] = {{"rms", rms_stress}, {"worst", worst_stress}};
+  j["vertical_curve_worst_z"] = worst_vertical;
+  j["tries"] = nlohmann::json::array();
+  for (const Try& t : tries) j["tries"].push_back({{"friction_moved_deg", t.delta}, {"mean_shear_stress_kpa", t.mean}});
+  {
+    std::ofstream f(out / "concealed.json");
+    f << j.dump(2) << "\n";
+    if (!f) throw UsageError((out / "concealed.json").string() + ": cannot write");
+  }
+  WritePng(DrawLoadCurves({{"model (target)", &target, 1, true}, {"concealed recording", &concealed, 7, false}},
+                          "Shear stress: the hidden physics concealed"),
+           (out / "concealed_curves.png").string());
+  fs::remove_all(work, ec);
+  std::fprintf(stderr,
+               "conceal: friction moved by %+.2f degrees; mean shear stress %.2f kPa (target %.2f); stress curve "
+               "within %.1f sigma (RMS %.1f), vertical displacement up to %.1f sigma -> %s (concealed.json)\n",
+               best.delta, best.mean, goal, worst_stress, rms_stress, worst_vertical, args.output.c_str());
+}
+
+}  // namespace
+
+Command AddConceal(CLI::App& app) {
+  auto args = std::make_shared<ConcealArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "conceal",
+      "Make a recording with physics the model lacks, its shear-stress curve matched to the model's by the friction");
+  cmd->add_option("model", args->model, "simulate configuration (TOML) of the model")->required();
+  cmd->add_option("--hide", args->hide,
+                  "the hidden physics: physics.MODULE.PARAMETER=VALUE (repeatable); any other config key "
+                  "(e.g. sand.grading=0.3) hides an effect outside the catalogue, a negative control")
+      ->required();
+  cmd->add_option("--set", args->overrides, "override a config key of both the model and the recording (repeatable)");
+  cmd->add_option("-o,--output", args->output,
+                  "recording folder (as `ct-dic render` writes it) with concealed.json and concealed_curves.png")
+      ->required();
+  cmd->add_option("--imaging", args->imaging, "imaging model (TOML) of the recording");
+  cmd->add_option("--tolerance", args->tolerance, "mean shear stress to match, share of the target's")
+      ->check(CLI::Range(0.001, 0.5))
+      ->capture_default_str();
+  cmd->add_option("--iterations", args->iterations, "simulations of the hidden physics at most")
+      ->check(CLI::Range(1, 20))
+      ->capture_default_str();
+  cmd->add_flag("--force", args->force, "replace the output folder if it exists");
+  cmd->footer(
+      "The recording's packing is the model's unless --set seed=N gives another (a real specimen is never the "
+      "model's packing). The simulations are kept in OUT.conceal-work until the recording is written.");
+  return {cmd, [args] { RunConceal(*args); }};
+}
+
+}  // namespace ctdic
