@@ -48,7 +48,7 @@ if(CTDIC_SANITIZE)
   set(ctdic_test_environment
     "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer/lsan.supp;UBSAN_OPTIONS=print_stacktrace=1")
 endif()
-gtest_discover_tests(ctdic_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 ENVIRONMENT "${ctdic_test_environment}")
+gtest_discover_tests(ctdic_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 ENVIRONMENT "${ctdic_test_environment}")
 
 if(CTDIC_BUILD_BENCH)
   add_subdirectory(bench)

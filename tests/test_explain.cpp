@@ -169,7 +169,7 @@ TEST(Explain, SaysNotExplainedWhenTheResidualIsOutsideTheCatalogue) {
   EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
   EXPECT_GT(r.before.chi2, 10.0);
   EXPECT_LT(r.ranked.front().explained, 0.3);
-  EXPECT_EQ(r.after.chi2, r.before.chi2);  // nothing was fitted
+  EXPECT_GT(r.after.chi2, 0.5 * r.before.chi2);  // whatever was fitted removed little
 }
 
 TEST(Explain, AnEffectBeyondTheRangeIsNotExplained) {

@@ -8,7 +8,9 @@
 #
 #   data_synthetic/concealed/run-cases.sh [CT_DIC] [OUT] [CASE...]
 #
-# About an hour on two cores for all seven (the shared model runs about 8 minutes, each case 5-8).
+# About 35 minutes on two cores for all seven: the model's 10 shared runs take about 8 minutes, a case
+# 1-3 minutes to conceal and 1-10 to explain. The README gives the results (a 586-clump box is too small
+# for most of the catalogue to show through the model's own scatter between packings).
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 ct_dic=${1:-$here/../../build/bin/ct-dic}
@@ -33,7 +35,10 @@ for c in $cases; do
   esac
   echo "== $c: hiding $hide" >&2
   start=$(date +%s)
-  "$ct_dic" conceal "$model" --hide "$hide" --set seed="$seed" -o "$out/$c/recording" --force
+  # A recording made before (its answer written last) is kept; REDO=1 makes it again.
+  if [ "${REDO:-0}" = 1 ] || [ ! -f "$out/$c/recording/concealed.json" ]; then
+    "$ct_dic" conceal "$model" --hide "$hide" --set seed="$seed" -o "$out/$c/recording" --force
+  fi
   "$ct_dic" explain --recording "$out/$c/recording" --model "$model" --work "$out/model-runs" \
     --answer "$out/$c/recording/concealed.json" -o "$out/$c/explain" --force 2> "$out/$c/explain.log" ||
     { tail -5 "$out/$c/explain.log" >&2; exit 1; }

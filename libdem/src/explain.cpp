@@ -327,10 +327,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     return r;
   }
   const Attribution& best = r.ranked.front();
-  if (best.explained < options.min_explained) {
+  if (best.explained < options.min_attributed) {
     r.verdict = "not explained by the catalogue";
-    r.reason = "the best module, " + best.module + ", explains " + Percent(best.explained) + " of the residual (" +
-               Percent(options.min_explained) + " needed)";
+    r.reason = "the best module, " + best.module + ", explains " + Percent(best.explained) +
+               " of the residual at its probe (" + Percent(options.min_attributed) + " needed to fit it)";
     return r;
   }
 
@@ -450,15 +450,16 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
                Number(p.hi) + ")";
     return r;
   }
-  if (!(r.after.chi2 < 0.75 * r.before.chi2)) {
+  r.explained_by_fit = 1.0 - r.after.chi2 / r.before.chi2;
+  if (r.explained_by_fit < options.min_explained) {
     r.verdict = "not explained by the catalogue";
     r.reason = "fitting " + best.module + " lowers the misfit only from " + Number(r.before.chi2) + " to " +
-               Number(r.after.chi2);
+               Number(r.after.chi2) + " (" + Percent(options.min_explained) + " of it needed)";
     return r;
   }
   r.verdict = best.module;
-  r.reason = best.module + " explains " + Percent(best.explained) + " of the residual; with " + p.name + " = " +
-             Number(r.fitted_value) + " the misfit falls from " + Number(r.before.chi2) + " to " +
+  r.reason = best.module + " explains " + Percent(best.explained) + " of the residual at its probe; with " + p.name +
+             " = " + Number(r.fitted_value) + " the misfit falls from " + Number(r.before.chi2) + " to " +
              Number(r.after.chi2);
   return r;
 }

@@ -388,7 +388,7 @@ void RunExplain(ExplainArgs& args) {
       const bool present = m == 0 ? config.tire_fraction < 1.0 : config.tire_fraction > 0.0;
       if (!present) continue;
       const double f = config.materials[m].friction_deg;
-      options.ordinary.push_back({config.materials[m].name + ".friction_deg", f, 2.0, std::max(0.0, f - 15.0),
+      options.ordinary.push_back({config.materials[m].name + ".friction_deg", f, 2.0, std::max(0.0, f - 25.0),
                                   std::min(60.0, f + 15.0)});
     }
   }
@@ -435,6 +435,7 @@ void RunExplain(ExplainArgs& args) {
   }
   j["realisations"] = r.realisations;
   j["fitted_run"] = r.after_label;
+  j["explained_by_fit"] = r.explained_by_fit;
   j["measurements"] = r.measurements;
   j["recording_observables"] = nlohmann::json::array();
   for (const auto& o : r.recording) j["recording_observables"].push_back(ObservableJson(o));

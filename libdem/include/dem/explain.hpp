@@ -17,13 +17,15 @@
 // 5. Attribute: each module is switched on at its default ("probe"); its signature is s = z_probe -
 //    z_base, on the baseline's packing. The share it explains is that of the residual the ordinary
 //    parameters leave that the best non-negative step along s (with the ordinary parameters refitted)
-//    removes. Modules are ranked by it.
+//    removes. Modules are ranked by it; the best is fitted if its share is at least `min_attributed`
+//    (a probe at a default far from the truth has a weak signature in the chaos of the others, so
+//    the linear share is a ranking, and the fit is the test).
 // 6. Model: the best module's first parameter is fitted by secant steps on the measured residuals (in
 //    log space where the range spans decades), the ordinary parameters profiled out linearly at each
 //    step; then the model is run once more with the fitted module and the ordinary parameters moved to
 //    their fitted values, and that run's misfit is "after". A run that fails is reported.
-// 7. Verdict: the module, if it explains at least `min_explained`, its fitted value is not at the edge
-//    of the range, and the misfit falls to 3/4 or less; otherwise "not explained by the catalogue".
+// 7. Verdict: the module, if the fitted run removes at least `min_explained` of the misfit (measured)
+//    and its fitted value is not at the edge of the range; otherwise "not explained by the catalogue".
 #pragma once
 
 #include <functional>
@@ -63,7 +65,8 @@ struct ExplainOptions {
   std::vector<OrdinaryParameter> ordinary;    // fitted alongside every module
   int realisations = 3;                       // packings of the baseline (1: no model spread)
   double significant_chi2 = 2.0;              // below: no significant mismatch
-  double min_explained = 0.5;                 // the least share of the residual a verdict needs
+  double min_attributed = 0.1;                // the least share at the probe for the best module to be fitted
+  double min_explained = 0.5;                 // the least share of the misfit the fitted run must remove
   int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
 };
@@ -111,6 +114,7 @@ struct ExplainResult {
   std::vector<FitPoint> fit_path;                 // every measurement of the fit, in order
   std::vector<Spread> spread;
   std::vector<Observable> recording;              // the recording's observables with the model spread in sigma
+  double explained_by_fit = 0.0;                  // 1 - after / before, measured
   int realisations = 0;                           // baseline packings that ran
   int measurements = 0;
 };
