@@ -1,5 +1,7 @@
 // ct-dic explain refuses a bad recording before it writes anything: a missing scan, a spacing that
-// disagrees with the experiment file, curves whose displacement goes back, an unknown frame.
+// disagrees with the experiment file, curves whose displacement goes back, an unknown frame. ct-dic
+// conceal hides a module in the stress curve by the friction; explain finds the model on another
+// packing of itself no significant mismatch.
 #include <gtest/gtest.h>
 
 #include <filesystem>

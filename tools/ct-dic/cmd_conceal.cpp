@@ -71,7 +71,7 @@ void RunConceal(const ConcealArgs& args) {
   const dem::SimulationConfig base = dem::LoadConfig(args.model, args.overrides);
   std::vector<std::string> hidden_sets = args.overrides;
   hidden_sets.insert(hidden_sets.end(), args.hide.begin(), args.hide.end());
-  const dem::SimulationConfig hidden = dem::LoadConfig(args.model, hidden_sets);  // checks the modules' names
+  dem::LoadConfig(args.model, hidden_sets);  // refuses an unknown module or key before anything runs
   dem::ImagingModel imaging = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
   std::string why;
   if (!imaging.IsValid(&why)) throw UsageError("imaging: " + why);
