@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <sstream>
 #include <system_error>
@@ -132,6 +133,12 @@ void RefuseExistingOutput(const std::string& path, bool force) {
   if (!fs::exists(path, ec)) return;
   if (!force) throw UsageError(path + ": already exists; pass --force to replace it");
   if (fs::is_directory(path, ec)) fs::remove_all(path, ec);
+}
+
+void WriteTextFile(const std::string& path, const std::string& text) {
+  std::ofstream f(path);
+  f << text;
+  if (!f) throw UsageError(path + ": cannot write");
 }
 
 }  // namespace ctdic

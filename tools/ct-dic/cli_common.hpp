@@ -64,6 +64,9 @@ std::string DescribeFormat(const std::string& path);
 // Throws UsageError if `path` exists and `force` is not set.
 void RefuseExistingOutput(const std::string& path, bool force);
 
+// Writes `text` to `path`; UsageError naming the file if it cannot.
+void WriteTextFile(const std::string& path, const std::string& text);
+
 // A subcommand: its parser and what it runs once the command line has been parsed.
 struct Command {
   CLI::App* parser = nullptr;

@@ -444,11 +444,7 @@ void RunValidate(ValidateArgs& args) {
                                      {"increments", increments},
                                      {"pass", pass},
                                      {"seconds", timing}};
-  {
-    std::ofstream f(out / "validation.json");
-    f << validation.dump(2) << "\n";
-    if (!f) throw UsageError((out / "validation.json").string() + ": cannot write");
-  }
+  WriteTextFile((out / "validation.json").string(), validation.dump(2) + "\n");
   std::string md = "# Synthetic validation: " + args.config + "\n\n";
   md += "The DEM test was rendered as CT scans (" + dic::ToString(series.fov.dims) + " voxels of " +
         FormatTriple(series.fov.voxel_mm, 4) + " mm) and every increment correlated with " +
@@ -481,11 +477,7 @@ void RunValidate(ValidateArgs& args) {
   std::snprintf(line, sizeof line, "Time: %.1f s in all (render %.1f s, correlate %.1f s, compare %.1f s).\n",
                 timing["total"].get<double>(), timing["render"].get<double>(), correlate_seconds, compare_seconds);
   md += line;
-  {
-    std::ofstream f(out / "report.md");
-    f << md;
-    if (!f) throw UsageError((out / "report.md").string() + ": cannot write");
-  }
+  WriteTextFile((out / "report.md").string(), md);
   std::fprintf(stderr, "validate: %s -> %s (report.md, validation.json, figures/)\n", pass ? "pass" : "FAIL",
                args.output.c_str());
   if (args.strict && !pass) throw UsageError("validation failed its bounds (see " + (out / "report.md").string() + ")");

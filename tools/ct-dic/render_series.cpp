@@ -188,9 +188,7 @@ void WriteRecording(const SimulationOutput& sim, const dem::ImagingModel& model,
                  static_cast<long long>(stats.parts_drawn), stats.seconds);
   }
   const auto write = [&partial](const std::string& name, const std::string& text) {
-    std::ofstream f(partial / name);
-    f << text;
-    if (!f) throw UsageError((partial / name).string() + ": cannot write");
+    WriteTextFile((partial / name).string(), text);
   };
   nlohmann::json imaging = {{"voxel_mm", fov.voxel_mm},
                             {"origin_mm", fov.origin_mm},
