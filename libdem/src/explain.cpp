@@ -157,7 +157,7 @@ double NormalUpperQuantile(double p) {
 // The name whose mismatch alone is significant: its sum of z^2 beyond chi^2's quantile at 1 % over
 // the number of names (a localised effect, say in the pauses only, which the mean over all names
 // dilutes). Empty if none.
-std::string SignificantName(const Misfit& m, double* excess) {
+std::string SignificantName(const Misfit& m) {
   std::map<std::string, std::pair<double, int>> by_name;
   for (const MisfitTerm& t : m.terms) {
     by_name[t.recording.name].first += t.z * t.z;
@@ -165,11 +165,11 @@ std::string SignificantName(const Misfit& m, double* excess) {
   }
   const double z_p = NormalUpperQuantile(0.01 / static_cast<double>(std::max<std::size_t>(1, by_name.size())));
   std::string worst;
-  *excess = 0.0;
+  double excess = 0.0;
   for (const auto& [name, g] : by_name) {
     const double ratio = g.first / ChiSquareQuantile(g.second, z_p);
-    if (ratio > 1.0 && ratio > *excess) {
-      *excess = ratio;
+    if (ratio > 1.0 && ratio > excess) {
+      excess = ratio;
       worst = name;
     }
   }
@@ -203,9 +203,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.after = r.before;
   r.after_label = "baseline";
   r.located = RankMisfit(r.before);
-  double excess = 0.0;
-  const std::string localised = SignificantName(r.before, &excess);
-  if (r.before.chi2 < options.significant_chi2 && localised.empty()) {
+  if (r.before.chi2 < options.significant_chi2 && SignificantName(r.before).empty()) {
     r.verdict = "no significant mismatch";
     r.reason = "the model's misfit is " + Number(r.before.chi2) +
                " (mean squared residual in units of the uncertainty, the model's own scatter included), below " +
@@ -233,23 +231,22 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     ordinary.push_back(s);
   }
   // Steps are kept within the ordinary parameters' ranges by clamping the fitted values.
-  const auto ordinary_values = [&](const Vector& steps, std::size_t from) {
+  const auto ordinary_values = [&](const Vector& steps) {
     std::map<std::string, double> v;
     for (std::size_t j = 0; j < options.ordinary.size(); ++j) {
       const OrdinaryParameter& p = options.ordinary[j];
-      v[p.key] = std::clamp(p.value + steps[from + j] * p.step, p.lo, p.hi);
+      v[p.key] = std::clamp(p.value + steps[j] * p.step, p.lo, p.hi);
     }
     return v;
   };
   double ordinary_left = norm2;
   const Vector ordinary_steps = LeastSquares(base, ordinary, false, &ordinary_left);
   r.ordinary_explained = norm2 > 0.0 ? std::clamp(1.0 - ordinary_left / norm2, 0.0, 1.0) : 0.0;
-  r.ordinary_fit = ordinary_values(ordinary_steps, 0);
+  r.ordinary_fit = ordinary_values(ordinary_steps);
 
   // 5. Attribution: each module's signature against the residual the ordinary parameters leave.
   const auto& catalogue = PhysicsCatalogue();
-  std::map<std::string, Vector> probes;  // module -> its probe's residual
-  std::map<std::string, Misfit> probe_misfits;
+  std::map<std::string, std::pair<Vector, Misfit>> probes;  // module -> its probe's residual and misfit
   for (const ModuleInfo& info : catalogue) {
     if (!options.modules.empty() &&
         std::find(options.modules.begin(), options.modules.end(), info.name) == options.modules.end()) {
@@ -275,8 +272,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     ++r.measurements;
     a.chi2_probe = probe.chi2;
     const Vector z = Residual(probe, keys, &base);
-    probes[info.name] = z;
-    probe_misfits[info.name] = probe;
+    probes[info.name] = {z, probe};
     std::vector<Vector> columns = {Vector(keys.size())};
     for (std::size_t k = 0; k < keys.size(); ++k) columns[0][k] = z[k] - base[k];
     columns.insert(columns.end(), ordinary.begin(), ordinary.end());
@@ -316,9 +312,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       after_ordinary.chi2 += t.weight * t.z * t.z;
     }
   }
-  double ordinary_excess = 0.0;
   if (!options.ordinary.empty() && after_ordinary.chi2 < options.significant_chi2 &&
-      SignificantName(after_ordinary, &ordinary_excess).empty()) {
+      SignificantName(after_ordinary).empty()) {
     std::string values;
     for (const auto& [k, v] : r.ordinary_fit) values += (values.empty() ? "" : ", ") + k + " = " + Number(v);
     r.verdict = "no significant mismatch";
@@ -358,8 +353,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     q.steps = LeastSquares(z, ordinary, false, &q.profiled);
     return q;
   };
-  points.push_back(profile(to_u(best.probe), probes.at(best.module)));
-  points.back().misfit = probe_misfits.at(best.module);
+  points.push_back(profile(to_u(best.probe), probes.at(best.module).first));
+  points.back().misfit = probes.at(best.module).second;
   points.back().label = "probe " + best.module;
   if (!p.log_scale && p.lo == 0.0) {  // off is the range's low end
     points.push_back(profile(0.0, base));
@@ -412,7 +407,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.fitted_module = best.module;
   r.fitted_parameter = p.name;
   r.fitted_value = from_u(fitted.u);
-  r.fitted_ordinary = ordinary_values(fitted.steps, 0);
+  r.fitted_ordinary = ordinary_values(fitted.steps);
   // The fitted model, run: the module at its fitted value and the ordinary parameters moved (when they
   // move; else the fit's best run is it). The better of it and the fit's best run is "after".
   r.after = fitted.misfit;

@@ -52,9 +52,8 @@ double MeanStress(const dem::LoadCurve& c) {
 
 std::vector<std::string> FrictionSets(const dem::SimulationConfig& base, double delta) {
   std::vector<std::string> sets;
-  for (std::size_t m = 0; m < base.materials.size() && m < 2; ++m) {
-    const bool present = m == 0 ? base.tire_fraction < 1.0 : base.tire_fraction > 0.0;
-    if (!present) continue;
+  for (std::size_t m = 0; m < base.materials.size(); ++m) {
+    if (!base.HasMaterial(m)) continue;
     char v[96];
     std::snprintf(v, sizeof v, "%s.friction_deg=%.17g", base.materials[m].name.c_str(),
                   std::clamp(base.materials[m].friction_deg + delta, 0.0, 89.0));
@@ -114,7 +113,7 @@ void RunConceal(const ConcealArgs& args) {
     // Secant on the last two tries; the first step assumes tan(phi) scales the stress.
     double next;
     if (tries.size() == 1) {
-      const double phi = base.materials[base.tire_fraction < 1.0 ? 0 : 1].friction_deg * M_PI / 180.0;
+      const double phi = base.materials[base.HasMaterial(0) ? 0 : 1].friction_deg * M_PI / 180.0;
       const double dphi = std::atan(std::tan(phi) * goal / mean) - phi;
       next = delta + dphi * 180.0 / M_PI;
     } else {
@@ -162,11 +161,7 @@ void RunConceal(const ConcealArgs& args) {
   j["vertical_curve_worst_z"] = worst_vertical;
   j["tries"] = nlohmann::json::array();
   for (const Try& t : tries) j["tries"].push_back({{"friction_moved_deg", t.delta}, {"mean_shear_stress_kpa", t.mean}});
-  {
-    std::ofstream f(out / "concealed.json");
-    f << j.dump(2) << "\n";
-    if (!f) throw UsageError((out / "concealed.json").string() + ": cannot write");
-  }
+  WriteTextFile((out / "concealed.json").string(), j.dump(2) + "\n");
   WritePng(DrawLoadCurves({{"model (target)", &target, 1, true}, {"concealed recording", &concealed, 7, false}},
                           "Shear stress: the hidden physics concealed"),
            (out / "concealed_curves.png").string());

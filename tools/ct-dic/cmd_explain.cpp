@@ -384,9 +384,8 @@ void RunExplain(ExplainArgs& args) {
   options.realisations = args.realisations;
   if (args.ordinary) {
     // The grains' friction, of each material the model has: what a model is usually tuned by.
-    for (std::size_t m = 0; m < config.materials.size() && m < 2; ++m) {
-      const bool present = m == 0 ? config.tire_fraction < 1.0 : config.tire_fraction > 0.0;
-      if (!present) continue;
+    for (std::size_t m = 0; m < config.materials.size(); ++m) {
+      if (!config.HasMaterial(m)) continue;
       const double f = config.materials[m].friction_deg;
       options.ordinary.push_back({config.materials[m].name + ".friction_deg", f, 2.0, std::max(0.0, f - 25.0),
                                   std::min(60.0, f + 15.0)});
@@ -474,11 +473,7 @@ void RunExplain(ExplainArgs& args) {
     WritePng(DrawLinePlot(ls, p), (out / "figures" / ("profile_" + inc + ".png")).string());
     figures.push_back("profile_" + inc + ".png");
   }
-  {
-    std::ofstream f(out / "explain.json");
-    f << j.dump(2) << "\n";
-    if (!f) throw UsageError((out / "explain.json").string() + ": cannot write");
-  }
+  WriteTextFile((out / "explain.json").string(), j.dump(2) + "\n");
   std::string md = "# Explain: " + args.model + " against " + experiment_path + "\n\n";
   md += "**Verdict: " + r.verdict + "**. " + r.reason + ".\n\n";
   char line[512];
@@ -537,11 +532,7 @@ void RunExplain(ExplainArgs& args) {
   }
   md += "\n";
   for (const std::string& f : figures) md += "![" + f + "](figures/" + f + ")\n\n";
-  {
-    std::ofstream f(out / "report.md");
-    f << md;
-    if (!f) throw UsageError((out / "report.md").string() + ": cannot write");
-  }
+  WriteTextFile((out / "report.md").string(), md);
   std::fprintf(stderr, "explain: %s (misfit %.3g -> %.3g) -> %s (report.md, explain.json)\n", r.verdict.c_str(),
                r.before.chi2, r.after.chi2, args.output.c_str());
   if (j.contains("answer")) std::fprintf(stderr, "explain: against the answer: %s\n", j["answer"].dump().c_str());

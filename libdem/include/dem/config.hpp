@@ -80,6 +80,8 @@ struct SimulationConfig {
   uint64_t seed = 1;
 
   bool IsValid(std::string* why) const;
+  // Whether material m (0 sand, 1 tire chips) is in the mixture.
+  bool HasMaterial(std::size_t m) const { return m == 0 ? tire_fraction < 1.0 : m == 1 && tire_fraction > 0.0; }
 };
 
 class ConfigError : public std::runtime_error {
