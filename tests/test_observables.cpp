@@ -73,7 +73,10 @@ TEST(Observables, CurveGivesValuesPeakAndPauseDrops) {
   EXPECT_NEAR(Find(obs, "peak_at")->value, 2.0, 0.05);
   const auto* drop = Find(obs, "pause_drop");
   ASSERT_NE(drop, nullptr);
-  EXPECT_NEAR(drop->value, 4.0, 1e-9);  // the first paused sample (-2) to the last (-6)
+  // The first paused sample (-2) to the last (-6), as a share of the first.
+  const double start = 80.0 * std::exp(-std::pow((1.0 - 2.0) / 1.5, 2)) - 2.0;
+  EXPECT_NEAR(drop->value, 100.0 * 4.0 / start, 1e-9);
+  EXPECT_EQ(drop->unit, "%");
   for (const auto& o : obs) EXPECT_GT(o.sigma, 0.0) << o.name;
 }
 

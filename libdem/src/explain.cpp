@@ -383,36 +383,86 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   };
   const double tolerance = 0.01 * (u_hi - u_lo);
   const auto by_profile = [](const Point& x, const Point& y) { return x.profiled < y.profiled; };
+  const auto by_u = [](const Point& x, const Point& y) { return x.u < y.u; };
+  // The vertex of the parabola through three points of the profiled misfit, if it opens upwards.
+  const auto vertex = [](const Point& a, const Point& b, const Point& c, double* u) {
+    const double m = (b.u - a.u) * (b.profiled - c.profiled), n = (b.u - c.u) * (b.profiled - a.profiled);
+    const double den = m - n;
+    // Upwards: b below the chord from a to c.
+    const double chord = a.profiled + (c.profiled - a.profiled) * (b.u - a.u) / (c.u - a.u);
+    if (den == 0.0 || !(b.profiled < chord)) return false;
+    *u = b.u - 0.5 * ((b.u - a.u) * m - (b.u - c.u) * n) / den;
+    return std::isfinite(*u);
+  };
+  // The next value to measure. With two points, a secant step on the residual vectors (the ordinary
+  // parameters refitted), at most twice their distance beyond the best. With three or more, the
+  // profiled misfit's parabola through the best point and its neighbours in u: its vertex when the best
+  // is bracketed; when the best is at an end, the vertex beyond it if the parabola opens upwards,
+  // else a step of the last spacing, in both cases at most twice the spacing. A single run's misfit
+  // carries the model's chaos, which differences between close runs magnify: the parabola through
+  // measured misfits is steadier than the secant on residual vectors once there are three.
+  const auto next_point = [&]() {
+    std::vector<Point> q = points;
+    std::sort(q.begin(), q.end(), by_u);
+    const std::size_t b = static_cast<std::size_t>(std::min_element(q.begin(), q.end(), by_profile) - q.begin());
+    if (q.size() == 2) {
+      const Point& best_point = q[b];
+      const Point& other = q[1 - b];
+      Vector d(keys.size());
+      for (std::size_t i = 0; i < keys.size(); ++i) d[i] = other.z[i] - best_point.z[i];
+      std::vector<Vector> columns = {d};
+      columns.insert(columns.end(), ordinary.begin(), ordinary.end());
+      const Vector x = LeastSquares(best_point.z, columns, false, nullptr);
+      return best_point.u + std::clamp(x[0], -2.0, 2.0) * (other.u - best_point.u);
+    }
+    double u = q[b].u;
+    if (b > 0 && b + 1 < q.size()) {
+      if (vertex(q[b - 1], q[b], q[b + 1], &u)) return std::clamp(u, q[b - 1].u, q[b + 1].u);
+      // Not convex: the middle of the wider side.
+      return q[b].u - q[b - 1].u > q[b + 1].u - q[b].u ? 0.5 * (q[b - 1].u + q[b].u) : 0.5 * (q[b].u + q[b + 1].u);
+    }
+    const bool left = b == 0;
+    const Point& n1 = left ? q[1] : q[q.size() - 2];
+    const Point& n2 = left ? q[2] : q[q.size() - 3];
+    const double spacing = std::abs(n1.u - q[b].u);
+    const double outward = left ? -1.0 : 1.0;
+    if (vertex(left ? q[b] : n2, n1, left ? n2 : q[b], &u)) {
+      const double beyond = (u - q[b].u) * outward;
+      // Beyond the best, at most twice the spacing; or inside, between the best and its neighbour.
+      return beyond > 0.0 ? q[b].u + outward * std::min(beyond, 2.0 * spacing) : std::clamp(u, std::min(q[b].u, n1.u), std::max(q[b].u, n1.u));
+    }
+    return q[b].u + outward * spacing;
+  };
   double next = std::clamp(to_u(best.estimate), u_lo, u_hi);
   for (int k = 0; k < options.fit_evaluations; ++k) {
     bool near = false;
     for (const Point& q : points) near = near || std::abs(q.u - next) < tolerance;
     if (near) break;
     evaluate(next);
-    // The two best points so far, the residual taken as linear in u between them; its minimum with the
-    // ordinary parameters refitted is the next point, at most twice their distance beyond the best.
-    std::sort(points.begin(), points.end(), by_profile);
     if (points.size() < 2) break;
-    const Point& a = points[0];
-    const Point& b = points[1];
-    Vector d(keys.size());
-    for (std::size_t i = 0; i < keys.size(); ++i) d[i] = b.z[i] - a.z[i];
-    std::vector<Vector> columns = {d};
-    columns.insert(columns.end(), ordinary.begin(), ordinary.end());
-    const Vector x = LeastSquares(a.z, columns, false, nullptr);
-    next = std::clamp(a.u + std::clamp(x[0], -2.0, 2.0) * (b.u - a.u), u_lo, u_hi);
+    next = std::clamp(next_point(), u_lo, u_hi);
   }
-  std::sort(points.begin(), points.end(), [](const Point& a, const Point& b) { return a.profiled < b.profiled; });
+  std::sort(points.begin(), points.end(), by_profile);
   const Point& fitted = points.front();
+  // The estimate: the vertex of the profiled misfit's parabola through the best point and its
+  // neighbours when they bracket it (it averages the runs' chaos), else the best point.
+  double u_fit = fitted.u;
+  {
+    std::vector<Point> q = points;
+    std::sort(q.begin(), q.end(), by_u);
+    const std::size_t b = static_cast<std::size_t>(std::min_element(q.begin(), q.end(), by_profile) - q.begin());
+    double u = 0.0;
+    if (b > 0 && b + 1 < q.size() && vertex(q[b - 1], q[b], q[b + 1], &u)) u_fit = std::clamp(u, q[b - 1].u, q[b + 1].u);
+  }
   r.fitted_module = best.module;
   r.fitted_parameter = p.name;
-  r.fitted_value = from_u(fitted.u);
+  r.fitted_value = from_u(u_fit);
   r.fitted_ordinary = ordinary_values(fitted.steps);
-  // The fitted model, run: the module at its fitted value and the ordinary parameters moved (when they
-  // move; else the fit's best run is it). The better of it and the fit's best run is "after".
+  // The fitted model, run again: the module at its fitted value and the ordinary parameters moved.
+  // Its misfit is "after"; when neither moves from the fit's best run, that run is it.
   r.after = fitted.misfit;
   r.after_label = fitted.label;
-  bool moved = false;
+  bool moved = std::abs(u_fit - fitted.u) >= tolerance;
   for (std::size_t j = 0; j < options.ordinary.size(); ++j) {
     moved = moved || std::abs(r.fitted_ordinary.at(options.ordinary[j].key) - options.ordinary[j].value) >
                          0.05 * std::abs(options.ordinary[j].step);
@@ -424,20 +474,20 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     std::string label = "fitted " + best.module + " " + p.name + "=" + Number(r.fitted_value);
     for (const auto& [k, v] : r.fitted_ordinary) label += " " + k + "=" + Number(v);
     try {
-      const Misfit m = CompareObservables(recording, measure(c, label));
-      if (m.chi2 < r.after.chi2) {
-        r.after = m;
-        r.after_label = label;
-      }
+      r.after = CompareObservables(recording, measure(c, label));
+      r.after_label = label;
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "explain: the fitted model (%s) failed to run (%s)\n", label.c_str(), e.what());
+      // The fit's best run stands for it.
+      std::fprintf(stderr, "explain: the fitted model (%s) failed to run (%s); the fit's best run stands\n",
+                   label.c_str(), e.what());
+      r.fitted_value = from_u(fitted.u);
     }
     ++r.measurements;
   }
   if (r.after_label == fitted.label) {
     for (const OrdinaryParameter& o : options.ordinary) r.fitted_ordinary[o.key] = o.value;
   }
-  const double t = (fitted.u - u_lo) / (u_hi - u_lo);
+  const double t = (to_u(r.fitted_value) - u_lo) / (u_hi - u_lo);
   if (t < options.edge || t > 1.0 - options.edge) {
     r.verdict = "not explained by the catalogue";
     r.reason = best.module + " explains " + Percent(best.explained) + " of the residual, but its fitted " + p.name +

@@ -170,9 +170,14 @@ std::vector<Observable> CurveObservables(const LoadCurve& curve, const std::vect
         // own scatter, not the moving curve's.
         const std::vector<double> held(curve.stress_kpa.begin() + static_cast<std::ptrdiff_t>(k),
                                        curve.stress_kpa.begin() + static_cast<std::ptrdiff_t>(end) + 1);
+        // The drop is a share of the stress the pause began at: a specimen that carries more stress
+        // (another packing, a higher friction) loses more, and the share is what the contacts' creep
+        // sets. A stress near zero would make any share; it counts as ten times the curve's noise.
         const double sigma_p = held.size() >= 5 ? std::max(Scatter(held, 2), 0.005 * largest + 1e-6) : sigma_t;
-        out.push_back({"pause_drop", "pause at " + Mm(curve.shear_mm[k]) + " mm", "", "kPa", curve.shear_mm[k],
-                       curve.stress_kpa[k] - curve.stress_kpa[end], std::sqrt(2.0) * sigma_p});
+        const double start = std::max(std::abs(curve.stress_kpa[k]), 10.0 * sigma_t);
+        out.push_back({"pause_drop", "pause at " + Mm(curve.shear_mm[k]) + " mm", "", "%", curve.shear_mm[k],
+                       100.0 * (curve.stress_kpa[k] - curve.stress_kpa[end]) / start,
+                       100.0 * std::sqrt(2.0) * sigma_p / start});
       }
       k = end;
     }

@@ -20,10 +20,13 @@
 //    removes. Modules are ranked by it; the best is fitted if its share is at least `min_attributed`
 //    (a probe at a default far from the truth has a weak signature in the chaos of the others, so
 //    the linear share is a ranking, and the fit is the test).
-// 6. Model: the best module's first parameter is fitted by secant steps on the measured residuals (in
-//    log space where the range spans decades), the ordinary parameters profiled out linearly at each
-//    step; then the model is run once more with the fitted module and the ordinary parameters moved to
-//    their fitted values, and that run's misfit is "after". A run that fails is reported.
+// 6. Model: the best module's first parameter is fitted on the measured misfit (in log space where the
+//    range spans decades), the ordinary parameters profiled out linearly at each point: a secant step on
+//    the residual vectors from the probe's estimate, then parabolas through the best point and its
+//    neighbours (steadier than secants on single chaotic runs). The fitted value is the last parabola's
+//    vertex when the best point is bracketed, else the best point. The model is run again with the fitted
+//    module and the ordinary parameters at their fitted values; that run's misfit is "after". A run that
+//    fails is reported.
 // 7. Verdict: the module, if the fitted run removes at least `min_explained` of the misfit (measured)
 //    and its fitted value is not at the edge of the range; otherwise "not explained by the catalogue".
 #pragma once

@@ -4,8 +4,9 @@
 //
 // Curve observables: shear stress and vertical displacement at given shear displacements (linear
 // interpolation of the samples while the drive moves), the peak stress and where it is, and the stress
-// drop over every scan pause. Their uncertainty is the curve's own scatter: the RMS of the moving samples
-// about a running mean over five neighbours (at least 0.5 % of the largest stress, 1 um).
+// drop over every scan pause (in per cent of the stress the pause began at). Their uncertainty is the
+// curve's own scatter: the RMS of the moving samples about a running mean over five neighbours (at least
+// 0.5 % of the largest stress, 1 um); a pause's, that of its own samples.
 //
 // Field observables of one increment, over the shear area (the upper box's inside, away from its walls):
 // profiles of gamma_xz and of the volumetric strain over height bins, the shear band's centre and
