@@ -131,6 +131,25 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
   }
 }
 
+TEST(Explain, AGivenProbeIsUsedInsideTheRange) {
+  // Contact creep hidden at 0.9 ms, probed at 1.5 ms (as explain does, at half the model's pause), and
+  // platen tilt at a stiffness below its range (clamped to it). (On this recording's packing the misfit
+  // is nearly flat from 1.1 to 1.25 ms: the value is not what this test checks.)
+  const auto recording = Observe(With("pause_relaxation", "tau_ms", 0.9, kFriction - 3.0), 31, {}, 5);
+  dem::ExplainOptions options = Options();
+  options.probes["pause_relaxation"] = 1.5;
+  options.probes["platen_tilt"] = 1e-6;
+  const dem::ExplainResult r = dem::Explain(recording, Model(), options);
+  for (const dem::Attribution& a : r.ranked) {
+    if (a.module == "pause_relaxation") {
+      EXPECT_DOUBLE_EQ(a.probe, 1.5);
+    } else if (a.module == "platen_tilt") {
+      EXPECT_DOUBLE_EQ(a.probe, 0.1);  // the range's low end
+    }
+  }
+  EXPECT_EQ(r.verdict, "pause_relaxation") << r.reason;
+}
+
 TEST(Explain, TheModelsScatterBetweenPackingsIsInTheUncertainty) {
   const dem::ExplainResult r = dem::Explain(Observe({}, 99, {}, 11), Model(), Options());
   ASSERT_EQ(r.spread.size(), 4u);

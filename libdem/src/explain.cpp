@@ -256,11 +256,12 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     Attribution a;
     a.module = info.name;
     a.parameter = p.name;
-    a.probe = p.value;
+    const auto given = options.probes.find(info.name);
+    a.probe = given != options.probes.end() ? std::clamp(given->second, p.lo, p.hi) : p.value;
     Misfit probe;
     try {
       ModelChange c;
-      c.modules[info.name][p.name] = p.value;
+      c.modules[info.name][p.name] = a.probe;
       probe = CompareObservables(recording, measure(c, "probe " + info.name));
     } catch (const std::exception& e) {
       ++r.measurements;
@@ -286,8 +287,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     // For a range in decades, a step alpha > 1 (more effect than the probe gave) moves the value the way
     // the effect grows, by log(alpha), at most a third of the range.
     const double third = (to_u(p.hi) - to_u(p.lo)) / 3.0;
-    const double u = p.log_scale ? to_u(p.value) + p.grows * std::clamp(std::log(std::max(a.step, 1e-300)), -third, third)
-                                 : a.step * p.value;
+    const double u = p.log_scale ? to_u(a.probe) + p.grows * std::clamp(std::log(std::max(a.step, 1e-300)), -third, third)
+                                 : a.step * a.probe;
     a.estimate = std::clamp(from_u(u), p.lo, p.hi);
     r.ranked.push_back(a);
   }
@@ -397,8 +398,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // The next value to measure. With two points, a secant step on the residual vectors (the ordinary
   // parameters refitted), at most twice their distance beyond the best. With three or more, the
   // profiled misfit's parabola through the best point and its neighbours in u: its vertex when the best
-  // is bracketed; when the best is at an end, the vertex beyond it if the parabola opens upwards,
-  // else a step of the last spacing, in both cases at most twice the spacing. A single run's misfit
+  // is bracketed; when the best is at an end, a step beyond it to the vertex if the parabola opens
+  // upwards (half to twice the spacing to its neighbour), else of the spacing. A single run's misfit
   // carries the model's chaos, which differences between close runs magnify: the parabola through
   // measured misfits is steadier than the secant on residual vectors once there are three.
   const auto next_point = [&]() {
@@ -427,13 +428,21 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     const double spacing = std::abs(n1.u - q[b].u);
     const double outward = left ? -1.0 : 1.0;
     if (vertex(left ? q[b] : n2, n1, left ? n2 : q[b], &u)) {
+      // Beyond the best, by at least half the spacing (so that the next parabola brackets it) and at
+      // most twice.
       const double beyond = (u - q[b].u) * outward;
-      // Beyond the best, at most twice the spacing; or inside, between the best and its neighbour.
-      return beyond > 0.0 ? q[b].u + outward * std::min(beyond, 2.0 * spacing) : std::clamp(u, std::min(q[b].u, n1.u), std::max(q[b].u, n1.u));
+      return q[b].u + outward * std::clamp(beyond, 0.5 * spacing, 2.0 * spacing);
     }
     return q[b].u + outward * spacing;
   };
+  // The first step goes at least a twentieth of the range from the probe, towards the estimate (or the
+  // module's strong end): a run next to the probe would tell the chaos, not the slope.
   double next = std::clamp(to_u(best.estimate), u_lo, u_hi);
+  {
+    const double u_probe = to_u(best.probe), least = 0.05 * (u_hi - u_lo);
+    const double toward = next != u_probe ? (next > u_probe ? 1.0 : -1.0) : (p.grows > 0 ? 1.0 : -1.0);
+    if (std::abs(next - u_probe) < least) next = std::clamp(u_probe + toward * least, u_lo, u_hi);
+  }
   for (int k = 0; k < options.fit_evaluations; ++k) {
     bool near = false;
     for (const Point& q : points) near = near || std::abs(q.u - next) < tolerance;

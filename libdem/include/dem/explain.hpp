@@ -14,10 +14,10 @@
 // 3. Locate: the misfit's shares by observable x region x increment (RankMisfit).
 // 4. Ordinary parameters (friction, ...), that the model may simply have wrong: each is probed by one
 //    step; their signatures are fitted to the residual by least squares before any physics is named.
-// 5. Attribute: each module is switched on at its default ("probe"); its signature is s = z_probe -
-//    z_base, on the baseline's packing. The share it explains is that of the residual the ordinary
-//    parameters leave that the best non-negative step along s (with the ordinary parameters refitted)
-//    removes. Modules are ranked by it; the best is fitted if its share is at least `min_attributed`
+// 5. Attribute: each module is switched on at its default, or the value `probes` gives ("probe"); its
+//    signature is s = z_probe - z_base, on the baseline's packing. The share it explains is that of the
+//    residual the ordinary parameters leave that the best non-negative step along s (with the ordinary
+//    parameters refitted) removes. Modules are ranked by it; the best is fitted if its share is at least `min_attributed`
 //    (a probe at a default far from the truth has a weak signature in the chaos of the others, so
 //    the linear share is a ranking, and the fit is the test).
 // 6. Model: the best module's first parameter is fitted on the measured misfit (in log space where the
@@ -66,6 +66,7 @@ struct OrdinaryParameter {
 struct ExplainOptions {
   std::vector<std::string> modules;           // the catalogue's names to try; empty: all
   std::vector<OrdinaryParameter> ordinary;    // fitted alongside every module
+  std::map<std::string, double> probes;       // module -> its first parameter's probe (else the default)
   int realisations = 3;                       // packings of the baseline (1: no model spread)
   double significant_chi2 = 2.0;              // below: no significant mismatch
   double min_attributed = 0.1;                // the least share at the probe for the best module to be fitted
