@@ -127,10 +127,14 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   EXPECT_NE(j.find("\"verdict\": \"no significant mismatch\""), std::string::npos) << j.substr(0, 400);
   EXPECT_EQ(Number(j, "realisations"), 3.0);
   EXPECT_LT(Number(j, "misfit_before"), 2.0);
+  // Where the time went: the three baselines simulated, none reused.
+  EXPECT_EQ(Number(j, "runs_simulated"), 3.0);
+  EXPECT_EQ(Number(j, "runs_reused"), 0.0);
   EXPECT_TRUE(fs::exists(tmp.file("out") + "/report.md"));
   EXPECT_TRUE(fs::exists(tmp.file("out") + "/figures/located.png"));
   const std::string report = Slurp(tmp.file("out") + "/report.md");
   EXPECT_NE(report.find("model between packings"), std::string::npos);
+  EXPECT_NE(report.find("Time: "), std::string::npos);
 }
 
 }  // namespace

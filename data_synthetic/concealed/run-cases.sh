@@ -11,6 +11,8 @@
 # About 35 minutes on two cores for all seven: the model's 10 shared runs take about 8 minutes, a case
 # 1-3 minutes to conceal and 1-10 to explain. The README gives the results (a 586-clump box is too small
 # for most of the catalogue to show through the model's own scatter between packings).
+# CONCEALED_MODEL=data_synthetic/concealed/full.toml runs the full-size cases (a 20 x 15 mm box of about
+# 1,550 clumps, five scans over 1.2 mm), each measurement several times longer.
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 ct_dic=${1:-$here/../../build/bin/ct-dic}

@@ -98,29 +98,19 @@ std::vector<double> CurvePoints(const Experiment& e) {
 std::vector<dem::Observable> MeasureFields(const std::vector<Scan>& scans, const CorrelateSettings& settings,
                                            const dem::FieldFrame& frame, const fs::path& folder) {
   std::vector<dem::Observable> out;
-  dic::Volume previous;
-  for (std::size_t k = 1; k < scans.size(); ++k) {
-    const std::string name = scans[k - 1].name + "-" + scans[k].name;
-    const fs::path pair = folder / name;
-    if (!HoldsResults(pair.string())) {
-      dic::Volume ref = previous.empty() ? LoadScan(scans[k - 1].path, scans[k - 1].name, settings) : std::move(previous);
-      dic::Volume def = LoadScan(scans[k].path, scans[k].name, settings);
-      CorrelateSettings s = settings;
-      s.force = true;
-      s.exports.maps.title_prefix = name + ": ";
-      CorrelatePair(ref, def, {scans[k - 1].path, scans[k].path, 0.0}, s, pair.string());
-      previous = std::move(def);
-    } else {
-      previous = dic::Volume();
-    }
-    std::ifstream in(pair / "summary.json");
-    const nlohmann::json summary = nlohmann::json::parse(in);
-    const auto spacing = summary.at("inputs").at("spacing_mm").get<std::array<double, 3>>();
-    const dic::DisplacementField field = dic::ReadPointsCsv((pair / "points.csv").string());
-    const dic::StrainField strain = dic::ComputeStrain(field, spacing, settings.exports.strain);
-    const auto obs = dem::FieldObservables(field, strain, frame, name);
-    out.insert(out.end(), obs.begin(), obs.end());
-  }
+  std::vector<ScanRef> refs;
+  for (const Scan& s : scans) refs.push_back({s.name, s.path});
+  CorrelateIncrements(
+      refs, settings, folder.string(), true,
+      [&](std::size_t, const std::string& name, const std::string& pair) {
+        std::ifstream in(fs::path(pair) / "summary.json");
+        const nlohmann::json summary = nlohmann::json::parse(in);
+        const auto spacing = summary.at("inputs").at("spacing_mm").get<std::array<double, 3>>();
+        const dic::DisplacementField field = dic::ReadPointsCsv((fs::path(pair) / "points.csv").string());
+        const dic::StrainField strain = dic::ComputeStrain(field, spacing, settings.exports.strain);
+        const auto obs = dem::FieldObservables(field, strain, frame, name);
+        out.insert(out.end(), obs.begin(), obs.end());
+      });
   return out;
 }
 
@@ -305,8 +295,18 @@ void RunExplain(ExplainArgs& args) {
 
   // 3. The recording's observables.
   std::fprintf(stderr, "explain: measuring the recording (%zu scans)\n", e.scans.size());
+  // Where the time goes, for the report.
+  struct Timing {
+    double recording = 0.0, simulate = 0.0, render = 0.0, correlate = 0.0;
+    int simulated = 0, reused = 0;
+  } time;
+  const auto since = [](std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  };
   Measured recording;
+  const auto t_recording = std::chrono::steady_clock::now();
   recording.observables = MeasureFields(e.scans, settings, frame, out / "recording");
+  time.recording = since(t_recording);
   if (has_curve) {
     const auto c = dem::CurveObservables(curve, at);
     recording.observables.insert(recording.observables.end(), c.begin(), c.end());
@@ -343,9 +343,14 @@ void RunExplain(ExplainArgs& args) {
     const std::string sim = (run / "simulation").string();
     const bool reuse = HoldsSimulationOf(sim, c);
     std::fprintf(stderr, "explain: %s%s\n", label.c_str(), reuse ? " (reused)" : "");
+    auto t = std::chrono::steady_clock::now();
     if (!reuse) {
       fs::remove_all(run, ec);
       RunSimulation(c, args.model, sim, true);
+      time.simulate += since(t);
+      ++time.simulated;
+    } else {
+      ++time.reused;
     }
     const SimulationOutput output = ReadSimulationOutput(sim);
     // The rendering and the fields are kept with the key of how they were made (imaging, field of view,
@@ -361,14 +366,18 @@ void RunExplain(ExplainArgs& args) {
       fs::remove_all(rendered, ec);
       fs::remove_all(run / "increments", ec);
     }
+    t = std::chrono::steady_clock::now();
     if (!fs::exists(rendered / "experiment.toml")) RenderSeries(output, imaging, "explain", rendered.string(), true);
+    time.render += since(t);
     {
       std::ofstream f(run / "measurement.key");
       f << key;
     }
     const Experiment re = ReadExperimentFile((rendered / "experiment.toml").string());
     Measured m;
+    t = std::chrono::steady_clock::now();
     m.observables = MeasureFields(re.scans, settings, frame, run / "increments");
+    time.correlate += since(t);
     m.curve = dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string());
     m.has_curve = true;
     if (has_curve) {
@@ -442,7 +451,10 @@ void RunExplain(ExplainArgs& args) {
   j["measurements"] = r.measurements;
   j["recording_observables"] = nlohmann::json::array();
   for (const auto& o : r.recording) j["recording_observables"].push_back(ObservableJson(o));
-  j["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  j["seconds"] = since(t0);
+  j["time_s"] = {
+      {"recording_fields", time.recording}, {"simulation", time.simulate},      {"render", time.render},
+      {"correlation", time.correlate},      {"runs_simulated", time.simulated}, {"runs_reused", time.reused}};
   if (!args.answer.empty()) j["answer"] = ScoreAnswer(args.answer, r);
 
   // Figures: the located misfit, the curves, the shear-strain profiles per increment.
@@ -485,6 +497,13 @@ void RunExplain(ExplainArgs& args) {
                 "Misfit (mean squared residual, in units of the recording's uncertainty): %.3g before, %.3g after; %d "
                 "measurements of the model (each simulated, rendered and correlated as the recording was).\n\n",
                 r.before.chi2, r.after.chi2, r.measurements);
+  md += line;
+  std::snprintf(
+      line, sizeof line,
+      "Time: %.0f s in all; simulation %.0f s (%d runs, %d reused from the work folder), rendering %.0f s, "
+      "correlation %.0f s, the recording's correlation %.0f s.\n\n",
+      j["seconds"].get<double>(), time.simulate, time.simulated, time.reused, time.render, time.correlate,
+      time.recording);
   md += line;
   md += "## Where\n\n| observable | region | increment | share of the misfit | worst z |\n|---|---|---|---|---|\n";
   for (std::size_t k = 0; k < std::min<std::size_t>(r.located.size(), 10); ++k) {

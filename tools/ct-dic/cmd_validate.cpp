@@ -384,36 +384,32 @@ void RunValidate(ValidateArgs& args) {
   const nlohmann::json truth_scans = nlohmann::json::parse(truth_in).at("scans");
 
   // 3. Correlate each increment and compare.
-  CorrelateSettings settings = args.settings;
-  settings.force = true;
   std::vector<IncrementResult> results;
   const nlohmann::json box_config = sim.summary.at("config").at("box");
-  double correlate_seconds = 0.0, compare_seconds = 0.0;
-  dic::Volume previous;
-  for (std::size_t k = 1; k < sim.scans.size(); ++k) {
-    const std::string name = sim.scans[k - 1].name + "-" + sim.scans[k].name;
-    std::fprintf(stderr, "validate: [%zu/%zu] increment %s\n", k, sim.scans.size() - 1, name.c_str());
-    const auto tc = std::chrono::steady_clock::now();
-    dic::Volume ref = previous.empty() ? LoadScan(series.scans[k - 1].folder, sim.scans[k - 1].name, settings)
-                                       : std::move(previous);
-    dic::Volume def = LoadScan(series.scans[k].folder, sim.scans[k].name, settings);
-    const std::string folder = (out / "increments" / name).string();
-    settings.exports.maps.title_prefix = name + ": ";
-    CorrelatePair(ref, def, {series.scans[k - 1].folder, series.scans[k].folder, 0.0}, settings, folder);
-    previous = std::move(def);
-    correlate_seconds += seconds(tc);
-    const auto tm = std::chrono::steady_clock::now();
-    IncrementResult r = CompareIncrement(name, sim.scans[k - 1], sim.scans[k], series.fov, folder, settings, box_config,
-                                         truth_scans, k, args.band_level, (out / "truth" / name).string());
-    WritePng(r.figure, (out / "figures" / ("increment_" + name + ".png")).string());
-    compare_seconds += seconds(tm);
-    std::fprintf(stderr,
-                 "validate: %s: median error %.4f voxel outside the band (%lld points), %.4f inside (%lld); band at z = "
-                 "%.1f voxels (truth %.1f)\n",
-                 name.c_str(), r.outside.median, static_cast<long long>(r.outside.count), r.inside.median,
-                 static_cast<long long>(r.inside.count), r.measured.centre_z, r.truth.centre_z);
-    results.push_back(std::move(r));
+  double compare_seconds = 0.0;
+  std::vector<ScanRef> scans;
+  for (std::size_t k = 0; k < sim.scans.size(); ++k) {
+    scans.push_back({sim.scans[k].name, series.scans[k].folder});
   }
+  const auto tc = std::chrono::steady_clock::now();
+  CorrelateIncrements(
+      scans, args.settings, (out / "increments").string(), false,
+      [&](std::size_t k, const std::string& name, const std::string& folder) {
+        const auto tm = std::chrono::steady_clock::now();
+        IncrementResult r =
+            CompareIncrement(name, sim.scans[k - 1], sim.scans[k], series.fov, folder, args.settings,
+                             box_config, truth_scans, k, args.band_level, (out / "truth" / name).string());
+        WritePng(r.figure, (out / "figures" / ("increment_" + name + ".png")).string());
+        compare_seconds += seconds(tm);
+        std::fprintf(stderr,
+                     "validate: [%zu/%zu] %s: median error %.4f voxel outside the band (%lld points), "
+                     "%.4f inside (%lld); band at z = %.1f voxels (truth %.1f)\n",
+                     k, sim.scans.size() - 1, name.c_str(), r.outside.median,
+                     static_cast<long long>(r.outside.count), r.inside.median,
+                     static_cast<long long>(r.inside.count), r.measured.centre_z, r.truth.centre_z);
+        results.push_back(std::move(r));
+      });
+  const double correlate_seconds = seconds(tc) - compare_seconds;
   timing["correlate"] = correlate_seconds;
   timing["compare"] = compare_seconds;
   timing["total"] = seconds(t0);

@@ -315,4 +315,26 @@ void AddCorrelateOptions(CLI::App* cmd, CorrelateSettings* args) {
   cmd->add_flag("--force", args->force, "replace results already in the output folder");
 }
 
+void CorrelateIncrements(
+    const std::vector<ScanRef>& scans, CorrelateSettings settings, const std::string& folder, bool keep,
+    const std::function<void(std::size_t, const std::string&, const std::string&)>& done) {
+  settings.force = true;
+  dic::Volume previous;  // the last deformed scan, the next increment's reference
+  for (std::size_t k = 1; k < scans.size(); ++k) {
+    const std::string name = scans[k - 1].name + "-" + scans[k].name;
+    const std::string pair = (fs::path(folder) / name).string();
+    if (keep && HoldsResults(pair)) {
+      previous = dic::Volume();
+    } else {
+      dic::Volume ref =
+          previous.empty() ? LoadScan(scans[k - 1].path, scans[k - 1].name, settings) : std::move(previous);
+      dic::Volume def = LoadScan(scans[k].path, scans[k].name, settings);
+      settings.exports.maps.title_prefix = name + ": ";
+      CorrelatePair(ref, def, {scans[k - 1].path, scans[k].path, 0.0}, settings, pair);
+      previous = std::move(def);
+    }
+    if (done) done(k, name, pair);
+  }
+}
+
 }  // namespace ctdic

@@ -2,9 +2,10 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
-
+#include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "dic/box_motion.hpp"
 #include "dic/correlation.hpp"
@@ -54,5 +55,17 @@ struct PairNames {
 // through a temporary folder renamed at the end; prints the final line. Returns the summary.
 dic::CorrelationSummary CorrelatePair(const dic::Volume& reference, const dic::Volume& deformed, const PairNames& names,
                                       const CorrelateSettings& settings, const std::string& output);
+
+struct ScanRef {
+  std::string name;  // "A", ...
+  std::string path;  // the file or folder
+};
+
+// Correlates each increment of `scans` (the one before against the next) into `folder`/<A>-<B>, each
+// scan loaded once; an increment whose folder already holds results is kept when `keep`. `done(k, name,
+// pair_folder)` is called after increment k (1-based: scans k-1 and k), kept or made.
+void CorrelateIncrements(
+    const std::vector<ScanRef>& scans, CorrelateSettings settings, const std::string& folder, bool keep,
+    const std::function<void(std::size_t, const std::string&, const std::string&)>& done);
 
 }  // namespace ctdic
