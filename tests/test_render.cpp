@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "clump_packing.hpp"
 #include "dem/clump.hpp"
 #include "dem/config.hpp"
 #include "dem/ground_truth.hpp"
@@ -121,29 +122,7 @@ TEST(Render, AlongTheClumpAxisTheProfileIsTheBlurredEdge) {
 }
 
 // A loose packing of textured clumps filling a 72^3-voxel field of view.
-dem::ScanState Packing(uint64_t seed) {
-  dem::PhantomOptions o;
-  o.dims = {72, 72, 72};
-  o.radius_min = 7.0;
-  o.radius_max = 10.0;
-  o.solid_fraction = 0.5;
-  o.seed = seed;
-  const auto grains = dem::PlaceGrains(o);
-  dem::ScanState scan;
-  int id = 0;
-  for (const auto& g : grains) {
-    dem::ParticleState p;
-    p.clump = id;
-    p.material = g.phase == dem::PhantomPhase::kSand ? 0 : 1;
-    p.radius_mm = 0.1 * 0.72 * g.radius;
-    p.half_length_mm = 0.1 * 0.28 * g.radius;
-    p.position_mm = {0.1 * g.centre[0], 0.1 * g.centre[1], 0.1 * g.centre[2]};
-    p.orientation = AxisAngle({std::sin(id * 1.3), std::cos(id * 0.7), 0.5}, 0.37 * id);
-    scan.particles.push_back(p);
-    ++id;
-  }
-  return scan;
-}
+dem::ScanState Packing(uint64_t seed) { return ctdic_test::ClumpPacking({72, 72, 72}, seed); }
 
 TEST(Render, RigidTranslationCorrelatesWithinTwoHundredthsOfAVoxel) {
   const dem::ScanState reference = Packing(11);

@@ -5,5 +5,6 @@ add_executable(bench_correlation bench_correlation.cpp)
 target_link_libraries(bench_correlation PRIVATE ctdic::dic ctdic::dem benchmark::benchmark OpenMP::OpenMP_CXX
   ctdic_build_flags)
 add_executable(bench_render bench_render.cpp)
+target_include_directories(bench_render PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../support)
 target_link_libraries(bench_render PRIVATE ctdic::dic ctdic::dem benchmark::benchmark OpenMP::OpenMP_CXX
   ctdic_build_flags)
