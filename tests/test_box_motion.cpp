@@ -216,6 +216,28 @@ TEST(BoxMotion, RegistersTheWallsAndRecoversTheRelativeFieldAndTheBand) {
               100.0 * static_cast<double>(converged) / static_cast<double>(candidates));
 }
 
+TEST(BoxMotion, OneSlabThatPhaseCorrelationGetsWrongMovesNeitherThePlaneNorTheBox) {
+  // The deformed scan's bottom slab (of eight) replaced by the reference's shifted 30 and 20 voxels
+  // along x and y: its phase correlation finds that, the other slabs the boxes' motion. (On a 20 x 15 mm
+  // simulated box the floor's slab did this, and the plane was found there, at z = 32 of 204.)
+  ShearBoxScene scene = MakeScene({112, 96, 128}, 17, true);
+  dic::Volume& def = scene.deformed;
+  const dic::Volume& ref = scene.reference;
+  for (int64_t z = 0; z < 16; ++z) {
+    for (int64_t y = 0; y < def.ny(); ++y) {
+      for (int64_t x = 0; x < def.nx(); ++x) def(x, y, z) = ref((x + 30) % def.nx(), (y + 20) % def.ny(), z);
+    }
+  }
+  const dic::CoarseBoxMotion coarse = dic::EstimateCoarseBoxMotion(ref, def, {});
+  EXPECT_EQ(coarse.plane_source, "detected");
+  EXPECT_NEAR(coarse.shear_plane_z, kPlane, 8.0);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(coarse.lower[a], LowerTruth().translation[a], 1.0) << a;
+    EXPECT_NEAR(coarse.upper[a], UpperTruth().translation[a], 1.0) << a;
+  }
+  // (The walls' registration starts from these; from the wrong slab's, it did not hold.)
+}
+
 TEST(BoxMotion, WithoutWallsFallsBackToTheSoilAndSaysSo) {
   const ShearBoxScene scene = MakeScene({96, 80, 128}, 29, false);
   const dic::CoarseBoxMotion coarse = dic::EstimateCoarseBoxMotion(scene.reference, scene.deformed, {});

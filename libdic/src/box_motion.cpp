@@ -33,10 +33,15 @@ float SparseMean(const Volume& v) {
   return n > 0 ? static_cast<float>(sum / static_cast<double>(n)) : 0.0f;
 }
 
-std::array<double, 3> Mean(const std::vector<std::array<double, 3>>& values) {
+// Component by component; the mean of the middle two for an even count.
+std::array<double, 3> Median(const std::vector<std::array<double, 3>>& values) {
   std::array<double, 3> m{};
-  for (const auto& v : values) {
-    for (int a = 0; a < 3; ++a) m[a] += v[a] / static_cast<double>(values.size());
+  for (int a = 0; a < 3; ++a) {
+    std::vector<double> c;
+    for (const auto& v : values) c.push_back(v[a]);
+    std::sort(c.begin(), c.end());
+    const std::size_t n = c.size();
+    m[a] = n == 0 ? 0.0 : n % 2 ? c[n / 2] : 0.5 * (c[n / 2 - 1] + c[n / 2]);
   }
   return m;
 }
@@ -75,9 +80,13 @@ CoarseBoxMotion EstimateCoarseBoxMotion(const Volume& reference, const Volume& d
                                                                 ref_fill, def_fill);
     out.slabs.emplace_back(0.5 * static_cast<double>(z0 + z1 - 1), t);
   }
+  // The plateaus: the median translation of the lower and of the upper half of the slabs, so that one
+  // slab that phase correlation gets wrong (the box's floor with few grains in it, say) moves neither.
   const int axis = options.shear_axis;
-  const double bottom = 0.5 * (out.slabs[0].second[axis] + out.slabs[1].second[axis]);
-  const double top = 0.5 * (out.slabs[slabs - 1].second[axis] + out.slabs[slabs - 2].second[axis]);
+  std::vector<std::array<double, 3>> lower_half, upper_half;
+  for (int s = 0; s < slabs; ++s) (2 * s < slabs ? lower_half : upper_half).push_back(out.slabs[s].second);
+  const double bottom = Median(lower_half)[axis];
+  const double top = Median(upper_half)[axis];
   if (options.shear_plane_z) {
     if (*options.shear_plane_z < 0 || *options.shear_plane_z > static_cast<double>(nz - 1)) {
       throw std::invalid_argument("--shear-plane: z = " + std::to_string(*options.shear_plane_z) +
@@ -89,18 +98,26 @@ CoarseBoxMotion EstimateCoarseBoxMotion(const Volume& reference, const Volume& d
     out.shear_plane_z = 0.5 * static_cast<double>(nz - 1);
     out.plane_source = "none (no shear detected: middle of the scan)";
   } else {
-    // Where the translation along the shear direction crosses halfway between the plateaus.
+    // Between the two slabs where most slabs lie on their plateau's side (each slab counted on the side
+    // of the plateau it is nearer), where the translation along the shear direction crosses halfway
+    // between the plateaus (the middle of the two if an outlier breaks the crossing).
     const double half = 0.5 * (bottom + top);
-    out.shear_plane_z = 0.5 * static_cast<double>(nz - 1);
+    int split = 0, agreeing = -1;
     for (int s = 0; s + 1 < slabs; ++s) {
-      const double a = out.slabs[s].second[axis] - half;
-      const double b = out.slabs[s + 1].second[axis] - half;
-      if ((a <= 0) != (b <= 0)) {
-        const double f = a / (a - b);
-        out.shear_plane_z = out.slabs[s].first + f * (out.slabs[s + 1].first - out.slabs[s].first);
-        break;
+      int n = 0;
+      for (int k = 0; k < slabs; ++k) {
+        const double t = out.slabs[k].second[axis];
+        n += (k <= s) == (std::abs(t - bottom) < std::abs(t - top)) ? 1 : 0;
+      }
+      if (n > agreeing) {
+        agreeing = n;
+        split = s;
       }
     }
+    const double a = out.slabs[split].second[axis] - half;
+    const double b = out.slabs[split + 1].second[axis] - half;
+    const double f = (a <= 0) != (b <= 0) ? a / (a - b) : 0.5;
+    out.shear_plane_z = out.slabs[split].first + f * (out.slabs[split + 1].first - out.slabs[split].first);
     out.plane_source = "detected";
   }
   std::vector<std::array<double, 3>> lower;
@@ -111,8 +128,8 @@ CoarseBoxMotion EstimateCoarseBoxMotion(const Volume& reference, const Volume& d
     if (static_cast<double>(z1) <= out.shear_plane_z) lower.push_back(out.slabs[s].second);
     if (static_cast<double>(z0) > out.shear_plane_z) upper.push_back(out.slabs[s].second);
   }
-  out.lower = lower.empty() ? out.slabs.front().second : Mean(lower);
-  out.upper = upper.empty() ? out.slabs.back().second : Mean(upper);
+  out.lower = lower.empty() ? out.slabs.front().second : Median(lower);
+  out.upper = upper.empty() ? out.slabs.back().second : Median(upper);
   return out;
 }
 

@@ -4,7 +4,8 @@
 // drift on the scanner table. Each half's rigid motion is found in three steps:
 //  1. coarse: the scans are cut into horizontal slabs and each slab's translation is found by phase
 //     correlation; the shear plane is where the translation along the shear direction crosses halfway
-//     between the bottom and top plateaus (or is given);
+//     between the bottom and top plateaus (the median of each half's slabs), or is given; each half's
+//     coarse motion is the median of its slabs (one slab phase correlation got wrong does not count);
 //  2. the box walls: in the reference scan, each half's walls are the columns (x, y) whose grey level
 //     hardly changes along z over the half (vertical plates) while standing clearly above air; the
 //     walls' voxels and a rim around them (their edges, including the ends at the gap between the
