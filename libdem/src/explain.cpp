@@ -443,10 +443,24 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     const double toward = next != u_probe ? (next > u_probe ? 1.0 : -1.0) : (p.grows > 0 ? 1.0 : -1.0);
     if (std::abs(next - u_probe) < least) next = std::clamp(u_probe + toward * least, u_lo, u_hi);
   }
+  const auto near = [&](double u) {
+    bool n = false;
+    for (const Point& q : points) n = n || std::abs(q.u - u) < tolerance;
+    return n;
+  };
+  // A step to the side of the best point that no run has seen yet, by half the distance to its
+  // neighbour: the fit has converged only when the best point is bracketed.
+  const auto bracketing_step = [&](double* u) {
+    std::vector<Point> q = points;
+    std::sort(q.begin(), q.end(), by_u);
+    const std::size_t b = static_cast<std::size_t>(std::min_element(q.begin(), q.end(), by_profile) - q.begin());
+    if (q.size() < 2 || (b > 0 && b + 1 < q.size())) return false;
+    const double neighbour = b == 0 ? q[1].u : q[q.size() - 2].u;
+    *u = std::clamp(q[b].u + 0.5 * (q[b].u - neighbour), u_lo, u_hi);
+    return !near(*u);
+  };
   for (int k = 0; k < options.fit_evaluations; ++k) {
-    bool near = false;
-    for (const Point& q : points) near = near || std::abs(q.u - next) < tolerance;
-    if (near) break;
+    if (near(next) && !bracketing_step(&next)) break;
     evaluate(next);
     if (points.size() < 2) break;
     next = std::clamp(next_point(), u_lo, u_hi);
