@@ -132,6 +132,7 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   EXPECT_EQ(Number(j, "runs_reused"), 0.0);
   EXPECT_TRUE(fs::exists(tmp.file("out") + "/report.md"));
   EXPECT_TRUE(fs::exists(tmp.file("out") + "/figures/located.png"));
+  EXPECT_TRUE(fs::exists(tmp.file("out") + "/figures/residuals.png"));
   const std::string report = Slurp(tmp.file("out") + "/report.md");
   EXPECT_NE(report.find("model between packings"), std::string::npos);
   EXPECT_NE(report.find("Time: "), std::string::npos);

@@ -141,6 +141,67 @@ cv::Mat DrawShares(const std::vector<dem::MisfitShare>& shares) {
   return img;
 }
 
+// The residuals before and after the fit: the RMS z of every observable name by increment, the
+// largest before first, as pairs of bars (grey before, blue after) against the line z = 1 where a
+// residual is within the uncertainty.
+cv::Mat DrawResiduals(const dem::Misfit& before, const dem::Misfit& after, const std::string& after_label) {
+  struct Group {
+    double before = 0.0, after = 0.0;
+    int n_before = 0, n_after = 0;
+  };
+  std::map<std::string, Group> groups;
+  const auto label = [](const dem::MisfitTerm& t) {
+    return t.recording.name + (t.recording.increment.empty() ? "" : ", " + t.recording.increment);
+  };
+  for (const auto& t : before.terms) {
+    Group& g = groups[label(t)];
+    g.before += t.z * t.z;
+    ++g.n_before;
+  }
+  for (const auto& t : after.terms) {
+    Group& g = groups[label(t)];
+    g.after += t.z * t.z;
+    ++g.n_after;
+  }
+  std::vector<std::pair<std::string, Group>> rows(groups.begin(), groups.end());
+  for (auto& [name, g] : rows) {
+    (void)name;
+    g.before = g.n_before ? std::sqrt(g.before / g.n_before) : 0.0;
+    g.after = g.n_after ? std::sqrt(g.after / g.n_after) : 0.0;
+  }
+  std::stable_sort(rows.begin(), rows.end(),
+                   [](const auto& a, const auto& b) { return a.second.before > b.second.before; });
+  if (rows.size() > 14) rows.resize(14);
+  double largest = 1.0;
+  for (const auto& [name, g] : rows) largest = std::max({largest, g.before, g.after});
+  const int height = 80 + 34 * static_cast<int>(rows.size()), width = 900, left = 300, bar = 500;
+  cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  cv::putText(img, "Residuals before (grey) and after the fit (blue): RMS z", {12, 24},
+              cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  cv::putText(img, "after: " + after_label, {12, 46}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(60, 60, 60),
+              1, cv::LINE_AA);
+  const auto x_of = [&](double z) { return left + static_cast<int>(std::lround(z / largest * bar)); };
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const int y = 60 + 34 * static_cast<int>(k);
+    const Group& g = rows[k].second;
+    cv::putText(img, rows[k].first, {12, y + 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1,
+                cv::LINE_AA);
+    cv::rectangle(img, cv::Rect(left, y + 4, std::max(1, x_of(g.before) - left), 12),
+                  cv::Scalar(170, 170, 170), cv::FILLED);
+    cv::rectangle(img, cv::Rect(left, y + 17, std::max(1, x_of(g.after) - left), 12), SeriesColour(0),
+                  cv::FILLED);
+    char text[48];
+    std::snprintf(text, sizeof text, "%.2g -> %.2g", g.before, g.after);
+    cv::putText(img, text, {std::max(x_of(g.before), x_of(g.after)) + 8, y + 22}, cv::FONT_HERSHEY_SIMPLEX,
+                0.42, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+  }
+  // z = 1: within the recording's uncertainty.
+  cv::line(img, {x_of(1.0), 56}, {x_of(1.0), height - 12}, cv::Scalar(0, 0, 200), 1, cv::LINE_AA);
+  cv::putText(img, "z = 1", {x_of(1.0) + 4, height - 14}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+              cv::Scalar(0, 0, 200), 1, cv::LINE_AA);
+  return img;
+}
+
 std::vector<double> ProfileOf(const std::vector<dem::Observable>& obs, const std::string& name,
                               const std::string& increment, std::vector<double>* z) {
   std::vector<double> v;
@@ -460,6 +521,11 @@ void RunExplain(ExplainArgs& args) {
   // Figures: the located misfit, the curves, the shear-strain profiles per increment.
   WritePng(DrawShares(r.located), (out / "figures" / "located.png").string());
   std::vector<std::string> figures = {"located.png"};
+  WritePng(
+      DrawResiduals(r.before, r.after,
+                    r.fitted_module.empty() ? "nothing fitted (the model as configured)" : r.after_label),
+      (out / "figures" / "residuals.png").string());
+  figures.push_back("residuals.png");
   if (recording.has_curve) {
     std::vector<CurveLine> lines = {{"recording", &recording.curve, 7, false}, {"model", &base.curve, 1, true}};
     if (fitted) lines.push_back({"model + " + r.fitted_module, &fitted->curve, 0, false});
