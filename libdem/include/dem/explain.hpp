@@ -17,8 +17,8 @@
 // 5. Attribute: each module is switched on at its default, or the value `probes` gives ("probe"); its
 //    signature is s = z_probe - z_base, on the baseline's packing. The share it explains is that of the
 //    residual the ordinary parameters leave that the best non-negative step along s (with the ordinary
-//    parameters refitted) removes. Modules are ranked by it; the best is fitted if its share is at least `min_attributed`
-//    (a probe at a default far from the truth has a weak signature in the chaos of the others, so
+//    parameters refitted) removes. Modules are ranked by it; the best is fitted if its share is at least
+//    `min_attributed` (a probe far from the truth has a weak signature in the chaos of the others, so
 //    the linear share is a ranking, and the fit is the test).
 // 6. Model: the best module's first parameter is fitted on the measured misfit (in log space where the
 //    range spans decades), the ordinary parameters profiled out linearly at each point: a secant step on
