@@ -395,6 +395,20 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     *u = b.u - 0.5 * ((b.u - a.u) * m - (b.u - c.u) * n) / den;
     return std::isfinite(*u);
   };
+  // The points in order of u, and where the best (by the profiled misfit) is among them.
+  const auto ordered = [&](std::size_t* best_index) {
+    std::vector<Point> q = points;
+    std::sort(q.begin(), q.end(), by_u);
+    *best_index = static_cast<std::size_t>(std::min_element(q.begin(), q.end(), by_profile) - q.begin());
+    return q;
+  };
+  // The vertex of the parabola through the best point and its neighbours, when they bracket it and it
+  // opens upwards, kept between them.
+  const auto bracketed_vertex = [&](const std::vector<Point>& q, std::size_t b, double* u) {
+    if (b == 0 || b + 1 >= q.size() || !vertex(q[b - 1], q[b], q[b + 1], u)) return false;
+    *u = std::clamp(*u, q[b - 1].u, q[b + 1].u);
+    return true;
+  };
   // The next value to measure. With two points, a secant step on the residual vectors (the ordinary
   // parameters refitted), at most twice their distance beyond the best. With three or more, the
   // profiled misfit's parabola through the best point and its neighbours in u: its vertex when the best
@@ -403,9 +417,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // carries the model's chaos, which differences between close runs magnify: the parabola through
   // measured misfits is steadier than the secant on residual vectors once there are three.
   const auto next_point = [&]() {
-    std::vector<Point> q = points;
-    std::sort(q.begin(), q.end(), by_u);
-    const std::size_t b = static_cast<std::size_t>(std::min_element(q.begin(), q.end(), by_profile) - q.begin());
+    std::size_t b = 0;
+    const std::vector<Point> q = ordered(&b);
     if (q.size() == 2) {
       const Point& best_point = q[b];
       const Point& other = q[1 - b];
@@ -418,7 +431,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     }
     double u = q[b].u;
     if (b > 0 && b + 1 < q.size()) {
-      if (vertex(q[b - 1], q[b], q[b + 1], &u)) return std::clamp(u, q[b - 1].u, q[b + 1].u);
+      if (bracketed_vertex(q, b, &u)) return u;
       // Not convex: the middle of the wider side.
       return q[b].u - q[b - 1].u > q[b + 1].u - q[b].u ? 0.5 * (q[b - 1].u + q[b].u) : 0.5 * (q[b].u + q[b + 1].u);
     }
@@ -451,9 +464,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // A step to the side of the best point that no run has seen yet, by half the distance to its
   // neighbour: the fit has converged only when the best point is bracketed.
   const auto bracketing_step = [&](double* u) {
-    std::vector<Point> q = points;
-    std::sort(q.begin(), q.end(), by_u);
-    const std::size_t b = static_cast<std::size_t>(std::min_element(q.begin(), q.end(), by_profile) - q.begin());
+    std::size_t b = 0;
+    const std::vector<Point> q = ordered(&b);
     if (q.size() < 2 || (b > 0 && b + 1 < q.size())) return false;
     const double neighbour = b == 0 ? q[1].u : q[q.size() - 2].u;
     *u = std::clamp(q[b].u + 0.5 * (q[b].u - neighbour), u_lo, u_hi);
@@ -471,11 +483,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // neighbours when they bracket it (it averages the runs' chaos), else the best point.
   double u_fit = fitted.u;
   {
-    std::vector<Point> q = points;
-    std::sort(q.begin(), q.end(), by_u);
-    const std::size_t b = static_cast<std::size_t>(std::min_element(q.begin(), q.end(), by_profile) - q.begin());
+    std::size_t b = 0;
+    const std::vector<Point> q = ordered(&b);
     double u = 0.0;
-    if (b > 0 && b + 1 < q.size() && vertex(q[b - 1], q[b], q[b + 1], &u)) u_fit = std::clamp(u, q[b - 1].u, q[b + 1].u);
+    if (bracketed_vertex(q, b, &u)) u_fit = u;
   }
   r.fitted_module = best.module;
   r.fitted_parameter = p.name;

@@ -67,6 +67,11 @@ void RefuseExistingOutput(const std::string& path, bool force);
 // Writes `text` to `path`; UsageError naming the file if it cannot.
 void WriteTextFile(const std::string& path, const std::string& text);
 
+// Seconds of wall time since `start`.
+inline double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
 // A subcommand: its parser and what it runs once the command line has been parsed.
 struct Command {
   CLI::App* parser = nullptr;

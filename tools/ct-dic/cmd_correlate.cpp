@@ -21,8 +21,7 @@ void RunCorrelate(CorrelateArgs& args) {
   const dic::Volume ref = LoadScan(args.reference, "reference", args.settings);
   const dic::Volume def = LoadScan(args.deformed, "deformed ", args.settings);
   LoadMask(ref, &args.settings);
-  PairNames names{args.reference, args.deformed,
-                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()};
+  PairNames names{args.reference, args.deformed, SecondsSince(t0)};
   CorrelatePair(ref, def, names, args.settings, args.output);
 }
 

@@ -361,13 +361,10 @@ void RunExplain(ExplainArgs& args) {
     double recording = 0.0, simulate = 0.0, render = 0.0, correlate = 0.0;
     int simulated = 0, reused = 0;
   } time;
-  const auto since = [](std::chrono::steady_clock::time_point t) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-  };
   Measured recording;
   const auto t_recording = std::chrono::steady_clock::now();
   recording.observables = MeasureFields(e.scans, settings, frame, out / "recording");
-  time.recording = since(t_recording);
+  time.recording = SecondsSince(t_recording);
   if (has_curve) {
     const auto c = dem::CurveObservables(curve, at);
     recording.observables.insert(recording.observables.end(), c.begin(), c.end());
@@ -408,7 +405,7 @@ void RunExplain(ExplainArgs& args) {
     if (!reuse) {
       fs::remove_all(run, ec);
       RunSimulation(c, args.model, sim, true);
-      time.simulate += since(t);
+      time.simulate += SecondsSince(t);
       ++time.simulated;
     } else {
       ++time.reused;
@@ -429,16 +426,13 @@ void RunExplain(ExplainArgs& args) {
     }
     t = std::chrono::steady_clock::now();
     if (!fs::exists(rendered / "experiment.toml")) RenderSeries(output, imaging, "explain", rendered.string(), true);
-    time.render += since(t);
-    {
-      std::ofstream f(run / "measurement.key");
-      f << key;
-    }
+    time.render += SecondsSince(t);
+    WriteTextFile((run / "measurement.key").string(), key);
     const Experiment re = ReadExperimentFile((rendered / "experiment.toml").string());
     Measured m;
     t = std::chrono::steady_clock::now();
     m.observables = MeasureFields(re.scans, settings, frame, run / "increments");
-    time.correlate += since(t);
+    time.correlate += SecondsSince(t);
     m.curve = dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string());
     m.has_curve = true;
     if (has_curve) {
@@ -512,7 +506,7 @@ void RunExplain(ExplainArgs& args) {
   j["measurements"] = r.measurements;
   j["recording_observables"] = nlohmann::json::array();
   for (const auto& o : r.recording) j["recording_observables"].push_back(ObservableJson(o));
-  j["seconds"] = since(t0);
+  j["seconds"] = SecondsSince(t0);
   j["time_s"] = {
       {"recording_fields", time.recording}, {"simulation", time.simulate},      {"render", time.render},
       {"correlation", time.correlate},      {"runs_simulated", time.simulated}, {"runs_reused", time.reused}};

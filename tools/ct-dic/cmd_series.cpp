@@ -190,8 +190,7 @@ void RunSeries(SeriesArgs& args) {
       const dic::Volume& ref = scan(pair.ref, pair);
       const dic::Volume& def = scan(pair.def, pair);
       if (args.settings.options.mask == nullptr) LoadMask(ref, &args.settings);  // once, at the first pair run
-      const PairNames names{scans[pair.ref].path, scans[pair.def].path,
-                            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()};
+      const PairNames names{scans[pair.ref].path, scans[pair.def].path, SecondsSince(t0)};
       args.settings.exports.maps.title_prefix = name + ": ";
       CorrelatePair(ref, def, names, args.settings, pair.folder);
     }

@@ -354,9 +354,6 @@ void RunValidate(ValidateArgs& args) {
   fs::create_directories(out / "figures", ec);
   if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
   const auto t0 = std::chrono::steady_clock::now();
-  const auto seconds = [] (std::chrono::steady_clock::time_point since) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
-  };
   nlohmann::json timing;
 
   // 1. The simulation: given, or reused when OUT/simulation ran this very configuration.
@@ -369,7 +366,7 @@ void RunValidate(ValidateArgs& args) {
       std::fprintf(stderr, "validate: simulating %s -> %s\n", args.config.c_str(), sim_folder.c_str());
       const auto ts = std::chrono::steady_clock::now();
       RunSimulation(config, args.config, sim_folder, true);
-      timing["simulate"] = seconds(ts);
+      timing["simulate"] = SecondsSince(ts);
     }
   }
   const SimulationOutput sim = ReadSimulationOutput(sim_folder);
@@ -379,7 +376,7 @@ void RunValidate(ValidateArgs& args) {
   const auto tr = std::chrono::steady_clock::now();
   const std::string recording = (out / "recording").string();
   const RenderedSeries series = RenderSeries(sim, model, args.imaging, recording, true);
-  timing["render"] = seconds(tr);
+  timing["render"] = SecondsSince(tr);
   std::ifstream truth_in(fs::path(recording) / "truth" / "truth.json");
   const nlohmann::json truth_scans = nlohmann::json::parse(truth_in).at("scans");
 
@@ -400,7 +397,7 @@ void RunValidate(ValidateArgs& args) {
             CompareIncrement(name, sim.scans[k - 1], sim.scans[k], series.fov, folder, args.settings,
                              box_config, truth_scans, k, args.band_level, (out / "truth" / name).string());
         WritePng(r.figure, (out / "figures" / ("increment_" + name + ".png")).string());
-        compare_seconds += seconds(tm);
+        compare_seconds += SecondsSince(tm);
         std::fprintf(stderr,
                      "validate: [%zu/%zu] %s: median error %.4f voxel outside the band (%lld points), "
                      "%.4f inside (%lld); band at z = %.1f voxels (truth %.1f)\n",
@@ -409,10 +406,10 @@ void RunValidate(ValidateArgs& args) {
                      static_cast<long long>(r.inside.count), r.measured.centre_z, r.truth.centre_z);
         results.push_back(std::move(r));
       });
-  const double correlate_seconds = seconds(tc) - compare_seconds;
+  const double correlate_seconds = SecondsSince(tc) - compare_seconds;
   timing["correlate"] = correlate_seconds;
   timing["compare"] = compare_seconds;
-  timing["total"] = seconds(t0);
+  timing["total"] = SecondsSince(t0);
 
   // 4. Verdicts, validation.json and the report.
   bool pass = true;

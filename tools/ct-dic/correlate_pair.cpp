@@ -245,7 +245,7 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
   try {
     dic::WritePointsCsv(field, ref.spacing_mm, (temp / "points.csv").string(), boxes ? &*boxes : nullptr);
     WriteExports(field, ref.spacing_mm, ref.dims(), args.exports, temp.string());
-    const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    const double write_seconds = SecondsSince(t1);
     std::ofstream json(temp / "summary.json");
     json << Summary(args, names, ref, field, summary, boxes, write_seconds).dump(2) << "\n";
     if (!json) throw UsageError(output + ": writing summary.json failed");
