@@ -136,6 +136,9 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   const std::string report = Slurp(tmp.file("out") + "/report.md");
   EXPECT_NE(report.find("model between packings"), std::string::npos);
   EXPECT_NE(report.find("Time: "), std::string::npos);
+  // Every observable's residual, before and (nothing fitted) after.
+  EXPECT_NE(report.find("## Before and after, by observable"), std::string::npos);
+  EXPECT_NE(report.find("| gamma_xz, A-B | "), std::string::npos);
 }
 
 }  // namespace

@@ -114,11 +114,13 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
     const dem::ExplainOptions options = Options();
     const dem::ExplainResult r = dem::Explain(recording, Model(), options);
     const double friction = r.fitted_ordinary.count(kFrictionKey) ? r.fitted_ordinary.at(kFrictionKey) : NAN;
-    std::printf("%s: hidden %s = %.4g, fitted %.4g (%+.1f %%), friction %.2f (hidden %.1f); explained %.0f %%; misfit "
-                "%.1f -> %.2f in %d measurements\n",
-                catalogue[m].name.c_str(), p.name.c_str(), hidden, r.fitted_value, 100.0 * (r.fitted_value / hidden - 1.0),
-                friction, kFriction - 3.0, 100.0 * (r.ranked.empty() ? 0.0 : r.ranked.front().explained), r.before.chi2,
-                r.after.chi2, r.measurements);
+    std::printf(
+        "%s: hidden %s = %.4g, fitted %.4g (%+.1f %%, interval %.4g-%.4g), friction %.2f (hidden %.1f); "
+        "explained %.0f %%; misfit %.1f -> %.2f in %d measurements\n",
+        catalogue[m].name.c_str(), p.name.c_str(), hidden, r.fitted_value,
+        100.0 * (r.fitted_value / hidden - 1.0), r.fitted_lo, r.fitted_hi, friction, kFriction - 3.0,
+        100.0 * (r.ranked.empty() ? 0.0 : r.ranked.front().explained), r.before.chi2, r.after.chi2,
+        r.measurements);
     EXPECT_EQ(r.verdict, catalogue[m].name) << r.reason;
     ASSERT_FALSE(r.ranked.empty());
     EXPECT_EQ(r.ranked.front().module, catalogue[m].name);
@@ -129,6 +131,39 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
     EXPECT_LE(r.measurements, 4 + 1 + static_cast<int>(catalogue.size()) + options.fit_evaluations + 1);
     EXPECT_EQ(r.realisations, 4);
   }
+}
+
+TEST(Explain, TheIntervalCoversTheHiddenValueAsOftenAsOneStandardDeviationShould) {
+  // Every module hidden on 8 recordings (other packings and noise); the fitted value's interval is one
+  // standard deviation either side, from the packings' scatter: it should hold the hidden value about
+  // 68 % of the time, and twice it about 95 %.
+  const auto& catalogue = dem::PhysicsCatalogue();
+  int cases = 0, within = 0, within_twice = 0;
+  for (std::size_t m = 0; m < catalogue.size(); ++m) {
+    const dem::ModuleParameter& p = catalogue[m].parameters.front();
+    const auto u = [&p](double x) { return p.log_scale ? std::log(x) : x; };
+    const double strong = p.grows > 0 ? p.hi : p.lo;
+    const double hidden = p.log_scale ? std::exp(u(p.value) + 0.6 * (u(strong) - u(p.value)))
+                                      : p.value + 0.6 * (strong - p.value);
+    for (uint64_t k = 0; k < 8; ++k) {
+      const auto recording = Observe(With(catalogue[m].name, p.name, hidden, kFriction - 3.0),
+                                     200 + 10 * m + k, {}, 300 + 10 * m + k);
+      const dem::ExplainResult r = dem::Explain(recording, Model(), Options());
+      ASSERT_EQ(r.fitted_module, catalogue[m].name);
+      ASSERT_TRUE(std::isfinite(r.fitted_lo)) << catalogue[m].name << " on recording " << k;
+      EXPECT_LE(r.fitted_lo, r.fitted_value);
+      EXPECT_GE(r.fitted_hi, r.fitted_value);
+      const double centre = u(r.fitted_value), sd = 0.5 * (u(r.fitted_hi) - u(r.fitted_lo));
+      ++cases;
+      within += std::abs(u(hidden) - centre) <= sd;
+      within_twice += std::abs(u(hidden) - centre) <= 2.0 * sd;
+    }
+  }
+  std::printf("the interval holds the hidden value in %d of %d cases, twice it in %d\n", within, cases,
+              within_twice);
+  EXPECT_GE(within, cases * 45 / 100);
+  EXPECT_LE(within, cases * 90 / 100);
+  EXPECT_GE(within_twice, cases * 80 / 100);
 }
 
 TEST(Explain, AGivenProbeIsUsedInsideTheRange) {

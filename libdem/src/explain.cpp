@@ -385,14 +385,20 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   const double tolerance = 0.01 * (u_hi - u_lo);
   const auto by_profile = [](const Point& x, const Point& y) { return x.profiled < y.profiled; };
   const auto by_u = [](const Point& x, const Point& y) { return x.u < y.u; };
-  // The vertex of the parabola through three points of the profiled misfit, if it opens upwards.
-  const auto vertex = [](const Point& a, const Point& b, const Point& c, double* u) {
+  // The parabola through three points of the profiled misfit (a < b < c in u), if it opens upwards:
+  // its vertex u, and optionally its curvature k (misfit = k (u - vertex)^2 + its minimum).
+  const auto vertex = [](const Point& a, const Point& b, const Point& c, double* u,
+                         double* curvature = nullptr) {
     const double m = (b.u - a.u) * (b.profiled - c.profiled), n = (b.u - c.u) * (b.profiled - a.profiled);
     const double den = m - n;
     // Upwards: b below the chord from a to c.
     const double chord = a.profiled + (c.profiled - a.profiled) * (b.u - a.u) / (c.u - a.u);
     if (den == 0.0 || !(b.profiled < chord)) return false;
     *u = b.u - 0.5 * ((b.u - a.u) * m - (b.u - c.u) * n) / den;
+    if (curvature) {
+      *curvature =
+          ((c.profiled - b.profiled) / (c.u - b.u) - (b.profiled - a.profiled) / (b.u - a.u)) / (c.u - a.u);
+    }
     return std::isfinite(*u);
   };
   // The points in order of u, and where the best (by the profiled misfit) is among them.
@@ -403,9 +409,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     return q;
   };
   // The vertex of the parabola through the best point and its neighbours, when they bracket it and it
-  // opens upwards, kept between them.
-  const auto bracketed_vertex = [&](const std::vector<Point>& q, std::size_t b, double* u) {
-    if (b == 0 || b + 1 >= q.size() || !vertex(q[b - 1], q[b], q[b + 1], u)) return false;
+  // opens upwards, kept between them (and the parabola's curvature).
+  const auto bracketed_vertex = [&](const std::vector<Point>& q, std::size_t b, double* u,
+                                    double* curvature = nullptr) {
+    if (b == 0 || b + 1 >= q.size() || !vertex(q[b - 1], q[b], q[b + 1], u, curvature)) return false;
     *u = std::clamp(*u, q[b - 1].u, q[b + 1].u);
     return true;
   };
@@ -481,12 +488,51 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   const Point& fitted = points.front();
   // The estimate: the vertex of the profiled misfit's parabola through the best point and its
   // neighbours when they bracket it (it averages the runs' chaos), else the best point.
+  // Its interval, one standard deviation either side: how far the minimum moves when the recording's
+  // packing, and the model's, are other ones. With the weighted residual r(u) = r0 + J (u - u0), a
+  // change e of the residual moves the minimum of |r|^2 (curvature k = |J|^2) by -J.e / k; e is the
+  // scatter between packings, twice that of the baseline's packings about their mean (one for the
+  // recording's, one for the model's); J's direction is the neighbours' difference, the ordinary
+  // parameters projected out, its size sqrt(k) from the parabola.
   double u_fit = fitted.u;
   {
     std::size_t b = 0;
     const std::vector<Point> q = ordered(&b);
-    double u = 0.0;
-    if (bracketed_vertex(q, b, &u)) u_fit = u;
+    double u = 0.0, curvature = 0.0;
+    if (bracketed_vertex(q, b, &u, &curvature) && base_runs.size() > 1) {
+      u_fit = u;
+      Vector j(keys.size());
+      for (std::size_t k = 0; k < keys.size(); ++k) j[k] = q[b + 1].z[k] - q[b - 1].z[k];
+      if (!ordinary.empty()) {
+        double left = 0.0;
+        const Vector x = LeastSquares(j, ordinary, false, &left);
+        for (std::size_t c = 0; c < ordinary.size(); ++c) {
+          for (std::size_t k = 0; k < keys.size(); ++k) j[k] += x[c] * ordinary[c][k];
+        }
+      }
+      const double norm = std::sqrt(Norm2(j));
+      std::vector<Vector> runs;
+      Vector mean(keys.size(), 0.0);
+      for (const auto& run : base_runs) {
+        runs.push_back(Residual(CompareObservables(recording, run), keys, &base));
+        for (std::size_t k = 0; k < keys.size(); ++k)
+          mean[k] += runs.back()[k] / static_cast<double>(base_runs.size());
+      }
+      double ss = 0.0;
+      for (const Vector& run : runs) {
+        double along = 0.0;
+        for (std::size_t k = 0; k < keys.size(); ++k) along += j[k] * (run[k] - mean[k]);
+        ss += along * along;
+      }
+      if (norm > 0.0) {
+        const double sd =
+            std::sqrt(2.0 * ss / static_cast<double>(runs.size() - 1)) / norm / std::sqrt(curvature);
+        r.fitted_lo = from_u(std::clamp(u - sd, u_lo, u_hi));
+        r.fitted_hi = from_u(std::clamp(u + sd, u_lo, u_hi));
+      }
+    } else if (bracketed_vertex(q, b, &u)) {
+      u_fit = u;
+    }
   }
   r.fitted_module = best.module;
   r.fitted_parameter = p.name;

@@ -141,39 +141,48 @@ cv::Mat DrawShares(const std::vector<dem::MisfitShare>& shares) {
   return img;
 }
 
-// The residuals before and after the fit: the RMS z of every observable name by increment, the
-// largest before first, as pairs of bars (grey before, blue after) against the line z = 1 where a
-// residual is within the uncertainty.
-cv::Mat DrawResiduals(const dem::Misfit& before, const dem::Misfit& after, const std::string& after_label) {
-  struct Group {
-    double before = 0.0, after = 0.0;
-    int n_before = 0, n_after = 0;
-  };
-  std::map<std::string, Group> groups;
+// The residuals before and after the fit, by observable name and increment: RMS z and count, the
+// largest before first.
+struct ResidualGroup {
+  std::string label;  // "gamma_xz, B-C"
+  double before = 0.0, after = 0.0;
+  int n_before = 0, n_after = 0;
+};
+
+std::vector<ResidualGroup> ResidualGroups(const dem::Misfit& before, const dem::Misfit& after) {
+  std::map<std::string, ResidualGroup> groups;
   const auto label = [](const dem::MisfitTerm& t) {
     return t.recording.name + (t.recording.increment.empty() ? "" : ", " + t.recording.increment);
   };
   for (const auto& t : before.terms) {
-    Group& g = groups[label(t)];
+    ResidualGroup& g = groups[label(t)];
     g.before += t.z * t.z;
     ++g.n_before;
   }
   for (const auto& t : after.terms) {
-    Group& g = groups[label(t)];
+    ResidualGroup& g = groups[label(t)];
     g.after += t.z * t.z;
     ++g.n_after;
   }
-  std::vector<std::pair<std::string, Group>> rows(groups.begin(), groups.end());
-  for (auto& [name, g] : rows) {
-    (void)name;
+  std::vector<ResidualGroup> rows;
+  for (auto& [name, g] : groups) {
+    g.label = name;
     g.before = g.n_before ? std::sqrt(g.before / g.n_before) : 0.0;
     g.after = g.n_after ? std::sqrt(g.after / g.n_after) : 0.0;
+    rows.push_back(g);
   }
   std::stable_sort(rows.begin(), rows.end(),
-                   [](const auto& a, const auto& b) { return a.second.before > b.second.before; });
+                   [](const ResidualGroup& a, const ResidualGroup& b) { return a.before > b.before; });
+  return rows;
+}
+
+// The residuals before and after the fit as pairs of bars (grey before, blue after) against the line
+// z = 1 where a residual is within the uncertainty.
+cv::Mat DrawResiduals(const dem::Misfit& before, const dem::Misfit& after, const std::string& after_label) {
+  std::vector<ResidualGroup> rows = ResidualGroups(before, after);
   if (rows.size() > 14) rows.resize(14);
   double largest = 1.0;
-  for (const auto& [name, g] : rows) largest = std::max({largest, g.before, g.after});
+  for (const ResidualGroup& g : rows) largest = std::max({largest, g.before, g.after});
   const int height = 80 + 34 * static_cast<int>(rows.size()), width = 900, left = 300, bar = 500;
   cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
   cv::putText(img, "Residuals before (grey) and after the fit (blue): RMS z", {12, 24},
@@ -183,8 +192,8 @@ cv::Mat DrawResiduals(const dem::Misfit& before, const dem::Misfit& after, const
   const auto x_of = [&](double z) { return left + static_cast<int>(std::lround(z / largest * bar)); };
   for (std::size_t k = 0; k < rows.size(); ++k) {
     const int y = 60 + 34 * static_cast<int>(k);
-    const Group& g = rows[k].second;
-    cv::putText(img, rows[k].first, {12, y + 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1,
+    const ResidualGroup& g = rows[k];
+    cv::putText(img, g.label, {12, y + 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1,
                 cv::LINE_AA);
     cv::rectangle(img, cv::Rect(left, y + 4, std::max(1, x_of(g.before) - left), 12),
                   cv::Scalar(170, 170, 170), cv::FILLED);
@@ -253,6 +262,7 @@ nlohmann::json ScoreAnswer(const std::string& path, const dem::ExplainResult& r)
       s["fitted_value"] = r.fitted_value;
       s["error"] = r.fitted_value / value - 1.0;
       recovered = std::abs(r.fitted_value / value - 1.0) <= 0.25;
+      if (std::isfinite(r.fitted_lo)) s["hidden_in_interval"] = r.fitted_lo <= value && value <= r.fitted_hi;
     }
     s["pass"] = r.verdict == module && s["named_first"].get<bool>() && recovered && ratio <= 0.5;
   }
@@ -488,6 +498,10 @@ void RunExplain(ExplainArgs& args) {
   }
   if (!r.fitted_module.empty()) {
     j["fit"] = {{"module", r.fitted_module}, {"parameter", r.fitted_parameter}, {"value", r.fitted_value}};
+    // One standard deviation of the minimum either side, from the model's scatter between packings;
+    // null when the runs did not bracket the minimum.
+    j["fit"]["interval"] =
+        std::isfinite(r.fitted_lo) ? nlohmann::json{r.fitted_lo, r.fitted_hi} : nlohmann::json();
     j["fit"]["path"] = nlohmann::json::array();
     for (const auto& p : r.fit_path) {
       j["fit"]["path"].push_back({{"value", p.value}, {"misfit", p.chi2}, {"misfit_friction_refitted", p.profiled}});
@@ -585,7 +599,23 @@ void RunExplain(ExplainArgs& args) {
                     p.profiled);
       md += line;
     }
-    md += "\n\nThe fitted run: " + r.after_label + ".\n";
+    md += "\n\n";
+    if (std::isfinite(r.fitted_lo)) {
+      std::snprintf(
+          line, sizeof line,
+          "Fitted %s = %.3g, interval %.3g-%.3g: one standard deviation either side of where the "
+          "misfit's minimum lies, as the scatter between packings (the recording's and the model's) "
+          "moves it.\n\n",
+          r.fitted_parameter.c_str(), r.fitted_value, r.fitted_lo, r.fitted_hi);
+    } else {
+      std::snprintf(
+          line, sizeof line,
+          "Fitted %s = %.3g: the runs do not bracket the minimum (or the model ran on one packing), so "
+          "there is no interval.\n\n",
+          r.fitted_parameter.c_str(), r.fitted_value);
+    }
+    md += line;
+    md += "The fitted run: " + r.after_label + ".\n";
   }
   if (j.contains("answer")) {
     const nlohmann::json& a = j["answer"];
@@ -598,6 +628,17 @@ void RunExplain(ExplainArgs& args) {
     }
     std::snprintf(line, sizeof line, "misfit after / before %.2f; **%s**.\n", a["misfit_ratio"].get<double>(),
                   a["pass"].get<bool>() ? "pass" : "fail");
+    md += line;
+  }
+  md +=
+      "\n## Before and after, by observable\n\nRMS z (residual over uncertainty) of the model as configured "
+      "and "
+      "of the fitted run (" +
+      (r.fitted_module.empty() ? std::string("nothing fitted") : r.after_label) +
+      "); within the uncertainty below 1.\n\n| observable | count | before | after |\n|---|---|---|---|\n";
+  for (const ResidualGroup& g : ResidualGroups(r.before, r.after)) {
+    std::snprintf(line, sizeof line, "| %s | %d | %.2f | %.2f |\n", g.label.c_str(), g.n_before, g.before,
+                  g.after);
     md += line;
   }
   md += "\n## Uncertainty\n\nThe model's own scatter between " + std::to_string(r.realisations) +

@@ -24,14 +24,16 @@
 //    range spans decades), the ordinary parameters profiled out linearly at each point: a secant step on
 //    the residual vectors from the probe's estimate, then parabolas through the best point and its
 //    neighbours (steadier than secants on single chaotic runs). The fitted value is the last parabola's
-//    vertex when the best point is bracketed, else the best point. The model is run again with the fitted
-//    module and the ordinary parameters at their fitted values; that run's misfit is "after". A run that
-//    fails is reported.
+//    vertex when the best point is bracketed, else the best point; its interval is one standard
+//    deviation of that minimum either side, as the scatter between packings moves it. The model is
+//    run again with the fitted module and the ordinary parameters at their fitted values; that run's
+//    misfit is "after". A run that fails is reported.
 // 7. Verdict: the module, if the fitted run removes at least `min_explained` of the misfit (measured)
 //    and its fitted value is not at the edge of the range; otherwise "not explained by the catalogue".
 #pragma once
 
 #include <functional>
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -114,6 +116,10 @@ struct ExplainResult {
   std::string fitted_module;
   std::string fitted_parameter;
   double fitted_value = 0.0;
+  // The fitted value's interval, one standard deviation of the minimum either side, from the model's
+  // scatter between packings (NaN when the runs do not bracket the minimum or there is one packing).
+  double fitted_lo = std::numeric_limits<double>::quiet_NaN();
+  double fitted_hi = std::numeric_limits<double>::quiet_NaN();
   std::map<std::string, double> fitted_ordinary;  // the ordinary parameters with the fitted module
   std::vector<FitPoint> fit_path;                 // every measurement of the fit, in order
   std::vector<Spread> spread;
