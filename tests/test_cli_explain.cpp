@@ -139,6 +139,21 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   // Every observable's residual, before and (nothing fitted) after.
   EXPECT_NE(report.find("## Before and after, by observable"), std::string::npos);
   EXPECT_NE(report.find("| gamma_xz, A-B | "), std::string::npos);
+  // Explained again from the same work folder: every run, its rendering and its fields are reused (kept
+  // per way of measuring), and the numbers are the same.
+  const auto again = RunCtDic("--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model +
+                              "' --work '" + tmp.file("out") + "/work' -o '" + tmp.file("again") + "'");
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  const std::string j2 = Slurp(tmp.file("again") + "/explain.json");
+  EXPECT_EQ(Number(j2, "runs_reused"), 3.0);
+  EXPECT_EQ(Number(j2, "runs_simulated"), 0.0);
+  EXPECT_LT(Number(j2, "render"), 0.5);  // seconds: nothing rendered
+  EXPECT_EQ(Number(j2, "misfit_before"), Number(j, "misfit_before"));
+  bool measured = false;
+  for (const auto& e : fs::directory_iterator(tmp.file("out") + "/work/runs/baseline")) {
+    measured = measured || e.path().filename().string().rfind("measured-", 0) == 0;
+  }
+  EXPECT_TRUE(measured);
 }
 
 }  // namespace

@@ -271,6 +271,29 @@ TEST(Explain, AModelThatOnlyHasItsFrictionWrongIsNoMissingPhysics) {
   EXPECT_GT(r.before.chi2, 4.0);
   EXPECT_EQ(r.verdict, "no significant mismatch") << r.reason;
   EXPECT_NEAR(r.ordinary_fit.at(kFrictionKey), kFriction + 8.0, 1.0);
+  // The verdict rests on a run with the friction refitted, not on the linear prediction alone.
+  EXPECT_LT(r.after.chi2, 2.0);
+  EXPECT_DOUBLE_EQ(r.ordinary_measured, r.after.chi2);
+  EXPECT_EQ(r.after_label.rfind("ordinary ", 0), 0u) << r.after_label;
+}
+
+TEST(Explain, AFrictionThatOnlyLooksRightInTheLinearPredictionIsNotTakenForIt) {
+  // The model's friction acts linearly up to its probe's 2 degrees and not at all beyond: the recording
+  // (the friction 8 degrees up, on the linear law) looks explained by the friction in the linear
+  // prediction, but the run with the friction refitted is still far off. That is no "no significant
+  // mismatch"; nothing in the catalogue explains it either.
+  const dem::MeasureModel saturating = [](const dem::ModelChange& c, const std::string&) {
+    dem::ModelChange d = c;
+    const auto f = d.settings.find(kFrictionKey);
+    if (f != d.settings.end()) f->second = std::min(f->second, kFriction + 2.0);
+    return Observe(d, static_cast<uint64_t>(c.realisation));
+  };
+  dem::ModelChange c;
+  c.settings[kFrictionKey] = kFriction + 8.0;
+  const dem::ExplainResult r = dem::Explain(Observe(c, 13, {}, 13), saturating, Options());
+  EXPECT_NEAR(r.ordinary_fit.at(kFrictionKey), kFriction + 8.0, 1.0);
+  EXPECT_GT(r.ordinary_measured, 3.0);
+  EXPECT_NE(r.verdict, "no significant mismatch") << r.reason;
 }
 
 }  // namespace

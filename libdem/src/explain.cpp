@@ -313,14 +313,40 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       after_ordinary.chi2 += t.weight * t.z * t.z;
     }
   }
+  // The ordinary parameters alone may explain it (linear prediction): the model is run with them to
+  // see. A friction signature from one step carries the run's chaos, so the prediction alone can be
+  // optimistic; only the measured misfit decides.
   if (!options.ordinary.empty() && after_ordinary.chi2 < options.significant_chi2 &&
       SignificantName(after_ordinary).empty()) {
     std::string values;
     for (const auto& [k, v] : r.ordinary_fit) values += (values.empty() ? "" : ", ") + k + " = " + Number(v);
-    r.verdict = "no significant mismatch";
-    r.reason = "the ordinary parameters alone (" + values + ") would bring the misfit from " + Number(r.before.chi2) +
-               " to " + Number(after_ordinary.chi2) + " (linear prediction); no physics is missing";
-    return r;
+    ModelChange c;
+    c.settings = r.ordinary_fit;
+    const std::string label = "ordinary " + values;
+    bool confirmed = false;
+    try {
+      const Misfit m = CompareObservables(recording, measure(c, label));
+      confirmed = m.chi2 < options.significant_chi2 && SignificantName(m).empty();
+      r.ordinary_measured = m.chi2;
+      if (confirmed) {
+        r.after = m;
+        r.after_label = label;
+        r.fitted_ordinary = r.ordinary_fit;
+      } else {
+        std::fprintf(stderr, "explain: with %s alone the misfit is %s (predicted %s): still significant\n",
+                     values.c_str(), Number(m.chi2).c_str(), Number(after_ordinary.chi2).c_str());
+      }
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "explain: the run with %s failed (%s)\n", values.c_str(), e.what());
+    }
+    ++r.measurements;
+    if (confirmed) {
+      r.verdict = "no significant mismatch";
+      r.reason = "the ordinary parameters alone (" + values + ") bring the misfit from " +
+                 Number(r.before.chi2) + " to " + Number(r.after.chi2) + " (run, " +
+                 Number(after_ordinary.chi2) + " predicted); no physics is missing";
+      return r;
+    }
   }
   const Attribution& best = r.ranked.front();
   if (best.explained < options.min_attributed) {

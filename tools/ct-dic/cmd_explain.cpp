@@ -3,18 +3,18 @@
 // view, correlated with the same settings), the misfit located, attributed to the physics catalogue,
 // the best module fitted, and the result reported (explain.json, report.md, figures/). Intermediate runs
 // are kept in OUT/work/ and reused when run again with the same settings.
-#include <nlohmann/json.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "cli_common.hpp"
 #include "correlate_pair.hpp"
@@ -55,6 +55,15 @@ struct Measured {
   dem::LoadCurve curve;
   bool has_curve = false;
 };
+
+// A name for a measurement key: its 64-bit FNV-1a hash in hex.
+std::string KeyHash(const std::string& key) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (unsigned char c : key) h = (h ^ c) * 0x100000001b3ull;
+  char b[17];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(h));
+  return b;
+}
 
 std::string Slug(const std::string& label) {
   std::string s;
@@ -421,27 +430,39 @@ void RunExplain(ExplainArgs& args) {
       ++time.reused;
     }
     const SimulationOutput output = ReadSimulationOutput(sim);
-    // The rendering and the fields are kept with the key of how they were made (imaging, field of view,
-    // correlation settings): a recording measured otherwise gets them made again.
-    const fs::path rendered = run / "recording";
-    const std::string key = measurement_key;
-    std::string kept;
-    {
-      std::ifstream in(run / "measurement.key");
-      std::getline(in, kept, '\0');
-    }
-    if (kept != key) {
-      fs::remove_all(rendered, ec);
+    // The rendering and the fields are kept per way of measuring (imaging, field of view, correlation
+    // settings: the key), in a folder named by the key's hash: recordings measured otherwise (another
+    // field of view) each keep their own, and explaining any of them again reuses them.
+    const fs::path measured = run / ("measured-" + KeyHash(measurement_key));
+    const fs::path rendered = measured / "recording";
+    const auto key_in = [](const fs::path& file) {
+      std::string k;
+      std::ifstream in(file);
+      std::getline(in, k, '\0');
+      return k;
+    };
+    // A work folder of an earlier version keeps one measurement beside the simulation: moved in if it
+    // is this one.
+    if (fs::exists(run / "measurement.key")) {
+      if (key_in(run / "measurement.key") == measurement_key && !fs::exists(measured)) {
+        fs::create_directories(measured, ec);
+        fs::rename(run / "recording", rendered, ec);
+        fs::rename(run / "increments", measured / "increments", ec);
+        fs::rename(run / "measurement.key", measured / "measurement.key", ec);
+      }
+      fs::remove_all(run / "recording", ec);
       fs::remove_all(run / "increments", ec);
+      fs::remove(run / "measurement.key", ec);
     }
+    if (key_in(measured / "measurement.key") != measurement_key) fs::remove_all(measured, ec);
     t = std::chrono::steady_clock::now();
     if (!fs::exists(rendered / "experiment.toml")) RenderSeries(output, imaging, "explain", rendered.string(), true);
     time.render += SecondsSince(t);
-    WriteTextFile((run / "measurement.key").string(), key);
+    WriteTextFile((measured / "measurement.key").string(), measurement_key);
     const Experiment re = ReadExperimentFile((rendered / "experiment.toml").string());
     Measured m;
     t = std::chrono::steady_clock::now();
-    m.observables = MeasureFields(re.scans, settings, frame, run / "increments");
+    m.observables = MeasureFields(re.scans, settings, frame, measured / "increments");
     time.correlate += SecondsSince(t);
     m.curve = dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string());
     m.has_curve = true;
@@ -473,7 +494,11 @@ void RunExplain(ExplainArgs& args) {
 
   // 5. Report.
   const Measured& base = runs.at("baseline");
-  const Measured* fitted = r.fitted_module.empty() || !runs.count(r.after_label) ? nullptr : &runs.at(r.after_label);
+  // The run "after" stands for: the fitted module's, or the ordinary parameters' alone.
+  const Measured* fitted =
+      r.after_label == "baseline" || !runs.count(r.after_label) ? nullptr : &runs.at(r.after_label);
+  const std::string fitted_name =
+      r.fitted_module.empty() ? "model, friction refitted" : "model + " + r.fitted_module;
   nlohmann::json j;
   j["verdict"] = r.verdict;
   j["reason"] = r.reason;
@@ -507,8 +532,12 @@ void RunExplain(ExplainArgs& args) {
       j["fit"]["path"].push_back({{"value", p.value}, {"misfit", p.chi2}, {"misfit_friction_refitted", p.profiled}});
     }
   }
-  j["ordinary"] = {{"explained_alone", r.ordinary_explained}, {"fitted_alone", r.ordinary_fit},
-                   {"fitted_with_module", r.fitted_ordinary}};
+  j["ordinary"] = {
+      {"explained_alone", r.ordinary_explained},
+      {"fitted_alone", r.ordinary_fit},
+      {"misfit_run_alone",
+       std::isfinite(r.ordinary_measured) ? nlohmann::json(r.ordinary_measured) : nlohmann::json()},
+      {"fitted_with_module", r.fitted_ordinary}};
   j["spread"] = nlohmann::json::array();
   for (const dem::Spread& s : r.spread) {
     j["spread"].push_back({{"observable", s.name}, {"measurement", s.measurement}, {"model_between_packings", s.realisation},
@@ -531,12 +560,12 @@ void RunExplain(ExplainArgs& args) {
   std::vector<std::string> figures = {"located.png"};
   WritePng(
       DrawResiduals(r.before, r.after,
-                    r.fitted_module.empty() ? "nothing fitted (the model as configured)" : r.after_label),
+                    r.after_label == "baseline" ? "nothing fitted (the model as configured)" : r.after_label),
       (out / "figures" / "residuals.png").string());
   figures.push_back("residuals.png");
   if (recording.has_curve) {
     std::vector<CurveLine> lines = {{"recording", &recording.curve, 7, false}, {"model", &base.curve, 1, true}};
-    if (fitted) lines.push_back({"model + " + r.fitted_module, &fitted->curve, 0, false});
+    if (fitted) lines.push_back({fitted_name, &fitted->curve, 0, false});
     WritePng(DrawLoadCurves(lines, "Shear stress"), (out / "figures" / "curves.png").string());
     figures.push_back("curves.png");
   }
@@ -554,7 +583,7 @@ void RunExplain(ExplainArgs& args) {
     };
     add(recording.observables, "recording", 7, false);
     add(base.observables, "model", 1, true);
-    if (fitted) add(fitted->observables, "model + " + r.fitted_module, 0, false);
+    if (fitted) add(fitted->observables, fitted_name, 0, false);
     PlotOptions p;
     p.title = inc + ": gamma_xz over the shear area";
     p.x_label = "gamma_xz";
@@ -634,7 +663,7 @@ void RunExplain(ExplainArgs& args) {
       "\n## Before and after, by observable\n\nRMS z (residual over uncertainty) of the model as configured "
       "and "
       "of the fitted run (" +
-      (r.fitted_module.empty() ? std::string("nothing fitted") : r.after_label) +
+      (r.after_label == "baseline" ? std::string("nothing fitted") : r.after_label) +
       "); within the uncertainty below 1.\n\n| observable | count | before | after |\n|---|---|---|---|\n";
   for (const ResidualGroup& g : ResidualGroups(r.before, r.after)) {
     std::snprintf(line, sizeof line, "| %s | %d | %.2f | %.2f |\n", g.label.c_str(), g.n_before, g.before,

@@ -14,6 +14,8 @@
 // 3. Locate: the misfit's shares by observable x region x increment (RankMisfit).
 // 4. Ordinary parameters (friction, ...), that the model may simply have wrong: each is probed by one
 //    step; their signatures are fitted to the residual by least squares before any physics is named.
+//    When their linear prediction leaves no significant mismatch, the model is run with them: if that
+//    run's misfit is not significant either, the verdict is "no significant mismatch".
 // 5. Attribute: each module is switched on at its default, or the value `probes` gives ("probe"); its
 //    signature is s = z_probe - z_base, on the baseline's packing. The share it explains is that of the
 //    residual the ordinary parameters leave that the best non-negative step along s (with the ordinary
@@ -113,6 +115,8 @@ struct ExplainResult {
   std::vector<Attribution> ranked;
   double ordinary_explained = 0.0;              // share of the residual the ordinary parameters alone explain
   std::map<std::string, double> ordinary_fit;   // their values alone (linear), key -> value
+  double ordinary_measured =
+      std::numeric_limits<double>::quiet_NaN();  // the misfit run with them (when it was)
   std::string fitted_module;
   std::string fitted_parameter;
   double fitted_value = 0.0;
