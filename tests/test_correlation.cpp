@@ -237,6 +237,33 @@ TEST(Correlation, SeedsBeyondTheSearchWindowAreFoundOnCoarseScans) {
   EXPECT_GT(converged, 150);
 }
 
+TEST(Correlation, ARefinementThatMatchesWellButStopsAtTheCapIsNotSearchedAgain) {
+  // With a cap of three iterations, many refinements from a neighbour's guess stop there, matched well
+  // (ZNCC above the propagation threshold), as where a subset sits in a valley of the criterion (a
+  // box's floor or platen): another start would only drift along it again, so they are not searched
+  // again. (Searching them again, as before, took 308 FFT searches here for 136 such points.)
+  const dem::PhantomOptions o = GranularScene({96, 96, 96});
+  const auto grains = dem::PlaceGrains(o);
+  const dic::Volume ref = dem::RenderPhantom(grains, o, nullptr, 0);
+  const dic::Volume def = dem::RenderPhantom(
+      grains, o,
+      [](const std::array<double, 3>&) {
+        return std::array<double, 3>{0.4, -0.3, 0.2};
+      },
+      1);
+  dic::CorrelationOptions options;
+  options.step = 10;
+  options.max_iterations = 3;
+  dic::CorrelationSummary summary;
+  dic::Correlate(ref, def, options, &summary);
+  const int64_t capped = summary.status_counts[static_cast<int>(dic::PointStatus::kMaxIterations)];
+  std::printf("three iterations at most: %lld points at the cap, %lld seeds, %lld FFT searches\n",
+              static_cast<long long>(capped), static_cast<long long>(summary.seeds),
+              static_cast<long long>(summary.fft_searches));
+  EXPECT_GT(capped, 50);
+  EXPECT_LT(summary.fft_searches, capped);
+}
+
 TEST(Correlation, GivesIdenticalResultsForOneAndTwoThreads) {
   const dem::PhantomOptions o = GranularScene({64, 64, 64}, 3);
   const auto grains = dem::PlaceGrains(o);
@@ -269,7 +296,7 @@ TEST(Correlation, RoiBoundsThePointCentresInclusively) {
   dic::CorrelationOptions options;
   options.step = 10;
   options.roi = dic::GridRegion{{20, 20, 20}, {170, 170, 170}};
-  options.max_iterations = 1;  // the grid is what is tested here
+  options.max_iterations = 3;  // the grid is what is tested here
   const dic::DisplacementField field = dic::Correlate(ref, ref, options);
   EXPECT_EQ(field.grid, (std::array<int64_t, 3>{16, 16, 16}));
   EXPECT_EQ(field.points.size(), 4096u);

@@ -124,7 +124,12 @@ class PointSolver {
       // is not in it: searching elsewhere could only find a false match.
       const bool good = refine(guess);
       const bool out_of_view = !good && best.status == PointStatus::kOutOfBounds && best.iterations == 1;
-      if (!good && !out_of_view && !search(ws->retry, guessed)) search(ws->full, guessed);
+      // A refinement that matched well but did not converge is in a valley of the criterion (a subset
+      // with texture along too few directions, as against a box's floor or platen): it drifts along it,
+      // and would from any other start.
+      const bool valley = !good && best.status == PointStatus::kMaxIterations &&
+                          best.zncc >= problem_->options->propagation_zncc;
+      if (!good && !out_of_view && !valley && !search(ws->retry, guessed)) search(ws->full, guessed);
     } else {
       const bool found = search(ws->full, guessed);
       // Seeds start every wave, so a false match there would spread: unless the full-resolution match

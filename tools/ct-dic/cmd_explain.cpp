@@ -482,11 +482,14 @@ void RunExplain(ExplainArgs& args) {
   options.fit_evaluations = args.fit_evaluations;
   options.realisations = args.realisations;
   if (args.ordinary) {
-    // The grains' friction, of each material the model has: what a model is usually tuned by.
+    // The grains' friction, of each material the model has: what a model is usually tuned by. Probed
+    // 5 degrees up: the full-size cases' model gains about 2-2.7 kPa of shear stress a degree, while two
+    // runs of one packing with nearly the same parameters differ by 7 kPa RMS at the curve's points, so
+    // a 2-degree step's signature was mostly the runs' chaos.
     for (std::size_t m = 0; m < config.materials.size(); ++m) {
       if (!config.HasMaterial(m)) continue;
       const double f = config.materials[m].friction_deg;
-      options.ordinary.push_back({config.materials[m].name + ".friction_deg", f, 2.0, std::max(0.0, f - 25.0),
+      options.ordinary.push_back({config.materials[m].name + ".friction_deg", f, 5.0, std::max(0.0, f - 25.0),
                                   std::min(60.0, f + 15.0)});
     }
   }

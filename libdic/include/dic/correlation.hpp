@@ -78,7 +78,8 @@ struct CorrelationOptions {
   double convergence = 1e-3;  // voxels: |dp| at the subset edge below which IC-GN stops
   double min_zncc = 0.8;     // below this a converged point is "low correlation"
   // Below this ZNCC a neighbour's result is not used as a guess, and a refinement from a guess is
-  // retried with an FFT search.
+  // retried with an FFT search (one that matched better but did not converge is not: it stopped at
+  // max_iterations in a valley of the criterion, which another start would drift along again).
   double propagation_zncc = 0.9;
   // Subset grey-level standard deviation below which a point is "low texture", in grey levels; unset:
   // 0.4 % of the reference's robust grey range (0.5 to 99.5 percentile), at least 0.5.
