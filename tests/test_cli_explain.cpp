@@ -149,11 +149,19 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   EXPECT_EQ(Number(j2, "runs_simulated"), 0.0);
   EXPECT_LT(Number(j2, "render"), 0.5);  // seconds: nothing rendered
   EXPECT_EQ(Number(j2, "misfit_before"), Number(j, "misfit_before"));
-  bool measured = false;
+  // Measured otherwise (another ZNCC threshold), into the same output: the recording's fields are made
+  // again, and the model's runs get a second measurement beside the first.
+  const auto other =
+      RunCtDic("--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model + "' --work '" +
+               tmp.file("out") + "/work' --min-zncc 0.75 --force -o '" + tmp.file("again") + "'");
+  ASSERT_EQ(other.exit_code, 0) << other.err;
+  EXPECT_NE(Slurp(tmp.file("again") + "/recording/measurement.key").find("\"min_zncc\":0.75"),
+            std::string::npos);
+  int measured = 0;
   for (const auto& e : fs::directory_iterator(tmp.file("out") + "/work/runs/baseline")) {
-    measured = measured || e.path().filename().string().rfind("measured-", 0) == 0;
+    measured += e.path().filename().string().rfind("measured-", 0) == 0;
   }
-  EXPECT_TRUE(measured);
+  EXPECT_EQ(measured, 2);
 }
 
 }  // namespace

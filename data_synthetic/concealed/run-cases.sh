@@ -8,6 +8,9 @@
 #
 #   data_synthetic/concealed/run-cases.sh [CT_DIC] [OUT] [CASE...]
 #
+# A CASE is a module's name (or control), or NAME=VALUE to hide the module's parameter at another value
+# (results in OUT/NAME-VALUE). Rows are added to OUT/summary.md.
+#
 # About 35 minutes on two cores for all seven: the model's 10 shared runs take about 8 minutes, a case
 # 1-3 minutes to conceal and 1-10 to explain. The README gives the results (a 586-clump box is too small
 # for most of the catalogue to show through the model's own scatter between packings).
@@ -23,8 +26,10 @@ model=${CONCEALED_MODEL:-$here/model.toml}
 seed=${CONCEALED_SEED:-11}
 mkdir -p "$out"
 summary="$out/summary.md"
-printf '| case | hidden | verdict | named first | fitted | error | misfit before -> after | pass | time (s) |\n|---|---|---|---|---|---|---|---|---|\n' > "$summary"
-for c in $cases; do
+[ -f "$summary" ] ||
+  printf '| case | hidden | verdict | named first | fitted | error | misfit before -> after | pass | time (s) |\n|---|---|---|---|---|---|---|---|---|\n' > "$summary"
+for spec in $cases; do
+  c=${spec%%=*}
   case $c in
     rolling_resistance) hide=physics.rolling_resistance.mu_r=0.2 ;;
     wall_friction) hide=physics.wall_friction.mu_w=0.4 ;;
@@ -35,6 +40,11 @@ for c in $cases; do
     control) hide=sand.grading=0.3 ;;
     *) echo "run-cases.sh: unknown case '$c'" >&2; exit 2 ;;
   esac
+  if [ "$spec" != "$c" ]; then
+    [ "$c" != control ] || { echo "run-cases.sh: the control has no value to set" >&2; exit 2; }
+    hide=${hide%%=*}=${spec#*=}
+    c=$c-${spec#*=}
+  fi
   echo "== $c: hiding $hide" >&2
   start=$(date +%s)
   # A recording made before (its answer written last) is kept; REDO=1 makes it again.

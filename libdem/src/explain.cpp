@@ -518,8 +518,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // packing, and the model's, are other ones. With the weighted residual r(u) = r0 + J (u - u0), a
   // change e of the residual moves the minimum of |r|^2 (curvature k = |J|^2) by -J.e / k; e is the
   // scatter between packings, twice that of the baseline's packings about their mean (one for the
-  // recording's, one for the model's); J's direction is the neighbours' difference, the ordinary
-  // parameters projected out, its size sqrt(k) from the parabola.
+  // recording's, one for the model's). J's direction is the module's signature at its probe (against
+  // the baseline on the same packing, the ordinary parameters projected out), its size sqrt(k) from the
+  // parabola. (The difference of the fit's neighbouring runs is mostly their chaos.) To that the runs'
+  // own chaos adds, which moves each measured misfit (below).
   double u_fit = fitted.u;
   {
     std::size_t b = 0;
@@ -528,7 +530,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     if (bracketed_vertex(q, b, &u, &curvature) && base_runs.size() > 1) {
       u_fit = u;
       Vector j(keys.size());
-      for (std::size_t k = 0; k < keys.size(); ++k) j[k] = q[b + 1].z[k] - q[b - 1].z[k];
+      const Vector& probe = probes.at(best.module).first;
+      for (std::size_t k = 0; k < keys.size(); ++k) j[k] = probe[k] - base[k];
       if (!ordinary.empty()) {
         double left = 0.0;
         const Vector x = LeastSquares(j, ordinary, false, &left);
@@ -550,9 +553,35 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         for (std::size_t k = 0; k < keys.size(); ++k) along += j[k] * (run[k] - mean[k]);
         ss += along * along;
       }
+      // The runs' own chaos: a run's misfit M = |r + e|^2, e its chaos with covariance C (at most the
+      // packings' scatter, which is what is measured), scatters by var M = 4 r.C.r + 2 tr(C^2); the
+      // vertex moves with each of the three points' misfits (linearised).
+      const double n1 = static_cast<double>(runs.size() - 1);
+      double r_c_r = 0.0, tr_c2 = 0.0;
+      for (const Vector& run : runs) {
+        double along = 0.0;
+        for (std::size_t k = 0; k < keys.size(); ++k) along += q[b].z[k] * (run[k] - mean[k]);
+        r_c_r += along * along / n1;
+        for (const Vector& other : runs) {
+          double dot = 0.0;
+          for (std::size_t k = 0; k < keys.size(); ++k) dot += (run[k] - mean[k]) * (other[k] - mean[k]);
+          tr_c2 += dot * dot / (n1 * n1);
+        }
+      }
+      const double sigma_m = std::sqrt(4.0 * r_c_r + 2.0 * tr_c2);
+      double chaos_var = 0.0, v0 = 0.0;
+      if (sigma_m > 0.0 && vertex(q[b - 1], q[b], q[b + 1], &v0)) {
+        const double eps = 1e-3 * sigma_m;
+        for (std::size_t i = b - 1; i <= b + 1; ++i) {
+          Point a = q[b - 1], m = q[b], c = q[b + 1];
+          (i == b - 1 ? a : i == b ? m : c).profiled += eps;
+          double v = 0.0;
+          const double shift = vertex(a, m, c, &v) ? (v - v0) / eps * sigma_m : q[b + 1].u - q[b - 1].u;
+          chaos_var += shift * shift;
+        }
+      }
       if (norm > 0.0) {
-        const double sd =
-            std::sqrt(2.0 * ss / static_cast<double>(runs.size() - 1)) / norm / std::sqrt(curvature);
+        const double sd = std::sqrt(2.0 * ss / n1 / (norm * norm * curvature) + chaos_var);
         r.fitted_lo = from_u(std::clamp(u - sd, u_lo, u_hi));
         r.fitted_hi = from_u(std::clamp(u + sd, u_lo, u_hi));
       }

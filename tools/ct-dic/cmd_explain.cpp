@@ -380,9 +380,40 @@ void RunExplain(ExplainArgs& args) {
     double recording = 0.0, simulate = 0.0, render = 0.0, correlate = 0.0;
     int simulated = 0, reused = 0;
   } time;
+  // How the recording and the model are measured: a kept rendering or field is reused only if it was
+  // made this way, by this version's correlation.
+  const std::string measurement_key = [&] {
+    nlohmann::json k;
+    k["imaging"] = ImagingJson(imaging);
+    k["dims"] = {fov.dims.nx, fov.dims.ny, fov.dims.nz};
+    k["origin_mm"] = fov.origin_mm;
+    k["ct_dic"] = CTDIC_VERSION;
+    k["correlation_revision"] = dic::kCorrelationRevision;
+    const dic::CorrelationOptions& o = settings.options;
+    k["correlation"] = {
+        {"subset", o.subset},
+        {"step", o.step},
+        {"search", o.search_radius},
+        {"smoothing", o.smoothing},
+        {"min_zncc", o.min_zncc},
+        {"spacing", settings.spacing},
+        {"box_motion", settings.box_motion},
+        {"roi", settings.roi},
+        {"mask", settings.mask},
+        {"shear_direction", settings.shear_direction},
+        {"shear_plane", settings.shear_plane_z ? nlohmann::json(*settings.shear_plane_z) : nlohmann::json()}};
+    return k.dump();
+  }();
   Measured recording;
   const auto t_recording = std::chrono::steady_clock::now();
+  {
+    std::string kept;
+    std::ifstream in(out / "recording" / "measurement.key");
+    std::getline(in, kept, '\0');
+    if (kept != measurement_key) fs::remove_all(out / "recording", ec);
+  }
   recording.observables = MeasureFields(e.scans, settings, frame, out / "recording");
+  WriteTextFile((out / "recording" / "measurement.key").string(), measurement_key);
   time.recording = SecondsSince(t_recording);
   if (has_curve) {
     const auto c = dem::CurveObservables(curve, at);
@@ -392,17 +423,6 @@ void RunExplain(ExplainArgs& args) {
   }
 
   // 4. The model, measured the same way, with any modules switched on.
-  const std::string measurement_key = [&] {
-    nlohmann::json k;
-    k["imaging"] = ImagingJson(imaging);
-    k["dims"] = {fov.dims.nx, fov.dims.ny, fov.dims.nz};
-    k["origin_mm"] = fov.origin_mm;
-    const dic::CorrelationOptions& o = settings.options;
-    k["correlation"] = {{"subset", o.subset}, {"step", o.step}, {"search", o.search_radius},
-                        {"smoothing", o.smoothing}, {"min_zncc", o.min_zncc}, {"spacing", settings.spacing},
-                        {"box_motion", settings.box_motion}};
-    return k.dump();
-  }();
   std::map<std::string, Measured> runs;
   const dem::MeasureModel measure = [&](const dem::ModelChange& change, const std::string& label) {
     std::vector<std::string> sets = args.overrides;

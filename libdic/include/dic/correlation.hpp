@@ -66,6 +66,11 @@ struct GridRegion {
 // Parses "X0:X1,Y0:Y1,Z0:Z1"; false if malformed or any lo > hi.
 bool ParseGridRegion(const std::string& text, GridRegion* region);
 
+// Raised whenever a change makes the same scans and options give other results (points, statuses,
+// box motion): kept results made by another revision are made again (ct-dic explain's measurements).
+// 2: a well-matched refinement stopped at max_iterations is not searched again.
+constexpr int kCorrelationRevision = 2;
+
 struct CorrelationOptions {
   int subset = 15;           // voxels per side, odd
   int step = 15;             // voxels between grid points
