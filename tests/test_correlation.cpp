@@ -296,7 +296,7 @@ TEST(Correlation, RoiBoundsThePointCentresInclusively) {
   dic::CorrelationOptions options;
   options.step = 10;
   options.roi = dic::GridRegion{{20, 20, 20}, {170, 170, 170}};
-  options.max_iterations = 3;  // the grid is what is tested here
+  options.max_iterations = 1;  // the grid is what is tested here
   const dic::DisplacementField field = dic::Correlate(ref, ref, options);
   EXPECT_EQ(field.grid, (std::array<int64_t, 3>{16, 16, 16}));
   EXPECT_EQ(field.points.size(), 4096u);

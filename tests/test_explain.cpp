@@ -135,8 +135,9 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
 
 TEST(Explain, TheIntervalCoversTheHiddenValueAsOftenAsOneStandardDeviationShould) {
   // Every module hidden on 8 recordings (other packings and noise); the fitted value's interval is one
-  // standard deviation either side, from the packings' scatter: it should hold the hidden value about
-  // 68 % of the time, and twice it about 95 %.
+  // standard deviation either side, from the packings' scatter and the runs' chaos: it should hold the
+  // hidden value about 68 % of the time, and twice it about 95 %. Here the runs' chaos is a tenth of the
+  // packings' scatter, which bounds it in the interval, so it holds the value more often (41 of 48).
   const auto& catalogue = dem::PhysicsCatalogue();
   int cases = 0, within = 0, within_twice = 0;
   for (std::size_t m = 0; m < catalogue.size(); ++m) {
@@ -293,7 +294,7 @@ TEST(Explain, AFrictionThatOnlyLooksRightInTheLinearPredictionIsNotTakenForIt) {
   const dem::ExplainResult r = dem::Explain(Observe(c, 13, {}, 13), saturating, Options());
   EXPECT_NEAR(r.ordinary_fit.at(kFrictionKey), kFriction + 8.0, 1.0);
   EXPECT_GT(r.ordinary_measured, 3.0);
-  EXPECT_NE(r.verdict, "no significant mismatch") << r.reason;
+  EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
 }
 
 }  // namespace

@@ -546,8 +546,8 @@ void RunExplain(ExplainArgs& args) {
   }
   if (!r.fitted_module.empty()) {
     j["fit"] = {{"module", r.fitted_module}, {"parameter", r.fitted_parameter}, {"value", r.fitted_value}};
-    // One standard deviation of the minimum either side, from the model's scatter between packings;
-    // null when the runs did not bracket the minimum.
+    // One standard deviation of the minimum either side, from the model's scatter between packings
+    // and its runs' chaos; null when the runs did not bracket the minimum.
     j["fit"]["interval"] =
         std::isfinite(r.fitted_lo) ? nlohmann::json{r.fitted_lo, r.fitted_hi} : nlohmann::json();
     j["fit"]["path"] = nlohmann::json::array();
@@ -657,7 +657,7 @@ void RunExplain(ExplainArgs& args) {
           line, sizeof line,
           "Fitted %s = %.3g, interval %.3g-%.3g: one standard deviation either side of where the "
           "misfit's minimum lies, as the scatter between packings (the recording's and the model's) "
-          "moves it.\n\n",
+          "and the chaos of each run's misfit move it.\n\n",
           r.fitted_parameter.c_str(), r.fitted_value, r.fitted_lo, r.fitted_hi);
     } else {
       std::snprintf(
@@ -683,9 +683,8 @@ void RunExplain(ExplainArgs& args) {
     md += line;
   }
   md +=
-      "\n## Before and after, by observable\n\nRMS z (residual over uncertainty) of the model as configured "
-      "and "
-      "of the fitted run (" +
+      "\n## Before and after, by observable\n\nRMS z (residual over uncertainty) of the model as configured\n"
+      "and of the fitted run (" +
       (r.after_label == "baseline" ? std::string("nothing fitted") : r.after_label) +
       "); within the uncertainty below 1.\n\n| observable | count | before | after |\n|---|---|---|---|\n";
   for (const ResidualGroup& g : ResidualGroups(r.before, r.after)) {

@@ -27,9 +27,9 @@
 //    the residual vectors from the probe's estimate, then parabolas through the best point and its
 //    neighbours (steadier than secants on single chaotic runs). The fitted value is the last parabola's
 //    vertex when the best point is bracketed, else the best point; its interval is one standard
-//    deviation of that minimum either side, as the scatter between packings moves it. The model is
-//    run again with the fitted module and the ordinary parameters at their fitted values; that run's
-//    misfit is "after". A run that fails is reported.
+//    deviation of that minimum either side, as the scatter between packings and the chaos of each
+//    run's misfit move it. The model is run again with the fitted module and the ordinary parameters
+//    at their fitted values; that run's misfit is "after". A run that fails is reported.
 // 7. Verdict: the module, if the fitted run removes at least `min_explained` of the misfit (measured)
 //    and its fitted value is not at the edge of the range; otherwise "not explained by the catalogue".
 #pragma once
@@ -121,7 +121,8 @@ struct ExplainResult {
   std::string fitted_parameter;
   double fitted_value = 0.0;
   // The fitted value's interval, one standard deviation of the minimum either side, from the model's
-  // scatter between packings (NaN when the runs do not bracket the minimum or there is one packing).
+  // scatter between packings and its runs' chaos (NaN when the runs do not bracket the minimum or
+  // there is one packing).
   double fitted_lo = std::numeric_limits<double>::quiet_NaN();
   double fitted_hi = std::numeric_limits<double>::quiet_NaN();
   std::map<std::string, double> fitted_ordinary;  // the ordinary parameters with the fitted module
