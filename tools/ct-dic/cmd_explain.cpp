@@ -3,6 +3,9 @@
 // view, correlated with the same settings), the misfit located, attributed to the physics catalogue,
 // the best module fitted, and the result reported (explain.json, report.md, figures/). Intermediate runs
 // are kept in OUT/work/ and reused when run again with the same settings.
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include <algorithm>
 #include <cctype>
 #include <chrono>
@@ -13,8 +16,6 @@
 #include <fstream>
 #include <map>
 #include <memory>
-#include <nlohmann/json.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "cli_common.hpp"
 #include "correlate_pair.hpp"
