@@ -462,15 +462,9 @@ void RunExplain(ExplainArgs& args) {
       std::getline(in, k, '\0');
       return k;
     };
-    // A work folder of an earlier version keeps one measurement beside the simulation: moved in if it
-    // is this one.
+    // A work folder of an earlier version kept one measurement beside the simulation, made by an
+    // earlier revision of the correlation (its key lacks the revision): removed.
     if (fs::exists(run / "measurement.key")) {
-      if (key_in(run / "measurement.key") == measurement_key && !fs::exists(measured)) {
-        fs::create_directories(measured, ec);
-        fs::rename(run / "recording", rendered, ec);
-        fs::rename(run / "increments", measured / "increments", ec);
-        fs::rename(run / "measurement.key", measured / "measurement.key", ec);
-      }
       fs::remove_all(run / "recording", ec);
       fs::remove_all(run / "increments", ec);
       fs::remove(run / "measurement.key", ec);
