@@ -527,8 +527,9 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     std::size_t b = 0;
     const std::vector<Point> q = ordered(&b);
     double u = 0.0, curvature = 0.0;
-    if (bracketed_vertex(q, b, &u, &curvature) && base_runs.size() > 1) {
-      u_fit = u;
+    const bool bracketed = bracketed_vertex(q, b, &u, &curvature);
+    if (bracketed) u_fit = u;
+    if (bracketed && base_runs.size() > 1) {
       Vector j(keys.size());
       const Vector& probe = probes.at(best.module).first;
       for (std::size_t k = 0; k < keys.size(); ++k) j[k] = probe[k] - base[k];
@@ -540,33 +541,32 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         }
       }
       const double norm = std::sqrt(Norm2(j));
-      std::vector<Vector> runs;
+      // Each baseline packing's residual about their mean.
+      std::vector<Vector> deviations;
       Vector mean(keys.size(), 0.0);
       for (const auto& run : base_runs) {
-        runs.push_back(Residual(CompareObservables(recording, run), keys, &base));
-        for (std::size_t k = 0; k < keys.size(); ++k)
-          mean[k] += runs.back()[k] / static_cast<double>(base_runs.size());
+        deviations.push_back(Residual(CompareObservables(recording, run), keys, &base));
+        for (std::size_t k = 0; k < keys.size(); ++k) {
+          mean[k] += deviations.back()[k] / static_cast<double>(base_runs.size());
+        }
       }
-      double ss = 0.0;
-      for (const Vector& run : runs) {
-        double along = 0.0;
-        for (std::size_t k = 0; k < keys.size(); ++k) along += j[k] * (run[k] - mean[k]);
-        ss += along * along;
+      for (Vector& d : deviations) {
+        for (std::size_t k = 0; k < keys.size(); ++k) d[k] -= mean[k];
       }
+      const auto dot = [&](const Vector& x, const Vector& y) {
+        double sum = 0.0;
+        for (std::size_t k = 0; k < keys.size(); ++k) sum += x[k] * y[k];
+        return sum;
+      };
+      const double n1 = static_cast<double>(deviations.size() - 1);
       // The runs' own chaos: a run's misfit M = |r + e|^2, e its chaos with covariance C (at most the
       // packings' scatter, which is what is measured), scatters by var M = 4 r.C.r + 2 tr(C^2); the
       // vertex moves with each of the three points' misfits (linearised).
-      const double n1 = static_cast<double>(runs.size() - 1);
-      double r_c_r = 0.0, tr_c2 = 0.0;
-      for (const Vector& run : runs) {
-        double along = 0.0;
-        for (std::size_t k = 0; k < keys.size(); ++k) along += q[b].z[k] * (run[k] - mean[k]);
-        r_c_r += along * along / n1;
-        for (const Vector& other : runs) {
-          double dot = 0.0;
-          for (std::size_t k = 0; k < keys.size(); ++k) dot += (run[k] - mean[k]) * (other[k] - mean[k]);
-          tr_c2 += dot * dot / (n1 * n1);
-        }
+      double along_j = 0.0, r_c_r = 0.0, tr_c2 = 0.0;
+      for (const Vector& d : deviations) {
+        along_j += dot(j, d) * dot(j, d) / n1;
+        r_c_r += dot(q[b].z, d) * dot(q[b].z, d) / n1;
+        for (const Vector& other : deviations) tr_c2 += dot(d, other) * dot(d, other) / (n1 * n1);
       }
       const double sigma_m = std::sqrt(4.0 * r_c_r + 2.0 * tr_c2);
       double chaos_var = 0.0, v0 = 0.0;
@@ -581,12 +581,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         }
       }
       if (norm > 0.0) {
-        const double sd = std::sqrt(2.0 * ss / n1 / (norm * norm * curvature) + chaos_var);
+        const double sd = std::sqrt(2.0 * along_j / (norm * norm * curvature) + chaos_var);
         r.fitted_lo = from_u(std::clamp(u - sd, u_lo, u_hi));
         r.fitted_hi = from_u(std::clamp(u + sd, u_lo, u_hi));
       }
-    } else if (bracketed_vertex(q, b, &u)) {
-      u_fit = u;
     }
   }
   r.fitted_module = best.module;

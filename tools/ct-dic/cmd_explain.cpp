@@ -66,6 +66,14 @@ std::string KeyHash(const std::string& key) {
   return b;
 }
 
+// The measurement key a kept folder was made with (written beside its results); empty if none.
+std::string KeptKey(const fs::path& file) {
+  std::string key;
+  std::ifstream in(file);
+  std::getline(in, key, '\0');
+  return key;
+}
+
 std::string Slug(const std::string& label) {
   std::string s;
   for (char c : label) s += std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' ? c : '_';
@@ -407,12 +415,7 @@ void RunExplain(ExplainArgs& args) {
   }();
   Measured recording;
   const auto t_recording = std::chrono::steady_clock::now();
-  {
-    std::string kept;
-    std::ifstream in(out / "recording" / "measurement.key");
-    std::getline(in, kept, '\0');
-    if (kept != measurement_key) fs::remove_all(out / "recording", ec);
-  }
+  if (KeptKey(out / "recording" / "measurement.key") != measurement_key) fs::remove_all(out / "recording", ec);
   recording.observables = MeasureFields(e.scans, settings, frame, out / "recording");
   WriteTextFile((out / "recording" / "measurement.key").string(), measurement_key);
   time.recording = SecondsSince(t_recording);
@@ -456,12 +459,6 @@ void RunExplain(ExplainArgs& args) {
     // field of view) each keep their own, and explaining any of them again reuses them.
     const fs::path measured = run / ("measured-" + KeyHash(measurement_key));
     const fs::path rendered = measured / "recording";
-    const auto key_in = [](const fs::path& file) {
-      std::string k;
-      std::ifstream in(file);
-      std::getline(in, k, '\0');
-      return k;
-    };
     // A work folder of an earlier version kept one measurement beside the simulation, made by an
     // earlier revision of the correlation (its key lacks the revision): removed.
     if (fs::exists(run / "measurement.key")) {
@@ -469,7 +466,7 @@ void RunExplain(ExplainArgs& args) {
       fs::remove_all(run / "increments", ec);
       fs::remove(run / "measurement.key", ec);
     }
-    if (key_in(measured / "measurement.key") != measurement_key) fs::remove_all(measured, ec);
+    if (KeptKey(measured / "measurement.key") != measurement_key) fs::remove_all(measured, ec);
     t = std::chrono::steady_clock::now();
     if (!fs::exists(rendered / "experiment.toml")) RenderSeries(output, imaging, "explain", rendered.string(), true);
     time.render += SecondsSince(t);
