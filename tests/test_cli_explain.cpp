@@ -70,6 +70,21 @@ TEST(CtDicExplain, RefusesABadRecordingNamingWhatIsWrongAndWritesNothing) {
                "' --modules rolling_resistance,grain_crushing");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("grain_crushing"), std::string::npos) << r.err;
+  // A probe outside its module's plausible range, of no module, or without a value.
+  const auto probe = [&](const std::string& given) {
+    return RunCtDic("explain --recording '" + rec + "' --model '" + kConfig + "' -o '" + tmp.file("out") +
+                    "' --probe " + given);
+  };
+  r = probe("asperity_wear=0.9");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("softening outside its plausible range (0-0.8)"), std::string::npos) << r.err;
+  r = probe("grain_crushing=1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("'grain_crushing' is not in the physics catalogue"), std::string::npos) << r.err;
+  r = probe("wall_friction=");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("expected wall_friction=VALUE (its mu_w)"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(tmp.file("out")));
 }
 
 }  // namespace

@@ -262,7 +262,11 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     try {
       ModelChange c;
       c.modules[info.name][p.name] = a.probe;
-      probe = CompareObservables(recording, measure(c, "probe " + info.name));
+      // A given probe is named by its value, so probes of one model at other values keep their own runs.
+      const std::string label = given != options.probes.end()
+                                    ? "probe " + info.name + " " + p.name + "=" + Number(a.probe)
+                                    : "probe " + info.name;
+      probe = CompareObservables(recording, measure(c, label));
     } catch (const std::exception& e) {
       ++r.measurements;
       a.failure = e.what();

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -44,6 +45,7 @@ struct ExplainArgs {
   std::string work;
   std::string answer;
   std::string modules;
+  std::vector<std::string> probes;  // MODULE=VALUE: a module's first parameter at its probe
   int fit_evaluations = 5;
   int realisations = 3;
   bool ordinary = true;
@@ -301,6 +303,27 @@ void RunExplain(ExplainArgs& args) {
     if (!known) throw UsageError("--modules: '" + name + "' is not in the physics catalogue");
     modules.push_back(name);
   }
+  std::map<std::string, double> probes;
+  for (const std::string& given : args.probes) {
+    const auto eq = given.find('=');
+    const std::string name = given.substr(0, eq);
+    const dem::ModuleInfo* info = nullptr;
+    for (const auto& m : dem::PhysicsCatalogue()) info = m.name == name ? &m : info;
+    if (!info) throw UsageError("--probe " + given + ": '" + name + "' is not in the physics catalogue");
+    const dem::ModuleParameter& p = info->parameters.front();
+    char* end = nullptr;
+    const std::string text = eq == std::string::npos ? "" : given.substr(eq + 1);
+    const double value = std::strtod(text.c_str(), &end);
+    if (text.empty() || *end != '\0' || !std::isfinite(value)) {
+      throw UsageError("--probe " + given + ": expected " + name + "=VALUE (its " + p.name + ")");
+    }
+    if (value < p.lo || value > p.hi) {
+      char range[96];
+      std::snprintf(range, sizeof range, " outside its plausible range (%g-%g)", p.lo, p.hi);
+      throw UsageError("--probe " + given + ": " + p.name + range);
+    }
+    probes[name] = value;
+  }
   if (!args.answer.empty() && !fs::is_regular_file(args.answer)) throw UsageError("--answer " + args.answer + ": no such file");
   // 1. The recording, checked before anything is written.
   const std::string experiment_path =
@@ -491,6 +514,18 @@ void RunExplain(ExplainArgs& args) {
   // default of 5 ms, a 2 ms pause of the concealed cases' model lost 12 % of its stress against 9 % with
   // none, inside the scatter between packings, and 32 % at 0.66 ms.
   if (config.shear.pause_s > 0.0) options.probes["pause_relaxation"] = 0.5 * config.shear.pause_s * 1e3;
+  // The weaker modules are probed well above their defaults, so that a signature stands above the runs'
+  // chaos. On the full-size model (full.toml, whose packings scatter by 0.019 mm in the final vertical
+  // displacement) Hertz compliance at its default moved that by 0.001 mm, wall friction by 0.034 and
+  // asperity wear by 0.043; probed here, by 0.047, 0.078 and 0.123. Rolling resistance at its default
+  // already raises the peak by 59 %. On the full-size wall-friction case (mu_w = 0.6 hidden), probed at
+  // the defaults, wall friction explained 13 % of the residual and rolling resistance 36 %; probed here,
+  // wall friction explained 41 % and its fit halved the misfit.
+  options.probes["wall_friction"] = 0.5;
+  options.probes["asperity_wear"] = 0.6;
+  options.probes["hertz_compliance"] = 0.05;
+  options.probes["platen_tilt"] = 0.5;
+  for (const auto& [name, value] : probes) options.probes[name] = value;
   options.fit_evaluations = args.fit_evaluations;
   options.realisations = args.realisations;
   if (args.ordinary) {
@@ -724,6 +759,10 @@ Command AddExplain(CLI::App& app) {
                   "concealed.json of a recording made by `ct-dic conceal`: score the explanation against it "
                   "(read only after the explanation)");
   cmd->add_option("--modules", args->modules, "catalogue modules to try, comma-separated (default: all)");
+  cmd->add_option("--probe", args->probes,
+                  "MODULE=VALUE: probe a module's first parameter at VALUE (repeatable; default: rolling "
+                  "resistance 0.1, wall friction 0.5, contact creep half the pause, asperity wear 0.6, Hertz "
+                  "0.05, platen tilt 0.5 N m/rad)");
   cmd->add_option("--realisations", args->realisations,
                   "packings (seeds) the baseline runs on, for the model's own scatter (1: none)")
       ->check(CLI::Range(1, 20))
