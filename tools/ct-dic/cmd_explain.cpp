@@ -52,6 +52,16 @@ struct ExplainArgs {
   CorrelateSettings settings;
 };
 
+// The weaker modules are probed well above their defaults, so that a signature stands above the runs'
+// chaos. On the full-size model (full.toml, whose packings scatter by 0.019 mm in the final vertical
+// displacement) Hertz compliance at its default moved that by 0.001 mm, wall friction by 0.034 and
+// asperity wear by 0.043; probed here, by 0.047, 0.078 and 0.123. Rolling resistance at its default
+// already raises the peak by 59 %. On the full-size wall-friction case (mu_w = 0.6 hidden), probed at
+// the defaults, wall friction explained 13 % of the residual and rolling resistance 36 %; probed here,
+// wall friction explained 41 % and its fit halved the misfit.
+const std::map<std::string, double> kStrongProbes = {
+    {"wall_friction", 0.5}, {"asperity_wear", 0.6}, {"hertz_compliance", 0.05}, {"platen_tilt", 0.5}};
+
 // What a measurement gave: its observables, and the curve and profiles for the figures.
 struct Measured {
   std::vector<dem::Observable> observables;
@@ -514,17 +524,7 @@ void RunExplain(ExplainArgs& args) {
   // default of 5 ms, a 2 ms pause of the concealed cases' model lost 12 % of its stress against 9 % with
   // none, inside the scatter between packings, and 32 % at 0.66 ms.
   if (config.shear.pause_s > 0.0) options.probes["pause_relaxation"] = 0.5 * config.shear.pause_s * 1e3;
-  // The weaker modules are probed well above their defaults, so that a signature stands above the runs'
-  // chaos. On the full-size model (full.toml, whose packings scatter by 0.019 mm in the final vertical
-  // displacement) Hertz compliance at its default moved that by 0.001 mm, wall friction by 0.034 and
-  // asperity wear by 0.043; probed here, by 0.047, 0.078 and 0.123. Rolling resistance at its default
-  // already raises the peak by 59 %. On the full-size wall-friction case (mu_w = 0.6 hidden), probed at
-  // the defaults, wall friction explained 13 % of the residual and rolling resistance 36 %; probed here,
-  // wall friction explained 41 % and its fit halved the misfit.
-  options.probes["wall_friction"] = 0.5;
-  options.probes["asperity_wear"] = 0.6;
-  options.probes["hertz_compliance"] = 0.05;
-  options.probes["platen_tilt"] = 0.5;
+  for (const auto& [name, value] : kStrongProbes) options.probes[name] = value;
   for (const auto& [name, value] : probes) options.probes[name] = value;
   options.fit_evaluations = args.fit_evaluations;
   options.realisations = args.realisations;
@@ -759,10 +759,15 @@ Command AddExplain(CLI::App& app) {
                   "concealed.json of a recording made by `ct-dic conceal`: score the explanation against it "
                   "(read only after the explanation)");
   cmd->add_option("--modules", args->modules, "catalogue modules to try, comma-separated (default: all)");
-  cmd->add_option("--probe", args->probes,
-                  "MODULE=VALUE: probe a module's first parameter at VALUE (repeatable; default: rolling "
-                  "resistance 0.1, wall friction 0.5, contact creep half the pause, asperity wear 0.6, Hertz "
-                  "0.05, platen tilt 0.5 N m/rad)");
+  std::string probes =
+      "MODULE=VALUE: probe a module's first parameter at VALUE (repeatable; default: the "
+      "module's default, contact creep at half the model's pause";
+  for (const auto& [name, value] : kStrongProbes) {
+    char v[32];
+    std::snprintf(v, sizeof v, "%g", value);
+    probes += ", " + name + " " + v;
+  }
+  cmd->add_option("--probe", args->probes, probes + ")");
   cmd->add_option("--realisations", args->realisations,
                   "packings (seeds) the baseline runs on, for the model's own scatter (1: none)")
       ->check(CLI::Range(1, 20))
