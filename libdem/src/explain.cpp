@@ -362,11 +362,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
 
   // 6. Fit the best module's parameter: secant steps on the measured residuals, the ordinary
   //    parameters profiled out.
-  const ModuleInfo* info = nullptr;
-  for (const ModuleInfo& m : catalogue) {
-    if (m.name == best.module) info = &m;
-  }
-  const ModuleParameter& p = info->parameters.front();
+  const ModuleParameter& p = FindModule(best.module)->parameters.front();
   const auto to_u = [&p](double v) { return p.log_scale ? std::log(v) : v; };
   const auto from_u = [&p](double u) { return p.log_scale ? std::exp(u) : u; };
   const double u_lo = to_u(p.lo), u_hi = to_u(p.hi);
@@ -568,9 +564,13 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       // vertex moves with each of the three points' misfits (linearised).
       double along_j = 0.0, r_c_r = 0.0, tr_c2 = 0.0;
       for (const Vector& d : deviations) {
-        along_j += dot(j, d) * dot(j, d) / n1;
-        r_c_r += dot(q[b].z, d) * dot(q[b].z, d) / n1;
-        for (const Vector& other : deviations) tr_c2 += dot(d, other) * dot(d, other) / (n1 * n1);
+        const double dj = dot(j, d), dr = dot(q[b].z, d);
+        along_j += dj * dj / n1;
+        r_c_r += dr * dr / n1;
+        for (const Vector& other : deviations) {
+          const double g = dot(d, other);
+          tr_c2 += g * g / (n1 * n1);
+        }
       }
       const double sigma_m = std::sqrt(4.0 * r_c_r + 2.0 * tr_c2);
       double chaos_var = 0.0, v0 = 0.0;

@@ -104,14 +104,18 @@ const std::vector<ModuleInfo>& PhysicsCatalogue() {
   return catalogue;
 }
 
+const ModuleInfo* FindModule(const std::string& name) {
+  for (const ModuleInfo& m : PhysicsCatalogue()) {
+    if (m.name == name) return &m;
+  }
+  return nullptr;
+}
+
 std::vector<std::unique_ptr<PhysicsModule>> MakeModules(
     const std::map<std::string, std::map<std::string, double>>& config) {
   std::vector<std::unique_ptr<PhysicsModule>> out;
   for (const auto& [name, given] : config) {
-    const ModuleInfo* info = nullptr;
-    for (const ModuleInfo& m : PhysicsCatalogue()) {
-      if (m.name == name) info = &m;
-    }
+    const ModuleInfo* info = FindModule(name);
     if (info == nullptr) {
       std::string allowed;
       for (const ModuleInfo& m : PhysicsCatalogue()) allowed += (allowed.empty() ? "" : ", ") + m.name;

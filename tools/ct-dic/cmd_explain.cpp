@@ -308,17 +308,14 @@ void RunExplain(ExplainArgs& args) {
     b = args.modules.find(',', a);
     if (b == std::string::npos) b = args.modules.size();
     const std::string name = args.modules.substr(a, b - a);
-    bool known = false;
-    for (const auto& m : dem::PhysicsCatalogue()) known = known || m.name == name;
-    if (!known) throw UsageError("--modules: '" + name + "' is not in the physics catalogue");
+    if (!dem::FindModule(name)) throw UsageError("--modules: '" + name + "' is not in the physics catalogue");
     modules.push_back(name);
   }
   std::map<std::string, double> probes;
   for (const std::string& given : args.probes) {
     const auto eq = given.find('=');
     const std::string name = given.substr(0, eq);
-    const dem::ModuleInfo* info = nullptr;
-    for (const auto& m : dem::PhysicsCatalogue()) info = m.name == name ? &m : info;
+    const dem::ModuleInfo* info = dem::FindModule(name);
     if (!info) throw UsageError("--probe " + given + ": '" + name + "' is not in the physics catalogue");
     const dem::ModuleParameter& p = info->parameters.front();
     char* end = nullptr;

@@ -55,6 +55,9 @@ struct ModuleInfo {
 // Every module ctdic knows, with its parameters and defaults.
 const std::vector<ModuleInfo>& PhysicsCatalogue();
 
+// The catalogue's entry of that name, or nullptr.
+const ModuleInfo* FindModule(const std::string& name);
+
 // What the contact law is made of; modules may change it in Configure.
 struct ContactLaw {
   double tangential_ratio = 0.75;  // k_t / k_n
