@@ -1,12 +1,12 @@
 // ct-dic explain refuses a bad recording before it writes anything: a missing scan, a spacing that
 // disagrees with the experiment file, curves whose displacement goes back, an unknown frame. ct-dic
 // conceal hides a module in the stress curve by the friction; explain finds the model on another
-// packing of itself no significant mismatch.
+// packing of itself no significant mismatch, and runs an answer it is given.
 #include <gtest/gtest.h>
 
-#include <filesystem>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 
 #include "test_support.hpp"
@@ -155,11 +155,20 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   EXPECT_NE(report.find("## Before and after, by observable"), std::string::npos);
   EXPECT_NE(report.find("| gamma_xz, A-B | "), std::string::npos);
   // Explained again from the same work folder: every run, its rendering and its fields are reused (kept
-  // per way of measuring), and the numbers are the same.
+  // per way of measuring), and the numbers are the same. With an answer that hides nothing, the answer's
+  // own run is the model as configured on its packing: it scores what the baseline scored, to the bit.
+  {
+    std::ofstream answer(tmp.file("answer.json"));
+    answer << R"({"hidden": [], "friction_sets": []})";
+  }
   const auto again = RunCtDic("--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model +
-                              "' --work '" + tmp.file("out") + "/work' -o '" + tmp.file("again") + "'");
+                              "' --work '" + tmp.file("out") + "/work' --answer '" + tmp.file("answer.json") +
+                              "' -o '" + tmp.file("again") + "'");
   ASSERT_EQ(again.exit_code, 0) << again.err;
   const std::string j2 = Slurp(tmp.file("again") + "/explain.json");
+  EXPECT_EQ(Number(j2, "misfit_of_answer"), Number(j, "misfit_before"))
+      << j2.substr(j2.find("\"answer\""), 300);
+  EXPECT_NE(Slurp(tmp.file("again") + "/report.md").find("The answer itself"), std::string::npos);
   EXPECT_EQ(Number(j2, "runs_reused"), 3.0);
   EXPECT_EQ(Number(j2, "runs_simulated"), 0.0);
   EXPECT_LT(Number(j2, "render"), 0.5);  // seconds: nothing rendered

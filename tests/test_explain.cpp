@@ -55,7 +55,8 @@ uint64_t Hash(const dem::ModelChange& c) {
 // The observables of a run with `change` on packing `packing`; `extra` adds an effect outside the
 // catalogue, `noise_seed` the recording's measurement noise.
 std::vector<dem::Observable> Observe(const dem::ModelChange& change, uint64_t packing,
-                                     const std::vector<double>& extra = {}, uint64_t noise_seed = 0) {
+                                     const std::vector<double>& extra = {}, uint64_t noise_seed = 0,
+                                     double packing_scatter = kPacking) {
   std::vector<double> value(kObservables);
   for (int k = 0; k < kObservables; ++k) value[static_cast<std::size_t>(k)] = std::sin(0.37 * k);
   const auto& catalogue = dem::PhysicsCatalogue();
@@ -72,7 +73,7 @@ std::vector<dem::Observable> Observe(const dem::ModelChange& change, uint64_t pa
   std::vector<dem::Observable> out;
   for (int k = 0; k < kObservables; ++k) {
     double v = value[static_cast<std::size_t>(k)] + 0.05 * (friction - kFriction) * FrictionPattern(k);
-    v += kPacking * Noise(1000 + packing, k) + kChaos * Noise(chaos ^ packing, k);
+    v += packing_scatter * Noise(1000 + packing, k) + kChaos * Noise(chaos ^ packing, k);
     if (!extra.empty()) v += extra[static_cast<std::size_t>(k)];
     if (noise_seed) v += kSigma * Noise(noise_seed, k);
     const std::string name = std::string("o") + static_cast<char>('a' + k % 4);
@@ -81,8 +82,10 @@ std::vector<dem::Observable> Observe(const dem::ModelChange& change, uint64_t pa
   return out;
 }
 
-dem::MeasureModel Model() {
-  return [](const dem::ModelChange& c, const std::string&) { return Observe(c, static_cast<uint64_t>(c.realisation)); };
+dem::MeasureModel Model(double packing_scatter = kPacking) {
+  return [packing_scatter](const dem::ModelChange& c, const std::string&) {
+    return Observe(c, static_cast<uint64_t>(c.realisation), {}, 0, packing_scatter);
+  };
 }
 
 dem::ExplainOptions Options() {
@@ -125,6 +128,8 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
     ASSERT_FALSE(r.ranked.empty());
     EXPECT_EQ(r.ranked.front().module, catalogue[m].name);
     EXPECT_NEAR(r.fitted_value / hidden, 1.0, 0.25);
+    EXPECT_FALSE(r.poorly_determined) << "the fit gains " << r.before.chi2 - r.after.chi2
+                                      << ", a single run's misfit scatters by " << r.misfit_scatter;
     EXPECT_NEAR(friction, kFriction - 3.0, 1.0);
     EXPECT_LT(r.after.chi2, 0.5 * r.before.chi2);
     // The baseline on 4 packings, 1 friction probe, 6 module probes, at most 5 fit runs and the fitted run.
@@ -165,6 +170,44 @@ TEST(Explain, TheIntervalCoversTheHiddenValueAsOftenAsOneStandardDeviationShould
   EXPECT_GE(within, cases * 45 / 100);
   EXPECT_LE(within, cases * 90 / 100);
   EXPECT_GE(within_twice, cases * 80 / 100);
+}
+
+TEST(Explain, AValueTheRunsCannotPlaceIsSaidToBePoorlyDetermined) {
+  // The packings scatter four times more than above, and wall friction is hidden at 0.35 (its default
+  // is 0.2): the fit's gain is then a few times the scatter of a single run's misfit, as on the
+  // full-size DEM model (whose three packings scored 1.69, 1.53 and 2.28 against one recording). A fit
+  // whose gain is less than three times that scatter must say its value is poorly determined, and its
+  // interval must hold the hidden value; one that does not say so must recover it within 25 %.
+  constexpr double kWide = 4.0 * kPacking, kHidden = 0.35;
+  int fitted = 0, flagged = 0;
+  for (uint64_t k = 0; k < 6; ++k) {
+    SCOPED_TRACE("recording " + std::to_string(k));
+    const auto recording =
+        Observe(With("wall_friction", "mu_w", kHidden, kFriction - 3.0), 500 + k, {}, 600 + k, kWide);
+    const dem::ExplainResult r = dem::Explain(recording, Model(kWide), Options());
+    ASSERT_EQ(r.baseline_misfits.size(), 4u);
+    EXPECT_GT(r.misfit_scatter, 0.0);
+    std::printf(
+        "recording %d: %s, fitted %s = %.3g (%.3g-%.3g), misfit %.2f -> %.2f, single runs scatter by "
+        "%.2f%s\n",
+        static_cast<int>(k), r.verdict.c_str(), r.fitted_module.c_str(), r.fitted_value, r.fitted_lo,
+        r.fitted_hi, r.before.chi2, r.after.chi2, r.misfit_scatter,
+        r.poorly_determined ? " (poorly determined)" : "");
+    if (r.fitted_module.empty()) continue;
+    ++fitted;
+    EXPECT_EQ(r.fitted_module, "wall_friction");
+    if (r.poorly_determined) {
+      ++flagged;
+      ASSERT_TRUE(std::isfinite(r.fitted_lo));
+      EXPECT_LE(r.fitted_lo, kHidden);
+      EXPECT_GE(r.fitted_hi, kHidden);
+      EXPECT_NE(r.reason.find("poorly determined"), std::string::npos) << r.reason;
+    } else {
+      EXPECT_NEAR(r.fitted_value / kHidden, 1.0, 0.25);
+    }
+  }
+  EXPECT_GE(fitted, 3);
+  EXPECT_GE(flagged, 1);
 }
 
 TEST(Explain, AGivenProbeIsUsedInsideTheRange) {

@@ -27,7 +27,7 @@ seed=${CONCEALED_SEED:-11}
 mkdir -p "$out"
 summary="$out/summary.md"
 [ -f "$summary" ] ||
-  printf '| case | hidden | verdict | named first | fitted | error | misfit before -> after | pass | time (s) |\n|---|---|---|---|---|---|---|---|---|\n' > "$summary"
+  printf '| case | hidden | verdict | named first | fitted | error | misfit before -> after | pass | time (s) | the answer'"'"'s own misfit |\n|---|---|---|---|---|---|---|---|---|---|\n' > "$summary"
 for spec in $cases; do
   c=${spec%%=*}
   case $c in
@@ -58,8 +58,8 @@ for spec in $cases; do
   end=$(date +%s)
   j="$out/$c/explain/explain.json"
   field() { grep -o "\"$1\": [^,}]*" "$j" | head -1 | sed 's/^[^:]*: //; s/"//g'; }
-  printf '| %s | %s | %s | %s | %s | %s | %s -> %s | %s | %s |\n' "$c" "$hide" "$(field verdict)" \
+  printf '| %s | %s | %s | %s | %s | %s | %s -> %s | %s | %s | %s |\n' "$c" "$hide" "$(field verdict)" \
     "$(field named_first)" "$(field fitted_value)" "$(field error)" "$(field misfit_before)" "$(field misfit_after)" \
-    "$(field pass)" "$((end - start))" >> "$summary"
+    "$(field pass)" "$((end - start))" "$(field misfit_of_answer)" >> "$summary"
 done
 cat "$summary"

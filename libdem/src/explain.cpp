@@ -199,6 +199,14 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.recording = WithModelSpread(recording_in, base_runs, &r.spread);
   const std::vector<Observable>& recording = r.recording;
   r.before = CompareObservables(recording, base_runs.front());
+  for (const auto& run : base_runs) r.baseline_misfits.push_back(CompareObservables(recording, run).chi2);
+  if (r.baseline_misfits.size() > 1) {
+    const double n = static_cast<double>(r.baseline_misfits.size());
+    double mean = 0.0, var = 0.0;
+    for (double m : r.baseline_misfits) mean += m / n;
+    for (double m : r.baseline_misfits) var += (m - mean) * (m - mean) / (n - 1.0);
+    r.misfit_scatter = std::sqrt(var);
+  }
   if (r.before.terms.empty()) throw ObservableError("explain: the recording and the model share no observable");
   r.after = r.before;
   r.after_label = "baseline";
@@ -370,33 +378,75 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     double u;
     Vector z;
     double profiled;
-    Vector steps;  // the ordinary parameters' fitted steps
-    Misfit misfit;  // measured, the ordinary parameters as the model has them
+    Vector steps;    // the ordinary parameters' fitted steps (those it was run with included)
+    Vector applied;  // the ordinary parameters' steps it was run with
+    Misfit misfit;   // measured, the ordinary parameters as it was run with them
     std::string label;
   };
   std::vector<Point> points;
-  const auto profile = [&](double u, const Vector& z) {
-    Point q{u, z, 0.0, {}, {}, {}};
+  const Vector no_steps(ordinary.size(), 0.0);
+  // A point measured at u with the ordinary parameters moved by `applied`: what is left of the
+  // residual is profiled out linearly about them.
+  const auto profile = [&](double u, const Vector& z, const Vector& applied) {
+    Point q{u, z, 0.0, {}, applied, {}, {}};
     q.steps = LeastSquares(z, ordinary, false, &q.profiled);
+    for (std::size_t j = 0; j < q.steps.size(); ++j) q.steps[j] += applied[j];
     return q;
   };
-  points.push_back(profile(to_u(best.probe), probes.at(best.module).first));
+  points.push_back(profile(to_u(best.probe), probes.at(best.module).first, no_steps));
   points.back().misfit = probes.at(best.module).second;
   points.back().label = "probe " + best.module;
   if (!p.log_scale && p.lo == 0.0) {  // off is the range's low end
-    points.push_back(profile(0.0, base));
+    points.push_back(profile(0.0, base, no_steps));
     points.back().misfit = r.before;
     points.back().label = "baseline";
   }
+  // The ordinary parameters' steps a run at u is made with: the fitted steps of the points so far,
+  // interpolated in u (or extrapolated from the nearest two, at most by their distance), kept in their
+  // ranges. A module that trades off strongly against the friction (rolling resistance moves it by
+  // tens of degrees) is then measured near its friction, and the linear profile only corrects what is
+  // left; run at the model's friction, the profile would extrapolate one step's signature far.
+  const auto predicted_steps = [&](double u) {
+    std::vector<const Point*> q;
+    for (const Point& x : points) q.push_back(&x);
+    std::sort(q.begin(), q.end(),
+              [u](const Point* a, const Point* b) { return std::abs(a->u - u) < std::abs(b->u - u); });
+    Vector s = q.front()->steps;
+    if (q.size() > 1 && q[1]->u != q[0]->u) {
+      const double a = q[0]->u, b = q[1]->u;
+      const double t = std::clamp((u - a) / (b - a), -1.0, 2.0);
+      for (std::size_t j = 0; j < s.size(); ++j) {
+        s[j] = q[0]->steps[j] + t * (q[1]->steps[j] - q[0]->steps[j]);
+      }
+    }
+    for (std::size_t j = 0; j < s.size(); ++j) {
+      const OrdinaryParameter& o = options.ordinary[j];
+      s[j] = (std::clamp(o.value + s[j] * o.step, o.lo, o.hi) - o.value) / o.step;
+      // Steps this small are the chaos of the signature: the model's own value is kept.
+      if (std::abs(s[j]) < 0.1) s[j] = 0.0;
+    }
+    return s;
+  };
   const auto evaluate = [&](double u) {
     const double v = from_u(u);
     ModelChange c;
     c.modules[best.module][p.name] = v;
-    FitPoint f{v, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
-    const std::string label = "fit " + best.module + " " + p.name + "=" + Number(v);
+    Vector applied = predicted_steps(u);
+    std::string label = "fit " + best.module + " " + p.name + "=" + Number(v);
+    std::map<std::string, double> values;
+    for (std::size_t j = 0; j < applied.size(); ++j) {
+      if (applied[j] == 0.0) continue;
+      const OrdinaryParameter& o = options.ordinary[j];
+      // As the label says it, so that a run kept under this label is the run.
+      const std::string written = Number(o.value + applied[j] * o.step);
+      c.settings[o.key] = values[o.key] = std::stod(written);
+      applied[j] = (c.settings[o.key] - o.value) / o.step;
+      label += " " + o.key + "=" + written;
+    }
+    FitPoint f{v, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), values};
     try {
       const Misfit m = CompareObservables(recording, measure(c, label));
-      Point q = profile(u, Residual(m, keys, &base));
+      Point q = profile(u, Residual(m, keys, &base), applied);
       q.misfit = m;
       q.label = label;
       f.chi2 = m.chi2;
@@ -523,6 +573,11 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // parabola. (The difference of the fit's neighbouring runs is mostly their chaos.) To that the runs'
   // own chaos adds, which moves each measured misfit (below).
   double u_fit = fitted.u;
+  // A single run's misfit is as uncertain as the baseline packings' misfits scatter (misfit_scatter,
+  // from step 1). When the fit gains less than three times that, the parabola through single runs
+  // cannot place its minimum (the runs' misfits are ragged about a shallow trend): the value is poorly
+  // determined, and its interval is at least the band of values the runs cannot tell from the minimum.
+  r.poorly_determined = r.before.chi2 - fitted.profiled < 3.0 * r.misfit_scatter;
   {
     std::size_t b = 0;
     const std::vector<Point> q = ordered(&b);
@@ -584,8 +639,11 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
           chaos_var += shift * shift;
         }
       }
+      // A shallow minimum (above): values whose misfit on the parabola lies within a single
+      // run's scatter of the minimum cannot be told from it.
+      const double band = r.poorly_determined ? std::sqrt(r.misfit_scatter / curvature) : 0.0;
       if (norm > 0.0) {
-        const double sd = std::sqrt(2.0 * along_j / (norm * norm * curvature) + chaos_var);
+        const double sd = std::max(std::sqrt(2.0 * along_j / (norm * norm * curvature) + chaos_var), band);
         r.fitted_lo = from_u(std::clamp(u - sd, u_lo, u_hi));
         r.fitted_hi = from_u(std::clamp(u + sd, u_lo, u_hi));
       }
@@ -600,9 +658,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.after = fitted.misfit;
   r.after_label = fitted.label;
   bool moved = std::abs(u_fit - fitted.u) >= tolerance;
-  for (std::size_t j = 0; j < options.ordinary.size(); ++j) {
-    moved = moved || std::abs(r.fitted_ordinary.at(options.ordinary[j].key) - options.ordinary[j].value) >
-                         0.05 * std::abs(options.ordinary[j].step);
+  const std::map<std::string, double> fitted_run_ordinary = ordinary_values(fitted.applied);
+  for (const OrdinaryParameter& o : options.ordinary) {
+    moved = moved ||
+            std::abs(r.fitted_ordinary.at(o.key) - fitted_run_ordinary.at(o.key)) > 0.05 * std::abs(o.step);
   }
   if (moved) {
     ModelChange c;
@@ -621,29 +680,37 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     }
     ++r.measurements;
   }
-  if (r.after_label == fitted.label) {
-    for (const OrdinaryParameter& o : options.ordinary) r.fitted_ordinary[o.key] = o.value;
-  }
+  if (r.after_label == fitted.label) r.fitted_ordinary = fitted_run_ordinary;
+  // Every verdict after a fit says when its value is poorly determined.
+  const auto qualified = [](ExplainResult& x) -> ExplainResult& {
+    if (x.poorly_determined) {
+      x.reason +=
+          "; the value is poorly determined: the fit gains less than three times the scatter of a "
+          "single run's misfit between the model's packings (" +
+          Number(x.misfit_scatter) + ")";
+    }
+    return x;
+  };
   const double t = (to_u(r.fitted_value) - u_lo) / (u_hi - u_lo);
   if (t < options.edge || t > 1.0 - options.edge) {
     r.verdict = "not explained by the catalogue";
     r.reason = best.module + " explains " + Percent(best.explained) + " of the residual, but its fitted " + p.name +
                " = " + Number(r.fitted_value) + " sits at the edge of its plausible range (" + Number(p.lo) + "-" +
                Number(p.hi) + ")";
-    return r;
+    return qualified(r);
   }
   r.explained_by_fit = 1.0 - r.after.chi2 / r.before.chi2;
   if (r.explained_by_fit < options.min_explained) {
     r.verdict = "not explained by the catalogue";
     r.reason = "fitting " + best.module + " lowers the misfit only from " + Number(r.before.chi2) + " to " +
                Number(r.after.chi2) + " (" + Percent(options.min_explained) + " of it needed)";
-    return r;
+    return qualified(r);
   }
   r.verdict = best.module;
   r.reason = best.module + " explains " + Percent(best.explained) + " of the residual at its probe; with " + p.name +
              " = " + Number(r.fitted_value) + " the misfit falls from " + Number(r.before.chi2) + " to " +
              Number(r.after.chi2);
-  return r;
+  return qualified(r);
 }
 
 }  // namespace dem

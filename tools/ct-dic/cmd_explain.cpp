@@ -253,6 +253,44 @@ std::vector<double> ProfileOf(const std::vector<dem::Observable>& obs, const std
   return v;
 }
 
+// The model as the answer has it: the hidden physics and settings, and the friction that hid them
+// (concealed.json's "hidden" and "friction_sets", each KEY=VALUE). False if one is not a number.
+bool AnswerChange(const std::string& path, dem::ModelChange* change, std::string* label) {
+  std::ifstream in(path);
+  nlohmann::json a;
+  try {
+    a = nlohmann::json::parse(in);
+  } catch (const std::exception&) {
+    return false;
+  }
+  *label = "answer";
+  for (const char* field : {"hidden", "friction_sets"}) {
+    for (const auto& h : a.value(field, nlohmann::json::array())) {
+      const std::string text = h.is_string() ? h.get<std::string>() : std::string();
+      const std::size_t eq = text.find('=');
+      if (eq == std::string::npos) return false;
+      const std::string key = text.substr(0, eq);
+      double value = 0.0;
+      try {
+        std::size_t used = 0;
+        value = std::stod(text.substr(eq + 1), &used);
+        if (used != text.size() - eq - 1) return false;
+      } catch (const std::exception&) {
+        return false;
+      }
+      if (key.rfind("physics.", 0) == 0) {
+        const std::size_t dot = key.find('.', 8);
+        if (dot == std::string::npos) return false;
+        change->modules[key.substr(8, dot - 8)][key.substr(dot + 1)] = value;
+      } else {
+        change->settings[key] = value;
+      }
+      *label += " " + text;
+    }
+  }
+  return true;
+}
+
 // Scores the explanation against what `ct-dic conceal` hid (its concealed.json), by the bar: a
 // catalogue module named first, its parameter within 25 %, the misfit at least halved; an effect
 // outside the catalogue "not explained by the catalogue". Explain itself never reads the answer.
@@ -574,9 +612,13 @@ void RunExplain(ExplainArgs& args) {
     // and its runs' chaos; null when the runs did not bracket the minimum.
     j["fit"]["interval"] =
         std::isfinite(r.fitted_lo) ? nlohmann::json{r.fitted_lo, r.fitted_hi} : nlohmann::json();
+    j["fit"]["poorly_determined"] = r.poorly_determined;
     j["fit"]["path"] = nlohmann::json::array();
     for (const auto& p : r.fit_path) {
-      j["fit"]["path"].push_back({{"value", p.value}, {"misfit", p.chi2}, {"misfit_friction_refitted", p.profiled}});
+      j["fit"]["path"].push_back({{"value", p.value},
+                                  {"misfit", p.chi2},
+                                  {"misfit_friction_refitted", p.profiled},
+                                  {"run_with", p.ordinary}});
     }
   }
   j["ordinary"] = {
@@ -591,6 +633,8 @@ void RunExplain(ExplainArgs& args) {
                            {"count", s.observables}});
   }
   j["realisations"] = r.realisations;
+  j["baseline_misfits"] = r.baseline_misfits;
+  j["misfit_scatter"] = r.misfit_scatter;
   j["fitted_run"] = r.after_label;
   j["explained_by_fit"] = r.explained_by_fit;
   j["measurements"] = r.measurements;
@@ -600,7 +644,23 @@ void RunExplain(ExplainArgs& args) {
   j["time_s"] = {
       {"recording_fields", time.recording}, {"simulation", time.simulate},      {"render", time.render},
       {"correlation", time.correlate},      {"runs_simulated", time.simulated}, {"runs_reused", time.reused}};
-  if (!args.answer.empty()) j["answer"] = ScoreAnswer(args.answer, r);
+  if (!args.answer.empty()) {
+    j["answer"] = ScoreAnswer(args.answer, r);
+    // The answer itself, run on the model's packing and measured the same way: the misfit the truth
+    // scores, against which the fit's and the model's packings' can be read. (On the full-size cases
+    // it scored inside the range of the model's own packings.) Only with --answer: explain never
+    // reads it otherwise.
+    dem::ModelChange change;
+    std::string label;
+    j["answer"]["misfit_of_answer"] = nullptr;
+    if (AnswerChange(args.answer, &change, &label)) {
+      try {
+        j["answer"]["misfit_of_answer"] = dem::CompareObservables(r.recording, measure(change, label)).chi2;
+      } catch (const std::exception& failure) {
+        std::fprintf(stderr, "explain: the answer's own run failed (%s)\n", failure.what());
+      }
+    }
+  }
 
   // Figures: the located misfit, the curves, the shear-strain profiles per increment.
   WritePng(DrawShares(r.located), (out / "figures" / "located.png").string());
@@ -671,8 +731,13 @@ void RunExplain(ExplainArgs& args) {
   if (!r.fitted_module.empty()) {
     md += "\n## Fit\n\n" + r.fitted_module + "." + r.fitted_parameter + ":";
     for (const auto& p : r.fit_path) {
-      std::snprintf(line, sizeof line, " %.3g (misfit %.3g, %.3g with the friction refitted);", p.value, p.chi2,
-                    p.profiled);
+      std::string with;
+      for (const auto& [k, v] : p.ordinary) {
+        std::snprintf(line, sizeof line, ", run with %s = %.3g", k.c_str(), v);
+        with += line;
+      }
+      std::snprintf(line, sizeof line, " %.3g (misfit %.3g%s; %.3g with the friction refitted);", p.value,
+                    p.chi2, with.c_str(), p.profiled);
       md += line;
     }
     md += "\n\n";
@@ -691,6 +756,15 @@ void RunExplain(ExplainArgs& args) {
           r.fitted_parameter.c_str(), r.fitted_value);
     }
     md += line;
+    if (r.poorly_determined) {
+      std::snprintf(
+          line, sizeof line,
+          "**The value is poorly determined**: the fit gains less than three times the scatter of a "
+          "single run's misfit between the model's packings (%.3g), so the runs cannot place the "
+          "minimum; the interval is at least the values whose misfit lies within that of it.\n\n",
+          r.misfit_scatter);
+      md += line;
+    }
     md += "The fitted run: " + r.after_label + ".\n";
   }
   if (j.contains("answer")) {
@@ -705,6 +779,13 @@ void RunExplain(ExplainArgs& args) {
     std::snprintf(line, sizeof line, "misfit after / before %.2f; **%s**.\n", a["misfit_ratio"].get<double>(),
                   a["pass"].get<bool>() ? "pass" : "fail");
     md += line;
+    if (a["misfit_of_answer"].is_number()) {
+      std::snprintf(line, sizeof line,
+                    "\nThe answer itself (the hidden physics and the friction that hid it, on the model's "
+                    "packing) scores %.3g, against %.3g before and %.3g after the fit.\n",
+                    a["misfit_of_answer"].get<double>(), r.before.chi2, r.after.chi2);
+      md += line;
+    }
   }
   md +=
       "\n## Before and after, by observable\n\nRMS z (residual over uncertainty) of the model as configured\n"
@@ -723,6 +804,14 @@ void RunExplain(ExplainArgs& args) {
     std::snprintf(line, sizeof line, "| %s | %d | %.3g | %.3g |\n", s.name.c_str(), s.observables, s.measurement,
                   s.realisation);
     md += line;
+  }
+  if (r.baseline_misfits.size() > 1) {
+    md += "\nThe model on each of its packings scores";
+    for (std::size_t k = 0; k < r.baseline_misfits.size(); ++k) {
+      std::snprintf(line, sizeof line, "%s %.3g", k == 0 ? "" : ",", r.baseline_misfits[k]);
+      md += line;
+    }
+    md += " against the recording: a single run's misfit is this uncertain.\n";
   }
   if (!r.ordinary_fit.empty()) {
     std::snprintf(line, sizeof line, "\nThe grains' friction alone explains %.0f %% of the residual (linear prediction).\n",

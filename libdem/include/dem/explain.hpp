@@ -23,15 +23,21 @@
 //    `min_attributed` (a probe far from the truth has a weak signature in the chaos of the others, so
 //    the linear share is a ranking, and the fit is the test).
 // 6. Model: the best module's first parameter is fitted on the measured misfit (in log space where the
-//    range spans decades), the ordinary parameters profiled out linearly at each point: a secant step on
-//    the residual vectors from the probe's estimate, then parabolas through the best point and its
-//    neighbours (steadier than secants on single chaotic runs). The fitted value is the last parabola's
-//    vertex when the best point is bracketed, else the best point; its interval is one standard
-//    deviation of that minimum either side, as the scatter between packings and the chaos of each
-//    run's misfit move it. The model is run again with the fitted module and the ordinary parameters
-//    at their fitted values; that run's misfit is "after". A run that fails is reported.
+//    range spans decades), the ordinary parameters profiled out linearly at each point. Each fit run is
+//    made with the ordinary parameters where the points so far put them, so the profile corrects only
+//    what is left. The steps: a secant step on the residual vectors from the probe's estimate, then
+//    parabolas through the best point and its neighbours (steadier than secants on single chaotic
+//    runs). The fitted value is the last parabola's vertex when the best point is bracketed, else the
+//    best point; its interval is one standard deviation of that minimum either side, as the scatter
+//    between packings and the chaos of each run's misfit move it. When the fit gains less than three
+//    times the scatter of the baseline packings' misfits (a single run's misfit is that uncertain), the
+//    value is "poorly determined", and the interval is at least the values whose misfit on the parabola
+//    lies within that scatter of the minimum. The model is run again with the fitted module and the
+//    ordinary parameters at their fitted values; that run's misfit is "after". A run that fails is
+//    reported.
 // 7. Verdict: the module, if the fitted run removes at least `min_explained` of the misfit (measured)
 //    and its fitted value is not at the edge of the range; otherwise "not explained by the catalogue".
+//    A poorly determined value is said in the reason, whatever the verdict.
 #pragma once
 
 #include <functional>
@@ -92,8 +98,9 @@ struct Attribution {
 
 struct FitPoint {
   double value = 0.0;
-  double chi2 = 0.0;       // measured, with the ordinary parameters as the model has them
-  double profiled = 0.0;   // with the ordinary parameters refitted (linear prediction)
+  double chi2 = 0.0;      // measured, with the ordinary parameters it was run with
+  double profiled = 0.0;  // with the ordinary parameters refitted about those (linear prediction)
+  std::map<std::string, double> ordinary;  // those it was run with, where they differ from the model's
 };
 
 // How uncertain the observables of one name are: the recording's own (DVC noise, curve scatter) and
@@ -130,6 +137,9 @@ struct ExplainResult {
   std::vector<Spread> spread;
   std::vector<Observable> recording;              // the recording's observables with the model spread in sigma
   double explained_by_fit = 0.0;                  // 1 - after / before, measured
+  std::vector<double> baseline_misfits;           // the misfit of each baseline packing that ran
+  double misfit_scatter = 0.0;                    // their standard deviation: a single run's misfit's
+  bool poorly_determined = false;                 // the fit gains less than 3 misfit_scatter
   int realisations = 0;                           // baseline packings that ran
   int measurements = 0;
 };
