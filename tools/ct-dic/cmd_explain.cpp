@@ -648,8 +648,8 @@ void RunExplain(ExplainArgs& args) {
     j["answer"] = ScoreAnswer(args.answer, r);
     // The answer itself, run on the model's packing and measured the same way: the misfit the truth
     // scores, against which the fit's and the model's packings' can be read. (On the full-size cases
-    // it scored inside the range of the model's own packings.) Only with --answer: explain never
-    // reads it otherwise.
+    // it scored about as well as the model's own packings without the module, except for contact
+    // creep.) Only with --answer: explain never reads it otherwise.
     dem::ModelChange change;
     std::string label;
     j["answer"]["misfit_of_answer"] = nullptr;

@@ -138,7 +138,7 @@ struct ExplainResult {
   std::vector<Observable> recording;              // the recording's observables with the model spread in sigma
   double explained_by_fit = 0.0;                  // 1 - after / before, measured
   std::vector<double> baseline_misfits;           // the misfit of each baseline packing that ran
-  double misfit_scatter = 0.0;                    // their standard deviation: a single run's misfit's
+  double misfit_scatter = 0.0;                    // their standard deviation (one run's misfit's)
   bool poorly_determined = false;                 // the fit gains less than 3 misfit_scatter
   int realisations = 0;                           // baseline packings that ran
   int measurements = 0;
