@@ -198,8 +198,14 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.realisations = static_cast<int>(base_runs.size());
   r.recording = WithModelSpread(recording_in, base_runs, &r.spread);
   const std::vector<Observable>& recording = r.recording;
-  r.before = CompareObservables(recording, base_runs.front());
-  for (const auto& run : base_runs) r.baseline_misfits.push_back(CompareObservables(recording, run).chi2);
+  // Each packing's misfit, compared once: the first is "before", and all of them give the misfit's
+  // scatter and (in the fit's interval) the residual's.
+  std::vector<Misfit> base_misfits;
+  for (const auto& run : base_runs) {
+    base_misfits.push_back(CompareObservables(recording, run));
+    r.baseline_misfits.push_back(base_misfits.back().chi2);
+  }
+  r.before = base_misfits.front();
   if (r.baseline_misfits.size() > 1) {
     const double n = static_cast<double>(r.baseline_misfits.size());
     double mean = 0.0, var = 0.0;
@@ -599,8 +605,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       // Each baseline packing's residual about their mean.
       std::vector<Vector> deviations;
       Vector mean(keys.size(), 0.0);
-      for (const auto& run : base_runs) {
-        deviations.push_back(Residual(CompareObservables(recording, run), keys, &base));
+      for (const Misfit& m : base_misfits) {
+        deviations.push_back(Residual(m, keys, &base));
         for (std::size_t k = 0; k < keys.size(); ++k) {
           mean[k] += deviations.back()[k] / static_cast<double>(base_runs.size());
         }

@@ -253,86 +253,85 @@ std::vector<double> ProfileOf(const std::vector<dem::Observable>& obs, const std
   return v;
 }
 
-// The model as the answer has it: the hidden physics and settings, and the friction that hid them
-// (concealed.json's "hidden" and "friction_sets", each KEY=VALUE). False if one is not a number.
-bool AnswerChange(const std::string& path, dem::ModelChange* change, std::string* label) {
-  std::ifstream in(path);
-  nlohmann::json a;
-  try {
-    a = nlohmann::json::parse(in);
-  } catch (const std::exception&) {
-    return false;
-  }
-  *label = "answer";
-  for (const char* field : {"hidden", "friction_sets"}) {
-    for (const auto& h : a.value(field, nlohmann::json::array())) {
-      const std::string text = h.is_string() ? h.get<std::string>() : std::string();
-      const std::size_t eq = text.find('=');
-      if (eq == std::string::npos) return false;
-      const std::string key = text.substr(0, eq);
-      double value = 0.0;
-      try {
-        std::size_t used = 0;
-        value = std::stod(text.substr(eq + 1), &used);
-        if (used != text.size() - eq - 1) return false;
-      } catch (const std::exception&) {
-        return false;
-      }
-      if (key.rfind("physics.", 0) == 0) {
-        const std::size_t dot = key.find('.', 8);
-        if (dot == std::string::npos) return false;
-        change->modules[key.substr(8, dot - 8)][key.substr(dot + 1)] = value;
-      } else {
-        change->settings[key] = value;
-      }
-      *label += " " + text;
-    }
-  }
-  return true;
-}
+// What `ct-dic conceal` hid (its concealed.json), read once: its "hidden" entries, the catalogue
+// module among them (none for a control), and the model as the answer has it: the hidden entries and
+// the friction that hid them ("friction_sets"), each KEY=VALUE, as config settings (a physics module's
+// parameter is a config key too). `runnable` is false if one of those is not a number.
+struct Answer {
+  nlohmann::json hidden;
+  std::string module, parameter;
+  double value = NAN;
+  std::map<std::string, double> settings;
+  bool runnable = true;
+  std::string label = "answer";
+};
 
-// Scores the explanation against what `ct-dic conceal` hid (its concealed.json), by the issue's bar: a
-// catalogue module named first, its parameter within 25 %, the misfit at least halved; an effect
-// outside the catalogue "not explained by the catalogue". Explain itself never reads the answer.
-nlohmann::json ScoreAnswer(const std::string& path, const dem::ExplainResult& r) {
+Answer ReadAnswer(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw UsageError("--answer " + path + ": cannot open");
-  nlohmann::json a;
+  nlohmann::json j;
   try {
-    a = nlohmann::json::parse(in);
+    j = nlohmann::json::parse(in);
   } catch (const std::exception& e) {
     throw UsageError("--answer " + path + ": not JSON: " + e.what());
   }
-  nlohmann::json s;
-  s["hidden"] = a.value("hidden", nlohmann::json::array());
-  std::string module, parameter;
-  double value = NAN;
-  for (const auto& h : s["hidden"]) {
-    const std::string text = h.get<std::string>();
-    if (text.rfind("physics.", 0) != 0) continue;
-    const std::size_t dot = text.find('.', 8), eq = text.find('=');
-    if (dot == std::string::npos || eq == std::string::npos || dot > eq) continue;
-    module = text.substr(8, dot - 8);
-    parameter = text.substr(dot + 1, eq - dot - 1);
-    value = std::stod(text.substr(eq + 1));
+  Answer a;
+  a.hidden = j.value("hidden", nlohmann::json::array());
+  for (const char* field : {"hidden", "friction_sets"}) {
+    for (const auto& h : j.value(field, nlohmann::json::array())) {
+      const std::string text = h.is_string() ? h.get<std::string>() : std::string();
+      const std::size_t eq = text.find('=');
+      const std::string key = text.substr(0, eq);
+      double value = NAN;
+      if (eq != std::string::npos) {
+        char* end = nullptr;
+        value = std::strtod(text.c_str() + eq + 1, &end);
+        if (end == text.c_str() + eq + 1 || *end != '\0') value = NAN;
+      }
+      if (std::isnan(value)) {
+        a.runnable = false;
+      } else {
+        a.settings[key] = value;
+        a.label += " " + text;
+      }
+      const std::size_t dot = key.find('.', 8);
+      if (std::string(field) == "hidden" && eq != std::string::npos && key.rfind("physics.", 0) == 0 &&
+          dot != std::string::npos) {
+        if (std::isnan(value)) throw UsageError("--answer " + path + ": '" + text + "' is not KEY=NUMBER");
+        a.module = key.substr(8, dot - 8);
+        a.parameter = key.substr(dot + 1);
+        a.value = value;
+      }
+    }
   }
+  return a;
+}
+
+// Scores the explanation against the answer, by the issue's bar: a catalogue module named first, its
+// parameter within 25 %, the misfit at least halved; an effect outside the catalogue "not explained by
+// the catalogue". Explain itself never reads the answer.
+nlohmann::json ScoreAnswer(const Answer& a, const dem::ExplainResult& r) {
+  nlohmann::json s;
+  s["hidden"] = a.hidden;
   const double ratio = r.before.chi2 > 0.0 ? r.after.chi2 / r.before.chi2 : 1.0;
   s["misfit_ratio"] = ratio;
-  if (module.empty()) {
+  if (a.module.empty()) {
     s["expected"] = "not explained by the catalogue";
     s["pass"] = r.verdict == "not explained by the catalogue";
   } else {
-    s["expected"] = module;
-    s["named_first"] = !r.ranked.empty() && r.ranked.front().module == module;
-    s["hidden_value"] = value;
+    s["expected"] = a.module;
+    s["named_first"] = !r.ranked.empty() && r.ranked.front().module == a.module;
+    s["hidden_value"] = a.value;
     bool recovered = false;
-    if (r.fitted_module == module && r.fitted_parameter == parameter) {
+    if (r.fitted_module == a.module && r.fitted_parameter == a.parameter) {
       s["fitted_value"] = r.fitted_value;
-      s["error"] = r.fitted_value / value - 1.0;
-      recovered = std::abs(r.fitted_value / value - 1.0) <= 0.25;
-      if (std::isfinite(r.fitted_lo)) s["hidden_in_interval"] = r.fitted_lo <= value && value <= r.fitted_hi;
+      s["error"] = r.fitted_value / a.value - 1.0;
+      recovered = std::abs(r.fitted_value / a.value - 1.0) <= 0.25;
+      if (std::isfinite(r.fitted_lo)) {
+        s["hidden_in_interval"] = r.fitted_lo <= a.value && a.value <= r.fitted_hi;
+      }
     }
-    s["pass"] = r.verdict == module && s["named_first"].get<bool>() && recovered && ratio <= 0.5;
+    s["pass"] = r.verdict == a.module && s["named_first"].get<bool>() && recovered && ratio <= 0.5;
   }
   return s;
 }
@@ -645,17 +644,19 @@ void RunExplain(ExplainArgs& args) {
       {"recording_fields", time.recording}, {"simulation", time.simulate},      {"render", time.render},
       {"correlation", time.correlate},      {"runs_simulated", time.simulated}, {"runs_reused", time.reused}};
   if (!args.answer.empty()) {
-    j["answer"] = ScoreAnswer(args.answer, r);
+    const Answer answer = ReadAnswer(args.answer);
+    j["answer"] = ScoreAnswer(answer, r);
     // The answer itself, run on the model's packing and measured the same way: the misfit the truth
     // scores, against which the fit's and the model's packings' can be read. (On the full-size cases
     // it scored about as well as the model's own packings without the module, except for contact
     // creep.) Only with --answer: explain never reads it otherwise.
-    dem::ModelChange change;
-    std::string label;
     j["answer"]["misfit_of_answer"] = nullptr;
-    if (AnswerChange(args.answer, &change, &label)) {
+    if (answer.runnable) {
+      dem::ModelChange change;
+      change.settings = answer.settings;
       try {
-        j["answer"]["misfit_of_answer"] = dem::CompareObservables(r.recording, measure(change, label)).chi2;
+        j["answer"]["misfit_of_answer"] =
+            dem::CompareObservables(r.recording, measure(change, answer.label)).chi2;
       } catch (const std::exception& failure) {
         std::fprintf(stderr, "explain: the answer's own run failed (%s)\n", failure.what());
       }
