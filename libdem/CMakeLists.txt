@@ -11,12 +11,13 @@ add_library(ctdic_dem
   src/ground_truth.cpp
   src/observables.cpp
   src/explain.cpp
+  src/grains.cpp
 )
 add_library(ctdic::dem ALIAS ctdic_dem)
 target_include_directories(ctdic_dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ctdic_dem
   PUBLIC ctdic::dic ctdic_build_flags
-  PRIVATE OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus Eigen3::Eigen)
+  PRIVATE ctdic_dic_internal OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus Eigen3::Eigen)
 
 # Internal headers (src/detail) for white-box tests.
 add_library(ctdic_dem_internal INTERFACE)

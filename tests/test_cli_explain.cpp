@@ -87,6 +87,30 @@ TEST(CtDicExplain, RefusesABadRecordingNamingWhatIsWrongAndWritesNothing) {
   EXPECT_FALSE(fs::exists(tmp.file("out")));
 }
 
+TEST(CtDicGrains, FindsTheBundledSeriesClumpsInItsScanAAndRefusesAScanWithoutAFrame) {
+  ctdic_test::TempDir tmp;
+  const std::string rec = tmp.file("rec");
+  ASSERT_EQ(RunCtDic("render '" + kSeries + "/simulation' -o '" + rec + "' --imaging '" + kSeries + "/imaging.toml'")
+                .exit_code,
+            0);
+  auto r = RunCtDic("grains '" + rec + "' --model '" + kConfig + "' -o '" + tmp.file("grains.csv") + "' --truth '" +
+                    kSeries + "/simulation/states/A.csv'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // 586 clumps, each found once, their centres within a fifth of a voxel.
+  EXPECT_NE(r.err.find("586 clumps (1172 sphere centres, 0 unpaired)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("586 of 586 true clumps matched (586 found)"), std::string::npos) << r.err;
+  const auto at = r.err.find("centre error RMS ");
+  ASSERT_NE(at, std::string::npos) << r.err;
+  EXPECT_LT(std::stod(r.err.substr(at + 17)), 0.02) << r.err;
+  EXPECT_TRUE(fs::exists(tmp.file("grains.csv")));
+  // No frame: refused, naming what is missing, nothing written.
+  fs::remove(rec + "/imaging.json");
+  r = RunCtDic("grains '" + rec + "' --model '" + kConfig + "' -o '" + tmp.file("none.csv") + "'");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("origin_mm"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(tmp.file("none.csv")));
+}
+
 }  // namespace
 
 namespace {

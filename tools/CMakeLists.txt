@@ -11,6 +11,7 @@ add_executable(ct-dic
   ct-dic/cmd_simulate.cpp
   ct-dic/exports.cpp
   ct-dic/cmd_render.cpp
+  ct-dic/cmd_grains.cpp
   ct-dic/render_series.cpp
   ct-dic/cmd_validate.cpp
   ct-dic/plots.cpp

@@ -15,7 +15,9 @@
 # 1-3 minutes to conceal and 1-10 to explain. The README gives the results (a 586-clump box is too small
 # for most of the catalogue to show through the model's own scatter between packings).
 # CONCEALED_MODEL=data_synthetic/concealed/full.toml runs the full-size cases (a 20 x 15 mm box of about
-# 1,550 clumps, five scans over 1.2 mm), each measurement several times longer.
+# 1,550 clumps, five scans over 1.2 mm), each measurement several times longer. EXPLAIN_ARGS adds
+# options to every explain: EXPLAIN_ARGS=--packing-from-scan starts the model from each recording's
+# own grains (found in its scan A) instead of a packing of its own; its runs are then each case's own.
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 ct_dic=${1:-$here/../../build/bin/ct-dic}
@@ -51,7 +53,8 @@ for spec in $cases; do
   if [ "${REDO:-0}" = 1 ] || [ ! -f "$out/$c/recording/concealed.json" ]; then
     "$ct_dic" conceal "$model" --hide "$hide" --set seed="$seed" -o "$out/$c/recording" --force
   fi
-  "$ct_dic" explain --recording "$out/$c/recording" --model "$model" --work "$out/model-runs" \
+  # shellcheck disable=SC2086 # EXPLAIN_ARGS is a list of options
+  "$ct_dic" explain --recording "$out/$c/recording" --model "$model" --work "$out/model-runs" ${EXPLAIN_ARGS:-} \
     --answer "$out/$c/recording/concealed.json" -o "$out/$c/explain" --force 2> "$out/$c/explain.log" ||
     { tail -5 "$out/$c/explain.log" >&2; exit 1; }
   grep '^explain: ' "$out/$c/explain.log" | tail -2 >&2

@@ -3,6 +3,7 @@
 #include <toml++/toml.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <sstream>
@@ -100,6 +101,12 @@ std::vector<Key> Keys(SimulationConfig* c) {
                   }});
   number("packing", "void_ratio", &c->packing.void_ratio);
   number("packing", "friction_deg", &c->packing.friction_deg);
+  number("packing", "jitter_mm", &c->packing.jitter_mm);
+  keys.push_back({"packing", "from", [c](const toml::node& n, const std::string& w) {
+                    const auto v = n.value<std::string>();
+                    if (!v || !n.is_string()) throw ConfigError(w + ": expected a file name (a states CSV)");
+                    c->packing.from = *v;
+                  }});
   number("numerics", "time_step_safety", &c->numerics.time_step_safety);
   number("numerics", "damping", &c->numerics.damping);
   number("numerics", "gravity", &c->numerics.gravity);
@@ -210,20 +217,33 @@ SimulationConfig DefaultConfig() {
   return c;
 }
 
-SimulationConfig ParseConfig(const std::string& text, const std::string& origin,
-                             const std::vector<std::string>& overrides) {
+namespace {
+
+// `folder`: where a relative packing.from in the text is taken from (an override's is the caller's).
+SimulationConfig Parse(const std::string& text, const std::string& origin,
+                       const std::vector<std::string>& overrides, const std::filesystem::path& folder) {
   SimulationConfig c = DefaultConfig();
   const std::vector<Key> keys = Keys(&c);
   const toml::table table = detail::ParseToml(text, origin);
   Apply(table, "", keys, origin);
+  if (!c.packing.from.empty() && std::filesystem::path(c.packing.from).is_relative()) {
+    c.packing.from = (folder / c.packing.from).lexically_normal().string();
+  }
   for (const std::string& o : overrides) ApplyOverride(o, keys);
   std::string why;
   if (!c.IsValid(&why)) throw ConfigError(origin + ": " + why);
   return c;
 }
 
+}  // namespace
+
+SimulationConfig ParseConfig(const std::string& text, const std::string& origin,
+                             const std::vector<std::string>& overrides) {
+  return Parse(text, origin, overrides, {});
+}
+
 SimulationConfig LoadConfig(const std::string& path, const std::vector<std::string>& overrides) {
-  return ParseConfig(detail::ReadTextFile(path), path, overrides);
+  return Parse(detail::ReadTextFile(path), path, overrides, std::filesystem::path(path).parent_path());
 }
 
 bool SimulationConfig::IsValid(std::string* why) const {
@@ -272,6 +292,9 @@ bool SimulationConfig::IsValid(std::string* why) const {
                 " cannot be packed (clumps of two spheres reach about 0.35 at the densest; allowed 0.3..2)");
   }
   if (!(packing.friction_deg >= 0 && packing.friction_deg < 90)) return fail("[packing] friction_deg must be in [0, 90)");
+  if (!(packing.jitter_mm >= 0 && packing.jitter_mm <= 0.5)) {
+    return fail("[packing] jitter_mm must be in [0, 0.5]");
+  }
   if (!(numerics.time_step_safety > 0 && numerics.time_step_safety <= 2.0)) {
     return fail("[numerics] time_step_safety must be in (0, 2] (above 0.3 a run may go unstable)");
   }

@@ -1,11 +1,12 @@
 #include "dem/shear_test.hpp"
 
-#include "detail/random.hpp"
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+
+#include "dem/state_io.hpp"
+#include "detail/random.hpp"
 
 namespace dem {
 namespace {
@@ -17,6 +18,13 @@ using detail::SplitMix64;
 // Deterministic uniforms in [0, 1) from (seed, stream, counter).
 double Uniform(uint64_t seed, uint64_t stream, uint64_t i) {
   return detail::ToUnit(SplitMix64(SplitMix64(seed ^ SplitMix64(stream)) ^ i));
+}
+
+// A standard normal deviate (Box-Muller) from (seed, stream, counter).
+double Normal(uint64_t seed, uint64_t stream, uint64_t i) {
+  const double u1 = 1.0 - Uniform(seed, stream, 2 * i);
+  const double u2 = Uniform(seed, stream, 2 * i + 1);
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
 }
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
@@ -240,6 +248,54 @@ struct ShearTest::Impl {
     return scale;
   }
 
+  // The clumps of packing.from where they lie, each moved within packing.jitter_mm, at reduced size (so
+  // that the overlaps of a measured packing open before the radius expansion closes them).
+  double ImportClumps() {
+    std::vector<ParticleState> clumps;
+    try {
+      clumps = ReadStatesCsv(config.packing.from);
+    } catch (const StateIoError& e) {
+      throw ConfigError(std::string("packing.from: ") + e.what());
+    }
+    if (clumps.empty()) throw ConfigError(config.packing.from + ": packing.from has no clumps");
+    const double scale = 0.97;
+    const double jitter = config.packing.jitter_mm * 1e-3;
+    const uint64_t seed = config.seed;
+    for (std::size_t k = 0; k < clumps.size(); ++k) {
+      const ParticleState& c = clumps[k];
+      Vec3 p = {c.position_mm[0] * 1e-3, c.position_mm[1] * 1e-3, c.position_mm[2] * 1e-3};
+      Quat q = Normalised(c.orientation);
+      if (jitter > 0.0) {
+        for (int a = 0; a < 3; ++a) p[static_cast<std::size_t>(a)] += jitter * Normal(seed, 4, 3 * k + a);
+        // A turn of jitter / R (one SD) about a uniformly random axis.
+        const double cz = 2.0 * Uniform(seed, 5, 2 * k) - 1.0;
+        const double phi = 2.0 * kPi * Uniform(seed, 5, 2 * k + 1);
+        const double sz = std::sqrt(std::max(0.0, 1.0 - cz * cz));
+        const double angle = jitter / (c.radius_mm * 1e-3) * Normal(seed, 6, k);
+        const Quat d = {std::cos(0.5 * angle), std::sin(0.5 * angle) * sz * std::cos(phi),
+                        std::sin(0.5 * angle) * sz * std::sin(phi), std::sin(0.5 * angle) * cz};
+        q = Normalised({d[0] * q[0] - d[1] * q[1] - d[2] * q[2] - d[3] * q[3],
+                        d[0] * q[1] + d[1] * q[0] + d[2] * q[3] - d[3] * q[2],
+                        d[0] * q[2] - d[1] * q[3] + d[2] * q[0] + d[3] * q[1],
+                        d[0] * q[3] + d[1] * q[2] - d[2] * q[1] + d[3] * q[0]});
+      }
+      if (!(c.radius_mm > 0.0 && c.half_length_mm >= 0.0)) {
+        throw ConfigError(config.packing.from + ": clump " + std::to_string(c.clump) + " has no size");
+      }
+      if (!InsideSpecimen(p, 0.0)) {
+        char text[320];
+        std::snprintf(
+            text, sizeof text,
+            "%s: clump %d at (%.3f, %.3f, %.3f) mm lies outside the box's soil space (is the packing in "
+            "the model's frame, and the box the model's?)",
+            config.packing.from.c_str(), c.clump, c.position_mm[0], c.position_mm[1], c.position_mm[2]);
+        throw ConfigError(text);
+      }
+      world->AddClump(c.material, c.radius_mm * 1e-3 * scale, c.half_length_mm * 1e-3 * scale, p, q);
+    }
+    return scale;
+  }
+
   // Moves a plate towards the normal stress: a proportional servo on the plate's contact stiffness.
   void Servo(int wall, double plate_area, double max_speed) {
     if (wall == platen) Tilt();
@@ -455,6 +511,10 @@ ShearTest::~ShearTest() = default;
 
 const World& ShearTest::world() const { return *impl_->world; }
 
+bool ShearTest::InSoilSpace(const Vec3& p_mm, double margin_mm) const {
+  return impl_->InsideSpecimen({p_mm[0] * 1e-3, p_mm[1] * 1e-3, p_mm[2] * 1e-3}, margin_mm * 1e-3);
+}
+
 void ShearTest::Run() {
   Impl& m = *impl_;
   World& wd = *m.world;
@@ -465,7 +525,7 @@ void ShearTest::Run() {
   };
 
   // 1. Packing: radius expansion in the closed box, no gravity, packing friction.
-  const double scale = m.PlaceClumps();
+  const double scale = c.packing.from.empty() ? m.PlaceClumps() : m.ImportClumps();
   summary_.clumps = static_cast<int64_t>(wd.clump_count());
   summary_.spheres = 2 * summary_.clumps;
   for (std::size_t k = 0; k < wd.clump_count(); ++k) (wd.material(static_cast<int>(k)) == 1 ? summary_.tire_clumps : summary_.sand_clumps)++;
@@ -474,8 +534,13 @@ void ShearTest::Run() {
   double mean_r = 0.0;
   for (std::size_t k = 0; k < wd.clump_count(); ++k) mean_r += wd.radius(static_cast<int>(k)) / scale / static_cast<double>(wd.clump_count());
   wd.verlet_skin = c.numerics.verlet_skin * mean_r;
-  const double pack_friction = std::tan(c.packing.friction_deg * kPi / 180.0);
-  for (int k = 0; k < 2; ++k) wd.SetFriction(k, pack_friction);
+  // A measured packing (packing.from) grows back at the grains' own friction, which keeps its structure;
+  // a random one at the packing friction, which sets its density.
+  for (int k = 0; k < 2; ++k) {
+    const double deg = c.packing.from.empty() ? c.packing.friction_deg
+                                              : c.materials[static_cast<std::size_t>(k)].friction_deg;
+    wd.SetFriction(k, std::tan(deg * kPi / 180.0));
+  }
   // The packing's geometry is made with every material at the stiffest modulus: soft tire chips would
   // compress between the growing grains instead of making room. Each material gets its own back for
   // consolidation.

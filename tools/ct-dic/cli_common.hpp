@@ -89,5 +89,6 @@ Command AddRender(CLI::App& app);
 Command AddValidate(CLI::App& app);
 Command AddExplain(CLI::App& app);
 Command AddConceal(CLI::App& app);
+Command AddGrains(CLI::App& app);
 
 }  // namespace ctdic

@@ -3,9 +3,6 @@
 // view, correlated with the same settings), the misfit located, attributed to the physics catalogue,
 // the best module fitted, and the result reported (explain.json, report.md, figures/). Intermediate runs
 // are kept in OUT/work/ and reused when run again with the same settings.
-#include <nlohmann/json.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cctype>
 #include <chrono>
@@ -15,16 +12,22 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "cli_common.hpp"
 #include "correlate_pair.hpp"
 #include "dem/config.hpp"
 #include "dem/explain.hpp"
+#include "dem/grains.hpp"
 #include "dem/observables.hpp"
 #include "dem/physics.hpp"
 #include "dem/render.hpp"
+#include "dem/state_io.hpp"
 #include "dic/field_io.hpp"
 #include "dic/strain.hpp"
 #include "experiment.hpp"
@@ -49,6 +52,8 @@ struct ExplainArgs {
   int fit_evaluations = 5;
   int realisations = 3;
   bool ordinary = true;
+  bool packing_from_scan = false;   // the model starts from the grains of the recording's first scan
+  double packing_jitter_mm = -1.0;  // their jitter between the model's packings (< 0: a quarter voxel)
   CorrelateSettings settings;
 };
 
@@ -339,7 +344,7 @@ nlohmann::json ScoreAnswer(const Answer& a, const dem::ExplainResult& r) {
 void RunExplain(ExplainArgs& args) {
   const auto t0 = std::chrono::steady_clock::now();
   PrepareSettings(&args.settings);
-  const dem::SimulationConfig config = dem::LoadConfig(args.model, args.overrides);
+  dem::SimulationConfig config = dem::LoadConfig(args.model, args.overrides);
   std::vector<std::string> modules;
   for (std::size_t a = 0, b; a < args.modules.size(); a = b + 1) {
     b = args.modules.find(',', a);
@@ -403,6 +408,7 @@ void RunExplain(ExplainArgs& args) {
   }
   // Every scan: readable, the same size, and the spacing the experiment file says.
   dem::FieldOfView fov;
+  std::optional<dem::GrainsResult> grains;
   for (std::size_t k = 0; k < e.scans.size(); ++k) {
     const dic::Volume v = LoadScan(e.scans[k].path, e.scans[k].name, CorrelateSettings{});
     if (e.spacing_mm && v.spacing_source != dic::SpacingSource::kDefault) {
@@ -418,6 +424,21 @@ void RunExplain(ExplainArgs& args) {
       fov.dims = v.dims();
       fov.voxel_mm = e.spacing_mm ? *e.spacing_mm : v.spacing_mm;
       fov.origin_mm = *origin;
+      if (args.packing_from_scan) {
+        if (!e.scans[0].shear_mm || std::abs(*e.scans[0].shear_mm) > 1e-9) {
+          throw UsageError(experiment_path + ": --packing-from-scan needs the first scan (" +
+                           e.scans[0].name + ") taken before shearing, at 0 mm");
+        }
+        try {
+          grains = dem::FindGrains(v, fov.origin_mm, fov.voxel_mm, config);
+        } catch (const std::invalid_argument& err) {
+          throw UsageError("scan " + e.scans[0].name + " (" + e.scans[0].path + "): " + err.what());
+        }
+        std::fprintf(stderr,
+                     "explain: %zu clumps found in scan %s (%lld sphere centres left unpaired), %.1f s\n",
+                     grains->clumps.size(), e.scans[0].name.c_str(), static_cast<long long>(grains->unpaired),
+                     grains->seconds);
+      }
     } else if (v.dims() != fov.dims) {
       throw UsageError("scan " + e.scans[k].name + " is " + dic::ToString(v.dims()) + " voxels, scan " +
                        e.scans[0].name + " " + dic::ToString(fov.dims));
@@ -438,9 +459,30 @@ void RunExplain(ExplainArgs& args) {
     throw UsageError(args.output + ": holds an explanation already (use --force to redo it; OUT/work is reused)");
   }
   const fs::path work = args.work.empty() ? out / "work" : fs::path(args.work);
-  fs::create_directories(work / "runs", ec);
   fs::create_directories(out / "figures", ec);
   if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
+  // The model on the recording's own grains: every run starts from them, each packing of the model
+  // jittered by its seed within what their positions are known to. Its runs are kept apart from the
+  // model's own packings' (runs-grains-HASH, by the grains' file).
+  fs::path runs_folder = work / "runs";
+  double jitter_mm = 0.0;
+  if (grains) {
+    const fs::path file = fs::absolute(out / "grains.csv");
+    dem::WriteStatesCsv(grains->clumps, file.string());
+    jitter_mm = args.packing_jitter_mm >= 0.0
+                    ? args.packing_jitter_mm
+                    : 0.25 * (fov.voxel_mm[0] + fov.voxel_mm[1] + fov.voxel_mm[2]) / 3.0;
+    char j[64];
+    std::snprintf(j, sizeof j, "%.6g", jitter_mm);
+    args.overrides.push_back("packing.from=" + file.string());
+    args.overrides.push_back(std::string("packing.jitter_mm=") + j);
+    config = dem::LoadConfig(args.model, args.overrides);
+    std::ifstream in(file, std::ios::binary);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    runs_folder = work / ("runs-grains-" + KeyHash(text + j).substr(0, 8));
+  }
+  fs::create_directories(runs_folder, ec);
+  if (ec) throw UsageError(runs_folder.string() + ": cannot create the folder: " + ec.message());
   CorrelateSettings settings = args.settings;
   if (settings.spacing.empty()) {
     settings.spacing = std::to_string(fov.voxel_mm[0]) + "," + std::to_string(fov.voxel_mm[1]) + "," +
@@ -507,7 +549,7 @@ void RunExplain(ExplainArgs& args) {
       for (const auto& [key, value] : params) c.physics.modules[name][key] = value;
     }
     c.seed = config.seed + static_cast<uint64_t>(change.realisation);
-    const fs::path run = work / "runs" / Slug(label);
+    const fs::path run = runs_folder / Slug(label);
     const std::string sim = (run / "simulation").string();
     const bool reuse = HoldsSimulationOf(sim, c);
     std::fprintf(stderr, "explain: %s%s\n", label.c_str(), reuse ? " (reused)" : "");
@@ -632,6 +674,12 @@ void RunExplain(ExplainArgs& args) {
                            {"count", s.observables}});
   }
   j["realisations"] = r.realisations;
+  if (grains) {
+    j["packing"] = {{"from_scan", e.scans[0].name},    {"file", "grains.csv"},
+                    {"clumps", grains->clumps.size()}, {"spheres_unpaired", grains->unpaired},
+                    {"solid_mm3", grains->solid_mm3},  {"clumps_mm3", grains->clumps_mm3},
+                    {"jitter_mm", jitter_mm}};
+  }
   j["baseline_misfits"] = r.baseline_misfits;
   j["misfit_scatter"] = r.misfit_scatter;
   j["fitted_run"] = r.after_label;
@@ -798,6 +846,17 @@ void RunExplain(ExplainArgs& args) {
                   g.after);
     md += line;
   }
+  if (grains) {
+    std::snprintf(
+        line, sizeof line,
+        "\n## Packing\n\nThe model starts from the recording's own grains: %zu clumps found in scan %s "
+        "(`grains.csv`; %lld sphere centres left unpaired; their volume %.0f mm3 against %.0f mm3 of "
+        "solid in the soil's space). Each of its packings moves them by %.3g mm (SD per axis), for what "
+        "their positions are known to.\n",
+        grains->clumps.size(), e.scans[0].name.c_str(), static_cast<long long>(grains->unpaired),
+        grains->clumps_mm3, grains->solid_mm3, jitter_mm);
+    md += line;
+  }
   md += "\n## Uncertainty\n\nThe model's own scatter between " + std::to_string(r.realisations) +
         " packings is part of every observable's uncertainty (sigma^2 = measurement^2 + 2 scatter^2).\n\n"
         "| observable | count | measurement (RMS) | model between packings (RMS) |\n|---|---|---|---|\n";
@@ -860,6 +919,13 @@ Command AddExplain(CLI::App& app) {
       ->check(CLI::Range(1, 20))
       ->capture_default_str();
   cmd->add_flag("!--no-ordinary", args->ordinary, "do not refit the grains' friction alongside the physics");
+  cmd->add_flag("--packing-from-scan", args->packing_from_scan,
+                "start the model from the grains found in the recording's first scan (see `ct-dic grains`), "
+                "not from a packing of its own: the model then shears the recording's packing");
+  cmd->add_option("--packing-jitter", args->packing_jitter_mm,
+                  "with --packing-from-scan: SD (mm, per axis) the grains are moved by between the model's "
+                  "packings (default: a quarter of the voxel)")
+      ->check(CLI::Range(0.0, 0.5));
   cmd->add_option("--fit-evaluations", args->fit_evaluations, "runs of the fit")
       ->check(CLI::Range(3, 40))
       ->capture_default_str();

@@ -1,18 +1,18 @@
 // ct-dic simulate CONFIG.toml -o OUT: a DEM direct shear test (libdem) with curves, particle states at
 // the scan points and a summary. A run that fails keeps what it wrote, marked incomplete.
-#include <nlohmann/json.hpp>
-
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <memory>
+#include <nlohmann/json.hpp>
 
 #include "cli_common.hpp"
-#include "simulate_run.hpp"
 #include "dem/config.hpp"
 #include "dem/physics.hpp"
 #include "dem/shear_test.hpp"
 #include "dem/state_io.hpp"
+#include "simulate_run.hpp"
 
 namespace fs = std::filesystem;
 
@@ -44,6 +44,16 @@ nlohmann::json ConfigJson(const dem::SimulationConfig& c) {
                 {"velocity_mm_s", c.shear.velocity_mm_s},         {"scan_points_mm", c.shear.scan_points_mm},
                 {"pause_s", c.shear.pause_s},                     {"sample_every_mm", c.shear.sample_every_mm}};
   j["packing"] = {{"void_ratio", c.packing.void_ratio}, {"friction_deg", c.packing.friction_deg}};
+  if (!c.packing.from.empty()) {
+    // The packing's file and what it holds (a run is reused only from the same clumps).
+    std::ifstream in(c.packing.from, std::ios::binary);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    uint64_t h = 0xcbf29ce484222325ull;
+    for (unsigned char ch : text) h = (h ^ ch) * 0x100000001b3ull;
+    j["packing"]["from"] = c.packing.from;
+    j["packing"]["from_fnv1a"] = std::to_string(h);
+    j["packing"]["jitter_mm"] = c.packing.jitter_mm;
+  }
   j["numerics"] = {{"time_step_safety", c.numerics.time_step_safety}, {"damping", c.numerics.damping},
                    {"gravity", c.numerics.gravity},                   {"verlet_skin", c.numerics.verlet_skin},
                    {"max_overlap", c.numerics.max_overlap}, {"parallel_threshold", c.numerics.parallel_threshold}};

@@ -31,11 +31,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1024));
   app.fallthrough();
 
-  const std::vector<ctdic::Command> commands = {ctdic::AddInfo(app), ctdic::AddConvert(app), ctdic::AddPhantom(app),
-                                                ctdic::AddCorrelate(app), ctdic::AddExport(app), ctdic::AddSeries(app),
-                                                ctdic::AddSimulate(app), ctdic::AddRender(app),
-                                                ctdic::AddValidate(app), ctdic::AddConceal(app),
-                                                ctdic::AddExplain(app)};
+  const std::vector<ctdic::Command> commands = {
+      ctdic::AddInfo(app),     ctdic::AddConvert(app), ctdic::AddPhantom(app),  ctdic::AddCorrelate(app),
+      ctdic::AddExport(app),   ctdic::AddSeries(app),  ctdic::AddSimulate(app), ctdic::AddRender(app),
+      ctdic::AddValidate(app), ctdic::AddConceal(app), ctdic::AddExplain(app),  ctdic::AddGrains(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

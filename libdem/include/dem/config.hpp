@@ -52,6 +52,14 @@ struct ShearConfig {
 struct PackingConfig {
   double void_ratio = 0.5;
   double friction_deg = 5.0;  // friction during radius expansion (lower: denser)
+  // A packing to start from instead of a random one: a states CSV (dem/state_io.hpp's columns), such as
+  // the grains `ct-dic grains` finds in a recording's first scan, in the model's frame. A relative path
+  // in a config file is taken from the file's folder. void_ratio is then what the clumps fill.
+  std::string from;
+  // With `from`: each clump moved by a seeded Gaussian of this SD (mm) on every axis and turned by
+  // jitter_mm / R (radians) about a random axis; the model's packings are then the one packing within
+  // what the grains' positions are known to.
+  double jitter_mm = 0.0;
 };
 
 struct NumericsConfig {

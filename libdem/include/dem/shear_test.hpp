@@ -143,6 +143,9 @@ class ShearTest {
   void Run();
   const ShearSummary& summary() const { return summary_; }
   const World& world() const;
+  // Whether a point (mm, the model's frame, the lower box where it starts) lies in the soil's space:
+  // inside the boxes, above the floor and below the closed box's top, at least `margin_mm` from them.
+  bool InSoilSpace(const Vec3& p_mm, double margin_mm) const;
 
  private:
   struct Impl;

@@ -1,0 +1,64 @@
+// The grains a CT scan shows, as a packing the DEM can start from (packing.from): the model then shears
+// the recording's own packing, not another one, and what differs is the physics, not the grains.
+//
+// The model's grains are clumps of two equal spheres (clump.hpp) of its materials' angularity, so a
+// clump is found as two spheres and a neck:
+//   1. The soil's space is the model's box (ShearTest::InSoilSpace) where the scan shows it (origin and
+//      spacing place voxel (i, j, k) at origin + (i, j, k) * spacing in the model's frame), less a
+//      voxel's margin at the walls and floor, and less the platen: the lowest slice above the shear
+//      plane that is solid across the upper box (at least 90 % of it).
+//   2. Solid is grey above Otsu's threshold of the soil's histogram (with tire chips, halfway between the
+//      air's peak and Otsu's, which then splits the two solids).
+//   3. The Euclidean distance from each solid voxel to the nearest other voxel (exact, separable, in mm)
+//      peaks at R at each sphere's centre. Its local maxima above 0.6 of the smallest radius, thinned so
+//      that none lies within 0.6 of its distance of a larger one, are the sphere centres.
+//   4. Two spheres are one clump when their distance is nearer 2 a R (a the angularity) than 2 R (the
+//      distance of two touching spheres) and the neck between them is solid (the distance at the
+//      midpoint above a third of R); pairs are taken best first.
+//   5. Each clump is refined on the grey levels: its centre is the centroid, its axis the principal
+//      axis and its radius from the volume of the voxels within its shape (plus a voxel), each weighted
+//      by its share of solid grey (partial volume), three times over.
+// A sphere left without a partner is reported (unpaired) and left out. The result is in the model's
+// frame, with the lower box where the scan has it (the scan taken before shearing: scan A).
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "dem/config.hpp"
+#include "dem/shear_test.hpp"
+#include "dic/volume.hpp"
+
+namespace dem {
+
+struct GrainsResult {
+  std::vector<ParticleState> clumps;  // mm, the model's frame
+  double threshold = 0.0;             // grey level of solid
+  double platen_z_mm = 0.0;           // the platen's lower face where found (has_platen)
+  bool has_platen = false;
+  int64_t spheres = 0;       // sphere centres found
+  int64_t unpaired = 0;      // of them, left without a partner
+  double soil_voxels = 0.0;  // voxels in the soil's space
+  double solid_mm3 = 0.0;    // of them, the solid volume (partial volume counted)
+  double clumps_mm3 = 0.0;   // the found clumps' volume
+  double seconds = 0.0;
+};
+
+// Throws std::invalid_argument when the scan shows no soil (not in the model's frame, or the wrong box)
+// or no grains.
+GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& origin_mm,
+                        const std::array<double, 3>& spacing_mm, const SimulationConfig& model);
+
+// How the found clumps compare with the true ones (a simulation's states): each true clump matched to
+// the nearest found centre within half a radius.
+struct GrainsComparison {
+  int64_t truth = 0, found = 0, matched = 0;
+  double position_rms_mm = 0.0, position_max_mm = 0.0;
+  double axis_rms_deg = 0.0;  // angle between the axes (undirected)
+  double radius_rms_mm = 0.0, radius_mean_error_mm = 0.0;
+};
+GrainsComparison CompareGrains(const std::vector<ParticleState>& found,
+                               const std::vector<ParticleState>& truth);
+
+}  // namespace dem

@@ -1,0 +1,595 @@
+#include "dem/grains.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <stdexcept>
+#include <unordered_map>
+
+#include "dem/clump.hpp"
+#include "detail/grey_levels.hpp"
+
+namespace dem {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// The squared distance transform of one line (Felzenszwalb and Huttenlocher's lower envelope of
+// parabolas), samples `step` mm apart: d[p] = min_q (step (p - q))^2 + f[q].
+void DistanceLine(const double* f, int n, double step, double* d, int* v, double* z) {
+  const double s2 = step * step;
+  int first = 0;
+  while (first < n && !std::isfinite(f[first])) ++first;
+  if (first == n) {  // no background on the line
+    for (int p = 0; p < n; ++p) d[p] = kInf;
+    return;
+  }
+  int k = 0;
+  v[0] = first;
+  z[0] = -kInf;
+  z[1] = kInf;
+  for (int q = first + 1; q < n; ++q) {
+    if (!std::isfinite(f[q])) continue;
+    double s = 0.0;
+    while (true) {  // z[0] is -inf, so k never falls below 0
+      const int r = v[k];
+      s = ((f[q] + s2 * q * q) - (f[r] + s2 * r * r)) / (2.0 * s2 * (q - r));
+      if (s > z[k]) break;
+      --k;
+    }
+    ++k;
+    v[k] = q;
+    z[k] = s;
+    z[k + 1] = kInf;
+  }
+  k = 0;
+  for (int p = 0; p < n; ++p) {
+    while (z[k + 1] < p) ++k;
+    const double dp = p - v[k];
+    d[p] = s2 * dp * dp + f[v[k]];
+  }
+}
+
+// Squared distance (mm^2) from every voxel to the nearest voxel where `background` holds.
+std::vector<double> DistanceTransform(const std::vector<uint8_t>& solid, const dic::Dims& dims,
+                                      const std::array<double, 3>& spacing) {
+  const int64_t nx = dims.nx, ny = dims.ny, nz = dims.nz;
+  std::vector<double> d(solid.size());
+  for (std::size_t i = 0; i < solid.size(); ++i) d[i] = solid[i] ? kInf : 0.0;
+  const int64_t strides[3] = {1, nx, nx * ny};
+  const int64_t lengths[3] = {nx, ny, nz};
+  for (int axis = 0; axis < 3; ++axis) {
+    const int64_t n = lengths[axis];
+    const int64_t stride = strides[axis];
+    const int64_t lines = static_cast<int64_t>(solid.size()) / n;
+#pragma omp parallel
+    {
+      std::vector<double> f(static_cast<std::size_t>(n)), out(static_cast<std::size_t>(n));
+      std::vector<double> z(static_cast<std::size_t>(n) + 1);
+      std::vector<int> v(static_cast<std::size_t>(n));
+#pragma omp for schedule(static)
+      for (int64_t line = 0; line < lines; ++line) {
+        // The line's first voxel: every index whose coordinate along `axis` is 0.
+        int64_t start = 0;
+        if (axis == 0) start = line * nx;
+        if (axis == 1) start = (line / nx) * nx * ny + line % nx;
+        if (axis == 2) start = line;
+        for (int64_t p = 0; p < n; ++p) {
+          f[static_cast<std::size_t>(p)] = d[static_cast<std::size_t>(start + p * stride)];
+        }
+        DistanceLine(f.data(), static_cast<int>(n), spacing[static_cast<std::size_t>(axis)], out.data(),
+                     v.data(), z.data());
+        for (int64_t p = 0; p < n; ++p) {
+          d[static_cast<std::size_t>(start + p * stride)] = out[static_cast<std::size_t>(p)];
+        }
+      }
+    }
+  }
+  return d;
+}
+
+struct Sphere {
+  Vec3 c{};        // mm
+  double r = 0.0;  // the distance transform's value there (mm)
+  int material = 0;
+};
+
+Vec3 Sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+double Norm(const Vec3& a) { return std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]); }
+
+// Cells of `size` mm holding indices of points, for neighbour queries.
+class Grid {
+ public:
+  explicit Grid(double size) : size_(size) {}
+  void Add(const Vec3& p, int i) { cells_[Key(p)].push_back(i); }
+  template <class F>
+  void Near(const Vec3& p, F f) const {
+    const auto c = Cell(p);
+    for (int64_t dz = -1; dz <= 1; ++dz) {
+      for (int64_t dy = -1; dy <= 1; ++dy) {
+        for (int64_t dx = -1; dx <= 1; ++dx) {
+          const auto it = cells_.find(Pack(c[0] + dx, c[1] + dy, c[2] + dz));
+          if (it == cells_.end()) continue;
+          for (int i : it->second) f(i);
+        }
+      }
+    }
+  }
+
+ private:
+  std::array<int64_t, 3> Cell(const Vec3& p) const {
+    return {static_cast<int64_t>(std::floor(p[0] / size_)), static_cast<int64_t>(std::floor(p[1] / size_)),
+            static_cast<int64_t>(std::floor(p[2] / size_))};
+  }
+  static int64_t Pack(int64_t x, int64_t y, int64_t z) {
+    return ((x + 100000) * 200000 + (y + 100000)) * 200000 + z + 100000;
+  }
+  int64_t Key(const Vec3& p) const {
+    const auto c = Cell(p);
+    return Pack(c[0], c[1], c[2]);
+  }
+  double size_;
+  std::unordered_map<int64_t, std::vector<int>> cells_;
+};
+
+// Distance from p to the segment c +- h u.
+double SegmentDistance(const Vec3& p, const Vec3& c, const Vec3& u, double h) {
+  const Vec3 d = Sub(p, c);
+  const double t = std::clamp(d[0] * u[0] + d[1] * u[1] + d[2] * u[2], -h, h);
+  return Norm({d[0] - t * u[0], d[1] - t * u[1], d[2] - t * u[2]});
+}
+
+}  // namespace
+
+GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& origin_mm,
+                        const std::array<double, 3>& spacing_mm, const SimulationConfig& model) {
+  const auto t0 = std::chrono::steady_clock::now();
+  GrainsResult out;
+  const ShearTest box(model);
+  const dic::Dims dims = scan.dims();
+  const int64_t nx = dims.nx, ny = dims.ny, nz = dims.nz;
+  const double vmax = std::max({spacing_mm[0], spacing_mm[1], spacing_mm[2]});
+  const double voxel_mm3 = spacing_mm[0] * spacing_mm[1] * spacing_mm[2];
+  const auto at = [&](int64_t i, int64_t j, int64_t k) -> Vec3 {
+    return {origin_mm[0] + static_cast<double>(i) * spacing_mm[0],
+            origin_mm[1] + static_cast<double>(j) * spacing_mm[1],
+            origin_mm[2] + static_cast<double>(k) * spacing_mm[2]};
+  };
+
+  // 1. The soil's space, a voxel clear of the walls.
+  std::vector<uint8_t> soil(static_cast<std::size_t>(scan.voxel_count()), 0);
+#pragma omp parallel for schedule(static)
+  for (int64_t k = 0; k < nz; ++k) {
+    for (int64_t j = 0; j < ny; ++j) {
+      for (int64_t i = 0; i < nx; ++i) {
+        soil[static_cast<std::size_t>(scan.index(i, j, k))] = box.InSoilSpace(at(i, j, k), vmax) ? 1 : 0;
+      }
+    }
+  }
+  // 2. The threshold, from the soil's histogram.
+  float lo = std::numeric_limits<float>::max(), hi = std::numeric_limits<float>::lowest();
+  int64_t count = 0;
+  for (std::size_t i = 0; i < soil.size(); ++i) {
+    if (!soil[i]) continue;
+    const float g = scan.data()[i];
+    if (!std::isfinite(g)) {
+      throw std::invalid_argument("the scan has a voxel that is not a number in the soil");
+    }
+    lo = std::min(lo, g);
+    hi = std::max(hi, g);
+    ++count;
+  }
+  if (count < 1000 || !(hi > lo)) {
+    throw std::invalid_argument(
+        "the scan shows no soil where the model's box is (is the scan in the model's frame?)");
+  }
+  constexpr int kBins = 256;
+  std::vector<int64_t> histogram(kBins, 0);
+  const double width = (hi - lo) / kBins;
+  for (std::size_t i = 0; i < soil.size(); ++i) {
+    if (!soil[i]) continue;
+    const int b = std::min(kBins - 1, static_cast<int>((scan.data()[i] - lo) / width));
+    ++histogram[static_cast<std::size_t>(b)];
+  }
+  const double otsu = dic::detail::OtsuThreshold(histogram, lo, hi);
+  double threshold = otsu;
+  if (model.tire_fraction > 0.0) {
+    std::size_t mode = 0;
+    for (std::size_t b = 0; b < histogram.size(); ++b) {
+      if (lo + width * static_cast<double>(b + 1) > otsu) break;
+      if (histogram[b] > histogram[mode]) mode = b;
+    }
+    threshold = 0.5 * (lo + width * (static_cast<double>(mode) + 0.5) + otsu);
+  }
+  out.threshold = threshold;
+  // The platen: the lowest slice above the shear plane solid across the upper box.
+  const double plane_mm = (model.box.lower_height_mm + model.box.gap_mm);
+  int64_t platen_k = nz;
+  for (int64_t k = 0; k < nz; ++k) {
+    const Vec3 p0 = at(0, 0, k);
+    if (p0[2] < plane_mm + vmax) continue;
+    int64_t inside = 0, solid = 0;
+    for (int64_t j = 0; j < ny; ++j) {
+      for (int64_t i = 0; i < nx; ++i) {
+        const std::size_t idx = static_cast<std::size_t>(scan.index(i, j, k));
+        if (!soil[idx]) continue;
+        ++inside;
+        if (scan.data()[idx] > threshold) ++solid;
+      }
+    }
+    if (inside > 100 && solid >= 0.9 * static_cast<double>(inside)) {
+      platen_k = k;
+      break;
+    }
+  }
+  if (platen_k < nz) {
+    out.has_platen = true;
+    out.platen_z_mm = at(0, 0, platen_k)[2];
+    const double below = out.platen_z_mm - vmax;
+    for (int64_t k = 0; k < nz; ++k) {
+      if (at(0, 0, k)[2] < below) continue;
+      std::fill(soil.begin() + scan.index(0, 0, k), soil.begin() + scan.index(0, 0, k) + nx * ny, uint8_t{0});
+    }
+  }
+  // Grey levels of air and solid (their means in the soil), for the partial volume.
+  double air = 0.0, air_n = 0.0, solid_grey = 0.0, solid_n = 0.0;
+  std::vector<uint8_t> solid(soil.size(), 0);
+  for (std::size_t i = 0; i < soil.size(); ++i) {
+    if (!soil[i]) continue;
+    out.soil_voxels += 1.0;
+    const double g = scan.data()[i];
+    if (g > threshold) {
+      solid[i] = 1;
+      solid_grey += g;
+      solid_n += 1.0;
+    } else {
+      air += g;
+      air_n += 1.0;
+    }
+  }
+  if (solid_n < 100 || air_n < 100) {
+    throw std::invalid_argument("the scan shows no grains in the model's box");
+  }
+  air /= air_n;
+  solid_grey /= solid_n;
+  // With tire chips, the two solids split at Otsu's threshold of the solid voxels.
+  double solid_split = -kInf;
+  if (model.tire_fraction > 0.0 && model.tire_fraction < 1.0) {
+    std::vector<int64_t> h2(kBins, 0);
+    const double w2 = (hi - threshold) / kBins;
+    for (std::size_t i = 0; i < solid.size(); ++i) {
+      if (solid[i])
+        ++h2[static_cast<std::size_t>(
+            std::min(kBins - 1, static_cast<int>((scan.data()[i] - threshold) / w2)))];
+    }
+    solid_split = dic::detail::OtsuThreshold(h2, threshold, hi);
+  }
+  const auto material_of = [&](double grey) {
+    if (model.tire_fraction >= 1.0) return 1;
+    if (model.tire_fraction <= 0.0) return 0;
+    return grey < solid_split ? 1 : 0;
+  };
+
+  // 3. The distance transform and its maxima.
+  const std::vector<double> d2 = DistanceTransform(solid, dims, spacing_mm);
+  double r_min = kInf, r_max = 0.0;
+  for (std::size_t m = 0; m < model.materials.size(); ++m) {
+    if (!model.HasMaterial(m)) continue;
+    const MaterialConfig& mc = model.materials[m];
+    r_min = std::min(r_min, 0.5 * mc.diameter_mm * (1.0 - mc.grading));
+    r_max = std::max(r_max, 0.5 * mc.diameter_mm * (1.0 + mc.grading));
+  }
+  // A sphere's centre is at least 0.86 of the smallest radius from the background (the voxels bias the
+  // distance half a voxel low); a neck or a contact between grains makes maxima of 0.6-0.65.
+  const double floor2 = (0.75 * r_min) * (0.75 * r_min);
+  struct Peak {
+    double d2;
+    int64_t index;
+  };
+  std::vector<std::vector<Peak>> per_slice(static_cast<std::size_t>(nz));
+#pragma omp parallel for schedule(dynamic)
+  for (int64_t k = 1; k < nz - 1; ++k) {
+    for (int64_t j = 1; j < ny - 1; ++j) {
+      for (int64_t i = 1; i < nx - 1; ++i) {
+        const int64_t idx = scan.index(i, j, k);
+        const double v = d2[static_cast<std::size_t>(idx)];
+        if (!solid[static_cast<std::size_t>(idx)] || v < floor2) continue;
+        bool peak = true;
+        for (int64_t c = -1; c <= 1 && peak; ++c) {
+          for (int64_t b = -1; b <= 1 && peak; ++b) {
+            for (int64_t a = -1; a <= 1; ++a) {
+              if (d2[static_cast<std::size_t>(idx + a + nx * (b + ny * c))] > v) {
+                peak = false;
+                break;
+              }
+            }
+          }
+        }
+        if (peak) per_slice[static_cast<std::size_t>(k)].push_back({v, idx});
+      }
+    }
+  }
+  std::vector<Peak> peaks;
+  for (const auto& s : per_slice) peaks.insert(peaks.end(), s.begin(), s.end());
+  std::sort(peaks.begin(), peaks.end(),
+            [](const Peak& a, const Peak& b) { return a.d2 != b.d2 ? a.d2 > b.d2 : a.index < b.index; });
+  // The neck between a clump's spheres, a R from each, is a ridge of the distance too, where it is about
+  // sqrt(1 - a^2) R: maxima within min(1, 1.4 a) of a larger one's distance are thinned out, which keeps
+  // the clump's other sphere (2 a R away) and every other grain's (2 R).
+  double angularity_min = 1.0;
+  for (std::size_t m = 0; m < model.materials.size(); ++m) {
+    if (model.HasMaterial(m)) angularity_min = std::min(angularity_min, model.materials[m].angularity);
+  }
+  const double thin = std::clamp(1.4 * angularity_min, 0.6, 1.0);
+  std::vector<Sphere> spheres;
+  Grid grid(r_max);
+  for (const Peak& p : peaks) {
+    const int64_t i = p.index % nx, j = (p.index / nx) % ny, k = p.index / (nx * ny);
+    const Vec3 c = at(i, j, k);
+    bool near = false;
+    grid.Near(c, [&](int s) {
+      near = near || Norm(Sub(spheres[static_cast<std::size_t>(s)].c, c)) <
+                         thin * spheres[static_cast<std::size_t>(s)].r;
+    });
+    if (near) continue;
+    grid.Add(c, static_cast<int>(spheres.size()));
+    spheres.push_back({c, std::sqrt(p.d2), material_of(scan.data()[static_cast<std::size_t>(p.index)])});
+  }
+  out.spheres = static_cast<int64_t>(spheres.size());
+  if (spheres.empty()) {
+    throw std::invalid_argument("no grains found in the scan (is it in the model's frame?)");
+  }
+
+  // 4. Pairs: best first.
+  const auto distance_at = [&](const Vec3& p) {
+    const int64_t i = std::lround((p[0] - origin_mm[0]) / spacing_mm[0]);
+    const int64_t j = std::lround((p[1] - origin_mm[1]) / spacing_mm[1]);
+    const int64_t k = std::lround((p[2] - origin_mm[2]) / spacing_mm[2]);
+    if (i < 0 || j < 0 || k < 0 || i >= nx || j >= ny || k >= nz) return 0.0;
+    return std::sqrt(d2[static_cast<std::size_t>(scan.index(i, j, k))]);
+  };
+  struct Pair {
+    double score;
+    int a, b;
+  };
+  std::vector<Pair> pairs;
+  Grid pair_grid(2.0 * r_max);
+  for (std::size_t s = 0; s < spheres.size(); ++s) pair_grid.Add(spheres[s].c, static_cast<int>(s));
+  for (std::size_t s = 0; s < spheres.size(); ++s) {
+    const Sphere& a = spheres[s];
+    const double angularity = model.materials[static_cast<std::size_t>(a.material)].angularity;
+    pair_grid.Near(a.c, [&](int t) {
+      if (t <= static_cast<int>(s)) return;
+      const Sphere& b = spheres[static_cast<std::size_t>(t)];
+      if (b.material != a.material) return;
+      // A clump's spheres are equal.
+      if (std::min(a.r, b.r) < 0.8 * std::max(a.r, b.r)) return;
+      const double r = 0.5 * (a.r + b.r);
+      const double dist = Norm(Sub(a.c, b.c));
+      // On a scan at 0.1 mm of grains of R 0.6 mm (the reference study's CT), a clump's two maxima lie
+      // 1.0-1.8 r apart (r the distance at them, which the voxels bias 0.5 of one low and the neck
+      // pushes apart) with the distance at their midpoint 0.64-1.0 r; two touching grains' lie 1.5 r
+      // apart or more, with at most 0.47 r at the midpoint (99 %; 0.82 the largest of 9,577).
+      if (!(dist < (1.0 + angularity) * 1.15 * r)) return;
+      // The narrowest point between them: a grain between two others' spheres has contacts there.
+      double neck = kInf;
+      const int samples = std::max(2, static_cast<int>(std::ceil(2.0 * dist / vmax)));
+      for (int q = 1; q < samples; ++q) {
+        const double f = static_cast<double>(q) / samples;
+        neck = std::min(neck, distance_at({a.c[0] + f * (b.c[0] - a.c[0]), a.c[1] + f * (b.c[1] - a.c[1]),
+                                           a.c[2] + f * (b.c[2] - a.c[2])}) /
+                                  r);
+      }
+      if (neck < 0.55 * std::sqrt(std::max(0.0, 1.0 - angularity * angularity)) / 0.714) return;
+      pairs.push_back({-neck, static_cast<int>(s), t});
+    });
+  }
+  std::sort(pairs.begin(), pairs.end(), [](const Pair& x, const Pair& y) {
+    return x.score != y.score ? x.score < y.score : (x.a != y.a ? x.a < y.a : x.b < y.b);
+  });
+  std::vector<int> partner(spheres.size(), -1);
+  std::vector<std::array<int, 2>> clumps;
+  for (const Pair& p : pairs) {
+    if (partner[static_cast<std::size_t>(p.a)] >= 0 || partner[static_cast<std::size_t>(p.b)] >= 0) continue;
+    partner[static_cast<std::size_t>(p.a)] = p.b;
+    partner[static_cast<std::size_t>(p.b)] = p.a;
+    clumps.push_back({p.a, p.b});
+  }
+  for (int p : partner) out.unpaired += p < 0 ? 1 : 0;
+  // 5. Refinement on the grey levels, every clump at once (so the result does not depend on an order).
+  struct Estimate {
+    Vec3 c, u;
+    double r;
+    int material;
+    double angularity;
+  };
+  std::vector<Estimate> est(clumps.size());
+  for (std::size_t n = 0; n < clumps.size(); ++n) {
+    const Sphere& a = spheres[static_cast<std::size_t>(clumps[n][0])];
+    const Sphere& b = spheres[static_cast<std::size_t>(clumps[n][1])];
+    Vec3 u = Sub(b.c, a.c);
+    const double len = Norm(u);
+    for (double& x : u) x /= len;
+    // The distance at a sphere's centre runs about half a voxel short of its radius.
+    est[n] = {{0.5 * (a.c[0] + b.c[0]), 0.5 * (a.c[1] + b.c[1]), 0.5 * (a.c[2] + b.c[2])},
+              u,
+              0.5 * (a.r + b.r) + 0.5 * vmax,
+              a.material,
+              model.materials[static_cast<std::size_t>(a.material)].angularity};
+  }
+  // A voxel counts for the clump whose surface is nearest (so a neighbour's grey at a contact is the
+  // neighbour's), within two voxels outside it (the blur's tail).
+  const double shell = 2.0 * vmax;
+  for (int iteration = 0; iteration < 3; ++iteration) {
+    Grid near(2.0 * r_max * 2.0);
+    for (std::size_t n = 0; n < est.size(); ++n) near.Add(est[n].c, static_cast<int>(n));
+    std::vector<Estimate> next = est;
+#pragma omp parallel for schedule(dynamic)
+    for (std::size_t n = 0; n < est.size(); ++n) {
+      const Estimate& e0 = est[n];
+      const Vec3 c = e0.c, u = e0.u;
+      const double r = e0.r;
+      const double h = HalfLengthFor(r, e0.angularity);
+      const double reach = r + h + shell;
+      std::vector<int> others;
+      near.Near(c, [&](int m) {
+        if (m == static_cast<int>(n)) return;
+        const Estimate& o = est[static_cast<std::size_t>(m)];
+        if (Norm(Sub(o.c, c)) < reach + o.r + HalfLengthFor(o.r, o.angularity)) others.push_back(m);
+      });
+      int64_t box_lo[3], box_hi[3];
+      for (int ax = 0; ax < 3; ++ax) {
+        const auto sa = static_cast<std::size_t>(ax);
+        const int64_t len_ax = ax == 0 ? nx : (ax == 1 ? ny : nz);
+        box_lo[ax] = std::max<int64_t>(
+            0, static_cast<int64_t>(std::floor((c[sa] - reach - origin_mm[sa]) / spacing_mm[sa])));
+        box_hi[ax] = std::min<int64_t>(
+            len_ax - 1, static_cast<int64_t>(std::ceil((c[sa] + reach - origin_mm[sa]) / spacing_mm[sa])));
+      }
+      // The core's grey (within 0.7 R of the axis) is this grain's solid level.
+      double core = 0.0, core_n = 0.0;
+      for (int64_t k = box_lo[2]; k <= box_hi[2]; ++k) {
+        for (int64_t j = box_lo[1]; j <= box_hi[1]; ++j) {
+          for (int64_t i = box_lo[0]; i <= box_hi[0]; ++i) {
+            if (SegmentDistance(at(i, j, k), c, u, h) > 0.7 * r) continue;
+            core += scan(i, j, k);
+            core_n += 1.0;
+          }
+        }
+      }
+      const double level = core_n > 0.0 ? core / core_n : solid_grey;
+      if (!(level > air)) continue;
+      double sw = 0.0;
+      Eigen::Vector3d m1 = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d m2 = Eigen::Matrix3d::Zero();
+      for (int64_t k = box_lo[2]; k <= box_hi[2]; ++k) {
+        for (int64_t j = box_lo[1]; j <= box_hi[1]; ++j) {
+          for (int64_t i = box_lo[0]; i <= box_hi[0]; ++i) {
+            const std::size_t idx = static_cast<std::size_t>(scan.index(i, j, k));
+            if (!soil[idx]) continue;
+            const Vec3 p = at(i, j, k);
+            const double own = SegmentDistance(p, c, u, h) - r;
+            if (own > shell) continue;
+            bool nearest = true;
+            for (int m : others) {
+              const Estimate& o = est[static_cast<std::size_t>(m)];
+              if (SegmentDistance(p, o.c, o.u, HalfLengthFor(o.r, o.angularity)) - o.r < own) {
+                nearest = false;
+                break;
+              }
+            }
+            if (!nearest) continue;
+            const double w = std::clamp((scan.data()[idx] - air) / (level - air), 0.0, 1.0);
+            const Eigen::Vector3d q(p[0] - c[0], p[1] - c[1], p[2] - c[2]);
+            sw += w;
+            m1 += w * q;
+            m2 += w * q * q.transpose();
+          }
+        }
+      }
+      if (!(sw > 0.0)) continue;
+      const Eigen::Vector3d mean = m1 / sw;
+      const Eigen::Matrix3d cov = m2 / sw - mean * mean.transpose();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+      Eigen::Vector3d axis = eig.eigenvectors().col(2);
+      if (axis.dot(Eigen::Vector3d(u[0], u[1], u[2])) < 0.0) axis = -axis;
+      Estimate& e1 = next[n];
+      e1.c = {c[0] + mean[0], c[1] + mean[1], c[2] + mean[2]};
+      if (e0.angularity > 0.0) e1.u = {axis[0], axis[1], axis[2]};
+      const double unit_volume = ClumpMassProperties(1.0, HalfLengthFor(1.0, e0.angularity), 1.0).volume;
+      e1.r = std::cbrt(sw * voxel_mm3 / unit_volume);
+    }
+    est.swap(next);
+  }
+  // The radii: the grey levels give their order, the model's grading their values. Partial volume
+  // through the blur measures volumes some percent low (5 % on the study's CT at 0.1 mm), which would
+  // loosen the packing by as much; the model's diameters are uniform in d (1 -+ grading), so the clump
+  // of rank q (0..1) among its material's gets d (1 + grading (2 q - 1)) / 2.
+  for (int material = 0; material < 2; ++material) {
+    std::vector<std::size_t> order;
+    for (std::size_t n = 0; n < est.size(); ++n) {
+      if (est[n].material == material) order.push_back(n);
+    }
+    std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
+      return est[x].r != est[y].r ? est[x].r < est[y].r : x < y;
+    });
+    const MaterialConfig& mc = model.materials[static_cast<std::size_t>(material)];
+    for (std::size_t k = 0; k < order.size(); ++k) {
+      const double q = (static_cast<double>(k) + 0.5) / static_cast<double>(order.size());
+      est[order[k]].r = 0.5 * mc.diameter_mm * (1.0 + mc.grading * (2.0 * q - 1.0));
+    }
+  }
+  out.clumps.resize(est.size());
+  for (std::size_t n = 0; n < est.size(); ++n) {
+    Vec3 u = est[n].u;
+    if (u[0] < 0.0)
+      u = {-u[0], -u[1], -u[2]};  // the axis is undirected; the turn from body x is then < 90 degrees
+    ParticleState& st = out.clumps[n];
+    st.clump = static_cast<int>(n);
+    st.material = est[n].material;
+    st.position_mm = est[n].c;
+    st.radius_mm = est[n].r;
+    st.half_length_mm = HalfLengthFor(est[n].r, est[n].angularity);
+    // The turn taking body x onto u: q = (1 + u_x, body x cross u) normalised.
+    st.orientation = Normalised({1.0 + u[0], 0.0, -u[2], u[1]});
+  }
+  for (const ParticleState& s : out.clumps) {
+    const double angularity = model.materials[static_cast<std::size_t>(s.material)].angularity;
+    out.clumps_mm3 += ClumpMassProperties(s.radius_mm, HalfLengthFor(s.radius_mm, angularity), 1.0).volume;
+  }
+  for (std::size_t i = 0; i < soil.size(); ++i) {
+    if (soil[i]) {
+      out.solid_mm3 += voxel_mm3 * std::clamp((scan.data()[i] - air) / (solid_grey - air), 0.0, 1.0);
+    }
+  }
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+GrainsComparison CompareGrains(const std::vector<ParticleState>& found,
+                               const std::vector<ParticleState>& truth) {
+  GrainsComparison g;
+  g.truth = static_cast<int64_t>(truth.size());
+  g.found = static_cast<int64_t>(found.size());
+  double r_max = 0.0;
+  for (const ParticleState& t : truth) r_max = std::max(r_max, t.radius_mm);
+  Grid grid(std::max(r_max, 1e-3));
+  for (std::size_t i = 0; i < found.size(); ++i) grid.Add(found[i].position_mm, static_cast<int>(i));
+  double sp = 0.0, sa = 0.0, sr = 0.0, mr = 0.0;
+  for (const ParticleState& t : truth) {
+    int best = -1;
+    double best_d = 0.5 * t.radius_mm;
+    grid.Near(t.position_mm, [&](int i) {
+      const double d = Norm(Sub(found[static_cast<std::size_t>(i)].position_mm, t.position_mm));
+      if (d < best_d) {
+        best_d = d;
+        best = i;
+      }
+    });
+    if (best < 0) continue;
+    const ParticleState& f = found[static_cast<std::size_t>(best)];
+    ++g.matched;
+    sp += best_d * best_d;
+    g.position_max_mm = std::max(g.position_max_mm, best_d);
+    const Vec3 ut = Rotate(t.orientation, {1.0, 0.0, 0.0});
+    const Vec3 uf = Rotate(f.orientation, {1.0, 0.0, 0.0});
+    const double cosine = std::min(1.0, std::abs(ut[0] * uf[0] + ut[1] * uf[1] + ut[2] * uf[2]));
+    const double angle = std::acos(cosine) * 180.0 / 3.14159265358979323846;
+    sa += angle * angle;
+    sr += (f.radius_mm - t.radius_mm) * (f.radius_mm - t.radius_mm);
+    mr += f.radius_mm - t.radius_mm;
+  }
+  if (g.matched > 0) {
+    const double n = static_cast<double>(g.matched);
+    g.position_rms_mm = std::sqrt(sp / n);
+    g.axis_rms_deg = std::sqrt(sa / n);
+    g.radius_rms_mm = std::sqrt(sr / n);
+    g.radius_mean_error_mm = mr / n;
+  }
+  return g;
+}
+
+}  // namespace dem

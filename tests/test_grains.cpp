@@ -1,0 +1,159 @@
+// The grains of a scan as a packing the DEM starts from: a simulated packing's scan A, rendered as the
+// reference study's CT (0.106 x 0.106 x 0.09 mm voxels, blur, texture, noise), gives back its clumps; the
+// model started from them consolidates to the packing's own density; bad packings are refused.
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cmath>
+#include <fstream>
+#include <stdexcept>
+
+#include "dem/config.hpp"
+#include "dem/grains.hpp"
+#include "dem/render.hpp"
+#include "dem/shear_test.hpp"
+#include "dem/state_io.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+// A 10 mm box of the study's sand (R about 0.98 mm, 9 voxels), consolidated, and scanned at A only.
+dem::SimulationConfig Box() {
+  return dem::ParseConfig(R"(
+seed = 5
+[box]
+width_mm = 10.0
+depth_mm = 10.0
+lower_height_mm = 5.0
+upper_height_mm = 5.0
+[shear]
+distance_mm = 0.05
+scan_points_mm = [0.0]
+pause_s = 0.0
+[packing]
+void_ratio = 0.8
+friction_deg = 0.0
+)",
+                          "box.toml");
+}
+
+struct Scanned {
+  dem::ScanState a;
+  dem::ShearSummary summary;
+};
+
+Scanned Shear(const dem::SimulationConfig& c) {
+  Scanned s;
+  dem::ShearTest test(c);
+  test.on_scan = [&s](const dem::ScanState& scan) { s.a = scan; };
+  test.Run();
+  s.summary = test.summary();
+  return s;
+}
+
+TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
+  const dem::SimulationConfig config = Box();
+  const Scanned truth = Shear(config);
+  ASSERT_TRUE(truth.summary.complete);
+  const dem::ImagingModel imaging;  // the study's CT: 106 um pixels, 90 um slices, blur, texture, noise
+  const dem::FieldOfView fov = dem::FieldOfViewFor({truth.a}, imaging);
+  const dic::Volume scan = dem::RenderScan(truth.a, imaging, fov, 0);
+  const dem::GrainsResult found = dem::FindGrains(scan, fov.origin_mm, fov.voxel_mm, config);
+  const dem::GrainsComparison g = dem::CompareGrains(found.clumps, truth.a.particles);
+  std::printf(
+      "grains: %lld of %lld found (%lld spheres unpaired); centre RMS %.4f mm (max %.4f), axis RMS %.2f deg, "
+      "radius RMS %.4f mm (mean %+.4f)\n",
+      static_cast<long long>(g.matched), static_cast<long long>(g.truth),
+      static_cast<long long>(found.unpaired), g.position_rms_mm, g.position_max_mm, g.axis_rms_deg,
+      g.radius_rms_mm, g.radius_mean_error_mm);
+  // Every clump, once, within a fifth of a voxel (the full-size case's 1,571 clumps: 0.011 mm RMS,
+  // 0.043 mm at most, axes 1.0 degree).
+  EXPECT_EQ(g.matched, g.truth);
+  EXPECT_EQ(g.found, g.truth);
+  EXPECT_EQ(found.unpaired, 0);
+  EXPECT_LT(g.position_rms_mm, 0.02);
+  EXPECT_LT(g.position_max_mm, 0.08);
+  EXPECT_LT(g.axis_rms_deg, 3.0);
+  EXPECT_LT(std::abs(g.radius_mean_error_mm), 0.01);
+  // The same clumps, to the bit, on one thread.
+  const int threads = omp_get_max_threads();
+  omp_set_num_threads(1);
+  const dem::GrainsResult one = dem::FindGrains(scan, fov.origin_mm, fov.voxel_mm, config);
+  omp_set_num_threads(threads);
+  ASSERT_EQ(one.clumps.size(), found.clumps.size());
+  for (std::size_t k = 0; k < one.clumps.size(); ++k) {
+    EXPECT_EQ(one.clumps[k].position_mm, found.clumps[k].position_mm) << k;
+    EXPECT_EQ(one.clumps[k].orientation, found.clumps[k].orientation) << k;
+    EXPECT_EQ(one.clumps[k].radius_mm, found.clumps[k].radius_mm) << k;
+  }
+
+  // The model on those grains: it consolidates to the packing's density (the void ratio within 0.01).
+  ctdic_test::TempDir dir;
+  dem::WriteStatesCsv(found.clumps, dir.file("grains.csv"));
+  dem::SimulationConfig from = config;
+  from.packing.from = dir.file("grains.csv");
+  const Scanned again = Shear(from);
+  ASSERT_TRUE(again.summary.complete);
+  EXPECT_EQ(again.summary.clumps, truth.summary.clumps);
+  EXPECT_NEAR(again.summary.void_ratio_consolidated, truth.summary.void_ratio_consolidated, 0.01);
+  // Where they end up after the model's own consolidation: close to where the scan had them.
+  const dem::GrainsComparison moved = dem::CompareGrains(again.a.particles, truth.a.particles);
+  EXPECT_EQ(moved.matched, moved.truth);
+  EXPECT_LT(moved.position_rms_mm, 0.1);
+  std::printf(
+      "grains: the model started from them ends its consolidation %.4f mm RMS from the scan's (void ratio "
+      "%.4f against %.4f)\n",
+      moved.position_rms_mm, again.summary.void_ratio_consolidated, truth.summary.void_ratio_consolidated);
+}
+
+TEST(Grains, RefusesAScanThatDoesNotShowTheModelsBox) {
+  const dem::SimulationConfig config = Box();
+  dic::Volume air({40, 40, 40}, {0.1, 0.1, 0.1});
+  // Far from the box: no soil.
+  EXPECT_THROW(dem::FindGrains(air, {200.0, 200.0, 200.0}, {0.1, 0.1, 0.1}, config), std::invalid_argument);
+  // In the box but blank: no grains.
+  EXPECT_THROW(dem::FindGrains(air, {3.0, 3.0, 1.0}, {0.1, 0.1, 0.1}, config), std::invalid_argument);
+}
+
+TEST(Grains, APackingFileIsTakenFromTheConfigsFolderAndABadOneIsRefusedNamingIt) {
+  ctdic_test::TempDir dir;
+  {
+    std::ofstream f(dir.file("model.toml"));
+    f << "[packing]\nfrom = \"grains.csv\"\njitter_mm = 0.01\n";
+  }
+  const dem::SimulationConfig c = dem::LoadConfig(dir.file("model.toml"));
+  EXPECT_EQ(c.packing.from, dir.file("grains.csv"));
+  EXPECT_DOUBLE_EQ(c.packing.jitter_mm, 0.01);
+  EXPECT_THROW(dem::LoadConfig(dir.file("model.toml"), {"packing.jitter_mm=2"}), dem::ConfigError);
+
+  // A clump outside the box.
+  dem::ParticleState p;
+  p.radius_mm = 0.9;
+  p.half_length_mm = 0.63;
+  p.position_mm = {50.0, 5.0, 5.0};
+  p.orientation = {1.0, 0.0, 0.0, 0.0};
+  dem::WriteStatesCsv({p}, dir.file("outside.csv"));
+  dem::SimulationConfig bad = Box();
+  bad.packing.from = dir.file("outside.csv");
+  try {
+    dem::ShearTest(bad).Run();
+    FAIL() << "ran a packing outside the box";
+  } catch (const dem::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("outside.csv"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("outside the box"), std::string::npos) << e.what();
+  }
+  // A file that is not a packing.
+  {
+    std::ofstream f(dir.file("junk.csv"));
+    f << "x,y\n1,2\n";
+  }
+  bad.packing.from = dir.file("junk.csv");
+  try {
+    dem::ShearTest(bad).Run();
+    FAIL() << "ran a file that is not a packing";
+  } catch (const dem::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("junk.csv"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
