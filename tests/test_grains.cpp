@@ -115,6 +115,28 @@ TEST(Grains, RefusesAScanThatDoesNotShowTheModelsBox) {
   EXPECT_THROW(dem::FindGrains(air, {3.0, 3.0, 1.0}, {0.1, 0.1, 0.1}, config), std::invalid_argument);
 }
 
+TEST(Grains, RefusesGrainsGradedMoreWidelyThanTheModelsSayingSo) {
+  // The scan's sand graded 0.25, the model's 0.05 (the concealed cases' negative control grades 0.3).
+  dem::SimulationConfig wide = Box();
+  wide.materials[0].grading = 0.25;
+  const Scanned truth = Shear(wide);
+  ASSERT_TRUE(truth.summary.complete);
+  const dem::ImagingModel imaging;
+  const dem::FieldOfView fov = dem::FieldOfViewFor({truth.a}, imaging);
+  const dic::Volume scan = dem::RenderScan(truth.a, imaging, fov, 0);
+  try {
+    dem::FindGrains(scan, fov.origin_mm, fov.voxel_mm, Box());
+    FAIL() << "gave the model's radii to grains graded otherwise";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("graded more widely than the model's"), std::string::npos) << e.what();
+  }
+  // With the model's grading raised to the scan's, they are found.
+  const dem::GrainsResult found = dem::FindGrains(scan, fov.origin_mm, fov.voxel_mm, wide);
+  const dem::GrainsComparison g = dem::CompareGrains(found.clumps, truth.a.particles);
+  EXPECT_EQ(g.matched, g.truth);
+  EXPECT_LT(g.position_rms_mm, 0.03);
+}
+
 TEST(Grains, APackingFileIsTakenFromTheConfigsFolderAndABadOneIsRefusedNamingIt) {
   ctdic_test::TempDir dir;
   {

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <map>
 #include <stdexcept>
@@ -512,6 +513,25 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
     std::vector<std::size_t> order;
     for (std::size_t n = 0; n < est.size(); ++n) {
       if (est[n].material == material) order.push_back(n);
+    }
+    // The grey volumes scatter by about 0.013 mm in R (the full-size case) beside the grading's own
+    // spread: grains graded much more widely than the model's cannot take its radii (they would overlap
+    // by tens of percent), and the model's grading is then what is wrong.
+    if (order.size() > 10) {
+      double mean = 0.0, var = 0.0;
+      for (std::size_t n : order) mean += est[n].r / static_cast<double>(order.size());
+      for (std::size_t n : order) var += (est[n].r - mean) * (est[n].r - mean) / static_cast<double>(order.size() - 1);
+      const MaterialConfig& m = model.materials[static_cast<std::size_t>(material)];
+      const double model_sd = 0.5 * m.diameter_mm * m.grading / std::sqrt(3.0);
+      if (std::sqrt(var) > 2.0 * model_sd + 0.25 * vmax) {
+        char text[400];
+        std::snprintf(text, sizeof text,
+                      "the %s grains are graded more widely than the model's: their radii scatter by %.3f mm (SD), "
+                      "the model's grading %.2f gives %.3f mm; its radii cannot be given to these grains (raise "
+                      "[%s] grading to match the scan)",
+                      m.name.c_str(), std::sqrt(var), m.grading, model_sd, m.name.c_str());
+        throw std::invalid_argument(text);
+      }
     }
     std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
       return est[x].r != est[y].r ? est[x].r < est[y].r : x < y;
