@@ -53,7 +53,7 @@ struct ExplainArgs {
   int realisations = 3;
   bool ordinary = true;
   bool packing_from_scan = false;   // the model starts from the grains of the recording's first scan
-  double packing_jitter_mm = -1.0;  // their jitter between the model's packings (< 0: a quarter voxel)
+  double packing_jitter_mm = -1.0;  // their jitter between the model's packings (< 0: 0.06 voxel)
   CorrelateSettings settings;
 };
 
@@ -469,9 +469,12 @@ void RunExplain(ExplainArgs& args) {
   if (grains) {
     const fs::path file = fs::absolute(out / "grains.csv");
     dem::WriteStatesCsv(grains->clumps, file.string());
+    // The default is about what the centres are known to: 0.011 mm RMS in 3-D (0.0066 mm per axis) on
+    // the study's CT at 0.1 mm. A quarter voxel (0.025 mm) loosened the full-size wall-friction case's
+    // answer from a void ratio of 0.710 (unjittered) to 0.719, and it dilated 20 % less than the recording.
     jitter_mm = args.packing_jitter_mm >= 0.0
                     ? args.packing_jitter_mm
-                    : 0.25 * (fov.voxel_mm[0] + fov.voxel_mm[1] + fov.voxel_mm[2]) / 3.0;
+                    : 0.06 * (fov.voxel_mm[0] + fov.voxel_mm[1] + fov.voxel_mm[2]) / 3.0;
     char j[64];
     std::snprintf(j, sizeof j, "%.6g", jitter_mm);
     args.overrides.push_back("packing.from=" + file.string());
@@ -924,7 +927,7 @@ Command AddExplain(CLI::App& app) {
                 "not from a packing of its own: the model then shears the recording's packing");
   cmd->add_option("--packing-jitter", args->packing_jitter_mm,
                   "with --packing-from-scan: SD (mm, per axis) the grains are moved by between the model's "
-                  "packings (default: a quarter of the voxel)")
+                  "packings (default: 0.06 of the voxel, about the error of the centres)")
       ->check(CLI::Range(0.0, 0.5));
   cmd->add_option("--fit-evaluations", args->fit_evaluations, "runs of the fit")
       ->check(CLI::Range(3, 40))
