@@ -371,9 +371,10 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
       const double r = 0.5 * (a.r + b.r);
       const double dist = Norm(Sub(a.c, b.c));
       // On a scan at 0.1 mm of grains of R 0.6 mm (the reference study's CT), a clump's two maxima lie
-      // 1.0-1.8 r apart (r the distance at them, which the voxels bias 0.5 of one low and the neck
+      // 1.0-1.8 r apart (r the distance at them, which the voxels bias half a voxel low and the neck
       // pushes apart) with the distance at their midpoint 0.64-1.0 r; two touching grains' lie 1.5 r
-      // apart or more, with at most 0.47 r at the midpoint (99 %; 0.82 the largest of 9,577).
+      // apart or more, with at most 0.47 r at the midpoint (99 %; 0.82 the largest of 9,577). The
+      // narrowest point of the segment is taken, not the midpoint: a third grain can fill the middle.
       if (!(dist < (1.0 + angularity) * 1.15 * r)) return;
       // The narrowest point between them: a grain between two others' spheres has contacts there.
       double neck = kInf;

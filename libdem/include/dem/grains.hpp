@@ -9,15 +9,20 @@
 //      plane that is solid across the upper box (at least 90 % of it).
 //   2. Solid is grey above Otsu's threshold of the soil's histogram (with tire chips, halfway between the
 //      air's peak and Otsu's, which then splits the two solids).
-//   3. The Euclidean distance from each solid voxel to the nearest other voxel (exact, separable, in mm)
-//      peaks at R at each sphere's centre. Its local maxima above 0.6 of the smallest radius, thinned so
-//      that none lies within 0.6 of its distance of a larger one, are the sphere centres.
-//   4. Two spheres are one clump when their distance is nearer 2 a R (a the angularity) than 2 R (the
-//      distance of two touching spheres) and the neck between them is solid (the distance at the
-//      midpoint above a third of R); pairs are taken best first.
-//   5. Each clump is refined on the grey levels: its centre is the centroid, its axis the principal
-//      axis and its radius from the volume of the voxels within its shape (plus a voxel), each weighted
-//      by its share of solid grey (partial volume), three times over.
+//   3. The Euclidean distance from each solid voxel to the nearest one that is not (exact, separable, mm)
+//      peaks near R at each sphere's centre. Its local maxima above 0.75 of the smallest radius, thinned
+//      so that none lies within min(1, 1.4 a) of a larger one's distance (a the angularity; this drops
+//      the neck between a clump's spheres), are the sphere centres.
+//   4. Two spheres are one clump when they are within (1 + a) 1.15 r of each other (r their distance
+//      value), equal within 20 %, and solid all along the segment between them (the distance at its
+//      narrowest at least 0.55 r for a = 0.7, scaled with the neck sqrt(1 - a^2)); pairs are taken
+//      strongest neck first.
+//   5. Each clump is refined on the grey levels, all at once, three times: its centre is the centroid
+//      and its axis the principal axis of the voxels nearest its surface (within two voxels outside
+//      it), each weighted by its share of solid grey (partial volume).
+//   6. Radii: the model's grading, in the order of the clumps' grey volumes (partial volume measures
+//      volumes some percent low); grains whose radii scatter far more widely than the grading allows
+//      are refused.
 // A sphere left without a partner is reported (unpaired) and left out. The result is in the model's
 // frame, with the lower box where the scan has it (the scan taken before shearing: scan A).
 #pragma once
