@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -133,6 +134,14 @@ void RefuseExistingOutput(const std::string& path, bool force) {
   if (!fs::exists(path, ec)) return;
   if (!force) throw UsageError(path + ": already exists; pass --force to replace it");
   if (fs::is_directory(path, ec)) fs::remove_all(path, ec);
+}
+
+std::string HashHex(const std::string& text) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (unsigned char c : text) h = (h ^ c) * 0x100000001b3ull;
+  char b[17];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(h));
+  return b;
 }
 
 void WriteTextFile(const std::string& path, const std::string& text) {

@@ -64,6 +64,9 @@ std::string DescribeFormat(const std::string& path);
 // Throws UsageError if `path` exists and `force` is not set.
 void RefuseExistingOutput(const std::string& path, bool force);
 
+// A name for a text (a measurement key, a file's contents): its 64-bit FNV-1a hash in 16 hex digits.
+std::string HashHex(const std::string& text);
+
 // Writes `text` to `path`; UsageError naming the file if it cannot.
 void WriteTextFile(const std::string& path, const std::string& text);
 

@@ -74,15 +74,6 @@ struct Measured {
   bool has_curve = false;
 };
 
-// A name for a measurement key: its 64-bit FNV-1a hash in hex.
-std::string KeyHash(const std::string& key) {
-  uint64_t h = 0xcbf29ce484222325ull;
-  for (unsigned char c : key) h = (h ^ c) * 0x100000001b3ull;
-  char b[17];
-  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(h));
-  return b;
-}
-
 // The measurement key a kept folder was made with (written beside its results); empty if none.
 std::string KeptKey(const fs::path& file) {
   std::string key;
@@ -482,7 +473,7 @@ void RunExplain(ExplainArgs& args) {
     config = dem::LoadConfig(args.model, args.overrides);
     std::ifstream in(file, std::ios::binary);
     const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    runs_folder = work / ("runs-grains-" + KeyHash(text + j).substr(0, 8));
+    runs_folder = work / ("runs-grains-" + HashHex(text + j).substr(0, 8));
   }
   fs::create_directories(runs_folder, ec);
   if (ec) throw UsageError(runs_folder.string() + ": cannot create the folder: " + ec.message());
@@ -569,7 +560,7 @@ void RunExplain(ExplainArgs& args) {
     // The rendering and the fields are kept per way of measuring (imaging, field of view, correlation
     // settings: the key), in a folder named by the key's hash: recordings measured otherwise (another
     // field of view) each keep their own, and explaining any of them again reuses them.
-    const fs::path measured = run / ("measured-" + KeyHash(measurement_key));
+    const fs::path measured = run / ("measured-" + HashHex(measurement_key));
     const fs::path rendered = measured / "recording";
     // A work folder of an earlier version kept one measurement beside the simulation, made by an
     // earlier revision of the correlation (its key lacks the revision): removed.

@@ -48,10 +48,8 @@ nlohmann::json ConfigJson(const dem::SimulationConfig& c) {
     // The packing's file and what it holds (a run is reused only from the same clumps).
     std::ifstream in(c.packing.from, std::ios::binary);
     const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    uint64_t h = 0xcbf29ce484222325ull;
-    for (unsigned char ch : text) h = (h ^ ch) * 0x100000001b3ull;
     j["packing"]["from"] = c.packing.from;
-    j["packing"]["from_fnv1a"] = std::to_string(h);
+    j["packing"]["from_fnv1a"] = HashHex(text);
     j["packing"]["jitter_mm"] = c.packing.jitter_mm;
   }
   j["numerics"] = {{"time_step_safety", c.numerics.time_step_safety}, {"damping", c.numerics.damping},
