@@ -77,6 +77,20 @@ TEST(Observables, CurveGivesValuesPeakAndPauseDrops) {
   const double start = 80.0 * std::exp(-std::pow((1.0 - 2.0) / 1.5, 2)) - 2.0;
   EXPECT_NEAR(drop->value, 100.0 * 4.0 / start, 1e-9);
   EXPECT_EQ(drop->unit, "%");
+  // The secant stiffness over the first 2.5, 5 and 10 % of the last point (3 mm): 0.075, 0.15, 0.3 mm.
+  const auto curve = [](double s) { return 80.0 * std::exp(-std::pow((s - 2.0) / 1.5, 2)); };
+  int stiffness = 0;
+  for (const auto& o : obs) {
+    if (o.name != "pre_peak_stiffness") continue;
+    ++stiffness;
+    const double exact = (curve(o.at) - curve(0.0)) / o.at;
+    EXPECT_NEAR(o.value, exact, 0.01 * exact) << o.region;
+    EXPECT_EQ(o.unit, "kPa/mm");
+    // Two samples' noise over the displacement: the curve's noise is at least 0.5 % of its peak.
+    EXPECT_GE(o.sigma, std::sqrt(2.0) * 0.005 * 80.0 / o.at * 0.99) << o.region;
+  }
+  EXPECT_EQ(stiffness, 3);
+  EXPECT_NE(Find(obs, "pre_peak_stiffness", "to 0.30 mm"), nullptr);
   for (const auto& o : obs) EXPECT_GT(o.sigma, 0.0) << o.name;
 }
 

@@ -3,13 +3,15 @@
 # the model (model.toml) on another packing with that module switched on at a value explain is not
 # told, the grains' friction moved until the mean shear stress matches the model's (`ct-dic conceal`),
 # rendered with noise; and a negative control whose hidden effect (a wider grading) is outside the
-# catalogue. Each is explained against the model, the model's runs shared between the cases, and
-# scored against the answer. Results: OUT/<case>/{recording,explain}, OUT/summary.md.
+# catalogue. A second control, control_stiffness (run only when named: the sand's contact modulus
+# halved), serves EXPLAIN_ARGS=--packing-from-scan, whose grains carry the first control's grading.
+# Each is explained against the model, the model's runs shared between the cases, and scored against
+# the answer. Results: OUT/<case>/{recording,explain}, OUT/summary.md.
 #
 #   data_synthetic/concealed/run-cases.sh [CT_DIC] [OUT] [CASE...]
 #
-# A CASE is a module's name (or control), or NAME=VALUE to hide the module's parameter at another value
-# (results in OUT/NAME-VALUE). Rows are added to OUT/summary.md.
+# A CASE is a module's name (or control, control_stiffness), or NAME=VALUE to hide the module's
+# parameter at another value (results in OUT/NAME-VALUE). Rows are added to OUT/summary.md.
 #
 # About 35 minutes on two cores for all seven: the model's 10 shared runs take about 8 minutes, a case
 # 1-3 minutes to conceal and 1-10 to explain. The README gives the results (a 586-clump box is too small
@@ -40,10 +42,12 @@ for spec in $cases; do
     hertz_compliance) hide=physics.hertz_compliance.overlap_ref=0.03 ;;
     platen_tilt) hide=physics.platen_tilt.stiffness_nm_per_rad=0.5 ;;
     control) hide=sand.grading=0.3 ;;
+    # A control for --packing-from-scan, whose grains carry the grading: the sand's contact half as stiff.
+    control_stiffness) hide=sand.stiffness_modulus_pa=1.12e8 ;;
     *) echo "run-cases.sh: unknown case '$c'" >&2; exit 2 ;;
   esac
   if [ "$spec" != "$c" ]; then
-    [ "$c" != control ] || { echo "run-cases.sh: the control has no value to set" >&2; exit 2; }
+    case $c in control*) echo "run-cases.sh: a control has no value to set" >&2; exit 2 ;; esac
     hide=${hide%%=*}=${spec#*=}
     c=$c-${spec#*=}
   fi

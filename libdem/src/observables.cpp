@@ -140,6 +140,18 @@ std::vector<Observable> CurveObservables(const LoadCurve& curve, const std::vect
     out.push_back({"shear_stress", "at " + Mm(a) + " mm", "", "kPa", a, ta, sigma_t});
     out.push_back({"vertical_displacement", "at " + Mm(a) + " mm", "", "mm", a, va, sigma_v});
   }
+  // The secant shear stiffness before the peak, over the first 2.5, 5 and 10 % of the curve's extent from
+  // where the drive started: the contacts' stiffness sets it, where the friction and the dilatancy set
+  // the stress later on. A softer contact hidden by more friction shows here.
+  if (!at_mm.empty()) {
+    for (double share : {0.025, 0.05, 0.1}) {
+      const double d = share * at_mm.back();
+      if (d <= 0.0 || s.front() + d > s.back()) continue;
+      const double k = (Interpolate(s, t, s.front() + d) - t.front()) / d;
+      out.push_back({"pre_peak_stiffness", "to " + Mm(s.front() + d) + " mm", "", "kPa/mm", s.front() + d, k,
+                     std::sqrt(2.0) * sigma_t / d});
+    }
+  }
   // The peak of the curve smoothed over five samples (a single noisy sample is not the peak).
   std::size_t peak = 0;
   double peak_value = -1e300;
@@ -354,7 +366,8 @@ std::vector<MisfitShare> RankMisfit(const Misfit& misfit) {
       } else {
         region = "band";
       }
-    } else if (t.recording.name == "shear_stress" || t.recording.name == "vertical_displacement") {
+    } else if (t.recording.name == "shear_stress" || t.recording.name == "vertical_displacement" ||
+               t.recording.name == "pre_peak_stiffness") {
       region = "curve";
     } else if (t.recording.name == "pause_drop") {
       region = "pauses";

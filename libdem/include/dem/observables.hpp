@@ -3,7 +3,9 @@
 // recording's own uncertainty of it, so misfits are in units of what the measurement can tell apart.
 //
 // Curve observables: shear stress and vertical displacement at given shear displacements (linear
-// interpolation of the samples while the drive moves), the peak stress and where it is, and the stress
+// interpolation of the samples while the drive moves), the secant shear stiffness before the peak (the
+// stress gained over the first 2.5, 5 and 10 % of the last curve point's displacement, per mm), the peak
+// stress and where it is, and the stress
 // drop over every scan pause (in per cent of the stress the pause began at). Their uncertainty is the
 // curve's own scatter: the RMS of the moving samples about a running mean over five neighbours (at least
 // 0.5 % of the largest stress, 1 um); a pause's, that of its own samples.
@@ -49,8 +51,9 @@ struct LoadCurve {
 LoadCurve ReadLoadCurve(const std::string& path);
 
 struct Observable {
-  std::string name;       // shear_stress, vertical_displacement, peak_stress, peak_at, pause_drop,
-                          // gamma_xz, volumetric, band_centre, band_thickness, wall_contrast, asymmetry
+  std::string name;       // shear_stress, vertical_displacement, pre_peak_stiffness, peak_stress, peak_at,
+                          // pause_drop, gamma_xz, volumetric, band_centre, band_thickness, wall_contrast,
+                          // asymmetry
   std::string region;     // where: "global", "at 1.5 mm", "pause C", "z 4.0-4.5 mm", "near walls", ...
   std::string increment;  // "" for the curves, else "A-B", ...
   std::string unit;
