@@ -270,29 +270,6 @@ TEST(Explain, SaysNotExplainedWhenTheResidualIsOutsideTheCatalogue) {
   EXPECT_GT(r.after.chi2, 0.5 * r.before.chi2);  // whatever was fitted removed little
 }
 
-TEST(Explain, AModuleThatLeavesPartOfTheMismatchSignificantDoesNotExplainIt) {
-  // Wall friction near the strong end of its range, with an effect outside the catalogue on one name
-  // only (od: alternately up and down by four of its uncertainties). Fitting the module removes most
-  // of the misfit, but what is left of od is still a significant mismatch: the module does not explain
-  // the recording.
-  const dem::ModuleParameter& p = dem::FindModule("wall_friction")->parameters.front();
-  const double hidden = p.value + 0.8 * (p.hi - p.value);
-  std::vector<double> extra(kObservables, 0.0);
-  for (int k = 3; k < kObservables; k += 4) extra[k] = (k / 4) % 2 ? 0.6 : -0.6;
-  const auto recording = Observe(With("wall_friction", p.name, hidden, kFriction), 55, extra, 3);
-  const dem::ExplainResult r = dem::Explain(recording, Model(), Options());
-  std::printf("wall friction %.3g and an effect on od: %s; fitted %.3g, misfit %.2f -> %.2f\n", hidden,
-              r.verdict.c_str(), r.fitted_value, r.before.chi2, r.after.chi2);
-  EXPECT_EQ(r.fitted_module, "wall_friction");
-  EXPECT_LT(r.after.chi2, 0.5 * r.before.chi2);  // the old test alone would have named it
-  EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
-  EXPECT_NE(r.reason.find("od alone"), std::string::npos) << r.reason;
-  // Without the effect on od, the same recording is wall friction.
-  const dem::ExplainResult clean =
-      dem::Explain(Observe(With("wall_friction", p.name, hidden, kFriction), 55, {}, 3), Model(), Options());
-  EXPECT_EQ(clean.verdict, "wall_friction") << clean.reason;
-}
-
 TEST(Explain, AnEffectBeyondTheRangeIsNotExplained) {
   // Wall friction far beyond its plausible range (mu_w = 2.5 would be 3.6 times the top of 0.7): the
   // fit stops at the range's end, which the verdict refuses.

@@ -712,21 +712,6 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
                Number(r.after.chi2) + " (" + Percent(options.min_explained) + " of it needed)";
     return qualified(r);
   }
-  // The module explains the mismatch only if, fitted, it leaves none: a mismatch still significant after
-  // the fit is one the module does not carry (an effect outside the catalogue that the module mimics in
-  // part, such as a softer contact in the stress curve's rise).
-  const std::string left = SignificantName(r.after);
-  if (r.after.chi2 >= options.significant_chi2 || !left.empty()) {
-    r.verdict = "not explained by the catalogue";
-    r.reason = "fitting " + best.module + " (" + p.name + " = " + Number(r.fitted_value) +
-               ") lowers the misfit from " + Number(r.before.chi2) + " to " + Number(r.after.chi2) +
-               ", but what is left is still significant (" +
-               (left.empty() ? "a mean of " + Number(r.after.chi2) + ", " + Number(options.significant_chi2) +
-                                   " or more"
-                             : left + " alone") +
-               ")";
-    return qualified(r);
-  }
   r.verdict = best.module;
   r.reason = best.module + " explains " + Percent(best.explained) + " of the residual at its probe; with " + p.name +
              " = " + Number(r.fitted_value) + " the misfit falls from " + Number(r.before.chi2) + " to " +

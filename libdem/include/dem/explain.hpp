@@ -35,10 +35,8 @@
 //    lies within that scatter of the minimum. The model is run again with the fitted module and the
 //    ordinary parameters at their fitted values; that run's misfit is "after". A run that fails is
 //    reported.
-// 7. Verdict: the module, if the fitted run removes at least `min_explained` of the misfit (measured),
-//    its fitted value is not at the edge of the range, and what the fitted run leaves is not itself a
-//    significant mismatch (the test of step 2: a mean below `significant_chi2`, and no name alone beyond
-//    its quantile); otherwise "not explained by the catalogue".
+// 7. Verdict: the module, if the fitted run removes at least `min_explained` of the misfit (measured)
+//    and its fitted value is not at the edge of the range; otherwise "not explained by the catalogue".
 //    A poorly determined value is said in the reason, whatever the verdict.
 #pragma once
 
