@@ -210,6 +210,22 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
     measured += e.path().filename().string().rfind("measured-", 0) == 0;
   }
   EXPECT_EQ(measured, 2);
+  // On the recording's own grains, into two output folders (each gets its grains.csv) with one work
+  // folder: the second reuses every run of the first, which started from the same clumps.
+  const auto grains = [&](const std::string& to) {
+    return RunCtDic("--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model +
+                    "' --work '" + tmp.file("out") + "/work' --packing-from-scan -o '" + tmp.file(to) + "'");
+  };
+  const auto first = grains("grains1");
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  const auto second = grains("grains2");
+  ASSERT_EQ(second.exit_code, 0) << second.err;
+  const std::string g1 = Slurp(tmp.file("grains1") + "/explain.json");
+  const std::string g2 = Slurp(tmp.file("grains2") + "/explain.json");
+  EXPECT_GE(Number(g1, "runs_simulated"), 3.0);
+  EXPECT_EQ(Number(g2, "runs_simulated"), 0.0) << g2.substr(g2.find("\"time_s\""), 300);
+  EXPECT_EQ(Number(g2, "runs_reused"), Number(g1, "runs_simulated") + Number(g1, "runs_reused"));
+  EXPECT_EQ(Number(g2, "misfit_before"), Number(g1, "misfit_before"));
 }
 
 }  // namespace

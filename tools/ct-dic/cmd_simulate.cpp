@@ -117,7 +117,14 @@ bool HoldsSimulationOf(const std::string& folder, const dem::SimulationConfig& c
   if (!in) return false;
   try {
     const nlohmann::json s = nlohmann::json::parse(in);
-    return s.value("complete", false) && s.contains("config") && s["config"] == ConfigJson(config);
+    if (!s.value("complete", false) || !s.contains("config")) return false;
+    // A packing file is the same by what it holds (its hash), wherever it lies: explain writes the
+    // recording's grains into each output folder.
+    const auto without_path = [](nlohmann::json j) {
+      if (j.contains("packing") && j["packing"].is_object()) j["packing"].erase("from");
+      return j;
+    };
+    return without_path(s["config"]) == without_path(ConfigJson(config));
   } catch (const nlohmann::json::exception&) {
     return false;
   }
