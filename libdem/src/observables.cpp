@@ -141,8 +141,9 @@ std::vector<Observable> CurveObservables(const LoadCurve& curve, const std::vect
     out.push_back({"vertical_displacement", "at " + Mm(a) + " mm", "", "mm", a, va, sigma_v});
   }
   // The secant shear stiffness before the peak, over the first 2.5, 5 and 10 % of the curve's extent from
-  // where the drive started: the contacts' stiffness sets it, where the friction and the dilatancy set
-  // the stress later on. A softer contact hidden by more friction shows here.
+  // where the drive started. The contacts' stiffness weighs more in it than in the stress later on,
+  // which the friction and the dilatancy set (though the friction moves it too): a softer contact
+  // hidden by more friction shows here.
   if (!at_mm.empty()) {
     for (double share : {0.025, 0.05, 0.1}) {
       const double d = share * at_mm.back();

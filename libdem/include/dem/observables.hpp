@@ -5,10 +5,10 @@
 // Curve observables: shear stress and vertical displacement at given shear displacements (linear
 // interpolation of the samples while the drive moves), the secant shear stiffness before the peak (the
 // stress gained over the first 2.5, 5 and 10 % of the last curve point's displacement, per mm), the peak
-// stress and where it is, and the stress
-// drop over every scan pause (in per cent of the stress the pause began at). Their uncertainty is the
-// curve's own scatter: the RMS of the moving samples about a running mean over five neighbours (at least
-// 0.5 % of the largest stress, 1 um); a pause's, that of its own samples.
+// stress and where it is, and the stress drop over every scan pause (in per cent of the stress the
+// pause began at). Their uncertainty is the curve's own scatter: the RMS of the moving samples about a
+// running mean over five neighbours (at least 0.5 % of the largest stress, 1 um); a pause's, that of its
+// own samples; the stiffness's, two samples' scatter over its displacement.
 //
 // Field observables of one increment, over the shear area (the upper box's inside, away from its walls):
 // profiles of gamma_xz and of the volumetric strain over height bins, the shear band's centre and
