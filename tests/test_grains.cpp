@@ -42,6 +42,25 @@ struct Scanned {
   dem::ShearSummary summary;
 };
 
+// How closely the clumps' indices follow their heights: the correlation of index and z (1 for clumps
+// numbered through the box in slabs of z, about 0 for a random order).
+double IndexHeightCorrelation(const std::vector<dem::ParticleState>& clumps) {
+  const double n = static_cast<double>(clumps.size());
+  double mi = 0.0, mz = 0.0;
+  for (std::size_t k = 0; k < clumps.size(); ++k) {
+    mi += static_cast<double>(k) / n;
+    mz += clumps[k].position_mm[2] / n;
+  }
+  double sii = 0.0, szz = 0.0, siz = 0.0;
+  for (std::size_t k = 0; k < clumps.size(); ++k) {
+    const double di = static_cast<double>(k) - mi, dz = clumps[k].position_mm[2] - mz;
+    sii += di * di;
+    szz += dz * dz;
+    siz += di * dz;
+  }
+  return siz / std::sqrt(sii * szz);
+}
+
 Scanned Shear(const dem::SimulationConfig& c) {
   Scanned s;
   dem::ShearTest test(c);
@@ -95,6 +114,15 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
   const Scanned again = Shear(from);
   ASSERT_TRUE(again.summary.complete);
   EXPECT_EQ(again.summary.clumps, truth.summary.clumps);
+  // The clumps are numbered through the box in slabs of z, both the packing's own and the file's (whose
+  // grains come in the order they were found), so that each thread moves a layer of the box.
+  const double found_order = IndexHeightCorrelation(found.clumps);
+  const double packed_order = IndexHeightCorrelation(truth.a.particles);
+  const double started_order = IndexHeightCorrelation(again.a.particles);
+  std::printf("grains: index-height correlation %.3f packed, %.3f as found, %.3f started from them\n",
+              packed_order, found_order, started_order);
+  EXPECT_GT(packed_order, 0.95);
+  EXPECT_GT(started_order, 0.95);
   EXPECT_NEAR(again.summary.void_ratio_consolidated, truth.summary.void_ratio_consolidated, 0.01);
   // Where they end up after the model's own consolidation: close to where the scan had them.
   const dem::GrainsComparison moved = dem::CompareGrains(again.a.particles, truth.a.particles);

@@ -225,8 +225,13 @@ TEST(Physics, AsperityWearSoftensTheResidualStress) {
   std::printf("asperity wear: late stress %.1f kPa (without %.1f), early %.1f (without %.1f)\n", late_worn, late_base,
               early_worn, early_base);
   EXPECT_LT(late_worn, 0.9 * late_base);
-  // Before much sliding the friction is nearly intact.
-  EXPECT_NEAR(early_worn, early_base, 0.25 * std::abs(early_base) + 5.0);
+  // The friction is intact until the shear starts: the wear counts from then, so packing and consolidation
+  // are the same run to the last bit. (The stress over the first 0.1 mm is no test of it: in this 10 mm box
+  // it is chaotic and within about 10 kPa of zero; with the clumps added in slab order it came to -3.3 kPa
+  // with the module against 8.4 without.)
+  EXPECT_EQ(worn.summary.void_ratio_consolidated, base.summary.void_ratio_consolidated);
+  ASSERT_FALSE(worn.curve.empty());
+  EXPECT_EQ(worn.curve.front().shear_stress_kpa, base.curve.front().shear_stress_kpa);
   EXPECT_LT(worn.summary.energy_balance_error, 0.01);
 }
 

@@ -27,6 +27,25 @@ double Normal(uint64_t seed, uint64_t stream, uint64_t i) {
   return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
 }
 
+// The order in which to add clumps at these centres: by slabs of z, then rows of y (both h thick), then
+// x. Neighbours then have nearby indices, so each thread's share of the clumps (a static schedule) is a
+// layer of the box, and a thread mostly reads the grains it moved itself. In random order the caches
+// handed nearly every grain from one core to the other each step: on two cores the full-size model
+// (1,579 clumps) took 58 s, 1.19 times as fast as on one; in this order 36 s, 1.75 times.
+std::vector<std::size_t> SlabOrder(const std::vector<Vec3>& centres, double h) {
+  const auto slab = [h](double v) { return static_cast<int64_t>(std::floor(v / h)); };
+  std::vector<std::size_t> order(centres.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](std::size_t i, std::size_t j) {
+    const Vec3& a = centres[i];
+    const Vec3& b = centres[j];
+    if (slab(a[2]) != slab(b[2])) return slab(a[2]) < slab(b[2]);
+    if (slab(a[1]) != slab(b[1])) return slab(a[1]) < slab(b[1]);
+    return a[0] != b[0] ? a[0] < b[0] : i < j;
+  });
+  return order;
+}
+
 double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -235,8 +254,11 @@ struct ShearTest::Impl {
       const auto j = static_cast<std::size_t>(Uniform(seed, 2, k) * static_cast<double>(k + 1));
       std::swap(sites[k], sites[std::min(j, k)]);
     }
+    sites.resize(specs.size());
+    const std::vector<std::size_t> order = SlabOrder(sites, a);
     const double scale = std::min(1.0, 0.5 * a / (reach * 1.02));
-    for (std::size_t k = 0; k < specs.size(); ++k) {
+    for (std::size_t n = 0; n < specs.size(); ++n) {
+      const std::size_t k = order[n];
       // A random orientation: a uniform unit quaternion (Shoemake).
       const double u1 = Uniform(seed, 3, 3 * k);
       const double u2 = Uniform(seed, 3, 3 * k + 1);
@@ -261,6 +283,9 @@ struct ShearTest::Impl {
     const double scale = 0.97;
     const double jitter = config.packing.jitter_mm * 1e-3;
     const uint64_t seed = config.seed;
+    std::vector<Vec3> centres(clumps.size());
+    std::vector<Quat> turned(clumps.size());
+    double diameter = 0.0;  // the mean sphere's (m)
     for (std::size_t k = 0; k < clumps.size(); ++k) {
       const ParticleState& c = clumps[k];
       Vec3 p = {c.position_mm[0] * 1e-3, c.position_mm[1] * 1e-3, c.position_mm[2] * 1e-3};
@@ -291,7 +316,15 @@ struct ShearTest::Impl {
             config.packing.from.c_str(), c.clump, c.position_mm[0], c.position_mm[1], c.position_mm[2]);
         throw ConfigError(text);
       }
-      world->AddClump(c.material, c.radius_mm * 1e-3 * scale, c.half_length_mm * 1e-3 * scale, p, q);
+      centres[k] = p;
+      turned[k] = q;
+      diameter += 2e-3 * c.radius_mm / static_cast<double>(clumps.size());
+    }
+    // In the box's order, not the file's (a scan's grains come in the order they were found).
+    for (std::size_t k : SlabOrder(centres, diameter)) {
+      const ParticleState& c = clumps[k];
+      world->AddClump(c.material, c.radius_mm * 1e-3 * scale, c.half_length_mm * 1e-3 * scale, centres[k],
+                      turned[k]);
     }
     return scale;
   }

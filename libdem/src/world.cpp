@@ -48,6 +48,7 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
     wall_force.assign(spheres() * nw, Vec3{});
     wall_kn.assign(spheres() * nw, 0.0);
   }
+  wall_touch.resize(spheres());
   for (auto* scratch : {&clump_elastic, &clump_dissipated, &clump_damping, &clump_work, &clump_overlap, &clump_moved}) {
     scratch->assign(static_cast<std::size_t>(nc), 0.0);
   }
@@ -156,7 +157,9 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
         out[3] += -g * mass[ci].mass * v[ci][2] * dt;
         out[4] += clump_elastic[ci];
         for (std::size_t s = 2 * ci; s < 2 * ci + 2; ++s) {
-          for (std::size_t k = 0; k < nw; ++k) {
+          // The walls that pushed this sphere, in order (most spheres touch none).
+          for (uint64_t bits = wall_touch[s]; bits != 0; bits &= bits - 1) {
+            const auto k = static_cast<std::size_t>(__builtin_ctzll(bits));
             const double kn = wall_kn[s * nw + k];
             if (kn <= 0.0) continue;
             double* wk = out + kClumpSums + kWallSums * k;
@@ -284,6 +287,7 @@ int World::AddClump(int material, double radius, double half_length, const Vec3&
 }
 
 int World::AddWall(const Wall& wall) {
+  if (impl_->walls.size() >= 64) throw std::invalid_argument("AddWall: at most 64 walls");
   impl_->walls.push_back(wall);
   impl_->loads.emplace_back();
   impl_->wall_contacts.clear();

@@ -250,11 +250,11 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
   const double r = rad[static_cast<std::size_t>(c)];
   const Vec3& p = sx[static_cast<std::size_t>(s)];
   const std::size_t nw = walls.size();
+  uint64_t& touched = wall_touch[static_cast<std::size_t>(s)];
+  touched = 0;
   for (std::size_t k = 0; k < nw; ++k) {
     const Wall& wl = walls[k];
     WallContact& wc = wall_contacts[static_cast<std::size_t>(s) * nw + k];
-    wall_force[static_cast<std::size_t>(s) * nw + k] = {0, 0, 0};
-    wall_kn[static_cast<std::size_t>(s) * nw + k] = 0.0;
     // Cheap rejection: a plate farther than r along its normal, a cylinder's surface farther than r.
     bool far = false;
     if (wl.kind == Wall::Kind::kPlate) {
@@ -329,6 +329,7 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
     *work += Dot(f, wl.velocity) * dt;
     wall_force[static_cast<std::size_t>(s) * nw + k] = f;
     wall_kn[static_cast<std::size_t>(s) * nw + k] = kn;
+    touched |= uint64_t{1} << k;
     *worst_overlap = std::max(*worst_overlap, overlap / r);
   }
 }

@@ -103,6 +103,7 @@ class World {
   // Adds a clump of two spheres of `radius` at +-half_length on its body x axis; returns its index.
   int AddClump(int material, double radius, double half_length, const Vec3& position, const Quat& orientation,
                const Vec3& velocity = {}, const Vec3& omega = {});
+  // Adds a wall; returns its index. At most 64 (std::invalid_argument beyond).
   int AddWall(const Wall& wall);
 
   // One step of dt seconds: contacts, forces, integration, walls moved by their velocities.

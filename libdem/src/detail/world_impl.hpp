@@ -94,7 +94,8 @@ struct World::Impl {
   std::vector<WallLoad> loads;
   std::vector<WallContact> wall_contacts;  // sphere * walls + wall
   std::vector<Vec3> wall_force;            // sphere * walls + wall: force on the sphere this step
-  std::vector<double> wall_kn;
+  std::vector<double> wall_kn;             // (both valid only where the sphere's bit in wall_touch is set)
+  std::vector<uint64_t> wall_touch;        // per sphere: bit k set when wall k pushed it this step
   // Bookkeeping.
   Energy energy;
   double max_overlap = 0.0;
