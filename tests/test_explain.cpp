@@ -132,8 +132,14 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
                                       << ", a single run's misfit scatters by " << r.misfit_scatter;
     EXPECT_NEAR(friction, kFriction - 3.0, 1.0);
     EXPECT_LT(r.after.chi2, 0.5 * r.before.chi2);
-    // The baseline on 4 packings, 1 friction probe, 6 module probes, at most 5 fit runs and the fitted run.
-    EXPECT_LE(r.measurements, 4 + 1 + static_cast<int>(catalogue.size()) + options.fit_evaluations + 1);
+    // The verdict's comparison: the fitted model on the baseline's 4 packings, its mean against theirs.
+    ASSERT_EQ(r.fitted_misfits.size(), 4u);
+    EXPECT_EQ(r.fitted_misfits.front(), r.after.chi2);
+    EXPECT_LT(r.misfit_after_mean, 0.5 * r.misfit_before_mean);
+    EXPECT_DOUBLE_EQ(r.explained_by_fit, 1.0 - r.misfit_after_mean / r.misfit_before_mean);
+    // The baseline on 4 packings, 1 friction probe, 6 module probes, at most 5 fit runs, the fitted run
+    // and the fitted model on the 3 other packings.
+    EXPECT_LE(r.measurements, 4 + 1 + static_cast<int>(catalogue.size()) + options.fit_evaluations + 1 + 3);
     EXPECT_EQ(r.realisations, 4);
   }
 }

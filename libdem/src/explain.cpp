@@ -388,13 +388,14 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     Vector applied;  // the ordinary parameters' steps it was run with
     Misfit misfit;   // measured, the ordinary parameters as it was run with them
     std::string label;
+    ModelChange change;  // what it was run with
   };
   std::vector<Point> points;
   const Vector no_steps(ordinary.size(), 0.0);
   // A point measured at u with the ordinary parameters moved by `applied`: what is left of the
   // residual is profiled out linearly about them.
   const auto profile = [&](double u, const Vector& z, const Vector& applied) {
-    Point q{u, z, 0.0, {}, applied, {}, {}};
+    Point q{u, z, 0.0, {}, applied, {}, {}, {}};
     q.steps = LeastSquares(z, ordinary, false, &q.profiled);
     for (std::size_t j = 0; j < q.steps.size(); ++j) q.steps[j] += applied[j];
     return q;
@@ -455,6 +456,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       Point q = profile(u, Residual(m, keys, &base), applied);
       q.misfit = m;
       q.label = label;
+      q.change = c;
       f.chi2 = m.chi2;
       f.profiled = q.profiled;
       points.push_back(q);
@@ -669,6 +671,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     moved = moved ||
             std::abs(r.fitted_ordinary.at(o.key) - fitted_run_ordinary.at(o.key)) > 0.05 * std::abs(o.step);
   }
+  ModelChange after_change = fitted.change;
   if (moved) {
     ModelChange c;
     c.modules[best.module][p.name] = r.fitted_value;
@@ -678,6 +681,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     try {
       r.after = CompareObservables(recording, measure(c, label));
       r.after_label = label;
+      after_change = c;
     } catch (const std::exception& e) {
       // The fit's best run stands for it.
       std::fprintf(stderr, "explain: the fitted model (%s) failed to run (%s); the fit's best run stands\n",
@@ -705,17 +709,45 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
                Number(p.hi) + ")";
     return qualified(r);
   }
-  r.explained_by_fit = 1.0 - r.after.chi2 / r.before.chi2;
+  // The fitted model on the baseline's other packings too, so that before and after are both means over
+  // the same packings. A single run's misfit near the recording is chaotic far beyond the baseline's
+  // scatter (on the full-size wall case, fit runs at mu_w = 0.465 and 0.459 scored 1.88 and 3.06), and
+  // the fit's best run is the least of several such draws.
+  r.fitted_misfits = {r.after.chi2};
+  for (std::size_t k = 1; k < base_runs.size(); ++k) {
+    ModelChange c = after_change;
+    c.realisation = static_cast<int>(k);
+    const std::string label = r.after_label + " seed+" + std::to_string(k);
+    try {
+      r.fitted_misfits.push_back(CompareObservables(recording, measure(c, label)).chi2);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "explain: the fitted model on packing %zu failed (%s); it is left out\n", k,
+                   e.what());
+    }
+    ++r.measurements;
+  }
+  const auto mean = [](const std::vector<double>& v) {
+    double sum = 0.0;
+    for (double x : v) sum += x / static_cast<double>(v.size());
+    return sum;
+  };
+  r.misfit_before_mean = mean(r.baseline_misfits);
+  r.misfit_after_mean = mean(r.fitted_misfits);
+  const std::string over = r.fitted_misfits.size() > 1
+                               ? " (means over " + std::to_string(r.fitted_misfits.size()) + " packings)"
+                               : "";
+  r.explained_by_fit = 1.0 - r.misfit_after_mean / r.misfit_before_mean;
   if (r.explained_by_fit < options.min_explained) {
     r.verdict = "not explained by the catalogue";
-    r.reason = "fitting " + best.module + " lowers the misfit only from " + Number(r.before.chi2) + " to " +
-               Number(r.after.chi2) + " (" + Percent(options.min_explained) + " of it needed)";
+    r.reason = "fitting " + best.module + " lowers the misfit only from " + Number(r.misfit_before_mean) +
+               " to " + Number(r.misfit_after_mean) + over + " (" + Percent(options.min_explained) +
+               " of it needed)";
     return qualified(r);
   }
   r.verdict = best.module;
-  r.reason = best.module + " explains " + Percent(best.explained) + " of the residual at its probe; with " + p.name +
-             " = " + Number(r.fitted_value) + " the misfit falls from " + Number(r.before.chi2) + " to " +
-             Number(r.after.chi2);
+  r.reason = best.module + " explains " + Percent(best.explained) + " of the residual at its probe; with " +
+             p.name + " = " + Number(r.fitted_value) + " the misfit falls from " +
+             Number(r.misfit_before_mean) + " to " + Number(r.misfit_after_mean) + over;
   return qualified(r);
 }
 

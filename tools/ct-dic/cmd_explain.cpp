@@ -309,7 +309,10 @@ Answer ReadAnswer(const std::string& path) {
 nlohmann::json ScoreAnswer(const Answer& a, const dem::ExplainResult& r) {
   nlohmann::json s;
   s["hidden"] = a.hidden;
-  const double ratio = r.before.chi2 > 0.0 ? r.after.chi2 / r.before.chi2 : 1.0;
+  // As the verdict measures it: the means over the packings when the fit ran to the end.
+  const double before = r.fitted_misfits.empty() ? r.before.chi2 : r.misfit_before_mean;
+  const double after = r.fitted_misfits.empty() ? r.after.chi2 : r.misfit_after_mean;
+  const double ratio = before > 0.0 ? after / before : 1.0;
   s["misfit_ratio"] = ratio;
   if (a.module.empty()) {
     s["expected"] = "not explained by the catalogue";
@@ -676,6 +679,11 @@ void RunExplain(ExplainArgs& args) {
   }
   j["baseline_misfits"] = r.baseline_misfits;
   j["misfit_scatter"] = r.misfit_scatter;
+  if (!r.fitted_misfits.empty()) {
+    j["fitted_misfits"] = r.fitted_misfits;
+    j["misfit_before_mean"] = r.misfit_before_mean;
+    j["misfit_after_mean"] = r.misfit_after_mean;
+  }
   j["fitted_run"] = r.after_label;
   j["explained_by_fit"] = r.explained_by_fit;
   j["measurements"] = r.measurements;
@@ -866,6 +874,17 @@ void RunExplain(ExplainArgs& args) {
       md += line;
     }
     md += " against the recording: a single run's misfit is this uncertain.\n";
+  }
+  if (r.fitted_misfits.size() > 1) {
+    md += "The fitted model on the same packings scores";
+    for (std::size_t k = 0; k < r.fitted_misfits.size(); ++k) {
+      std::snprintf(line, sizeof line, "%s %.3g", k == 0 ? "" : ",", r.fitted_misfits[k]);
+      md += line;
+    }
+    std::snprintf(line, sizeof line,
+                  ": a mean of %.3g against the model's %.3g, which the verdict compares.\n",
+                  r.misfit_after_mean, r.misfit_before_mean);
+    md += line;
   }
   if (!r.ordinary_fit.empty()) {
     std::snprintf(line, sizeof line, "\nThe grains' friction alone explains %.0f %% of the residual (linear prediction).\n",

@@ -136,8 +136,11 @@ struct ExplainResult {
   std::vector<FitPoint> fit_path;                 // every measurement of the fit, in order
   std::vector<Spread> spread;
   std::vector<Observable> recording;              // the recording's observables with the model spread in sigma
-  double explained_by_fit = 0.0;                  // 1 - after / before, measured
+  double explained_by_fit = 0.0;                  // 1 - misfit_after_mean / misfit_before_mean, measured
   std::vector<double> baseline_misfits;           // the misfit of each baseline packing that ran
+  std::vector<double> fitted_misfits;             // the fitted model's on those packings (the first: after's)
+  double misfit_before_mean = 0.0;                // the means of those two (when a fit ran to the end)
+  double misfit_after_mean = 0.0;
   double misfit_scatter = 0.0;                    // their standard deviation (one run's misfit's)
   bool poorly_determined = false;                 // the fit gains less than 3 misfit_scatter
   int realisations = 0;                           // baseline packings that ran
