@@ -183,13 +183,16 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   ExplainResult r;
   // 1. Baseline on its packings.
   std::vector<std::vector<Observable>> base_runs;
+  std::vector<int> base_packings;  // the realisation each of base_runs is on
   base_runs.push_back(measure({}, "baseline"));
+  base_packings.push_back(0);
   ++r.measurements;
   for (int k = 1; k < options.realisations; ++k) {
     ModelChange c;
     c.realisation = k;
     try {
       base_runs.push_back(measure(c, "baseline seed+" + std::to_string(k)));
+      base_packings.push_back(k);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "explain: the baseline on packing %d failed (%s); its spread is left out\n", k, e.what());
     }
@@ -714,15 +717,15 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // scatter (on the full-size wall case, fit runs at mu_w = 0.465 and 0.459 scored 1.88 and 3.06), and
   // the fit's best run is the least of several such draws.
   r.fitted_misfits = {r.after.chi2};
-  for (std::size_t k = 1; k < base_runs.size(); ++k) {
+  for (std::size_t k = 1; k < base_packings.size(); ++k) {
     ModelChange c = after_change;
-    c.realisation = static_cast<int>(k);
-    const std::string label = r.after_label + " seed+" + std::to_string(k);
+    c.realisation = base_packings[k];
+    const std::string label = r.after_label + " seed+" + std::to_string(c.realisation);
     try {
       r.fitted_misfits.push_back(CompareObservables(recording, measure(c, label)).chi2);
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "explain: the fitted model on packing %zu failed (%s); it is left out\n", k,
-                   e.what());
+      std::fprintf(stderr, "explain: the fitted model on packing %d failed (%s); it is left out\n",
+                   c.realisation, e.what());
     }
     ++r.measurements;
   }

@@ -33,10 +33,13 @@
 //    times the scatter of the baseline packings' misfits (a single run's misfit is that uncertain), the
 //    value is "poorly determined", and the interval is at least the values whose misfit on the parabola
 //    lies within that scatter of the minimum. The model is run again with the fitted module and the
-//    ordinary parameters at their fitted values; that run's misfit is "after". A run that fails is
-//    reported.
-// 7. Verdict: the module, if the fitted run removes at least `min_explained` of the misfit (measured)
-//    and its fitted value is not at the edge of the range; otherwise "not explained by the catalogue".
+//    ordinary parameters at their fitted values; that run's misfit is "after". Unless the value is at
+//    the range's edge, the fitted model is also run on the baseline's other packings. A run that fails
+//    is reported.
+// 7. Verdict: the module, if the fitted model's mean misfit over the baseline's packings is at most
+//    1 - `min_explained` of the baseline's mean (measured; a single run's misfit near the recording is
+//    too chaotic to judge by) and its fitted value is not at the edge of the range; otherwise "not
+//    explained by the catalogue".
 //    A poorly determined value is said in the reason, whatever the verdict.
 #pragma once
 
@@ -80,7 +83,7 @@ struct ExplainOptions {
   int realisations = 3;                       // packings of the baseline (1: no model spread)
   double significant_chi2 = 2.0;              // below: no significant mismatch
   double min_attributed = 0.1;                // the least share at the probe for the best module to be fitted
-  double min_explained = 0.5;                 // the least share of the misfit the fitted run must remove
+  double min_explained = 0.5;                 // the least share of the mean misfit the fit must remove
   int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
 };
