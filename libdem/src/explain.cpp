@@ -27,6 +27,13 @@ std::string Number(double v) {
   return b;
 }
 
+// The mean of misfits (each divided by the count first).
+double Mean(const std::vector<double>& values) {
+  double sum = 0.0;
+  for (double x : values) sum += x / static_cast<double>(values.size());
+  return sum;
+}
+
 double Norm2(const Vector& v) {
   double s = 0.0;
   for (double x : v) s += x * x;
@@ -211,8 +218,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.before = base_misfits.front();
   if (r.baseline_misfits.size() > 1) {
     const double n = static_cast<double>(r.baseline_misfits.size());
-    double mean = 0.0, var = 0.0;
-    for (double m : r.baseline_misfits) mean += m / n;
+    const double mean = Mean(r.baseline_misfits);
+    double var = 0.0;
     for (double m : r.baseline_misfits) var += (m - mean) * (m - mean) / (n - 1.0);
     r.misfit_scatter = std::sqrt(var);
   }
@@ -729,13 +736,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     }
     ++r.measurements;
   }
-  const auto mean = [](const std::vector<double>& v) {
-    double sum = 0.0;
-    for (double x : v) sum += x / static_cast<double>(v.size());
-    return sum;
-  };
-  r.misfit_before_mean = mean(r.baseline_misfits);
-  r.misfit_after_mean = mean(r.fitted_misfits);
+  r.misfit_before_mean = Mean(r.baseline_misfits);
+  r.misfit_after_mean = Mean(r.fitted_misfits);
   const std::string over = r.fitted_misfits.size() > 1
                                ? " (means over " + std::to_string(r.fitted_misfits.size()) + " packings)"
                                : "";

@@ -867,20 +867,21 @@ void RunExplain(ExplainArgs& args) {
                   s.realisation);
     md += line;
   }
-  if (r.baseline_misfits.size() > 1) {
-    md += "\nThe model on each of its packings scores";
-    for (std::size_t k = 0; k < r.baseline_misfits.size(); ++k) {
-      std::snprintf(line, sizeof line, "%s %.3g", k == 0 ? "" : ",", r.baseline_misfits[k]);
-      md += line;
+  // " 4.41, 4.49, 4.70": misfits as the report lists them.
+  const auto scores = [&line](const std::vector<double>& misfits) {
+    std::string listed;
+    for (std::size_t k = 0; k < misfits.size(); ++k) {
+      std::snprintf(line, sizeof line, "%s %.3g", k == 0 ? "" : ",", misfits[k]);
+      listed += line;
     }
-    md += " against the recording: a single run's misfit is this uncertain.\n";
+    return listed;
+  };
+  if (r.baseline_misfits.size() > 1) {
+    md += "\nThe model on each of its packings scores" + scores(r.baseline_misfits) +
+          " against the recording: a single run's misfit is this uncertain.\n";
   }
   if (r.fitted_misfits.size() > 1) {
-    md += "The fitted model on the same packings scores";
-    for (std::size_t k = 0; k < r.fitted_misfits.size(); ++k) {
-      std::snprintf(line, sizeof line, "%s %.3g", k == 0 ? "" : ",", r.fitted_misfits[k]);
-      md += line;
-    }
+    md += "The fitted model on the same packings scores" + scores(r.fitted_misfits);
     std::snprintf(line, sizeof line,
                   ": a mean of %.3g against the model's %.3g, which the verdict compares.\n",
                   r.misfit_after_mean, r.misfit_before_mean);
