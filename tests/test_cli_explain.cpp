@@ -157,8 +157,9 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   // and 5). Its fields and curves differ far beyond the DVC's noise; with the model's own scatter
   // between packings in the uncertainty, they are "no significant mismatch". (Seed 9's packing, since
   // the clumps are added in slab order, has its peak 3.5 sigma above the model's three: one name past
-  // the quantile, so it is "no significant mismatch" only by the friction's run, after the probes,
-  // 11 runs. With three packings their scatter is itself uncertain, and such a packing is not rare.)
+  // chi^2's quantile, so it was "no significant mismatch" only by the friction's run, after the probes,
+  // 11 runs. With three packings their scatter is itself uncertain, and such a packing is not rare: the
+  // per-name quantile is now drawn for it.)
   ctdic_test::TempDir tmp;
   const std::string model = kCaseModel;
   ASSERT_EQ(
@@ -203,9 +204,11 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   EXPECT_LT(Number(j2, "render"), 0.5);  // seconds: nothing rendered
   EXPECT_EQ(Number(j2, "misfit_before"), Number(j, "misfit_before"));
   // Measured otherwise (another ZNCC threshold), into the same output: the recording's fields are made
-  // again, and the model's runs get a second measurement beside the first. One module and three fit
-  // runs at most, so that it stays short whichever way the verdict goes (measured so, this packing's
-  // B-C asymmetry is at z 3.8 and the mismatch significant: with every module, 13 runs and 370 s).
+  // again, and the model's runs get a second measurement beside the first. This packing's B-C asymmetry
+  // is then at z 3.8: past chi^2's quantile for that name, it made the mismatch significant (with every
+  // module, 13 runs, 370 s, and "not explained"). With the quantile drawn for a scatter from three
+  // packings, it is "no significant mismatch". One module and three fit runs at most, so that a false
+  // alarm stays short.
   const auto other =
       RunCtDic("--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model + "' --work '" +
                tmp.file("out") + "/work' --min-zncc 0.75 --modules pause_relaxation " +
@@ -213,6 +216,8 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   ASSERT_EQ(other.exit_code, 0) << other.err;
   EXPECT_NE(Slurp(tmp.file("again") + "/recording/measurement.key").find("\"min_zncc\":0.75"),
             std::string::npos);
+  const std::string j3 = Slurp(tmp.file("again") + "/explain.json");
+  EXPECT_NE(j3.find("\"verdict\": \"no significant mismatch\""), std::string::npos) << j3.substr(0, 600);
   int measured = 0;
   for (const auto& e : fs::directory_iterator(tmp.file("out") + "/work/runs/baseline")) {
     measured += e.path().filename().string().rfind("measured-", 0) == 0;

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "dem/physics.hpp"
+#include "detail/random.hpp"
 
 namespace dem {
 namespace {
@@ -96,14 +97,25 @@ Vector LeastSquares(const Vector& r, const std::vector<Vector>& columns, bool fi
 
 // The recording's observables with the model's scatter between the packings `runs` in their sigma
 // (see the header), and the spread by name.
+// One observable's uncertainty as the per-name test draws it: the measurement's variance, the model's
+// scatter's (half its own sample variance and half its name's mean, as sigma takes it), and the
+// packings that sample variance is from (0: none).
+struct Variances {
+  double measurement = 0.0;
+  double model = 0.0;
+  int packings = 0;
+};
+
 std::vector<Observable> WithModelSpread(const std::vector<Observable>& recording,
-                                        const std::vector<std::vector<Observable>>& runs, std::vector<Spread>* spread) {
+                                        const std::vector<std::vector<Observable>>& runs,
+                                        std::vector<Spread>* spread,
+                                        std::map<std::string, std::vector<Variances>>* variances) {
   std::map<std::string, std::vector<double>> values;
   for (const auto& run : runs) {
     for (const Observable& o : run) values[Key(o)].push_back(o.value);
   }
-  std::map<std::string, double> variance;                 // per observable
-  std::map<std::string, std::pair<double, int>> by_name;  // sum of variances, count
+  std::map<std::string, std::pair<double, int>> variance;  // per observable: sample variance, packings
+  std::map<std::string, std::pair<double, int>> by_name;   // sum of variances, count
   for (const Observable& o : recording) {
     const auto it = values.find(Key(o));
     if (it == values.end() || it->second.size() < 2) continue;
@@ -114,21 +126,26 @@ std::vector<Observable> WithModelSpread(const std::vector<Observable>& recording
     double ss = 0.0;
     for (double x : v) ss += (x - mean) * (x - mean);
     const double var = ss / static_cast<double>(v.size() - 1);
-    variance[Key(o)] = var;
+    variance[Key(o)] = {var, static_cast<int>(v.size())};
     by_name[o.name].first += var;
     by_name[o.name].second += 1;
   }
   std::map<std::string, Spread> s;
   std::vector<Observable> out = recording;
+  variances->clear();
   for (Observable& o : out) {
     Spread& g = s[o.name];
     g.name = o.name;
     g.measurement += o.sigma * o.sigma;
     ++g.observables;
+    Variances& x = (*variances)[o.name].emplace_back();
+    x.measurement = o.sigma * o.sigma;
     const auto v = variance.find(Key(o));
     if (v == variance.end()) continue;
     const auto& n = by_name.at(o.name);
-    const double real = 0.5 * (v->second + n.first / n.second);
+    const double real = 0.5 * (v->second.first + n.first / n.second);
+    x.model = real;
+    x.packings = v->second.second;
     g.realisation += real;
     o.sigma = std::sqrt(o.sigma * o.sigma + 2.0 * real);
   }
@@ -161,20 +178,81 @@ double NormalUpperQuantile(double p) {
          ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0);
 }
 
-// The name whose mismatch alone is significant: its sum of z^2 beyond chi^2's quantile at 1 % over
-// the number of names (a localised effect, say in the pauses only, which the mean over all names
-// dilutes). Empty if none.
-std::string SignificantName(const Misfit& m) {
-  std::map<std::string, std::pair<double, int>> by_name;
-  for (const MisfitTerm& t : m.terms) {
-    by_name[t.recording.name].first += t.z * t.z;
-    by_name[t.recording.name].second += 1;
+// The sum of z^2 over a name's observables beyond which its mismatch is significant alone: the upper
+// quantile at probability p of that sum when the model is right, drawn. The model's scatter in each
+// sigma is estimated from a few packings (three: two degrees of freedom), so z has far heavier tails
+// than a normal's where that scatter dominates (one name's single observable, as the peak), and chi^2's
+// quantile would give false alarms for packings of the model itself. Each draw takes the residual from
+// the true variance (the estimate taken for it) and the sigma from a new estimate of the scatter, from
+// as many packings (per observable, and the name's mean of them), as sigma was made. Observables of a
+// name are drawn independently (a profile's are correlated, which the test does not know).
+double NameQuantile(const std::string& name, const std::vector<Variances>& terms, double p) {
+  bool spread = false;
+  for (const Variances& t : terms) spread = spread || (t.packings > 1 && t.model > 0.0);
+  if (!spread) return ChiSquareQuantile(static_cast<double>(terms.size()), NormalUpperQuantile(p));
+  uint64_t key = 1469598103934665603ull;  // FNV-1a of the name: a stream of its own
+  for (unsigned char c : name) key = (key ^ c) * 1099511628211ull;
+  const uint64_t residuals = detail::SplitMix64(key), estimates = detail::SplitMix64(key + 1);
+  constexpr int kDraws = 50000;
+  std::vector<double> sums(kDraws);
+  std::vector<double> estimate(terms.size());
+  uint64_t ne = 0, nc = 0;  // counters of the two streams
+  for (int d = 0; d < kDraws; ++d) {
+    double with = 0.0;  // the name's mean of the new estimates, over those with a scatter
+    int count = 0;
+    for (std::size_t i = 0; i < terms.size(); ++i) {
+      const Variances& t = terms[i];
+      estimate[i] = 0.0;
+      if (t.packings < 2) continue;
+      // chi^2 with packings - 1 degrees of freedom: -2 ln U per pair, a squared normal for an odd one.
+      const int dof = t.packings - 1;
+      double chi2 = 0.0;
+      for (int k = 0; k < dof / 2; ++k) {
+        chi2 -= 2.0 * std::log(std::max(detail::UniformAt(estimates, nc++), 1e-300));
+      }
+      if (dof % 2) {
+        const double n = detail::NormalAt(estimates, nc++);
+        chi2 += n * n;
+      }
+      estimate[i] = t.model * chi2 / dof;
+      with += estimate[i];
+      ++count;
+    }
+    if (count > 0) with /= count;
+    double sum = 0.0;
+    for (std::size_t i = 0; i < terms.size(); ++i) {
+      const Variances& t = terms[i];
+      const double e = detail::NormalAt(residuals, ne++) * std::sqrt(t.measurement + 2.0 * t.model);
+      const double sigma2 = t.measurement + (t.packings > 1 ? estimate[i] + with : 0.0);
+      sum += e * e / std::max(sigma2, 1e-300);
+    }
+    sums[d] = sum;
   }
-  const double z_p = NormalUpperQuantile(0.01 / static_cast<double>(std::max<std::size_t>(1, by_name.size())));
+  const auto at = static_cast<std::size_t>(std::ceil((1.0 - p) * kDraws)) - 1;
+  std::nth_element(sums.begin(), sums.begin() + static_cast<std::ptrdiff_t>(at), sums.end());
+  return sums[at];
+}
+
+// Each name's quantile (NameQuantile) at 1 % over the number of names (a localised effect, say in the
+// pauses only, which the mean over all names dilutes, is still seen).
+std::map<std::string, double> NameQuantiles(const std::map<std::string, std::vector<Variances>>& variances) {
+  const double p = 0.01 / static_cast<double>(std::max<std::size_t>(1, variances.size()));
+  std::map<std::string, double> q;
+  for (const auto& [name, terms] : variances) q[name] = NameQuantile(name, terms, p);
+  return q;
+}
+
+// The name whose mismatch alone is significant: its sum of z^2 beyond its quantile, the furthest
+// beyond. Empty if none.
+std::string SignificantName(const Misfit& m, const std::map<std::string, double>& quantiles) {
+  std::map<std::string, double> by_name;
+  for (const MisfitTerm& t : m.terms) by_name[t.recording.name] += t.z * t.z;
   std::string worst;
   double excess = 0.0;
-  for (const auto& [name, g] : by_name) {
-    const double ratio = g.first / ChiSquareQuantile(g.second, z_p);
+  for (const auto& [name, sum] : by_name) {
+    const auto q = quantiles.find(name);
+    if (q == quantiles.end()) continue;
+    const double ratio = sum / q->second;
     if (ratio > 1.0 && ratio > excess) {
       excess = ratio;
       worst = name;
@@ -206,7 +284,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     ++r.measurements;
   }
   r.realisations = static_cast<int>(base_runs.size());
-  r.recording = WithModelSpread(recording_in, base_runs, &r.spread);
+  std::map<std::string, std::vector<Variances>> variances;
+  r.recording = WithModelSpread(recording_in, base_runs, &r.spread, &variances);
+  const std::map<std::string, double> quantiles = NameQuantiles(variances);
+  for (Spread& g : r.spread) g.quantile = quantiles.at(g.name);
   const std::vector<Observable>& recording = r.recording;
   // Each packing's misfit, compared once: the first is "before", and all of them give the misfit's
   // scatter and (in the fit's interval) the residual's.
@@ -227,7 +308,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.after = r.before;
   r.after_label = "baseline";
   r.located = RankMisfit(r.before);
-  if (r.before.chi2 < options.significant_chi2 && SignificantName(r.before).empty()) {
+  if (r.before.chi2 < options.significant_chi2 && SignificantName(r.before, quantiles).empty()) {
     r.verdict = "no significant mismatch";
     r.reason = "the model's misfit is " + Number(r.before.chi2) +
                " (mean squared residual in units of the uncertainty, the model's own scatter included), below " +
@@ -345,7 +426,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // see. A friction signature from one step carries the run's chaos, so the prediction alone can be
   // optimistic; only the measured misfit decides.
   if (!options.ordinary.empty() && after_ordinary.chi2 < options.significant_chi2 &&
-      SignificantName(after_ordinary).empty()) {
+      SignificantName(after_ordinary, quantiles).empty()) {
     std::string values;
     for (const auto& [k, v] : r.ordinary_fit) values += (values.empty() ? "" : ", ") + k + " = " + Number(v);
     ModelChange c;
@@ -354,7 +435,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     bool confirmed = false;
     try {
       const Misfit m = CompareObservables(recording, measure(c, label));
-      confirmed = m.chi2 < options.significant_chi2 && SignificantName(m).empty();
+      confirmed = m.chi2 < options.significant_chi2 && SignificantName(m, quantiles).empty();
       r.ordinary_measured = m.chi2;
       if (confirmed) {
         r.after = m;

@@ -667,8 +667,11 @@ void RunExplain(ExplainArgs& args) {
       {"fitted_with_module", r.fitted_ordinary}};
   j["spread"] = nlohmann::json::array();
   for (const dem::Spread& s : r.spread) {
-    j["spread"].push_back({{"observable", s.name}, {"measurement", s.measurement}, {"model_between_packings", s.realisation},
-                           {"count", s.observables}});
+    j["spread"].push_back({{"observable", s.name},
+                           {"measurement", s.measurement},
+                           {"model_between_packings", s.realisation},
+                           {"count", s.observables},
+                           {"significant_alone_beyond", s.quantile}});
   }
   j["realisations"] = r.realisations;
   if (grains) {
@@ -860,11 +863,16 @@ void RunExplain(ExplainArgs& args) {
     md += line;
   }
   md += "\n## Uncertainty\n\nThe model's own scatter between " + std::to_string(r.realisations) +
-        " packings is part of every observable's uncertainty (sigma^2 = measurement^2 + 2 scatter^2).\n\n"
-        "| observable | count | measurement (RMS) | model between packings (RMS) |\n|---|---|---|---|\n";
+        " packings is part of every observable's uncertainty (sigma^2 = measurement^2 + 2 scatter^2). An "
+        "observable's mismatch is significant alone when its sum of z^2 lies beyond the last column, drawn "
+        "for a scatter estimated from that many packings.\n\n"
+        "| observable | count | measurement (RMS) | model between packings (RMS) | sum of z^2 before | "
+        "significant alone beyond |\n|---|---|---|---|---|---|\n";
+  std::map<std::string, double> z2_before;
+  for (const dem::MisfitTerm& t : r.before.terms) z2_before[t.recording.name] += t.z * t.z;
   for (const dem::Spread& s : r.spread) {
-    std::snprintf(line, sizeof line, "| %s | %d | %.3g | %.3g |\n", s.name.c_str(), s.observables, s.measurement,
-                  s.realisation);
+    std::snprintf(line, sizeof line, "| %s | %d | %.3g | %.3g | %.3g | %.3g |\n", s.name.c_str(),
+                  s.observables, s.measurement, s.realisation, z2_before[s.name], s.quantile);
     md += line;
   }
   // " 4.41, 4.49, 4.70": misfits as the report lists them.

@@ -10,7 +10,10 @@
 //    pooled with the others of its name), twice because the recording's specimen is one packing and the
 //    model's another. z = (model - recording) / sigma.
 // 2. Misfit: sum of w z^2, each observable's name (shear_stress, gamma_xz, ...) weighing the same in all
-//    (w = 1 / (names x observables of that name)). Below `significant_chi2`: "no significant mismatch".
+//    (w = 1 / (names x observables of that name)). Below `significant_chi2`, and no name's sum of z^2
+//    beyond its quantile at 1 % over the number of names: "no significant mismatch". That quantile is
+//    drawn, not chi^2's: the scatter in sigma comes from a few packings, so z's tails are far heavier
+//    than a normal's where that scatter dominates.
 // 3. Locate: the misfit's shares by observable x region x increment (RankMisfit).
 // 4. Ordinary parameters (friction, ...), that the model may simply have wrong: each is probed by one
 //    step; their signatures are fitted to the residual by least squares before any physics is named.
@@ -113,6 +116,7 @@ struct Spread {
   double measurement = 0.0;
   double realisation = 0.0;
   int observables = 0;
+  double quantile = 0.0;  // the sum of z^2 over these beyond which their mismatch is significant alone
 };
 
 struct ExplainResult {
