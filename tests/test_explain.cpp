@@ -342,6 +342,10 @@ TEST(Explain, OneNamesMismatchAloneRaisesFalseAlarmsAtTheTestsLevel) {
     double worst = 0.0;
     for (const auto& [name, sum] : z2) worst = std::max(worst, sum);
     beyond_chi2 += worst > 27.2;
+    // Past chi^2's quantile only: the reason says that more packings would tell.
+    EXPECT_EQ(r.reason.find("more packings of the baseline would tell") != std::string::npos,
+              worst > 27.2 && r.verdict == "no significant mismatch")
+        << r.reason;
     for (const dem::Spread& g : r.spread) {
       EXPECT_GT(g.quantile, 27.2) << g.name;  // never below chi^2's
       EXPECT_LT(g.quantile, 100.0) << g.name;

@@ -242,20 +242,33 @@ std::map<std::string, double> NameQuantiles(const std::map<std::string, std::vec
   return q;
 }
 
-// The name whose mismatch alone is significant: its sum of z^2 beyond its quantile, the furthest
-// beyond. Empty if none.
-std::string SignificantName(const Misfit& m, const std::map<std::string, double>& quantiles) {
+// chi^2's quantiles for the same names at the same probability: what the test would be were the
+// model's scatter known.
+std::map<std::string, double> KnownScatterQuantiles(
+    const std::map<std::string, std::vector<Variances>>& variances) {
+  const double p = 0.01 / static_cast<double>(std::max<std::size_t>(1, variances.size()));
+  std::map<std::string, double> q;
+  for (const auto& [name, terms] : variances) {
+    q[name] = ChiSquareQuantile(static_cast<double>(terms.size()), NormalUpperQuantile(p));
+  }
+  return q;
+}
+
+// The name whose sum of z^2 lies furthest beyond its quantile (`sum` gets it). Empty if none.
+std::string SignificantName(const Misfit& m, const std::map<std::string, double>& quantiles,
+                            double* sum = nullptr) {
   std::map<std::string, double> by_name;
   for (const MisfitTerm& t : m.terms) by_name[t.recording.name] += t.z * t.z;
   std::string worst;
   double excess = 0.0;
-  for (const auto& [name, sum] : by_name) {
+  for (const auto& [name, z2] : by_name) {
     const auto q = quantiles.find(name);
     if (q == quantiles.end()) continue;
-    const double ratio = sum / q->second;
+    const double ratio = z2 / q->second;
     if (ratio > 1.0 && ratio > excess) {
       excess = ratio;
       worst = name;
+      if (sum) *sum = z2;
     }
   }
   return worst;
@@ -313,6 +326,16 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     r.reason = "the model's misfit is " + Number(r.before.chi2) +
                " (mean squared residual in units of the uncertainty, the model's own scatter included), below " +
                Number(options.significant_chi2) + ", and no observable's mismatch is significant alone";
+    // A name that only the few packings keep from being significant: more of them would tell.
+    double z2 = 0.0;
+    const std::map<std::string, double> known = KnownScatterQuantiles(variances);
+    const std::string hint = SignificantName(r.before, known, &z2);
+    if (!hint.empty()) {
+      r.reason += "; but " + hint + "'s sum of z^2 (" + Number(z2) +
+                  ") would be significant were the model's scatter known (beyond " + Number(known.at(hint)) +
+                  "; " + Number(quantiles.at(hint)) + " for a scatter from " +
+                  std::to_string(r.realisations) + " packings): more packings of the baseline would tell";
+    }
     return r;
   }
   std::vector<std::string> keys;
