@@ -95,8 +95,6 @@ Vector LeastSquares(const Vector& r, const std::vector<Vector>& columns, bool fi
   return x;
 }
 
-// The recording's observables with the model's scatter between the packings `runs` in their sigma
-// (see the header), and the spread by name.
 // One observable's uncertainty as the per-name test draws it: the measurement's variance, the model's
 // scatter's (half its own sample variance and half its name's mean, as sigma takes it), and the
 // packings that sample variance is from (0: none).
@@ -106,6 +104,8 @@ struct Variances {
   int packings = 0;
 };
 
+// The recording's observables with the model's scatter between the packings `runs` in their sigma
+// (see the header), the spread by name, and each observable's variances by name.
 std::vector<Observable> WithModelSpread(const std::vector<Observable>& recording,
                                         const std::vector<std::vector<Observable>>& runs,
                                         std::vector<Spread>* spread,
@@ -233,10 +233,15 @@ double NameQuantile(const std::string& name, const std::vector<Variances>& terms
   return sums[at];
 }
 
-// Each name's quantile (NameQuantile) at 1 % over the number of names (a localised effect, say in the
+// The per-name test's probability: 1 % over the number of names (a localised effect, say in the
 // pauses only, which the mean over all names dilutes, is still seen).
+double PerNameLevel(const std::map<std::string, std::vector<Variances>>& variances) {
+  return 0.01 / static_cast<double>(std::max<std::size_t>(1, variances.size()));
+}
+
+// Each name's quantile (NameQuantile) at the per-name level.
 std::map<std::string, double> NameQuantiles(const std::map<std::string, std::vector<Variances>>& variances) {
-  const double p = 0.01 / static_cast<double>(std::max<std::size_t>(1, variances.size()));
+  const double p = PerNameLevel(variances);
   std::map<std::string, double> q;
   for (const auto& [name, terms] : variances) q[name] = NameQuantile(name, terms, p);
   return q;
@@ -246,7 +251,7 @@ std::map<std::string, double> NameQuantiles(const std::map<std::string, std::vec
 // model's scatter known.
 std::map<std::string, double> KnownScatterQuantiles(
     const std::map<std::string, std::vector<Variances>>& variances) {
-  const double p = 0.01 / static_cast<double>(std::max<std::size_t>(1, variances.size()));
+  const double p = PerNameLevel(variances);
   std::map<std::string, double> q;
   for (const auto& [name, terms] : variances) {
     q[name] = ChiSquareQuantile(static_cast<double>(terms.size()), NormalUpperQuantile(p));
