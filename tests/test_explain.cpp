@@ -58,7 +58,7 @@ uint64_t Hash(const dem::ModelChange& c) {
 // catalogue, `noise_seed` the recording's measurement noise.
 std::vector<dem::Observable> Observe(const dem::ModelChange& change, uint64_t packing,
                                      const std::vector<double>& extra = {}, uint64_t noise_seed = 0,
-                                     double packing_scatter = kPacking) {
+                                     double packing_scatter = kPacking, double scatter_growth = 0.0) {
   std::vector<double> value(kObservables);
   for (int k = 0; k < kObservables; ++k) value[static_cast<std::size_t>(k)] = std::sin(0.37 * k);
   const auto& catalogue = dem::PhysicsCatalogue();
@@ -68,6 +68,7 @@ std::vector<dem::Observable> Observe(const dem::ModelChange& change, uint64_t pa
     const dem::ModuleParameter& p = catalogue[m].parameters.front();
     const double g = Strength(p, it->second.at(p.name));
     for (int k = 0; k < kObservables; ++k) value[static_cast<std::size_t>(k)] += 0.5 * g * Pattern(m, k);
+    packing_scatter *= 1.0 + scatter_growth * g;  // a module that makes the packings differ more
   }
   const auto f = change.settings.find(kFrictionKey);
   const double friction = f == change.settings.end() ? kFriction : f->second;
@@ -84,9 +85,9 @@ std::vector<dem::Observable> Observe(const dem::ModelChange& change, uint64_t pa
   return out;
 }
 
-dem::MeasureModel Model(double packing_scatter = kPacking) {
-  return [packing_scatter](const dem::ModelChange& c, const std::string&) {
-    return Observe(c, static_cast<uint64_t>(c.realisation), {}, 0, packing_scatter);
+dem::MeasureModel Model(double packing_scatter = kPacking, double scatter_growth = 0.0) {
+  return [packing_scatter, scatter_growth](const dem::ModelChange& c, const std::string&) {
+    return Observe(c, static_cast<uint64_t>(c.realisation), {}, 0, packing_scatter, scatter_growth);
   };
 }
 
@@ -220,6 +221,49 @@ TEST(Explain, AValueTheRunsCannotPlaceIsSaidToBePoorlyDetermined) {
   }
   EXPECT_GE(fitted, 3);
   EXPECT_GE(flagged, 1);
+}
+
+TEST(Explain, AFittedModelWhosePackingsScatterMoreIsJudgedOnTheirScatter) {
+  // Wall friction makes the packings differ more (as on the full-size DEM model, whose fitted model's
+  // packings scored 2.07-3.06 against the baseline's 4.41-4.70): the baseline's scatter understates a
+  // single run's near the recording. The fitted model's own scatter must be reported, and a fit that
+  // gains less than three times it said to be poorly determined.
+  // (Such a model also biases the fit low, and leaves the fitted model far from the recording: each
+  // run's chaos adds to its misfit, more the stronger the module, and the recording's own chaos is as
+  // large, while sigma holds the baseline's. Measured so, the six fits below gave 0.16-0.31 for 0.35,
+  // three "not explained", the fitted model's mean misfits 13-19; without the growth 0.32-0.37, all
+  // named, means 0.8-1.2. The interval does not hold that bias, which this test does not check.)
+  constexpr double kHidden = 0.35, kGrowth = 2.0;
+  int more = 0, judged_again = 0, fits = 0;
+  for (uint64_t k = 0; k < 6; ++k) {
+    SCOPED_TRACE("recording " + std::to_string(k));
+    const auto recording = Observe(With("wall_friction", "mu_w", kHidden, kFriction - 3.0), 700 + k, {},
+                                   800 + k, kPacking, kGrowth);
+    dem::ExplainOptions options = Options();
+    options.significant_chi2 = 1.5;
+    const dem::ExplainResult r = dem::Explain(recording, Model(kPacking, kGrowth), options);
+    std::printf(
+        "recording %d: %s, fitted %.3g (%.3g-%.3g), misfit %.2f -> %.2f, scatter %.2f (fitted %.2f)%s\n",
+        static_cast<int>(k), r.verdict.c_str(), r.fitted_value, r.fitted_lo, r.fitted_hi,
+        r.misfit_before_mean, r.misfit_after_mean, r.misfit_scatter, r.fitted_scatter,
+        r.poorly_determined ? " (poorly determined)" : "");
+    if (r.fitted_misfits.size() < 2) continue;
+    ++fits;
+    EXPECT_EQ(r.fitted_module, "wall_friction");
+    EXPECT_EQ(r.fitted_misfits.size(), 4u);
+    more += r.fitted_scatter > r.misfit_scatter;
+    // Poorly determined on the fitted model's scatter: the gain is less than three times it, and the
+    // reason quotes it.
+    if (r.poorly_determined && r.fitted_scatter > r.misfit_scatter) {
+      ++judged_again;
+      char quoted[32];
+      std::snprintf(quoted, sizeof quoted, "(%.3g)", r.fitted_scatter);
+      EXPECT_NE(r.reason.find(quoted), std::string::npos) << r.reason;
+    }
+  }
+  EXPECT_GE(fits, 5);
+  EXPECT_GE(more, 4);
+  EXPECT_GE(judged_again, 1);
 }
 
 TEST(Explain, AGivenProbeIsUsedInsideTheRange) {

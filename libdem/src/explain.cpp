@@ -35,6 +35,15 @@ double Mean(const std::vector<double>& values) {
   return sum;
 }
 
+// The sample standard deviation of misfits (0 for fewer than two).
+double StandardDeviation(const std::vector<double>& values) {
+  if (values.size() < 2) return 0.0;
+  const double n = static_cast<double>(values.size()), mean = Mean(values);
+  double var = 0.0;
+  for (double x : values) var += (x - mean) * (x - mean) / (n - 1.0);
+  return std::sqrt(var);
+}
+
 double Norm2(const Vector& v) {
   double s = 0.0;
   for (double x : v) s += x * x;
@@ -315,13 +324,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     r.baseline_misfits.push_back(base_misfits.back().chi2);
   }
   r.before = base_misfits.front();
-  if (r.baseline_misfits.size() > 1) {
-    const double n = static_cast<double>(r.baseline_misfits.size());
-    const double mean = Mean(r.baseline_misfits);
-    double var = 0.0;
-    for (double m : r.baseline_misfits) var += (m - mean) * (m - mean) / (n - 1.0);
-    r.misfit_scatter = std::sqrt(var);
-  }
+  r.misfit_scatter = StandardDeviation(r.baseline_misfits);
   if (r.before.terms.empty()) throw ObservableError("explain: the recording and the model share no observable");
   r.after = r.before;
   r.after_label = "baseline";
@@ -705,12 +708,15 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // cannot place its minimum (the runs' misfits are ragged about a shallow trend): the value is poorly
   // determined, and its interval is at least the band of values the runs cannot tell from the minimum.
   r.poorly_determined = r.before.chi2 - fitted.profiled < 3.0 * r.misfit_scatter;
+  double interval_u = 0.0, interval_curvature = 0.0;  // the parabola the interval is from (when it is)
   {
     std::size_t b = 0;
     const std::vector<Point> q = ordered(&b);
     double u = 0.0, curvature = 0.0;
     const bool bracketed = bracketed_vertex(q, b, &u, &curvature);
     if (bracketed) u_fit = u;
+    interval_u = u;
+    interval_curvature = curvature;
     if (bracketed && base_runs.size() > 1) {
       Vector j(keys.size());
       const Vector& probe = probes.at(best.module).first;
@@ -816,7 +822,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       x.reason +=
           "; the value is poorly determined: the fit gains less than three times the scatter of a "
           "single run's misfit between the model's packings (" +
-          Number(x.misfit_scatter) + ")";
+          Number(std::max(x.misfit_scatter, x.fitted_scatter)) + ")";
     }
     return x;
   };
@@ -847,6 +853,19 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   }
   r.misfit_before_mean = Mean(r.baseline_misfits);
   r.misfit_after_mean = Mean(r.fitted_misfits);
+  // Near the recording a single run's misfit can scatter far more than the baseline's (the full-size
+  // wall case's fitted model: 0.52 against 0.15), and the fit's runs were as chaotic: the value's
+  // determination is judged again on the larger scatter, and a poorly determined value's interval is
+  // widened to the values the parabola cannot tell from its minimum within it.
+  r.fitted_scatter = StandardDeviation(r.fitted_misfits);
+  if (r.fitted_scatter > r.misfit_scatter) {
+    r.poorly_determined = r.before.chi2 - fitted.profiled < 3.0 * r.fitted_scatter;
+    if (r.poorly_determined && std::isfinite(r.fitted_lo) && interval_curvature > 0.0) {
+      const double band = std::sqrt(r.fitted_scatter / interval_curvature);
+      r.fitted_lo = std::min(r.fitted_lo, from_u(std::clamp(interval_u - band, u_lo, u_hi)));
+      r.fitted_hi = std::max(r.fitted_hi, from_u(std::clamp(interval_u + band, u_lo, u_hi)));
+    }
+  }
   const std::string over = r.fitted_misfits.size() > 1
                                ? " (means over " + std::to_string(r.fitted_misfits.size()) + " packings)"
                                : "";

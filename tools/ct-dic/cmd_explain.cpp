@@ -682,6 +682,7 @@ void RunExplain(ExplainArgs& args) {
   }
   j["baseline_misfits"] = r.baseline_misfits;
   j["misfit_scatter"] = r.misfit_scatter;
+  j["fitted_scatter"] = r.fitted_scatter;
   if (!r.fitted_misfits.empty()) {
     j["fitted_misfits"] = r.fitted_misfits;
     j["misfit_before_mean"] = r.misfit_before_mean;
@@ -816,7 +817,7 @@ void RunExplain(ExplainArgs& args) {
           "**The value is poorly determined**: the fit gains less than three times the scatter of a "
           "single run's misfit between the model's packings (%.3g), so the runs cannot place the "
           "minimum; the interval is at least the values whose misfit lies within that of it.\n\n",
-          r.misfit_scatter);
+          std::max(r.misfit_scatter, r.fitted_scatter));
       md += line;
     }
     md += "The fitted run: " + r.after_label + ".\n";
@@ -891,8 +892,9 @@ void RunExplain(ExplainArgs& args) {
   if (r.fitted_misfits.size() > 1) {
     md += "The fitted model on the same packings scores" + scores(r.fitted_misfits);
     std::snprintf(line, sizeof line,
-                  ": a mean of %.3g against the model's %.3g, which the verdict compares.\n",
-                  r.misfit_after_mean, r.misfit_before_mean);
+                  ": a mean of %.3g against the model's %.3g, which the verdict compares (standard deviation "
+                  "%.3g, against the model's %.3g).\n",
+                  r.misfit_after_mean, r.misfit_before_mean, r.fitted_scatter, r.misfit_scatter);
     md += line;
   }
   if (!r.ordinary_fit.empty()) {

@@ -37,8 +37,9 @@
 //    value is "poorly determined", and the interval is at least the values whose misfit on the parabola
 //    lies within that scatter of the minimum. The model is run again with the fitted module and the
 //    ordinary parameters at their fitted values; that run's misfit is "after". Unless the value is at
-//    the range's edge, the fitted model is also run on the baseline's other packings. A run that fails
-//    is reported.
+//    the range's edge, the fitted model is also run on the baseline's other packings. When its misfits
+//    there scatter more than the baseline's (near the recording they can), the value's determination
+//    and its interval are judged again on their scatter. A run that fails is reported.
 // 7. Verdict: the module, if the fitted model's mean misfit over the baseline's packings is at most
 //    1 - `min_explained` of the baseline's mean (measured; a single run's misfit near the recording is
 //    too chaotic to judge by) and its fitted value is not at the edge of the range; otherwise "not
@@ -148,8 +149,9 @@ struct ExplainResult {
   std::vector<double> fitted_misfits;             // the fitted model's on those packings (the first: after's)
   double misfit_before_mean = 0.0;                // the means of those two (when a fit ran to the end)
   double misfit_after_mean = 0.0;
-  double misfit_scatter = 0.0;                    // their standard deviation (one run's misfit's)
-  bool poorly_determined = false;                 // the fit gains less than 3 misfit_scatter
+  double misfit_scatter = 0.0;                    // the baseline's standard deviation (one run's misfit's)
+  double fitted_scatter = 0.0;                    // the fitted model's on the same packings
+  bool poorly_determined = false;                 // the fit gains less than 3 times the larger of the two
   int realisations = 0;                           // baseline packings that ran
   int measurements = 0;
 };
