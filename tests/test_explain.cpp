@@ -225,8 +225,8 @@ TEST(Explain, AValueTheRunsCannotPlaceIsSaidToBePoorlyDetermined) {
 
 TEST(Explain, AFittedModelWhosePackingsScatterMoreIsJudgedOnTheirScatter) {
   // Wall friction makes the packings differ more (as on the full-size DEM model, whose fitted model's
-  // packings scored 2.07-3.06 against the baseline's 4.41-4.70): the baseline's scatter understates a
-  // single run's near the recording. The fitted model's own scatter must be reported, and a fit that
+  // misfits on three packings, 2.07-3.06, scattered by 0.53 against the baseline's 0.15): the
+  // baseline's scatter understates a single run's near the recording. The fitted model's own scatter must be reported, and a fit that
   // gains less than three times it said to be poorly determined.
   // (Such a model also biases the fit low, and leaves the fitted model far from the recording: each
   // run's chaos adds to its misfit, more the stronger the module, and the recording's own chaos is as
