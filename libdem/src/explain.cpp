@@ -854,7 +854,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.misfit_before_mean = Mean(r.baseline_misfits);
   r.misfit_after_mean = Mean(r.fitted_misfits);
   // Near the recording a single run's misfit can scatter far more than the baseline's (the full-size
-  // wall case's fitted model: 0.52 against 0.15), and the fit's runs were as chaotic: the value's
+  // wall case's fitted model: 0.53 against 0.15), and the fit's runs were as chaotic: the value's
   // determination is judged again on the larger scatter, and a poorly determined value's interval is
   // widened to the values the parabola cannot tell from its minimum within it.
   r.fitted_scatter = StandardDeviation(r.fitted_misfits);
