@@ -168,14 +168,6 @@ std::vector<Observable> WithModelSpread(const std::vector<Observable>& recording
   return out;
 }
 
-// The upper tail quantile of chi^2 with n degrees of freedom at probability p (Wilson-Hilferty), with
-// z_p the standard normal's.
-double ChiSquareQuantile(double n, double z_p) {
-  const double a = 2.0 / (9.0 * n);
-  const double c = 1.0 - a + z_p * std::sqrt(a);
-  return n * c * c * c;
-}
-
 // The standard normal's upper quantile at probability p (Acklam's rational approximation, tail branch;
 // p < 0.02 here).
 double NormalUpperQuantile(double p) {
@@ -185,6 +177,13 @@ double NormalUpperQuantile(double p) {
   const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00};
   return -(((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
          ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0);
+}
+
+// The upper tail quantile of chi^2 with n degrees of freedom at probability p (Wilson-Hilferty).
+double ChiSquareQuantile(double n, double p) {
+  const double a = 2.0 / (9.0 * n);
+  const double c = 1.0 - a + NormalUpperQuantile(p) * std::sqrt(a);
+  return n * c * c * c;
 }
 
 // The sum of z^2 over a name's observables beyond which its mismatch is significant alone: the upper
@@ -198,7 +197,7 @@ double NormalUpperQuantile(double p) {
 double NameQuantile(const std::string& name, const std::vector<Variances>& terms, double p) {
   bool spread = false;
   for (const Variances& t : terms) spread = spread || (t.packings > 1 && t.model > 0.0);
-  if (!spread) return ChiSquareQuantile(static_cast<double>(terms.size()), NormalUpperQuantile(p));
+  if (!spread) return ChiSquareQuantile(static_cast<double>(terms.size()), p);
   uint64_t key = 1469598103934665603ull;  // FNV-1a of the name: a stream of its own
   for (unsigned char c : name) key = (key ^ c) * 1099511628211ull;
   const uint64_t residuals = detail::SplitMix64(key), estimates = detail::SplitMix64(key + 1);
@@ -263,7 +262,7 @@ std::map<std::string, double> KnownScatterQuantiles(
   const double p = PerNameLevel(variances);
   std::map<std::string, double> q;
   for (const auto& [name, terms] : variances) {
-    q[name] = ChiSquareQuantile(static_cast<double>(terms.size()), NormalUpperQuantile(p));
+    q[name] = ChiSquareQuantile(static_cast<double>(terms.size()), p);
   }
   return q;
 }
