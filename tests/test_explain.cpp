@@ -139,7 +139,8 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
     ASSERT_EQ(r.fitted_misfits.size(), 4u);
     EXPECT_EQ(r.fitted_misfits.front(), r.after.chi2);
     EXPECT_LT(r.misfit_after_mean, 0.5 * r.misfit_before_mean);
-    EXPECT_DOUBLE_EQ(r.explained_by_fit, 1.0 - r.misfit_after_mean / r.misfit_before_mean);
+    EXPECT_DOUBLE_EQ(r.explained_by_fit, 1.0 - r.mean_run_after / r.mean_run_before);
+    EXPECT_LT(r.mean_run_after, 0.5 * r.mean_run_before);
     // The baseline on 4 packings, 1 friction probe, 6 module probes, at most 5 fit runs, the fitted run
     // and the fitted model on the 3 other packings.
     EXPECT_LE(r.measurements, 4 + 1 + static_cast<int>(catalogue.size()) + options.fit_evaluations + 1 + 3);
@@ -247,6 +248,7 @@ TEST(Explain, AFittedModelWhosePackingsScatterMoreIsJudgedOnTheirScatter) {
         static_cast<int>(k), r.verdict.c_str(), r.fitted_value, r.fitted_lo, r.fitted_hi,
         r.misfit_before_mean, r.misfit_after_mean, r.misfit_scatter, r.fitted_scatter,
         r.poorly_determined ? " (poorly determined)" : "");
+    std::printf("  mean runs %.2f -> %.2f\n", r.mean_run_before, r.mean_run_after);
     if (r.fitted_misfits.size() < 2) continue;
     ++fits;
     EXPECT_EQ(r.fitted_module, "wall_friction");
@@ -264,6 +266,63 @@ TEST(Explain, AFittedModelWhosePackingsScatterMoreIsJudgedOnTheirScatter) {
   EXPECT_GE(fits, 5);
   EXPECT_GE(more, 4);
   EXPECT_GE(judged_again, 1);
+}
+
+TEST(Explain, AModuleThatMostlyWidensTheScatterIsNotTakenForAnExplanation) {
+  // Wall friction here moves the observables a fifth as much as elsewhere in this file, and makes the
+  // packings differ three times more at its default. The recording has it at 0.3 and, twice as large,
+  // an effect outside the catalogue. Most fits go to the range's edge (the wider scatter raises a run's
+  // misfit on the baseline's sigma); where one does not, the fitted model's mean run must not come
+  // nearer the recording by half, and the verdict must be "not explained". (Judged on its own, wider
+  // scatter, the fitted model's single runs fell by half, 9.4 -> 3.5 on recording 3, in a trial of
+  // that verdict.)
+  constexpr double kGrowth = 2.0, kWeak = 0.2;
+  const auto& catalogue = dem::PhysicsCatalogue();
+  std::size_t wall = 0;
+  while (catalogue[wall].name != "wall_friction") ++wall;
+  const dem::ModuleParameter& p = catalogue[wall].parameters.front();
+  const auto observe = [&](const dem::ModelChange& c, uint64_t packing, const std::vector<double>& extra,
+                           uint64_t noise_seed) {
+    dem::ModelChange d = c;
+    double scatter = kPacking, g = 0.0;
+    const auto it = d.modules.find("wall_friction");
+    if (it != d.modules.end()) {
+      g = Strength(p, it->second.at("mu_w"));
+      scatter *= 1.0 + kGrowth * g;
+      d.modules.erase(it);
+    }
+    std::vector<dem::Observable> o = Observe(d, packing, extra, noise_seed, scatter);
+    for (int k = 0; k < kObservables; ++k) o[k].value += kWeak * 0.5 * g * Pattern(wall, k);
+    return o;
+  };
+  const dem::MeasureModel model = [&](const dem::ModelChange& c, const std::string&) {
+    return observe(c, static_cast<uint64_t>(c.realisation), {}, 0);
+  };
+  int fitted = 0, widened = 0;
+  for (uint64_t k = 0; k < 24; ++k) {
+    SCOPED_TRACE("recording " + std::to_string(k));
+    std::vector<double> extra(kObservables);
+    for (int i = 0; i < kObservables; ++i) extra[i] = 0.3 * std::cos(0.9 * i + static_cast<double>(k));
+    dem::ModelChange hidden;
+    hidden.modules["wall_friction"]["mu_w"] = 0.3;
+    dem::ExplainOptions options = Options();
+    options.modules = {"wall_friction"};
+    options.min_attributed = 0.0;  // fitted whatever its share
+    const dem::ExplainResult r = dem::Explain(observe(hidden, 900 + k, extra, 950 + k), model, options);
+    std::printf(
+        "recording %d: %s; fitted %.3g, misfit %.2f -> %.2f, mean run %.2f -> %.2f, scatter %.2f (fitted "
+        "%.2f)\n",
+        static_cast<int>(k), r.verdict.c_str(), r.fitted_value, r.misfit_before_mean, r.misfit_after_mean,
+        r.mean_run_before, r.mean_run_after, r.misfit_scatter, r.fitted_scatter);
+    EXPECT_NE(r.verdict, "wall_friction") << r.reason;
+    if (r.fitted_misfits.size() < 2) continue;
+    ++fitted;
+    widened += r.fitted_scatter > r.misfit_scatter;
+    EXPECT_LT(r.explained_by_fit, 0.5);
+    EXPECT_NE(r.reason.find("the mean runs over 4 packings"), std::string::npos) << r.reason;
+  }
+  EXPECT_GE(fitted, 3);
+  EXPECT_GE(widened, 3);
 }
 
 TEST(Explain, AGivenProbeIsUsedInsideTheRange) {

@@ -31,7 +31,7 @@ seed=${CONCEALED_SEED:-11}
 mkdir -p "$out"
 summary="$out/summary.md"
 [ -f "$summary" ] ||
-  printf '| case | hidden | verdict | named first | fitted | error | misfit before -> after (means over the packings) | pass | time (s) | the answer'"'"'s own misfit |\n|---|---|---|---|---|---|---|---|---|---|\n' > "$summary"
+  printf '| case | hidden | verdict | named first | fitted | error | misfit before -> after (the mean runs over the packings) | pass | time (s) | the answer'"'"'s own misfit |\n|---|---|---|---|---|---|---|---|---|---|\n' > "$summary"
 for spec in $cases; do
   c=${spec%%=*}
   case $c in
@@ -65,8 +65,8 @@ for spec in $cases; do
   end=$(date +%s)
   j="$out/$c/explain/explain.json"
   field() { grep -o "\"$1\": [^,}]*" "$j" | head -1 | sed 's/^[^:]*: //; s/"//g'; }
-  # The verdict compares the means over the packings (when a fit ran to the end), else single runs.
-  before=$(field misfit_before_mean) after=$(field misfit_after_mean)
+  # The verdict compares the mean runs over the packings (when a fit ran to the end), else single runs.
+  before=$(field mean_run_misfit_before) after=$(field mean_run_misfit_after)
   case $before in '' | 0 | 0.0) before=$(field misfit_before) after=$(field misfit_after) ;; esac
   printf '| %s | %s | %s | %s | %s | %s | %s -> %s | %s | %s | %s |\n' "$c" "$hide" "$(field verdict)" \
     "$(field named_first)" "$(field fitted_value)" "$(field error)" "$before" "$after" \

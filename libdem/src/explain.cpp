@@ -50,6 +50,39 @@ double Norm2(const Vector& v) {
   return s;
 }
 
+// The model's side of a comparison, as observables (those the recording lacks are not in it).
+std::vector<Observable> Simulated(const Misfit& m) {
+  std::vector<Observable> out;
+  for (const MisfitTerm& t : m.terms) {
+    out.push_back(t.recording);
+    out.back().value = t.simulation;
+  }
+  return out;
+}
+
+// The mean of each observable over the runs that have it.
+std::vector<Observable> MeanRun(const std::vector<std::vector<Observable>>& runs) {
+  std::map<std::string, std::pair<Observable, int>> sum;
+  std::vector<std::string> order;
+  for (const auto& run : runs) {
+    for (const Observable& o : run) {
+      auto [it, fresh] = sum.try_emplace(Key(o), o, 0);
+      if (fresh) {
+        order.push_back(Key(o));
+        it->second.first.value = 0.0;
+      }
+      it->second.first.value += o.value;
+      ++it->second.second;
+    }
+  }
+  std::vector<Observable> out;
+  for (const std::string& k : order) {
+    out.push_back(sum.at(k).first);
+    out.back().value /= static_cast<double>(sum.at(k).second);
+  }
+  return out;
+}
+
 // The weighted residual sqrt(w) z of each of the recording's observables, in the order of `keys`; one
 // the run lacks takes `fallback`'s (no change).
 Vector Residual(const Misfit& m, const std::vector<std::string>& keys, const Vector* fallback) {
@@ -838,12 +871,14 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // scatter (on the full-size wall case, fit runs at mu_w = 0.465 and 0.459 scored 1.88 and 3.06), and
   // the fit's best run is the least of several such draws.
   r.fitted_misfits = {r.after.chi2};
+  std::vector<std::vector<Observable>> fitted_runs = {Simulated(r.after)};
   for (std::size_t k = 1; k < base_packings.size(); ++k) {
     ModelChange c = after_change;
     c.realisation = base_packings[k];
     const std::string label = r.after_label + " seed+" + std::to_string(c.realisation);
     try {
-      r.fitted_misfits.push_back(CompareObservables(recording, measure(c, label)).chi2);
+      fitted_runs.push_back(measure(c, label));
+      r.fitted_misfits.push_back(CompareObservables(recording, fitted_runs.back()).chi2);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "explain: the fitted model on packing %d failed (%s); it is left out\n",
                    c.realisation, e.what());
@@ -852,6 +887,21 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   }
   r.misfit_before_mean = Mean(r.baseline_misfits);
   r.misfit_after_mean = Mean(r.fitted_misfits);
+  // The mean runs, on one yardstick for both models: sigma^2 = sigma_recording^2 + s_baseline^2 +
+  // s_fitted^2 (the recording's packing and the model's, one from each). There each model's chaos is
+  // a third, with three packings, and the recording's own is common to both.
+  if (fitted_runs.size() > 1) {
+    std::vector<Spread> fitted_spread;
+    std::map<std::string, std::vector<Variances>> fitted_variances;
+    std::vector<Observable> common =
+        WithModelSpread(recording_in, fitted_runs, &fitted_spread, &fitted_variances);
+    for (std::size_t k = 0; k < common.size(); ++k) {
+      const double f = common[k].sigma, b = recording[k].sigma;
+      common[k].sigma = std::sqrt(0.5 * (f * f + b * b));
+    }
+    r.mean_run_before = CompareObservables(common, MeanRun(base_runs)).chi2;
+    r.mean_run_after = CompareObservables(common, MeanRun(fitted_runs)).chi2;
+  }
   // Near the recording a single run's misfit can scatter far more than the baseline's (the full-size
   // wall case's fitted model: 0.53 against 0.15), and the fit's runs were as chaotic: the value's
   // determination is judged again on the larger scatter, and a poorly determined value's interval is
@@ -865,21 +915,29 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       r.fitted_hi = std::max(r.fitted_hi, from_u(std::clamp(interval_u + band, u_lo, u_hi)));
     }
   }
-  const std::string over = r.fitted_misfits.size() > 1
-                               ? " (means over " + std::to_string(r.fitted_misfits.size()) + " packings)"
-                               : "";
-  r.explained_by_fit = 1.0 - r.misfit_after_mean / r.misfit_before_mean;
+  // The verdict compares the mean runs (above). A single run's misfit carries that run's chaos and, on
+  // the baseline's sigma, a fitted model whose packings scatter otherwise is measured with the wrong
+  // yardstick; the scatter itself, from three packings, is known only to a factor of several (the
+  // ratio of two such variances is F(2, 2)-distributed: its 90 % range is 0.05-19). The mean runs on
+  // both models' scatter are steadier, and a module that only widens the scatter moves its mean run
+  // no nearer the recording.
+  const bool means = std::isfinite(r.mean_run_before) && r.mean_run_before > 0.0;
+  const std::string over = means ? " (the mean runs over " + std::to_string(fitted_runs.size()) +
+                                       " packings, on both models' scatter)"
+                                 : "";
+  const double before_v = means ? r.mean_run_before : r.misfit_before_mean;
+  const double after_v = means ? r.mean_run_after : r.misfit_after_mean;
+  r.explained_by_fit = 1.0 - after_v / before_v;
   if (r.explained_by_fit < options.min_explained) {
     r.verdict = "not explained by the catalogue";
-    r.reason = "fitting " + best.module + " lowers the misfit only from " + Number(r.misfit_before_mean) +
-               " to " + Number(r.misfit_after_mean) + over + " (" + Percent(options.min_explained) +
-               " of it needed)";
+    r.reason = "fitting " + best.module + " lowers the misfit only from " + Number(before_v) + " to " +
+               Number(after_v) + over + " (" + Percent(options.min_explained) + " of it needed)";
     return qualified(r);
   }
   r.verdict = best.module;
   r.reason = best.module + " explains " + Percent(best.explained) + " of the residual at its probe; with " +
-             p.name + " = " + Number(r.fitted_value) + " the misfit falls from " +
-             Number(r.misfit_before_mean) + " to " + Number(r.misfit_after_mean) + over;
+             p.name + " = " + Number(r.fitted_value) + " the misfit falls from " + Number(before_v) + " to " +
+             Number(after_v) + over;
   return qualified(r);
 }
 

@@ -309,10 +309,10 @@ Answer ReadAnswer(const std::string& path) {
 nlohmann::json ScoreAnswer(const Answer& a, const dem::ExplainResult& r) {
   nlohmann::json s;
   s["hidden"] = a.hidden;
-  // As the verdict measures it: the means over the packings when the fit ran to the end.
-  const double before = r.fitted_misfits.empty() ? r.before.chi2 : r.misfit_before_mean;
-  const double after = r.fitted_misfits.empty() ? r.after.chi2 : r.misfit_after_mean;
-  const double ratio = before > 0.0 ? after / before : 1.0;
+  // As the verdict measures it (the mean runs when the fit ran to the end).
+  const double ratio = !r.fitted_misfits.empty() ? 1.0 - r.explained_by_fit
+                       : r.before.chi2 > 0.0     ? r.after.chi2 / r.before.chi2
+                                                 : 1.0;
   s["misfit_ratio"] = ratio;
   if (a.module.empty()) {
     s["expected"] = "not explained by the catalogue";
@@ -687,6 +687,10 @@ void RunExplain(ExplainArgs& args) {
     j["fitted_misfits"] = r.fitted_misfits;
     j["misfit_before_mean"] = r.misfit_before_mean;
     j["misfit_after_mean"] = r.misfit_after_mean;
+    if (std::isfinite(r.mean_run_before)) {
+      j["mean_run_misfit_before"] = r.mean_run_before;
+      j["mean_run_misfit_after"] = r.mean_run_after;
+    }
   }
   j["fitted_run"] = r.after_label;
   j["explained_by_fit"] = r.explained_by_fit;
@@ -892,10 +896,21 @@ void RunExplain(ExplainArgs& args) {
   if (r.fitted_misfits.size() > 1) {
     md += "The fitted model on the same packings scores" + scores(r.fitted_misfits);
     std::snprintf(line, sizeof line,
-                  ": a mean of %.3g against the model's %.3g, which the verdict compares (standard deviation "
-                  "%.3g, against the model's %.3g).\n",
+                  ": a mean of %.3g against the model's %.3g (standard deviation %.3g, against the model's "
+                  "%.3g). ",
                   r.misfit_after_mean, r.misfit_before_mean, r.fitted_scatter, r.misfit_scatter);
     md += line;
+    if (std::isfinite(r.mean_run_before)) {
+      std::snprintf(
+          line, sizeof line,
+          "The verdict compares the mean runs (each observable's mean over the packings), on both "
+          "models' scatter: the fitted model's scores %.3g against the model's %.3g, a gain of %.0f "
+          "%%.\n",
+          r.mean_run_after, r.mean_run_before, 100.0 * r.explained_by_fit);
+      md += line;
+    } else {
+      md += "\n";
+    }
   }
   if (!r.ordinary_fit.empty()) {
     std::snprintf(line, sizeof line, "\nThe grains' friction alone explains %.0f %% of the residual (linear prediction).\n",

@@ -40,10 +40,13 @@
 //    the range's edge, the fitted model is also run on the baseline's other packings. When its misfits
 //    there scatter more than the baseline's (near the recording they can), the value's determination
 //    and its interval are judged again on their scatter. A run that fails is reported.
-// 7. Verdict: the module, if the fitted model's mean misfit over the baseline's packings is at most
-//    1 - `min_explained` of the baseline's mean (measured; a single run's misfit near the recording is
-//    too chaotic to judge by) and its fitted value is not at the edge of the range; otherwise "not
-//    explained by the catalogue".
+// 7. Verdict: the module, if the fitted model's mean run (each observable's mean over the baseline's
+//    packings) has a misfit at most 1 - `min_explained` of the baseline's mean run, and its fitted
+//    value is not at the edge of the range; otherwise "not explained by the catalogue". Both mean
+//    runs are measured on one sigma, sigma^2 = sigma_recording^2 + s_baseline^2 + s_fitted^2: a single
+//    run's misfit near the recording is too chaotic to judge by, the scatter of either model from three
+//    packings is known only to a factor of several, and a module that only widens the scatter moves
+//    its mean run no nearer the recording.
 //    A poorly determined value is said in the reason, whatever the verdict.
 #pragma once
 
@@ -150,6 +153,10 @@ struct ExplainResult {
   double misfit_before_mean = 0.0;                // the means of those two (when a fit ran to the end)
   double misfit_after_mean = 0.0;
   double misfit_scatter = 0.0;                    // the baseline's standard deviation (one run's misfit's)
+  // The misfits of the baseline's mean run and the fitted model's (each observable's mean over the
+  // packings), on sigma^2 = sigma_recording^2 + s_baseline^2 + s_fitted^2: what the verdict compares.
+  double mean_run_before = std::numeric_limits<double>::quiet_NaN();
+  double mean_run_after = std::numeric_limits<double>::quiet_NaN();
   double fitted_scatter = 0.0;                    // the fitted model's on the same packings
   bool poorly_determined = false;                 // the fit gains less than 3 times the larger of the two
   int realisations = 0;                           // baseline packings that ran
