@@ -227,15 +227,16 @@ TEST(Explain, AValueTheRunsCannotPlaceIsSaidToBePoorlyDetermined) {
 TEST(Explain, AFittedModelWhosePackingsScatterMoreIsJudgedOnTheirScatter) {
   // Wall friction makes the packings differ more (as on the full-size DEM model, whose fitted model's
   // misfits on three packings, 2.07-3.06, scattered by 0.53 against the baseline's 0.15): the
-  // baseline's scatter understates a single run's near the recording. The fitted model's own scatter must be reported, and a fit that
-  // gains less than three times it said to be poorly determined.
-  // (Such a model also biases the fit low, and leaves the fitted model far from the recording: each
-  // run's chaos adds to its misfit, more the stronger the module, and the recording's own chaos is as
-  // large, while sigma holds the baseline's. Measured so, the six fits below gave 0.16-0.31 for 0.35,
-  // three "not explained", the fitted model's mean misfits 13-19; without the growth 0.32-0.37, all
-  // named, means 0.8-1.2. The interval does not hold that bias, which this test does not check.)
+  // baseline's scatter understates a single run's near the recording. The fitted model's own scatter
+  // must be reported, and a fit that gains less than three times it said to be poorly determined.
+  // Such a model also biases the fit low: each run's chaos adds to its misfit, more the stronger the
+  // module. Before the refinement on the mean runs, the six fits below gave 0.16-0.31 for 0.35 (mean
+  // 0.25), three "not explained"; without the growth 0.32-0.37. The refinement must take most of that
+  // bias away. (Its interval takes the fitted model's scatter for the recording's chaos, which is the
+  // hidden model's and larger when the fit is low: it held 0.35 in 3 of 6, which is not checked.)
   constexpr double kHidden = 0.35, kGrowth = 2.0;
-  int more = 0, judged_again = 0, fits = 0;
+  int more = 0, judged_again = 0, fits = 0, kept = 0, within = 0;
+  double sum = 0.0;
   for (uint64_t k = 0; k < 6; ++k) {
     SCOPED_TRACE("recording " + std::to_string(k));
     const auto recording = Observe(With("wall_friction", "mu_w", kHidden, kFriction - 3.0), 700 + k, {},
@@ -248,12 +249,17 @@ TEST(Explain, AFittedModelWhosePackingsScatterMoreIsJudgedOnTheirScatter) {
         static_cast<int>(k), r.verdict.c_str(), r.fitted_value, r.fitted_lo, r.fitted_hi,
         r.misfit_before_mean, r.misfit_after_mean, r.misfit_scatter, r.fitted_scatter,
         r.poorly_determined ? " (poorly determined)" : "");
-    std::printf("  mean runs %.2f -> %.2f\n", r.mean_run_before, r.mean_run_after);
+    std::printf("  mean runs %.2f -> %.2f; refined %.3g (sd %.2g), mean run %.2f%s\n", r.mean_run_before,
+                r.mean_run_after, r.refined_value, r.refined_sd, r.refined_mean_run,
+                r.refined ? " kept" : "");
     if (r.fitted_misfits.size() < 2) continue;
     ++fits;
     EXPECT_EQ(r.fitted_module, "wall_friction");
     EXPECT_EQ(r.fitted_misfits.size(), 4u);
     more += r.fitted_scatter > r.misfit_scatter;
+    kept += r.refined;
+    within += std::abs(r.fitted_value / kHidden - 1.0) <= 0.25;
+    sum += r.fitted_value;
     // Poorly determined on the fitted model's scatter: the gain is less than three times it, and the
     // reason quotes it.
     if (r.poorly_determined && r.fitted_scatter > r.misfit_scatter) {
@@ -266,6 +272,9 @@ TEST(Explain, AFittedModelWhosePackingsScatterMoreIsJudgedOnTheirScatter) {
   EXPECT_GE(fits, 5);
   EXPECT_GE(more, 4);
   EXPECT_GE(judged_again, 1);
+  EXPECT_GE(kept, 4);
+  EXPECT_GE(within, 4);
+  EXPECT_NEAR(sum / fits / kHidden, 1.0, 0.15);
 }
 
 TEST(Explain, AModuleThatMostlyWidensTheScatterIsNotTakenForAnExplanation) {

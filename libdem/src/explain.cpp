@@ -137,6 +137,42 @@ Vector LeastSquares(const Vector& r, const std::vector<Vector>& columns, bool fi
   return x;
 }
 
+// The standard deviation of the first coefficient x_0 of the least-squares step min |r + A x|^2, to
+// first order, when r's noise is independent with the variance `noise` gives each key, and the first
+// column's with the variance `column_noise` gives it: from r, [(A'A)^-1 A'CA (A'A)^-1]_00; from the
+// column, a change d of it moves x_0 by -sum_k d_k (G_00 left_k + x_0 p_k), with G = (A'A)^-1, p the
+// first row of G A' and `left` the residual after the step.
+double StepDeviation(const std::vector<Vector>& columns, const std::map<std::string, double>& noise,
+                     const std::map<std::string, double>& column_noise, const std::vector<std::string>& keys,
+                     const Vector& left, double x0) {
+  const std::size_t n = columns.size();
+  std::vector<Vector> ata(n, Vector(n, 0.0)), atca(n, Vector(n, 0.0));
+  for (std::size_t a = 0; a < n; ++a) {
+    for (std::size_t b = 0; b < n; ++b) {
+      for (std::size_t k = 0; k < keys.size(); ++k) {
+        ata[a][b] += columns[a][k] * columns[b][k];
+        atca[a][b] += columns[a][k] * columns[b][k] * noise.at(keys[k]);
+      }
+    }
+  }
+  // The first row of (A'A)^-1: min |e + sum_b y_b M_b|^2 with M_b A'A's columns and e = -e_0 gives
+  // y = (A'A)^-1 e_0, which (A'A being symmetric) is that row.
+  Vector e(n, 0.0);
+  e[0] = -1.0;
+  const Vector row = LeastSquares(e, ata, false, nullptr);
+  double var = 0.0;
+  for (std::size_t a = 0; a < n; ++a) {
+    for (std::size_t b = 0; b < n; ++b) var += row[a] * atca[a][b] * row[b];
+  }
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    double pk = 0.0;
+    for (std::size_t a = 0; a < n; ++a) pk += row[a] * columns[a][k];
+    const double g = row[0] * left[k] + x0 * pk;
+    var += column_noise.at(keys[k]) * g * g;
+  }
+  return std::sqrt(std::max(var, 0.0));
+}
+
 // One observable's uncertainty as the per-name test draws it: the measurement's variance, the model's
 // scatter's (half its own sample variance and half its name's mean, as sigma takes it), and the
 // packings that sample variance is from (0: none).
@@ -858,13 +894,23 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     }
     return x;
   };
+  const auto at_edge = [&](double value) {
+    const double t = (to_u(value) - u_lo) / (u_hi - u_lo);
+    return t < options.edge || t > 1.0 - options.edge;
+  };
+  const auto edge_verdict = [&](ExplainResult& x, const std::string& how) -> ExplainResult& {
+    x.verdict = "not explained by the catalogue";
+    x.reason = best.module + " explains " + Percent(best.explained) + " of the residual, but its " + how +
+               " " + p.name + " = " + Number(x.fitted_value) + " sits at the edge of its plausible range (" +
+               Number(p.lo) + "-" + Number(p.hi) + ")";
+    return qualified(x);
+  };
+  // A module the refinement below applies to (a linear parameter, off at zero) is not judged at the top
+  // of its range before it: single runs' chaos can put the fit there.
+  const bool refinable = !p.log_scale && p.lo == 0.0;
   const double t = (to_u(r.fitted_value) - u_lo) / (u_hi - u_lo);
-  if (t < options.edge || t > 1.0 - options.edge) {
-    r.verdict = "not explained by the catalogue";
-    r.reason = best.module + " explains " + Percent(best.explained) + " of the residual, but its fitted " + p.name +
-               " = " + Number(r.fitted_value) + " sits at the edge of its plausible range (" + Number(p.lo) + "-" +
-               Number(p.hi) + ")";
-    return qualified(r);
+  if (t < options.edge || (t > 1.0 - options.edge && !(refinable && base_packings.size() > 1))) {
+    return edge_verdict(r, "fitted");
   }
   // The fitted model on the baseline's other packings too, so that before and after are both means over
   // the same packings. A single run's misfit near the recording is chaotic far beyond the baseline's
@@ -895,12 +941,106 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     std::map<std::string, std::vector<Variances>> fitted_variances;
     std::vector<Observable> common =
         WithModelSpread(recording_in, fitted_runs, &fitted_spread, &fitted_variances);
+    std::map<std::string, double> to_common;  // per key: sigma_baseline / sigma_common
+    std::map<std::string, double> noise;      // per key: the variance of the mean run's residual
+    std::map<std::string, double> secant;     // and of the difference of the two mean runs
     for (std::size_t k = 0; k < common.size(); ++k) {
-      const double f = common[k].sigma, b = recording[k].sigma;
+      const double f = common[k].sigma, b = recording[k].sigma, m = recording_in[k].sigma;
       common[k].sigma = std::sqrt(0.5 * (f * f + b * b));
+      to_common[Key(common[k])] = b / common[k].sigma;
+      // The recording's measurement and chaos, and the mean run's chaos, with the fitted model's
+      // scatter taken for both (it is the model the refinement is about): s_f^2 (1 + 1/K).
+      const double s2 = 0.5 * (f * f - m * m);
+      const double runs = static_cast<double>(fitted_runs.size());
+      noise[Key(common[k])] = (m * m + s2 * (1.0 + 1.0 / runs)) / (common[k].sigma * common[k].sigma);
+      secant[Key(common[k])] = (s2 + 0.5 * (b * b - m * m)) / runs / (common[k].sigma * common[k].sigma);
     }
-    r.mean_run_before = CompareObservables(common, MeanRun(base_runs)).chi2;
-    r.mean_run_after = CompareObservables(common, MeanRun(fitted_runs)).chi2;
+    const Misfit mean_before = CompareObservables(common, MeanRun(base_runs));
+    const Misfit mean_after = CompareObservables(common, MeanRun(fitted_runs));
+    r.mean_run_before = mean_before.chi2;
+    r.mean_run_after = mean_after.chi2;
+    for (const MisfitTerm& term : mean_after.terms) {  // as sqrt(w) z is
+      noise[Key(term.recording)] *= term.weight;
+      secant[Key(term.recording)] *= term.weight;
+    }
+    // 7. Refinement on the mean runs, for a module that is off at zero of a linear parameter (wall
+    // friction, rolling resistance, asperity wear). The fit's parabolas go through single runs'
+    // misfits, which the runs' chaos biases: a stronger module that makes the packings differ more
+    // scores worse by that alone. The mean runs' residuals are not biased so. The secant from the
+    // baseline's mean run (the module off) to the fitted model's gives the module's signature, the
+    // ordinary parameters' probes theirs, and one Gauss-Newton step on the fitted model's mean
+    // residual gives the refined value. The fitted model is run there on every packing, and the
+    // refined value is kept if its mean run scores lower on the same sigma.
+    const double u_after = to_u(after_change.modules.at(best.module).at(p.name));
+    if (refinable && fitted_runs.size() == base_runs.size() && u_after > u_lo) {
+      const Vector rb = Residual(mean_before, keys, nullptr);
+      const Vector rf = Residual(mean_after, keys, nullptr);
+      std::vector<Vector> columns(1 + ordinary.size(), Vector(keys.size(), 0.0));
+      Vector applied(ordinary.size(), 0.0);  // the fitted model's ordinary steps
+      for (std::size_t j = 0; j < ordinary.size(); ++j) {
+        const OrdinaryParameter& o = options.ordinary[j];
+        const auto it = after_change.settings.find(o.key);
+        if (it != after_change.settings.end()) applied[j] = (it->second - o.value) / o.step;
+        for (std::size_t k = 0; k < keys.size(); ++k)
+          columns[1 + j][k] = ordinary[j][k] * to_common.at(keys[k]);
+      }
+      for (std::size_t k = 0; k < keys.size(); ++k) {
+        double d = rf[k] - rb[k];
+        for (std::size_t j = 0; j < ordinary.size(); ++j) d -= columns[1 + j][k] * applied[j];
+        columns[0][k] = d / (u_after - u_lo);
+      }
+      const Vector x = LeastSquares(rf, columns, false, nullptr);
+      const double u_new = std::clamp(u_after + x[0], u_lo, u_hi);
+      Vector left = rf;
+      for (std::size_t j = 0; j < columns.size(); ++j) {
+        for (std::size_t k = 0; k < keys.size(); ++k) left[k] += x[j] * columns[j][k];
+      }
+      std::map<std::string, double> column_noise;  // the secant's, per unit of u
+      for (const auto& [key, v] : secant) column_noise[key] = v / ((u_after - u_lo) * (u_after - u_lo));
+      r.refined_value = from_u(u_new);
+      r.refined_sd = StepDeviation(columns, noise, column_noise, keys, left, x[0]);
+      if (std::abs(u_new - u_after) >= tolerance) {
+        ModelChange c;
+        c.modules[best.module][p.name] = std::stod(Number(r.refined_value));
+        Vector steps(ordinary.size());
+        for (std::size_t j = 0; j < ordinary.size(); ++j) steps[j] = applied[j] + x[1 + j];
+        std::string label = "refined " + best.module + " " + p.name + "=" + Number(r.refined_value);
+        std::map<std::string, double> values;
+        for (const auto& [k, v] : ordinary_values(steps)) {
+          c.settings[k] = values[k] = std::stod(Number(v));
+          label += " " + k + "=" + Number(v);
+        }
+        std::vector<std::vector<Observable>> runs;
+        for (std::size_t k = 0; k < base_packings.size(); ++k) {
+          ModelChange ck = c;
+          ck.realisation = base_packings[k];
+          try {
+            runs.push_back(measure(ck, k == 0 ? label : label + " seed+" + std::to_string(ck.realisation)));
+          } catch (const std::exception& e) {
+            std::fprintf(stderr, "explain: the refined model on packing %d failed (%s)\n", ck.realisation,
+                         e.what());
+          }
+          ++r.measurements;
+        }
+        if (runs.size() == base_packings.size()) {
+          r.refined_mean_run = CompareObservables(common, MeanRun(runs)).chi2;
+          if (r.refined_mean_run < r.mean_run_after) {
+            r.refined = true;
+            r.mean_run_after = r.refined_mean_run;
+            r.fitted_value = r.refined_value;
+            r.fitted_ordinary = values;
+            r.fitted_lo = from_u(std::clamp(u_new - r.refined_sd, u_lo, u_hi));
+            r.fitted_hi = from_u(std::clamp(u_new + r.refined_sd, u_lo, u_hi));
+            r.after = CompareObservables(recording, runs.front());
+            r.after_label = label;
+            r.fitted_misfits.clear();
+            for (const auto& run : runs) r.fitted_misfits.push_back(CompareObservables(recording, run).chi2);
+            r.misfit_after_mean = Mean(r.fitted_misfits);
+            fitted_runs = runs;
+          }
+        }
+      }
+    }
   }
   // Near the recording a single run's misfit can scatter far more than the baseline's (the full-size
   // wall case's fitted model: 0.53 against 0.15), and the fit's runs were as chaotic: the value's
@@ -911,8 +1051,9 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     r.poorly_determined = r.before.chi2 - fitted.profiled < 3.0 * r.fitted_scatter;
     if (r.poorly_determined && std::isfinite(r.fitted_lo) && interval_curvature > 0.0) {
       const double band = std::sqrt(r.fitted_scatter / interval_curvature);
-      r.fitted_lo = std::min(r.fitted_lo, from_u(std::clamp(interval_u - band, u_lo, u_hi)));
-      r.fitted_hi = std::max(r.fitted_hi, from_u(std::clamp(interval_u + band, u_lo, u_hi)));
+      const double centre = r.refined ? to_u(r.fitted_value) : interval_u;
+      r.fitted_lo = std::min(r.fitted_lo, from_u(std::clamp(centre - band, u_lo, u_hi)));
+      r.fitted_hi = std::max(r.fitted_hi, from_u(std::clamp(centre + band, u_lo, u_hi)));
     }
   }
   // The verdict compares the mean runs (above). A single run's misfit carries that run's chaos and, on
@@ -928,6 +1069,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   const double before_v = means ? r.mean_run_before : r.misfit_before_mean;
   const double after_v = means ? r.mean_run_after : r.misfit_after_mean;
   r.explained_by_fit = 1.0 - after_v / before_v;
+  // A value still at the edge after the refinement (or put there by it) is the same as a fit there.
+  if (at_edge(r.fitted_value)) return edge_verdict(r, r.refined ? "refined" : "fitted");
   if (r.explained_by_fit < options.min_explained) {
     r.verdict = "not explained by the catalogue";
     r.reason = "fitting " + best.module + " lowers the misfit only from " + Number(before_v) + " to " +

@@ -691,6 +691,10 @@ void RunExplain(ExplainArgs& args) {
       j["mean_run_misfit_before"] = r.mean_run_before;
       j["mean_run_misfit_after"] = r.mean_run_after;
     }
+    if (std::isfinite(r.refined_value)) {
+      j["refinement"] = {{"value", r.refined_value}, {"sd", r.refined_sd}, {"kept", r.refined}};
+      if (std::isfinite(r.refined_mean_run)) j["refinement"]["mean_run_misfit"] = r.refined_mean_run;
+    }
   }
   j["fitted_run"] = r.after_label;
   j["explained_by_fit"] = r.explained_by_fit;
@@ -908,6 +912,21 @@ void RunExplain(ExplainArgs& args) {
           "%%.\n",
           r.mean_run_after, r.mean_run_before, 100.0 * r.explained_by_fit);
       md += line;
+      if (std::isfinite(r.refined_value)) {
+        std::snprintf(
+            line, sizeof line,
+            "A Gauss-Newton step on the mean runs' residuals put %s at %.4g (standard deviation %.2g)",
+            r.fitted_parameter.c_str(), r.refined_value, r.refined_sd);
+        md += line;
+        if (std::isfinite(r.refined_mean_run)) {
+          std::snprintf(line, sizeof line, "; the model run there scored %.3g as a mean run, %s.\n",
+                        r.refined_mean_run,
+                        r.refined ? "lower, so it is the fitted model" : "not lower, so it is not kept");
+        } else {
+          std::snprintf(line, sizeof line, ", too near the fitted value to run again.\n");
+        }
+        md += line;
+      }
     } else {
       md += "\n";
     }

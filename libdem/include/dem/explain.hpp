@@ -37,10 +37,20 @@
 //    value is "poorly determined", and the interval is at least the values whose misfit on the parabola
 //    lies within that scatter of the minimum. The model is run again with the fitted module and the
 //    ordinary parameters at their fitted values; that run's misfit is "after". Unless the value is at
-//    the range's edge, the fitted model is also run on the baseline's other packings. When its misfits
+//    the range's edge (its top is let through for a module that step 7 refines), the fitted model is
+//    also run on the baseline's other packings. When its misfits
 //    there scatter more than the baseline's (near the recording they can), the value's determination
 //    and its interval are judged again on their scatter. A run that fails is reported.
-// 7. Verdict: the module, if the fitted model's mean run (each observable's mean over the baseline's
+// 7. Refinement, for a module off at zero of a linear parameter (wall friction, rolling
+//    resistance, asperity wear): the fit's parabolas go through single runs' misfits, which chaos
+//    biases (a stronger module whose packings differ more scores worse by that alone); the mean runs'
+//    residuals are not biased so. The secant from the baseline's mean run to the fitted model's is the
+//    module's signature, and one Gauss-Newton step on the fitted model's mean residual (the ordinary
+//    parameters refitted) is the refined value. The model is run there on every packing; it becomes
+//    the fitted model if its mean run scores lower, with the step's standard deviation (from the mean
+//    residual's noise and the secant's) as its interval. A value still at the range's edge after it
+//    is "not explained".
+// 8. Verdict: the module, if the fitted model's mean run (each observable's mean over the baseline's
 //    packings) has a misfit at most 1 - `min_explained` of the baseline's mean run, and its fitted
 //    value is not at the edge of the range; otherwise "not explained by the catalogue". Both mean
 //    runs are measured on one sigma, sigma^2 = sigma_recording^2 + s_baseline^2 + s_fitted^2: a single
@@ -157,6 +167,13 @@ struct ExplainResult {
   // packings), on sigma^2 = sigma_recording^2 + s_baseline^2 + s_fitted^2: what the verdict compares.
   double mean_run_before = std::numeric_limits<double>::quiet_NaN();
   double mean_run_after = std::numeric_limits<double>::quiet_NaN();
+  // The refinement on the mean runs (a linear parameter off at zero): its value and standard
+  // deviation, its mean run's misfit (NaN when it was not run), and whether it was kept (it scored
+  // lower than the fitted model's mean run).
+  double refined_value = std::numeric_limits<double>::quiet_NaN();
+  double refined_sd = std::numeric_limits<double>::quiet_NaN();
+  double refined_mean_run = std::numeric_limits<double>::quiet_NaN();
+  bool refined = false;
   double fitted_scatter = 0.0;                    // the fitted model's on the same packings
   bool poorly_determined = false;                 // the fit gains less than 3 times the larger of the two
   int realisations = 0;                           // baseline packings that ran
