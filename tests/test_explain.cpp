@@ -141,9 +141,10 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
     EXPECT_LT(r.misfit_after_mean, 0.5 * r.misfit_before_mean);
     EXPECT_DOUBLE_EQ(r.explained_by_fit, 1.0 - r.mean_run_after / r.mean_run_before);
     EXPECT_LT(r.mean_run_after, 0.5 * r.mean_run_before);
-    // The baseline on 4 packings, 1 friction probe, 6 module probes, at most 5 fit runs, the fitted run
-    // and the fitted model on the 3 other packings.
-    EXPECT_LE(r.measurements, 4 + 1 + static_cast<int>(catalogue.size()) + options.fit_evaluations + 1 + 3);
+    // The baseline on 4 packings, 1 friction probe, 6 module probes, at most 5 fit runs, the fitted run,
+    // the fitted model on the 3 other packings, and the refined model on all 4.
+    EXPECT_LE(r.measurements,
+              4 + 1 + static_cast<int>(catalogue.size()) + options.fit_evaluations + 1 + 3 + 4);
     EXPECT_EQ(r.realisations, 4);
   }
 }
