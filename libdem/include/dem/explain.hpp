@@ -157,12 +157,14 @@ struct ExplainResult {
   std::vector<FitPoint> fit_path;                 // every measurement of the fit, in order
   std::vector<Spread> spread;
   std::vector<Observable> recording;              // the recording's observables with the model spread in sigma
-  double explained_by_fit = 0.0;                  // 1 - misfit_after_mean / misfit_before_mean, measured
+  double explained_by_fit = 0.0;  // 1 - mean_run_after / mean_run_before (single runs' means without them)
   std::vector<double> baseline_misfits;           // the misfit of each baseline packing that ran
   std::vector<double> fitted_misfits;             // the fitted model's on those packings (the first: after's)
   double misfit_before_mean = 0.0;                // the means of those two (when a fit ran to the end)
   double misfit_after_mean = 0.0;
   double misfit_scatter = 0.0;                    // the baseline's standard deviation (one run's misfit's)
+  double fitted_scatter = 0.0;                    // the fitted model's on the same packings
+  bool poorly_determined = false;                 // the fit gains less than 3 times the larger of the two
   // The misfits of the baseline's mean run and the fitted model's (each observable's mean over the
   // packings), on sigma^2 = sigma_recording^2 + s_baseline^2 + s_fitted^2: what the verdict compares.
   double mean_run_before = std::numeric_limits<double>::quiet_NaN();
@@ -174,8 +176,6 @@ struct ExplainResult {
   double refined_sd = std::numeric_limits<double>::quiet_NaN();
   double refined_mean_run = std::numeric_limits<double>::quiet_NaN();
   bool refined = false;
-  double fitted_scatter = 0.0;                    // the fitted model's on the same packings
-  bool poorly_determined = false;                 // the fit gains less than 3 times the larger of the two
   int realisations = 0;                           // baseline packings that ran
   int measurements = 0;
 };
