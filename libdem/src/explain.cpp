@@ -894,9 +894,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     }
     return x;
   };
+  // Where a value lies in its range (0 at the bottom, 1 at the top), in the fit's space.
+  const auto position = [&](double value) { return (to_u(value) - u_lo) / (u_hi - u_lo); };
   const auto at_edge = [&](double value) {
-    const double t = (to_u(value) - u_lo) / (u_hi - u_lo);
-    return t < options.edge || t > 1.0 - options.edge;
+    return position(value) < options.edge || position(value) > 1.0 - options.edge;
   };
   const auto edge_verdict = [&](ExplainResult& x, const std::string& how) -> ExplainResult& {
     x.verdict = "not explained by the catalogue";
@@ -908,8 +909,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // A module the refinement below applies to (a linear parameter, off at zero) is not judged at the top
   // of its range before it: single runs' chaos can put the fit there.
   const bool refinable = !p.log_scale && p.lo == 0.0;
-  const double t = (to_u(r.fitted_value) - u_lo) / (u_hi - u_lo);
-  if (t < options.edge || (t > 1.0 - options.edge && !(refinable && base_packings.size() > 1))) {
+  if (at_edge(r.fitted_value) && !(position(r.fitted_value) > 0.5 && refinable && base_packings.size() > 1)) {
     return edge_verdict(r, "fitted");
   }
   // The fitted model on the baseline's other packings too, so that before and after are both means over
