@@ -58,7 +58,8 @@ uint64_t Hash(const dem::ModelChange& c) {
 // catalogue, `noise_seed` the recording's measurement noise.
 std::vector<dem::Observable> Observe(const dem::ModelChange& change, uint64_t packing,
                                      const std::vector<double>& extra = {}, uint64_t noise_seed = 0,
-                                     double packing_scatter = kPacking, double scatter_growth = 0.0) {
+                                     double packing_scatter = kPacking, double scatter_growth = 0.0,
+                                     double chaos_scatter = kChaos) {
   std::vector<double> value(kObservables);
   for (int k = 0; k < kObservables; ++k) value[static_cast<std::size_t>(k)] = std::sin(0.37 * k);
   const auto& catalogue = dem::PhysicsCatalogue();
@@ -76,7 +77,7 @@ std::vector<dem::Observable> Observe(const dem::ModelChange& change, uint64_t pa
   std::vector<dem::Observable> out;
   for (int k = 0; k < kObservables; ++k) {
     double v = value[static_cast<std::size_t>(k)] + 0.05 * (friction - kFriction) * FrictionPattern(k);
-    v += packing_scatter * Noise(1000 + packing, k) + kChaos * Noise(chaos ^ packing, k);
+    v += packing_scatter * Noise(1000 + packing, k) + chaos_scatter * Noise(chaos ^ packing, k);
     if (!extra.empty()) v += extra[static_cast<std::size_t>(k)];
     if (noise_seed) v += kSigma * Noise(noise_seed, k);
     const std::string name = std::string("o") + static_cast<char>('a' + k % 4);
@@ -85,9 +86,11 @@ std::vector<dem::Observable> Observe(const dem::ModelChange& change, uint64_t pa
   return out;
 }
 
-dem::MeasureModel Model(double packing_scatter = kPacking, double scatter_growth = 0.0) {
-  return [packing_scatter, scatter_growth](const dem::ModelChange& c, const std::string&) {
-    return Observe(c, static_cast<uint64_t>(c.realisation), {}, 0, packing_scatter, scatter_growth);
+dem::MeasureModel Model(double packing_scatter = kPacking, double scatter_growth = 0.0,
+                        double chaos_scatter = kChaos) {
+  return [packing_scatter, scatter_growth, chaos_scatter](const dem::ModelChange& c, const std::string&) {
+    return Observe(c, static_cast<uint64_t>(c.realisation), {}, 0, packing_scatter, scatter_growth,
+                   chaos_scatter);
   };
 }
 
@@ -141,10 +144,10 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
     EXPECT_LT(r.misfit_after_mean, 0.5 * r.misfit_before_mean);
     EXPECT_DOUBLE_EQ(r.explained_by_fit, 1.0 - r.mean_run_after / r.mean_run_before);
     EXPECT_LT(r.mean_run_after, 0.5 * r.mean_run_before);
-    // The baseline on 4 packings, 1 friction probe, 6 module probes, at most 5 fit runs, the fitted run,
-    // the fitted model on the 3 other packings, and the refined model on all 4.
+    // The baseline on 4 packings, the friction probed on each, 6 module probes, at most 5 fit runs, the
+    // fitted run, the fitted model on the 3 other packings, and the refined model on all 4.
     EXPECT_LE(r.measurements,
-              4 + 1 + static_cast<int>(catalogue.size()) + options.fit_evaluations + 1 + 3 + 4);
+              4 + 4 + static_cast<int>(catalogue.size()) + options.fit_evaluations + 1 + 3 + 4);
     EXPECT_EQ(r.realisations, 4);
   }
 }
@@ -153,7 +156,7 @@ TEST(Explain, TheIntervalCoversTheHiddenValueAsOftenAsOneStandardDeviationShould
   // Every module hidden on 8 recordings (other packings and noise); the fitted value's interval is one
   // standard deviation either side, from the packings' scatter and the runs' chaos: it should hold the
   // hidden value about 68 % of the time, and twice it about 95 %. Here the runs' chaos is a tenth of the
-  // packings' scatter, which bounds it in the interval, so it holds the value more often (41 of 48).
+  // packings' scatter, which bounds it in the interval, so it holds the value more often (38 of 48).
   const auto& catalogue = dem::PhysicsCatalogue();
   int cases = 0, within = 0, within_twice = 0;
   for (std::size_t m = 0; m < catalogue.size(); ++m) {
@@ -276,6 +279,34 @@ TEST(Explain, AFittedModelWhosePackingsScatterMoreIsJudgedOnTheirScatter) {
   EXPECT_GE(kept, 4);
   EXPECT_GE(within, 4);
   EXPECT_NEAR(sum / fits / kHidden, 1.0, 0.15);
+}
+
+TEST(Explain, TheFrictionsSignatureIsSteadyWhenEachRunIsChaotic) {
+  // Each run's chaos as large as the packings' scatter (on the full-size DEM model two runs of one
+  // packing differ almost as two packings do). The friction's signature is the friction probe's
+  // difference from the baseline on the same packing; from one packing it carries two runs' chaos,
+  // more than the friction's step moves the observables, and every fit profiles the friction out
+  // along it. Wall friction hidden at 0.2 (a weak effect), the friction 3 degrees lower to hide it, on
+  // 8 recordings. With the probe on one packing the fitted friction was off by 1.33 degrees RMS (2.4 at
+  // worst); probed on every packing, 0.73.
+  constexpr double kHidden = 0.2;
+  int named = 0, within = 0;
+  double friction_error2 = 0.0;
+  for (uint64_t k = 0; k < 8; ++k) {
+    const auto recording = Observe(With("wall_friction", "mu_w", kHidden, kFriction - 3.0), 600 + k, {},
+                                   650 + k, kPacking, 0.0, kPacking);
+    const dem::ExplainResult r = dem::Explain(recording, Model(kPacking, 0.0, kPacking), Options());
+    const double friction = r.fitted_ordinary.count(kFrictionKey) ? r.fitted_ordinary.at(kFrictionKey) : NAN;
+    std::printf("recording %d: %s, fitted %.3g, friction %.2f (hidden %.1f), mean runs %.2f -> %.2f\n",
+                static_cast<int>(k), r.verdict.c_str(), r.fitted_value, friction, kFriction - 3.0,
+                r.mean_run_before, r.mean_run_after);
+    named += r.verdict == "wall_friction";
+    within += std::abs(r.fitted_value / kHidden - 1.0) <= 0.25;
+    friction_error2 += (friction - (kFriction - 3.0)) * (friction - (kFriction - 3.0)) / 8.0;
+  }
+  EXPECT_GE(named, 7);
+  EXPECT_GE(within, 7);
+  EXPECT_LT(std::sqrt(friction_error2), 1.0);
 }
 
 TEST(Explain, AModuleThatMostlyWidensTheScatterIsNotTakenForAnExplanation) {

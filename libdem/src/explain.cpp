@@ -356,27 +356,196 @@ std::string SignificantName(const Misfit& m, const std::map<std::string, double>
   return worst;
 }
 
+// A measured point of the fit (step 6): the module at u (in the fit's space), the ordinary parameters
+// as it was run with them.
+struct FitRun {
+  double u;
+  Vector z;         // the weighted residual sqrt(w) z
+  double profiled;  // the misfit with the ordinary parameters refitted about those it was run with
+  Vector steps;     // the ordinary parameters' fitted steps (those it was run with included)
+  Vector applied;   // the ordinary parameters' steps it was run with
+  Misfit misfit;    // measured, the ordinary parameters as it was run with them
+  std::string label;
+  ModelChange change;  // what it was run with
+};
+
+// The parabola through three points of the profiled misfit (a < b < c in u), if it opens upwards:
+// its vertex u, and optionally its curvature k (misfit = k (u - vertex)^2 + its minimum).
+bool Vertex(const FitRun& a, const FitRun& b, const FitRun& c, double* u, double* curvature = nullptr) {
+  const double m = (b.u - a.u) * (b.profiled - c.profiled), n = (b.u - c.u) * (b.profiled - a.profiled);
+  const double den = m - n;
+  // Upwards: b below the chord from a to c.
+  const double chord = a.profiled + (c.profiled - a.profiled) * (b.u - a.u) / (c.u - a.u);
+  if (den == 0.0 || !(b.profiled < chord)) return false;
+  *u = b.u - 0.5 * ((b.u - a.u) * m - (b.u - c.u) * n) / den;
+  if (curvature) {
+    *curvature =
+        ((c.profiled - b.profiled) / (c.u - b.u) - (b.profiled - a.profiled) / (b.u - a.u)) / (c.u - a.u);
+  }
+  return std::isfinite(*u);
+}
+
+// The standard deviation, in u, of the vertex of the parabola through q[b] and its neighbours (its
+// curvature `curvature`), from two sources. How far the misfit's minimum moves when the recording's
+// packing and the model's are other ones: with r(u) = r0 + J (u - u0), a change e of the residual
+// moves the minimum of |r|^2 (curvature k = |J|^2) by -J.e / k, where J's direction is `signature`
+// (the module's, the ordinary parameters projected out), its size sqrt(k) from the parabola, and e
+// scatters as twice the baseline packings' residuals `deviations` about their mean (the recording's
+// packing and the model's). And the runs' own chaos, which moves each of the three measured misfits:
+// M = |r + e|^2 with e's covariance C (at most the packings' scatter) scatters by
+// var M = 4 r.C.r + 2 tr(C^2), and the vertex moves with each (linearised). NaN for a zero signature.
+double VertexDeviation(const std::vector<FitRun>& q, std::size_t b, double curvature, const Vector& signature,
+                       const std::vector<Vector>& deviations) {
+  const double norm = std::sqrt(Norm2(signature));
+  if (!(norm > 0.0)) return NAN;
+  const auto dot = [](const Vector& x, const Vector& y) {
+    double sum = 0.0;
+    for (std::size_t k = 0; k < x.size(); ++k) sum += x[k] * y[k];
+    return sum;
+  };
+  const double n1 = static_cast<double>(deviations.size() - 1);
+  double along_j = 0.0, r_c_r = 0.0, tr_c2 = 0.0;
+  for (const Vector& d : deviations) {
+    const double dj = dot(signature, d), dr = dot(q[b].z, d);
+    along_j += dj * dj / n1;
+    r_c_r += dr * dr / n1;
+    for (const Vector& other : deviations) {
+      const double g = dot(d, other);
+      tr_c2 += g * g / (n1 * n1);
+    }
+  }
+  const double sigma_m = std::sqrt(4.0 * r_c_r + 2.0 * tr_c2);
+  double chaos_var = 0.0, v0 = 0.0;
+  if (sigma_m > 0.0 && Vertex(q[b - 1], q[b], q[b + 1], &v0)) {
+    const double eps = 1e-3 * sigma_m;
+    for (std::size_t i = b - 1; i <= b + 1; ++i) {
+      FitRun a = q[b - 1], m = q[b], c = q[b + 1];
+      (i == b - 1 ? a : i == b ? m : c).profiled += eps;
+      double v = 0.0;
+      const double shift = Vertex(a, m, c, &v) ? (v - v0) / eps * sigma_m : q[b + 1].u - q[b - 1].u;
+      chaos_var += shift * shift;
+    }
+  }
+  return std::sqrt(2.0 * along_j / (norm * norm * curvature) + chaos_var);
+}
+
+// The baseline's and the fitted model's mean runs (each observable's mean over their packings) on one
+// yardstick, sigma^2 = sigma_recording^2 + s_baseline^2 + s_fitted^2 (the recording's packing and the
+// model's, one from each): there each model's chaos is a third, with three packings, and the
+// recording's own is common to both. With what the refinement's step needs of them, per key.
+struct MeanRuns {
+  std::vector<Observable> common;           // the recording on that sigma
+  Misfit before, after;                     // the two mean runs against it
+  std::map<std::string, double> to_common;  // sigma_baseline / sigma_common
+  std::map<std::string, double> noise;      // the variance of the fitted mean run's sqrt(w) z
+  std::map<std::string, double> secant;     // and of the difference of the two mean runs' (one unit of u)
+};
+
+// `recording_in` is the recording as measured, `recording` with the baseline's scatter in its sigma
+// (the same order).
+MeanRuns CompareMeanRuns(const std::vector<Observable>& recording_in,
+                         const std::vector<Observable>& recording,
+                         const std::vector<std::vector<Observable>>& base_runs,
+                         const std::vector<std::vector<Observable>>& fitted_runs) {
+  MeanRuns m;
+  std::vector<Spread> fitted_spread;
+  std::map<std::string, std::vector<Variances>> fitted_variances;
+  m.common = WithModelSpread(recording_in, fitted_runs, &fitted_spread, &fitted_variances);
+  const double runs = static_cast<double>(fitted_runs.size());
+  for (std::size_t k = 0; k < m.common.size(); ++k) {
+    const double f = m.common[k].sigma, b = recording[k].sigma, rec = recording_in[k].sigma;
+    const double c2 = 0.5 * (f * f + b * b);
+    m.common[k].sigma = std::sqrt(c2);
+    const std::string key = Key(m.common[k]);
+    m.to_common[key] = b / m.common[k].sigma;
+    // The recording's measurement and chaos, and the mean run's chaos, with the fitted model's
+    // scatter taken for both (it is the model the refinement is about): s_f^2 (1 + 1/K).
+    const double s2 = 0.5 * (f * f - rec * rec);
+    m.noise[key] = (rec * rec + s2 * (1.0 + 1.0 / runs)) / c2;
+    m.secant[key] = (s2 + 0.5 * (b * b - rec * rec)) / runs / c2;
+  }
+  m.before = CompareObservables(m.common, MeanRun(base_runs));
+  m.after = CompareObservables(m.common, MeanRun(fitted_runs));
+  for (const MisfitTerm& term : m.after.terms) {  // as sqrt(w) z is
+    m.noise[Key(term.recording)] *= term.weight;
+    m.secant[Key(term.recording)] *= term.weight;
+  }
+  return m;
+}
+
+// The refinement's Gauss-Newton step (step 7 in the header): on the fitted model's mean residual,
+// along the secant from the baseline's mean run (the module off, at a distance `du` in u) to the
+// fitted model's, with the ordinary parameters' signatures `ordinary` (per step, on the baseline's
+// sigma) refitted. `applied` are the ordinary steps the fitted model was run with, taken out of the
+// secant.
+struct RefinementStep {
+  double du = 0.0;  // the module's step in u
+  Vector ordinary;  // the ordinary parameters' steps, on top of `applied`
+  double sd = 0.0;  // the step's standard deviation (StepDeviation)
+};
+
+RefinementStep RefineOnMeanRuns(const MeanRuns& m, const std::vector<std::string>& keys,
+                                const std::vector<Vector>& ordinary, const Vector& applied, double du) {
+  const Vector rb = Residual(m.before, keys, nullptr);
+  const Vector rf = Residual(m.after, keys, nullptr);
+  std::vector<Vector> columns(1 + ordinary.size(), Vector(keys.size(), 0.0));
+  for (std::size_t j = 0; j < ordinary.size(); ++j) {
+    for (std::size_t k = 0; k < keys.size(); ++k)
+      columns[1 + j][k] = ordinary[j][k] * m.to_common.at(keys[k]);
+  }
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    double d = rf[k] - rb[k];
+    for (std::size_t j = 0; j < ordinary.size(); ++j) d -= columns[1 + j][k] * applied[j];
+    columns[0][k] = d / du;
+  }
+  const Vector x = LeastSquares(rf, columns, false, nullptr);
+  Vector left = rf;
+  for (std::size_t j = 0; j < columns.size(); ++j) {
+    for (std::size_t k = 0; k < keys.size(); ++k) left[k] += x[j] * columns[j][k];
+  }
+  std::map<std::string, double> column_noise;  // the secant's, per unit of u
+  for (const auto& [key, v] : m.secant) column_noise[key] = v / (du * du);
+  RefinementStep step;
+  step.du = x[0];
+  step.ordinary.assign(x.begin() + 1, x.end());
+  step.sd = StepDeviation(columns, m.noise, column_noise, keys, left, x[0]);
+  return step;
+}
+
 }  // namespace
 
 ExplainResult Explain(const std::vector<Observable>& recording_in, const MeasureModel& measure,
                       const ExplainOptions& options) {
   ExplainResult r;
-  // 1. Baseline on its packings.
-  std::vector<std::vector<Observable>> base_runs;
-  std::vector<int> base_packings;  // the realisation each of base_runs is on
-  base_runs.push_back(measure({}, "baseline"));
-  base_packings.push_back(0);
-  ++r.measurements;
-  for (int k = 1; k < options.realisations; ++k) {
-    ModelChange c;
-    c.realisation = k;
-    try {
-      base_runs.push_back(measure(c, "baseline seed+" + std::to_string(k)));
-      base_packings.push_back(k);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "explain: the baseline on packing %d failed (%s); its spread is left out\n", k, e.what());
+  // The model with `change` on each of `packings`, labelled `label` on its own packing (0) and
+  // "label seed+k" on packing k. A run that fails is reported as `what`'s and left out: the result
+  // holds the runs that ran, and `ran` (if given) gets their packings.
+  const auto on_packings = [&](ModelChange change, const std::string& label, const std::vector<int>& packings,
+                               const std::string& what, std::vector<int>* ran) {
+    std::vector<std::vector<Observable>> runs;
+    for (const int k : packings) {
+      change.realisation = k;
+      try {
+        runs.push_back(measure(change, k == 0 ? label : label + " seed+" + std::to_string(k)));
+        if (ran) ran->push_back(k);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "explain: %s on packing %d failed (%s); it is left out\n", what.c_str(), k,
+                     e.what());
+      }
+      ++r.measurements;
     }
-    ++r.measurements;
+    return runs;
+  };
+  // 1. Baseline on its packings (the first must run).
+  std::vector<std::vector<Observable>> base_runs = {measure({}, "baseline")};
+  std::vector<int> base_packings = {0};  // the realisation each of base_runs is on
+  ++r.measurements;
+  {
+    std::vector<int> others;
+    for (int k = 1; k < options.realisations; ++k) others.push_back(k);
+    for (auto& run : on_packings({}, "baseline", others, "the baseline", &base_packings)) {
+      base_runs.push_back(std::move(run));
+    }
   }
   r.realisations = static_cast<int>(base_runs.size());
   std::map<std::string, std::vector<Variances>> variances;
@@ -419,19 +588,30 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   const Vector base = Residual(r.before, keys, nullptr);
   const double norm2 = Norm2(base);
 
-  // 4. The ordinary parameters' signatures (per step) and what they explain alone.
+  // 4. The ordinary parameters' signatures (per step) and what they explain alone. Each is probed on
+  // every baseline packing, and its signature is the mean of the pairs' differences: one pair carries
+  // two runs' chaos, every module's fit profiles the friction out along the signature, and a concealed
+  // effect is hidden by the friction. (On the full-size wall case on other packings, the refined value
+  // went from 0.401, not kept, to 0.596 for 0.6.)
   std::vector<Vector> ordinary;
   for (const OrdinaryParameter& p : options.ordinary) {
     ModelChange c;
     c.settings[p.key] = p.value + p.step;
+    std::vector<int> ran;
+    const auto runs = on_packings(c, "probe " + p.key, base_packings, "the probe of " + p.key, &ran);
     Vector s(keys.size(), 0.0);
-    try {
-      const Vector z = Residual(CompareObservables(recording, measure(c, "probe " + p.key)), keys, &base);
-      for (std::size_t k = 0; k < keys.size(); ++k) s[k] = z[k] - base[k];
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "explain: the probe of %s failed (%s); it is not fitted\n", p.key.c_str(), e.what());
+    for (std::size_t j = 0; j < runs.size(); ++j) {
+      const std::size_t k = static_cast<std::size_t>(
+          std::find(base_packings.begin(), base_packings.end(), ran[j]) - base_packings.begin());
+      const Vector on = Residual(CompareObservables(recording, runs[j]), keys, &base);
+      const Vector off = Residual(base_misfits[k], keys, &base);
+      for (std::size_t i = 0; i < keys.size(); ++i) {
+        s[i] += (on[i] - off[i]) / static_cast<double>(runs.size());
+      }
     }
-    ++r.measurements;
+    if (runs.empty()) {
+      std::fprintf(stderr, "explain: every probe of %s failed; it is not fitted\n", p.key.c_str());
+    }
     ordinary.push_back(s);
   }
   // Steps are kept within the ordinary parameters' ranges by clamping the fitted values.
@@ -570,22 +750,12 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   const auto to_u = [&p](double v) { return p.log_scale ? std::log(v) : v; };
   const auto from_u = [&p](double u) { return p.log_scale ? std::exp(u) : u; };
   const double u_lo = to_u(p.lo), u_hi = to_u(p.hi);
-  struct Point {
-    double u;
-    Vector z;
-    double profiled;
-    Vector steps;    // the ordinary parameters' fitted steps (those it was run with included)
-    Vector applied;  // the ordinary parameters' steps it was run with
-    Misfit misfit;   // measured, the ordinary parameters as it was run with them
-    std::string label;
-    ModelChange change;  // what it was run with
-  };
-  std::vector<Point> points;
+  std::vector<FitRun> points;
   const Vector no_steps(ordinary.size(), 0.0);
   // A point measured at u with the ordinary parameters moved by `applied`: what is left of the
   // residual is profiled out linearly about them.
   const auto profile = [&](double u, const Vector& z, const Vector& applied) {
-    Point q{u, z, 0.0, {}, applied, {}, {}, {}};
+    FitRun q{u, z, 0.0, {}, applied, {}, {}, {}};
     q.steps = LeastSquares(z, ordinary, false, &q.profiled);
     for (std::size_t j = 0; j < q.steps.size(); ++j) q.steps[j] += applied[j];
     return q;
@@ -604,10 +774,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // tens of degrees) is then measured near its friction, and the linear profile only corrects what is
   // left; run at the model's friction, the profile would extrapolate one step's signature far.
   const auto predicted_steps = [&](double u) {
-    std::vector<const Point*> q;
-    for (const Point& x : points) q.push_back(&x);
+    std::vector<const FitRun*> q;
+    for (const FitRun& x : points) q.push_back(&x);
     std::sort(q.begin(), q.end(),
-              [u](const Point* a, const Point* b) { return std::abs(a->u - u) < std::abs(b->u - u); });
+              [u](const FitRun* a, const FitRun* b) { return std::abs(a->u - u) < std::abs(b->u - u); });
     Vector s = q.front()->steps;
     if (q.size() > 1 && q[1]->u != q[0]->u) {
       const double a = q[0]->u, b = q[1]->u;
@@ -643,7 +813,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     FitPoint f{v, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), values};
     try {
       const Misfit m = CompareObservables(recording, measure(c, label));
-      Point q = profile(u, Residual(m, keys, &base), applied);
+      FitRun q = profile(u, Residual(m, keys, &base), applied);
       q.misfit = m;
       q.label = label;
       q.change = c;
@@ -657,36 +827,20 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     r.fit_path.push_back(f);
   };
   const double tolerance = 0.01 * (u_hi - u_lo);
-  const auto by_profile = [](const Point& x, const Point& y) { return x.profiled < y.profiled; };
-  const auto by_u = [](const Point& x, const Point& y) { return x.u < y.u; };
-  // The parabola through three points of the profiled misfit (a < b < c in u), if it opens upwards:
-  // its vertex u, and optionally its curvature k (misfit = k (u - vertex)^2 + its minimum).
-  const auto vertex = [](const Point& a, const Point& b, const Point& c, double* u,
-                         double* curvature = nullptr) {
-    const double m = (b.u - a.u) * (b.profiled - c.profiled), n = (b.u - c.u) * (b.profiled - a.profiled);
-    const double den = m - n;
-    // Upwards: b below the chord from a to c.
-    const double chord = a.profiled + (c.profiled - a.profiled) * (b.u - a.u) / (c.u - a.u);
-    if (den == 0.0 || !(b.profiled < chord)) return false;
-    *u = b.u - 0.5 * ((b.u - a.u) * m - (b.u - c.u) * n) / den;
-    if (curvature) {
-      *curvature =
-          ((c.profiled - b.profiled) / (c.u - b.u) - (b.profiled - a.profiled) / (b.u - a.u)) / (c.u - a.u);
-    }
-    return std::isfinite(*u);
-  };
+  const auto by_profile = [](const FitRun& x, const FitRun& y) { return x.profiled < y.profiled; };
+  const auto by_u = [](const FitRun& x, const FitRun& y) { return x.u < y.u; };
   // The points in order of u, and where the best (by the profiled misfit) is among them.
   const auto ordered = [&](std::size_t* best_index) {
-    std::vector<Point> q = points;
+    std::vector<FitRun> q = points;
     std::sort(q.begin(), q.end(), by_u);
     *best_index = static_cast<std::size_t>(std::min_element(q.begin(), q.end(), by_profile) - q.begin());
     return q;
   };
   // The vertex of the parabola through the best point and its neighbours, when they bracket it and it
   // opens upwards, kept between them (and the parabola's curvature).
-  const auto bracketed_vertex = [&](const std::vector<Point>& q, std::size_t b, double* u,
+  const auto bracketed_vertex = [&](const std::vector<FitRun>& q, std::size_t b, double* u,
                                     double* curvature = nullptr) {
-    if (b == 0 || b + 1 >= q.size() || !vertex(q[b - 1], q[b], q[b + 1], u, curvature)) return false;
+    if (b == 0 || b + 1 >= q.size() || !Vertex(q[b - 1], q[b], q[b + 1], u, curvature)) return false;
     *u = std::clamp(*u, q[b - 1].u, q[b + 1].u);
     return true;
   };
@@ -699,10 +853,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // measured misfits is steadier than the secant on residual vectors once there are three.
   const auto next_point = [&]() {
     std::size_t b = 0;
-    const std::vector<Point> q = ordered(&b);
+    const std::vector<FitRun> q = ordered(&b);
     if (q.size() == 2) {
-      const Point& best_point = q[b];
-      const Point& other = q[1 - b];
+      const FitRun& best_point = q[b];
+      const FitRun& other = q[1 - b];
       Vector d(keys.size());
       for (std::size_t i = 0; i < keys.size(); ++i) d[i] = other.z[i] - best_point.z[i];
       std::vector<Vector> columns = {d};
@@ -717,11 +871,11 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       return q[b].u - q[b - 1].u > q[b + 1].u - q[b].u ? 0.5 * (q[b - 1].u + q[b].u) : 0.5 * (q[b].u + q[b + 1].u);
     }
     const bool left = b == 0;
-    const Point& n1 = left ? q[1] : q[q.size() - 2];
-    const Point& n2 = left ? q[2] : q[q.size() - 3];
+    const FitRun& n1 = left ? q[1] : q[q.size() - 2];
+    const FitRun& n2 = left ? q[2] : q[q.size() - 3];
     const double spacing = std::abs(n1.u - q[b].u);
     const double outward = left ? -1.0 : 1.0;
-    if (vertex(left ? q[b] : n2, n1, left ? n2 : q[b], &u)) {
+    if (Vertex(left ? q[b] : n2, n1, left ? n2 : q[b], &u)) {
       // Beyond the best, by at least half the spacing (so that the next parabola brackets it) and at
       // most twice.
       const double beyond = (u - q[b].u) * outward;
@@ -739,14 +893,14 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   }
   const auto near = [&](double u) {
     bool n = false;
-    for (const Point& q : points) n = n || std::abs(q.u - u) < tolerance;
+    for (const FitRun& q : points) n = n || std::abs(q.u - u) < tolerance;
     return n;
   };
   // A step to the side of the best point that no run has seen yet, by half the distance to its
   // neighbour: the fit has converged only when the best point is bracketed.
   const auto bracketing_step = [&](double* u) {
     std::size_t b = 0;
-    const std::vector<Point> q = ordered(&b);
+    const std::vector<FitRun> q = ordered(&b);
     if (q.size() < 2 || (b > 0 && b + 1 < q.size())) return false;
     const double neighbour = b == 0 ? q[1].u : q[q.size() - 2].u;
     *u = std::clamp(q[b].u + 0.5 * (q[b].u - neighbour), u_lo, u_hi);
@@ -759,17 +913,12 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     next = std::clamp(next_point(), u_lo, u_hi);
   }
   std::sort(points.begin(), points.end(), by_profile);
-  const Point& fitted = points.front();
+  const FitRun& fitted = points.front();
   // The estimate: the vertex of the profiled misfit's parabola through the best point and its
-  // neighbours when they bracket it (it averages the runs' chaos), else the best point.
-  // Its interval, one standard deviation either side: how far the minimum moves when the recording's
-  // packing, and the model's, are other ones. With the weighted residual r(u) = r0 + J (u - u0), a
-  // change e of the residual moves the minimum of |r|^2 (curvature k = |J|^2) by -J.e / k; e is the
-  // scatter between packings, twice that of the baseline's packings about their mean (one for the
-  // recording's, one for the model's). J's direction is the module's signature at its probe (against
-  // the baseline on the same packing, the ordinary parameters projected out), its size sqrt(k) from the
-  // parabola. (The difference of the fit's neighbouring runs is mostly their chaos.) To that the runs'
-  // own chaos adds, which moves each measured misfit (below).
+  // neighbours when they bracket it (it averages the runs' chaos), else the best point. Its interval,
+  // one standard deviation either side (VertexDeviation), takes J's direction from the module's
+  // signature at its probe, against the baseline on the same packing: the difference of the fit's
+  // neighbouring runs is mostly their chaos.
   double u_fit = fitted.u;
   // A single run's misfit is as uncertain as the baseline packings' misfits scatter (misfit_scatter,
   // from step 1). When the fit gains less than three times that, the parabola through single runs
@@ -779,7 +928,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   double interval_u = 0.0, interval_curvature = 0.0;  // the parabola the interval is from (when it is)
   {
     std::size_t b = 0;
-    const std::vector<Point> q = ordered(&b);
+    const std::vector<FitRun> q = ordered(&b);
     double u = 0.0, curvature = 0.0;
     const bool bracketed = bracketed_vertex(q, b, &u, &curvature);
     if (bracketed) u_fit = u;
@@ -796,7 +945,6 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
           for (std::size_t k = 0; k < keys.size(); ++k) j[k] += x[c] * ordinary[c][k];
         }
       }
-      const double norm = std::sqrt(Norm2(j));
       // Each baseline packing's residual about their mean.
       std::vector<Vector> deviations;
       Vector mean(keys.size(), 0.0);
@@ -809,44 +957,13 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       for (Vector& d : deviations) {
         for (std::size_t k = 0; k < keys.size(); ++k) d[k] -= mean[k];
       }
-      const auto dot = [&](const Vector& x, const Vector& y) {
-        double sum = 0.0;
-        for (std::size_t k = 0; k < keys.size(); ++k) sum += x[k] * y[k];
-        return sum;
-      };
-      const double n1 = static_cast<double>(deviations.size() - 1);
-      // The runs' own chaos: a run's misfit M = |r + e|^2, e its chaos with covariance C (at most the
-      // packings' scatter, which is what is measured), scatters by var M = 4 r.C.r + 2 tr(C^2); the
-      // vertex moves with each of the three points' misfits (linearised).
-      double along_j = 0.0, r_c_r = 0.0, tr_c2 = 0.0;
-      for (const Vector& d : deviations) {
-        const double dj = dot(j, d), dr = dot(q[b].z, d);
-        along_j += dj * dj / n1;
-        r_c_r += dr * dr / n1;
-        for (const Vector& other : deviations) {
-          const double g = dot(d, other);
-          tr_c2 += g * g / (n1 * n1);
-        }
-      }
-      const double sigma_m = std::sqrt(4.0 * r_c_r + 2.0 * tr_c2);
-      double chaos_var = 0.0, v0 = 0.0;
-      if (sigma_m > 0.0 && vertex(q[b - 1], q[b], q[b + 1], &v0)) {
-        const double eps = 1e-3 * sigma_m;
-        for (std::size_t i = b - 1; i <= b + 1; ++i) {
-          Point a = q[b - 1], m = q[b], c = q[b + 1];
-          (i == b - 1 ? a : i == b ? m : c).profiled += eps;
-          double v = 0.0;
-          const double shift = vertex(a, m, c, &v) ? (v - v0) / eps * sigma_m : q[b + 1].u - q[b - 1].u;
-          chaos_var += shift * shift;
-        }
-      }
       // A shallow minimum (above): values whose misfit on the parabola lies within a single
       // run's scatter of the minimum cannot be told from it.
       const double band = r.poorly_determined ? std::sqrt(r.misfit_scatter / curvature) : 0.0;
-      if (norm > 0.0) {
-        const double sd = std::max(std::sqrt(2.0 * along_j / (norm * norm * curvature) + chaos_var), band);
-        r.fitted_lo = from_u(std::clamp(u - sd, u_lo, u_hi));
-        r.fitted_hi = from_u(std::clamp(u + sd, u_lo, u_hi));
+      const double sd = VertexDeviation(q, b, curvature, j, deviations);
+      if (std::isfinite(sd)) {
+        r.fitted_lo = from_u(std::clamp(u - std::max(sd, band), u_lo, u_hi));
+        r.fitted_hi = from_u(std::clamp(u + std::max(sd, band), u_lo, u_hi));
       }
     }
   }
@@ -918,112 +1035,56 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // the fit's best run is the least of several such draws.
   r.fitted_misfits = {r.after.chi2};
   std::vector<std::vector<Observable>> fitted_runs = {Simulated(r.after)};
-  for (std::size_t k = 1; k < base_packings.size(); ++k) {
-    ModelChange c = after_change;
-    c.realisation = base_packings[k];
-    const std::string label = r.after_label + " seed+" + std::to_string(c.realisation);
-    try {
-      fitted_runs.push_back(measure(c, label));
-      r.fitted_misfits.push_back(CompareObservables(recording, fitted_runs.back()).chi2);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "explain: the fitted model on packing %d failed (%s); it is left out\n",
-                   c.realisation, e.what());
-    }
-    ++r.measurements;
+  const std::vector<int> other_packings(base_packings.begin() + 1, base_packings.end());
+  for (auto& run : on_packings(after_change, r.after_label, other_packings, "the fitted model", nullptr)) {
+    r.fitted_misfits.push_back(CompareObservables(recording, run).chi2);
+    fitted_runs.push_back(std::move(run));
   }
   r.misfit_before_mean = Mean(r.baseline_misfits);
   r.misfit_after_mean = Mean(r.fitted_misfits);
-  // The mean runs, on one yardstick for both models: sigma^2 = sigma_recording^2 + s_baseline^2 +
-  // s_fitted^2 (the recording's packing and the model's, one from each). There each model's chaos is
-  // a third, with three packings, and the recording's own is common to both.
+  // The mean runs, on one yardstick for both models (CompareMeanRuns).
   if (fitted_runs.size() > 1) {
-    std::vector<Spread> fitted_spread;
-    std::map<std::string, std::vector<Variances>> fitted_variances;
-    std::vector<Observable> common =
-        WithModelSpread(recording_in, fitted_runs, &fitted_spread, &fitted_variances);
-    std::map<std::string, double> to_common;  // per key: sigma_baseline / sigma_common
-    std::map<std::string, double> noise;      // per key: the variance of the mean run's residual
-    std::map<std::string, double> secant;     // and of the difference of the two mean runs
-    for (std::size_t k = 0; k < common.size(); ++k) {
-      const double f = common[k].sigma, b = recording[k].sigma, m = recording_in[k].sigma;
-      common[k].sigma = std::sqrt(0.5 * (f * f + b * b));
-      to_common[Key(common[k])] = b / common[k].sigma;
-      // The recording's measurement and chaos, and the mean run's chaos, with the fitted model's
-      // scatter taken for both (it is the model the refinement is about): s_f^2 (1 + 1/K).
-      const double s2 = 0.5 * (f * f - m * m);
-      const double runs = static_cast<double>(fitted_runs.size());
-      noise[Key(common[k])] = (m * m + s2 * (1.0 + 1.0 / runs)) / (common[k].sigma * common[k].sigma);
-      secant[Key(common[k])] = (s2 + 0.5 * (b * b - m * m)) / runs / (common[k].sigma * common[k].sigma);
-    }
-    const Misfit mean_before = CompareObservables(common, MeanRun(base_runs));
-    const Misfit mean_after = CompareObservables(common, MeanRun(fitted_runs));
-    r.mean_run_before = mean_before.chi2;
-    r.mean_run_after = mean_after.chi2;
-    for (const MisfitTerm& term : mean_after.terms) {  // as sqrt(w) z is
-      noise[Key(term.recording)] *= term.weight;
-      secant[Key(term.recording)] *= term.weight;
-    }
+    const MeanRuns means = CompareMeanRuns(recording_in, recording, base_runs, fitted_runs);
+    r.mean_run_before = means.before.chi2;
+    r.mean_run_after = means.after.chi2;
     // 7. Refinement on the mean runs, for a module that is off at zero of a linear parameter (wall
     // friction, rolling resistance, asperity wear). The fit's parabolas go through single runs'
     // misfits, which the runs' chaos biases: a stronger module that makes the packings differ more
-    // scores worse by that alone. The mean runs' residuals are not biased so. The secant from the
-    // baseline's mean run (the module off) to the fitted model's gives the module's signature, the
-    // ordinary parameters' probes theirs, and one Gauss-Newton step on the fitted model's mean
-    // residual gives the refined value. The fitted model is run there on every packing, and the
-    // refined value is kept if its mean run scores lower on the same sigma.
+    // scores worse by that alone. The mean runs' residuals are not biased so. One Gauss-Newton step
+    // (RefineOnMeanRuns) gives the refined value; the fitted model is run there on every packing, and
+    // the refined value is kept if its mean run scores lower on the same sigma.
     const double u_after = to_u(after_change.modules.at(best.module).at(p.name));
     if (refinable && fitted_runs.size() == base_runs.size() && u_after > u_lo) {
-      const Vector rb = Residual(mean_before, keys, nullptr);
-      const Vector rf = Residual(mean_after, keys, nullptr);
-      std::vector<Vector> columns(1 + ordinary.size(), Vector(keys.size(), 0.0));
       Vector applied(ordinary.size(), 0.0);  // the fitted model's ordinary steps
       for (std::size_t j = 0; j < ordinary.size(); ++j) {
         const OrdinaryParameter& o = options.ordinary[j];
         const auto it = after_change.settings.find(o.key);
         if (it != after_change.settings.end()) applied[j] = (it->second - o.value) / o.step;
-        for (std::size_t k = 0; k < keys.size(); ++k)
-          columns[1 + j][k] = ordinary[j][k] * to_common.at(keys[k]);
       }
-      for (std::size_t k = 0; k < keys.size(); ++k) {
-        double d = rf[k] - rb[k];
-        for (std::size_t j = 0; j < ordinary.size(); ++j) d -= columns[1 + j][k] * applied[j];
-        columns[0][k] = d / (u_after - u_lo);
-      }
-      const Vector x = LeastSquares(rf, columns, false, nullptr);
-      const double u_new = std::clamp(u_after + x[0], u_lo, u_hi);
-      Vector left = rf;
-      for (std::size_t j = 0; j < columns.size(); ++j) {
-        for (std::size_t k = 0; k < keys.size(); ++k) left[k] += x[j] * columns[j][k];
-      }
-      std::map<std::string, double> column_noise;  // the secant's, per unit of u
-      for (const auto& [key, v] : secant) column_noise[key] = v / ((u_after - u_lo) * (u_after - u_lo));
+      const RefinementStep step = RefineOnMeanRuns(means, keys, ordinary, applied, u_after - u_lo);
+      const double u_new = std::clamp(u_after + step.du, u_lo, u_hi);
       r.refined_value = from_u(u_new);
-      r.refined_sd = StepDeviation(columns, noise, column_noise, keys, left, x[0]);
-      if (std::abs(u_new - u_after) >= tolerance) {
+      r.refined_sd = step.sd;
+      // A step that ends at the range's edge is not run (three runs saved): the step went beyond the
+      // range, and a value there is "not explained" whatever its mean run; the fitted model stands.
+      if (std::abs(u_new - u_after) < tolerance) {
+        r.refined_not_run = "too near the fitted value";
+      } else if (at_edge(r.refined_value)) {
+        r.refined_not_run = "at the edge of the range";
+      } else {
         ModelChange c;
         c.modules[best.module][p.name] = std::stod(Number(r.refined_value));
         Vector steps(ordinary.size());
-        for (std::size_t j = 0; j < ordinary.size(); ++j) steps[j] = applied[j] + x[1 + j];
+        for (std::size_t j = 0; j < ordinary.size(); ++j) steps[j] = applied[j] + step.ordinary[j];
         std::string label = "refined " + best.module + " " + p.name + "=" + Number(r.refined_value);
         std::map<std::string, double> values;
         for (const auto& [k, v] : ordinary_values(steps)) {
           c.settings[k] = values[k] = std::stod(Number(v));
           label += " " + k + "=" + Number(v);
         }
-        std::vector<std::vector<Observable>> runs;
-        for (std::size_t k = 0; k < base_packings.size(); ++k) {
-          ModelChange ck = c;
-          ck.realisation = base_packings[k];
-          try {
-            runs.push_back(measure(ck, k == 0 ? label : label + " seed+" + std::to_string(ck.realisation)));
-          } catch (const std::exception& e) {
-            std::fprintf(stderr, "explain: the refined model on packing %d failed (%s)\n", ck.realisation,
-                         e.what());
-          }
-          ++r.measurements;
-        }
+        const auto runs = on_packings(c, label, base_packings, "the refined model", nullptr);
         if (runs.size() == base_packings.size()) {
-          r.refined_mean_run = CompareObservables(common, MeanRun(runs)).chi2;
+          r.refined_mean_run = CompareObservables(means.common, MeanRun(runs)).chi2;
           if (r.refined_mean_run < r.mean_run_after) {
             r.refined = true;
             r.mean_run_after = r.refined_mean_run;

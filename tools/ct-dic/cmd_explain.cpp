@@ -605,7 +605,8 @@ void RunExplain(ExplainArgs& args) {
     // The grains' friction, of each material the model has: what a model is usually tuned by. Probed
     // 5 degrees up: the full-size cases' model gains about 2-2.7 kPa of shear stress a degree, while two
     // runs of one packing with nearly the same parameters differ by 7 kPa RMS at the curve's points, so
-    // a 2-degree step's signature was mostly the runs' chaos.
+    // a 2-degree step's signature was mostly the runs' chaos. Explain probes it on every packing (a
+    // mixture's two materials: twice the runs).
     for (std::size_t m = 0; m < config.materials.size(); ++m) {
       if (!config.HasMaterial(m)) continue;
       const double f = config.materials[m].friction_deg;
@@ -694,6 +695,7 @@ void RunExplain(ExplainArgs& args) {
     if (std::isfinite(r.refined_value)) {
       j["refinement"] = {{"value", r.refined_value}, {"sd", r.refined_sd}, {"kept", r.refined}};
       if (std::isfinite(r.refined_mean_run)) j["refinement"]["mean_run_misfit"] = r.refined_mean_run;
+      if (!r.refined_not_run.empty()) j["refinement"]["not_run"] = r.refined_not_run;
     }
   }
   j["fitted_run"] = r.after_label;
@@ -923,7 +925,8 @@ void RunExplain(ExplainArgs& args) {
                         r.refined_mean_run,
                         r.refined ? "lower, so it is the fitted model" : "not lower, so it is not kept");
         } else {
-          std::snprintf(line, sizeof line, ", too near the fitted value to run again.\n");
+          std::snprintf(line, sizeof line, ", %s, so the model was not run there.\n",
+                        r.refined_not_run.c_str());
         }
         md += line;
       }
@@ -932,8 +935,11 @@ void RunExplain(ExplainArgs& args) {
     }
   }
   if (!r.ordinary_fit.empty()) {
-    std::snprintf(line, sizeof line, "\nThe grains' friction alone explains %.0f %% of the residual (linear prediction).\n",
-                  100.0 * r.ordinary_explained);
+    std::snprintf(
+        line, sizeof line,
+        "\nThe grains' friction (probed 5° up on each of the %d packings) alone explains %.0f %% of the "
+        "residual (linear prediction).\n",
+        r.realisations, 100.0 * r.ordinary_explained);
     md += line;
   }
   md += "\n";

@@ -16,7 +16,9 @@
 //    than a normal's where that scatter dominates.
 // 3. Locate: the misfit's shares by observable x region x increment (RankMisfit).
 // 4. Ordinary parameters (friction, ...), that the model may simply have wrong: each is probed by one
-//    step; their signatures are fitted to the residual by least squares before any physics is named.
+//    step on every baseline packing, its signature the mean of the pairs' differences (one pair carries
+//    two runs' chaos, and every fit profiles the friction out along it); their signatures are fitted
+//    to the residual by least squares before any physics is named.
 //    When their linear prediction leaves no significant mismatch, the model is run with them: if that
 //    run's misfit is not significant either, the verdict is "no significant mismatch".
 // 5. Attribute: each module is switched on at its default, or the value `probes` gives ("probe"); its
@@ -48,8 +50,9 @@
 //    module's signature, and one Gauss-Newton step on the fitted model's mean residual (the ordinary
 //    parameters refitted) is the refined value. The model is run there on every packing; it becomes
 //    the fitted model if its mean run scores lower, with the step's standard deviation (from the mean
-//    residual's noise and the secant's) as its interval. A value still at the range's edge after it
-//    is "not explained".
+//    residual's noise and the secant's) as its interval. A step that ends at the range's edge is not
+//    run (the fitted model stands); a fitted value at the top edge, let through to this step, and
+//    still there after it is "not explained".
 // 8. Verdict: the module, if the fitted model's mean run (each observable's mean over the baseline's
 //    packings) has a misfit at most 1 - `min_explained` of the baseline's mean run, and its fitted
 //    value is not at the edge of the range; otherwise "not explained by the catalogue". Both mean
@@ -170,11 +173,12 @@ struct ExplainResult {
   double mean_run_before = std::numeric_limits<double>::quiet_NaN();
   double mean_run_after = std::numeric_limits<double>::quiet_NaN();
   // The refinement on the mean runs (a linear parameter off at zero): its value and standard
-  // deviation, its mean run's misfit (NaN when it was not run), and whether it was kept (it scored
-  // lower than the fitted model's mean run).
+  // deviation, its mean run's misfit (NaN when it was not run, and why not), and whether it was kept
+  // (it scored lower than the fitted model's mean run).
   double refined_value = std::numeric_limits<double>::quiet_NaN();
   double refined_sd = std::numeric_limits<double>::quiet_NaN();
   double refined_mean_run = std::numeric_limits<double>::quiet_NaN();
+  std::string refined_not_run;  // "too near the fitted value", "at the edge of the range", or empty
   bool refined = false;
   int realisations = 0;                           // baseline packings that ran
   int measurements = 0;
