@@ -428,12 +428,17 @@ TEST(Explain, SaysNotExplainedWhenTheResidualIsOutsideTheCatalogue) {
 
 TEST(Explain, AnEffectBeyondTheRangeIsNotExplained) {
   // Wall friction far beyond its plausible range (mu_w = 2.5 would be 3.6 times the top of 0.7): the
-  // fit stops at the range's end, which the verdict refuses.
+  // fit stops at the range's end, which the verdict refuses. The refinement's step, taken from there,
+  // ends at the edge too and is not run.
   const dem::ExplainResult r =
       dem::Explain(Observe(With("wall_friction", "mu_w", 2.5, kFriction), 5, {}, 5), Model(), Options());
   EXPECT_EQ(r.ranked.front().module, "wall_friction");
   EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
   EXPECT_NE(r.reason.find("edge of its plausible range"), std::string::npos) << r.reason;
+  EXPECT_DOUBLE_EQ(r.refined_value, 0.7);
+  EXPECT_EQ(r.refined_not_run, "at the edge of the range");
+  EXPECT_TRUE(std::isnan(r.refined_mean_run));
+  EXPECT_FALSE(r.refined);
 }
 
 TEST(Explain, AProbeThatFailsIsReportedAndTheOthersStillCount) {

@@ -1067,10 +1067,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       r.refined_sd = step.sd;
       // A step that ends at the range's edge is not run (three runs saved): the step went beyond the
       // range, and a value there is "not explained" whatever its mean run; the fitted model stands.
-      if (std::abs(u_new - u_after) < tolerance) {
-        r.refined_not_run = "too near the fitted value";
-      } else if (at_edge(r.refined_value)) {
+      if (at_edge(r.refined_value)) {
         r.refined_not_run = "at the edge of the range";
+      } else if (std::abs(u_new - u_after) < tolerance) {
+        r.refined_not_run = "too near the fitted value";
       } else {
         ModelChange c;
         c.modules[best.module][p.name] = std::stod(Number(r.refined_value));
