@@ -438,7 +438,7 @@ struct MeanRuns {
   Misfit before, after;                     // the two mean runs against it
   std::map<std::string, double> to_common;  // sigma_baseline / sigma_common
   std::map<std::string, double> noise;      // the variance of the fitted mean run's sqrt(w) z
-  std::map<std::string, double> secant;     // and of the difference of the two mean runs' (one unit of u)
+  std::map<std::string, double> secant;     // and of the difference of the two mean runs'
 };
 
 // `recording_in` is the recording as measured, `recording` with the baseline's scatter in its sigma
@@ -490,8 +490,9 @@ RefinementStep RefineOnMeanRuns(const MeanRuns& m, const std::vector<std::string
   const Vector rf = Residual(m.after, keys, nullptr);
   std::vector<Vector> columns(1 + ordinary.size(), Vector(keys.size(), 0.0));
   for (std::size_t j = 0; j < ordinary.size(); ++j) {
-    for (std::size_t k = 0; k < keys.size(); ++k)
+    for (std::size_t k = 0; k < keys.size(); ++k) {
       columns[1 + j][k] = ordinary[j][k] * m.to_common.at(keys[k]);
+    }
   }
   for (std::size_t k = 0; k < keys.size(); ++k) {
     double d = rf[k] - rb[k];
@@ -1123,12 +1124,12 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // ratio of two such variances is F(2, 2)-distributed: its 90 % range is 0.05-19). The mean runs on
   // both models' scatter are steadier, and a module that only widens the scatter moves its mean run
   // no nearer the recording.
-  const bool means = std::isfinite(r.mean_run_before) && r.mean_run_before > 0.0;
-  const std::string over = means ? " (the mean runs over " + std::to_string(fitted_runs.size()) +
-                                       " packings, on both models' scatter)"
-                                 : "";
-  const double before_v = means ? r.mean_run_before : r.misfit_before_mean;
-  const double after_v = means ? r.mean_run_after : r.misfit_after_mean;
+  const bool on_mean_runs = std::isfinite(r.mean_run_before) && r.mean_run_before > 0.0;
+  const std::string over = on_mean_runs ? " (the mean runs over " + std::to_string(fitted_runs.size()) +
+                                              " packings, on both models' scatter)"
+                                        : "";
+  const double before_v = on_mean_runs ? r.mean_run_before : r.misfit_before_mean;
+  const double after_v = on_mean_runs ? r.mean_run_after : r.misfit_after_mean;
   r.explained_by_fit = 1.0 - after_v / before_v;
   // A value still at the edge after the refinement (or put there by it) is the same as a fit there.
   if (at_edge(r.fitted_value)) return edge_verdict(r, r.refined ? "refined" : "fitted");
