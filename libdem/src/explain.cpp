@@ -588,6 +588,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   for (const MisfitTerm& t : r.before.terms) keys.push_back(Key(t.recording));
   const Vector base = Residual(r.before, keys, nullptr);
   const double norm2 = Norm2(base);
+  std::vector<Vector> base_residuals;  // each baseline packing's, in the order of base_runs
+  for (const Misfit& m : base_misfits) base_residuals.push_back(Residual(m, keys, &base));
 
   // 4. The ordinary parameters' signatures (per step) and what they explain alone. Each is probed on
   // every baseline packing, and its signature is the mean of the pairs' differences: one pair carries
@@ -605,7 +607,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       const std::size_t k = static_cast<std::size_t>(
           std::find(base_packings.begin(), base_packings.end(), ran[j]) - base_packings.begin());
       const Vector on = Residual(CompareObservables(recording, runs[j]), keys, &base);
-      const Vector off = Residual(base_misfits[k], keys, &base);
+      const Vector& off = base_residuals[k];
       for (std::size_t i = 0; i < keys.size(); ++i) {
         s[i] += (on[i] - off[i]) / static_cast<double>(runs.size());
       }
@@ -947,13 +949,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         }
       }
       // Each baseline packing's residual about their mean.
-      std::vector<Vector> deviations;
+      std::vector<Vector> deviations = base_residuals;
       Vector mean(keys.size(), 0.0);
-      for (const Misfit& m : base_misfits) {
-        deviations.push_back(Residual(m, keys, &base));
-        for (std::size_t k = 0; k < keys.size(); ++k) {
-          mean[k] += deviations.back()[k] / static_cast<double>(base_runs.size());
-        }
+      for (const Vector& d : deviations) {
+        for (std::size_t k = 0; k < keys.size(); ++k) mean[k] += d[k] / static_cast<double>(base_runs.size());
       }
       for (Vector& d : deviations) {
         for (std::size_t k = 0; k < keys.size(); ++k) d[k] -= mean[k];

@@ -937,9 +937,9 @@ void RunExplain(ExplainArgs& args) {
   if (!r.ordinary_fit.empty()) {
     std::snprintf(
         line, sizeof line,
-        "\nThe grains' friction (probed 5° up on each of the %d packings) alone explains %.0f %% of the "
+        "\nThe grains' friction (probed %.3g° up on each of the %d packings) alone explains %.0f %% of the "
         "residual (linear prediction).\n",
-        r.realisations, 100.0 * r.ordinary_explained);
+        options.ordinary.front().step, r.realisations, 100.0 * r.ordinary_explained);
     md += line;
   }
   md += "\n";
