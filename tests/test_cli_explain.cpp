@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include "dem/grains.hpp"
+#include "dem/state_io.hpp"
 #include "test_support.hpp"
 
 namespace {
@@ -109,6 +111,70 @@ TEST(CtDicGrains, FindsTheBundledSeriesClumpsInItsScanAAndRefusesAScanWithoutAFr
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("origin_mm"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(tmp.file("none.csv")));
+}
+
+TEST(CtDicGrains, FindsTheClumpsOfEveryScanAsTheBoxShearsAndHowFarTheyTurn) {
+  // The bundled series sheared 0.6 mm in steps of 0.15: in each scan the lower box has moved, and the
+  // soil risen; every clump is found in each, and the rotations measured from them follow the truth's.
+  ctdic_test::TempDir tmp;
+  const std::string rec = tmp.file("rec");
+  ASSERT_EQ(RunCtDic("render '" + kSeries + "/simulation' -o '" + rec + "' --imaging '" + kSeries +
+                     "/imaging.toml'")
+                .exit_code,
+            0);
+  const std::string names = "ABCDE";
+  std::vector<std::vector<dem::ParticleState>> found, truth;
+  for (char n : names) {
+    const std::string scan(1, n);
+    const auto r =
+        RunCtDic("grains '" + rec + "' --model '" + kConfig + "' --scan " + scan + " -o '" +
+                 tmp.file(scan + ".csv") + "' --truth '" + kSeries + "/simulation/states/" + scan + ".csv'");
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("586 of 586 true clumps matched (586 found)"), std::string::npos)
+        << scan << ": " << r.err;
+    const auto at = r.err.find("centre error RMS ");
+    ASSERT_NE(at, std::string::npos) << r.err;
+    EXPECT_LT(std::stod(r.err.substr(at + 17)), 0.02) << scan << ": " << r.err;
+    found.push_back(dem::ReadStatesCsv(tmp.file(scan + ".csv")));
+    truth.push_back(dem::ReadStatesCsv(kSeries + "/simulation/states/" + scan + ".csv"));
+  }
+  dem::FieldFrame frame;  // the 12 x 9 mm box's shear area, a grain from its walls, bins of half a grain
+  frame.x_mm = {1.2, 10.8};
+  frame.y_mm = {1.2, 7.8};
+  for (double z = 0.0; z <= 14.2 + 1e-9; z += 0.6) frame.z_edges_mm.push_back(z);
+  frame.wall_strip_mm = 1.2;
+  const double plane = 7.1;
+  int bins = 0;
+  double worst = 0.0, band_found = 0.0, band_truth = 0.0;
+  for (std::size_t k = 1; k < names.size(); ++k) {
+    const std::string inc = std::string(1, names[k - 1]) + "-" + names[k];
+    const dem::GrainTracking f = dem::GrainRotations(found[k - 1], found[k], 0.15, plane, 1.26, frame, inc);
+    const dem::GrainTracking t = dem::GrainRotations(truth[k - 1], truth[k], 0.15, plane, 1.26, frame, inc);
+    EXPECT_EQ(f.paired, 586) << inc;  // every clump tracked
+    EXPECT_EQ(t.paired, 586) << inc;
+    ASSERT_EQ(f.observables.size(), t.observables.size()) << inc;
+    for (std::size_t b = 0; b < f.observables.size(); ++b) {
+      const dem::Observable& a = f.observables[b];
+      const dem::Observable& e = t.observables[b];
+      ASSERT_EQ(a.region, e.region);
+      ++bins;
+      worst = std::max(worst, std::abs(a.value - e.value));
+      if (std::abs(a.at - plane) < 1.2) {
+        band_found += a.value;
+        band_truth += e.value;
+      }
+      // The finder's error (about 1 degree in an axis, much of it the same in both scans) within the
+      // bin's own standard error of the truth, or a third of a degree.
+      EXPECT_NEAR(a.value, e.value, std::max(0.35, 2.0 * e.sigma)) << inc << " " << a.region;
+    }
+  }
+  std::printf(
+      "rotations: %d bins, found against true worst %.2f deg; near the shear plane %.2f against %.2f deg\n",
+      bins, worst, band_found, band_truth);
+  EXPECT_GE(bins, 4 * 8);
+  // The grains turn most in the band: there, the truth's rotations are several degrees, and found so.
+  EXPECT_GT(band_truth, 4.0);
+  EXPECT_NEAR(band_found, band_truth, 0.1 * band_truth);
 }
 
 }  // namespace

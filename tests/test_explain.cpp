@@ -395,8 +395,8 @@ TEST(Explain, TheModelsScatterBetweenPackingsIsInTheUncertainty) {
   for (const dem::Observable& o : r.recording) EXPECT_GT(o.sigma, 1.5 * kSigma);
 }
 
-TEST(Explain, SaysNotExplainedWhenTheResidualIsOutsideTheCatalogue) {
-  // A residual orthogonal to every module's pattern and the friction's (Gram-Schmidt against all seven).
+// A residual orthogonal to every module's pattern and the friction's (Gram-Schmidt against all seven).
+std::vector<double> OutsideTheCatalogue() {
   const auto& catalogue = dem::PhysicsCatalogue();
   std::vector<std::vector<double>> basis;
   for (std::size_t m = 0; m <= catalogue.size(); ++m) {
@@ -419,6 +419,11 @@ TEST(Explain, SaysNotExplainedWhenTheResidualIsOutsideTheCatalogue) {
     for (int k = 0; k < kObservables; ++k) d += extra[k] * q[k];
     for (int k = 0; k < kObservables; ++k) extra[k] -= d * q[k];
   }
+  return extra;
+}
+
+TEST(Explain, SaysNotExplainedWhenTheResidualIsOutsideTheCatalogue) {
+  const std::vector<double> extra = OutsideTheCatalogue();
   const dem::ExplainResult r = dem::Explain(Observe({}, 55, extra, 3), Model(), Options());
   EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
   EXPECT_GT(r.before.chi2, 10.0);
@@ -538,6 +543,43 @@ TEST(Explain, AFrictionThatOnlyLooksRightInTheLinearPredictionIsNotTakenForIt) {
   EXPECT_NEAR(r.ordinary_fit.at(kFrictionKey), kFriction + 8.0, 1.0);
   EXPECT_GT(r.ordinary_measured, 3.0);
   EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
+}
+
+TEST(Explain, AModuleWhoseFitGainsWhatTheFrictionAloneWouldIsNotNamed) {
+  // The full-size stiffness control's situation: an effect outside the catalogue, hidden by a friction
+  // far off (8 degrees), that a module's pattern resembles in part. The friction alone would remove
+  // most of the mismatch; the module's fit, the friction refitted with it, halves the misfit too, but
+  // only by the friction's work. Not named: it removes too little of what the friction alone leaves.
+  const auto& catalogue = dem::PhysicsCatalogue();
+  std::vector<double> outside = OutsideTheCatalogue();
+  double norm = 0.0;
+  for (double x : outside) norm += x * x;
+  for (double& x : outside) x /= std::sqrt(norm);
+  dem::ModelChange hidden;
+  hidden.settings[kFrictionKey] = kFriction + 8.0;
+  int named_without = 0, refused = 0, cases = 0;
+  for (uint64_t seed : {55u, 56u, 57u, 58u}) {
+    std::vector<double> extra(kObservables);
+    for (int k = 0; k < kObservables; ++k) extra[k] = 1.6 * outside[k] + 0.17 * Pattern(0, k);
+    const auto recording = Observe(hidden, seed, extra, seed + 100);
+    const dem::ExplainResult r = dem::Explain(recording, Model(), Options());
+    dem::ExplainOptions without = Options();
+    without.min_beyond_ordinary = 0.0;
+    const dem::ExplainResult w = dem::Explain(recording, Model(), without);
+    std::printf(
+        "beyond the friction: seed %llu, %s (%s); before %.2f, the friction alone %.2f, the fit %.2f; "
+        "without the "
+        "rule %s (%s)\n",
+        static_cast<unsigned long long>(seed), r.verdict.c_str(), r.ranked.front().module.c_str(),
+        r.mean_run_before, r.ordinary_mean_run, r.mean_run_after, w.verdict.c_str(), w.reason.c_str());
+    ++cases;
+    refused += r.verdict == "not explained by the catalogue";
+    named_without += w.verdict == catalogue[0].name;
+  }
+  EXPECT_EQ(refused, cases);
+  // Without the rule the module would be named (on one of these recordings it explains 9 % at its probe,
+  // too little to be fitted at all): the rule is what decides.
+  EXPECT_GE(named_without, cases - 1);
 }
 
 }  // namespace

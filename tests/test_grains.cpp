@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <fstream>
+#include <map>
+#include <random>
 #include <stdexcept>
 
 #include "dem/config.hpp"
@@ -207,3 +209,91 @@ TEST(Grains, APackingFileIsTakenFromTheConfigsFolderAndABadOneIsRefusedNamingIt)
 }
 
 }  // namespace
+
+// A quaternion turning by `deg` about the unit axis `n`.
+dem::Quat Turn(const dem::Vec3& n, double deg) {
+  const double h = 0.5 * deg * 3.14159265358979323846 / 180.0;
+  return {std::cos(h), n[0] * std::sin(h), n[1] * std::sin(h), n[2] * std::sin(h)};
+}
+
+dem::Quat Compose(const dem::Quat& a, const dem::Quat& b) {  // a after b
+  return {a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+          a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+          a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+          a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]};
+}
+
+TEST(Grains, TracksTheClumpsOfAnIncrementAndMeasuresHowFarTheirAxesTurn) {
+  // Clumps 1.2 mm wide on a jittered lattice in a 20 x 15 x 14 mm box; between the scans the lower half
+  // moves 0.3 mm along x, the band between 6 and 8 mm a share of it, and every clump's axis turns by
+  // an angle that grows towards the shear plane (7.1 mm), about an axis at right angles to it.
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  dem::FieldFrame frame;
+  frame.x_mm = {1.0, 19.0};
+  frame.y_mm = {1.0, 14.0};
+  for (double z = 0.0; z <= 14.4 + 1e-9; z += 0.6) frame.z_edges_mm.push_back(z);
+  frame.wall_strip_mm = 1.2;
+  const double plane = 7.1, step = 0.3;
+  std::vector<dem::ParticleState> first, second;
+  std::map<int, std::pair<double, int>> truth;  // bin -> sum of angles, count (in the shear area)
+  for (double x = 0.7; x < 20.0; x += 1.25) {
+    for (double y = 0.7; y < 15.0; y += 1.25) {
+      for (double z = 0.7; z < 14.0; z += 1.25) {
+        dem::ParticleState a;
+        a.clump = static_cast<int>(first.size());
+        a.position_mm = {x + 0.05 * normal(rng), y + 0.05 * normal(rng), z + 0.05 * normal(rng)};
+        a.orientation = dem::Normalised({normal(rng), normal(rng), normal(rng), normal(rng)});
+        a.radius_mm = 0.6;
+        a.half_length_mm = 0.4;
+        dem::ParticleState b = a;
+        const double zz = a.position_mm[2];
+        const double share = zz < 6.0 ? 1.0 : zz > 8.0 ? 0.0 : (8.0 - zz) / 2.0;
+        b.position_mm[0] += step * share + 0.02 * normal(rng);
+        b.position_mm[2] += 0.02 * (1.0 - share);
+        const double deg = 1.0 + 6.0 * std::exp(-std::abs(zz - plane)) + uniform(rng);
+        const dem::Vec3 u = dem::Rotate(a.orientation, {1.0, 0.0, 0.0});
+        dem::Vec3 n = {u[1], -u[0], 0.0};  // at right angles to the axis
+        const double len = std::sqrt(n[0] * n[0] + n[1] * n[1]);
+        if (len < 1e-3) continue;
+        n = {n[0] / len, n[1] / len, 0.0};
+        b.orientation = Compose(Turn(n, deg), a.orientation);
+        first.push_back(a);
+        second.push_back(b);
+        const dem::Vec3& p = a.position_mm;
+        if (p[0] >= 1.0 && p[0] <= 19.0 && p[1] >= 1.0 && p[1] <= 14.0) {
+          const int bin = static_cast<int>(std::floor(p[2] / 1.2));
+          truth[bin].first += deg;
+          truth[bin].second += 1;
+        }
+      }
+    }
+  }
+  // The second scan lists its clumps in another order, and a tenth of them are not found in it.
+  std::vector<dem::ParticleState> shown;
+  for (std::size_t k = 0; k < second.size(); ++k) {
+    if (k % 10 != 3) shown.push_back(second[(k * 7919) % second.size()]);
+  }
+  const dem::GrainTracking t = dem::GrainRotations(first, shown, step, plane, 1.2, frame, "A-B");
+  std::printf("rotations: %lld of %lld clumps paired (%zu shown), %zu bins\n",
+              static_cast<long long>(t.paired), static_cast<long long>(t.first), shown.size(),
+              t.observables.size());
+  // Every clump that is shown is paired, and only with itself: the bins' means are the true ones over
+  // the clumps paired.
+  EXPECT_EQ(t.paired, static_cast<int64_t>(shown.size()));
+  ASSERT_GE(t.observables.size(), 10u);
+  for (const dem::Observable& o : t.observables) {
+    const int bin = static_cast<int>(std::floor(o.at / 1.2));
+    ASSERT_TRUE(truth.count(bin)) << o.region;
+    const double mean = truth[bin].first / truth[bin].second;
+    EXPECT_EQ(o.name, "grain_rotation");
+    EXPECT_EQ(o.increment, "A-B");
+    EXPECT_EQ(o.unit, "deg");
+    // A tenth left out moves a bin's mean by the spread of the angles (at most 1 degree) over ten.
+    EXPECT_NEAR(o.value, mean, 0.15) << o.region;
+    // The standard error of about a hundred clumps' angles spread over a degree: a few hundredths.
+    EXPECT_GT(o.sigma, 0.01) << o.region;
+    EXPECT_LT(o.sigma, 0.1) << o.region;
+  }
+}

@@ -513,6 +513,21 @@ RefinementStep RefineOnMeanRuns(const MeanRuns& m, const std::vector<std::string
   return step;
 }
 
+// What the ordinary parameters alone would leave of the baseline's mean run (their signatures `ordinary`,
+// per step on the baseline's sigma, fitted to its mean residual by least squares): their linear
+// prediction on the mean runs' sigma.
+double OrdinaryOnMeanRun(const MeanRuns& m, const std::vector<std::string>& keys,
+                         const std::vector<Vector>& ordinary) {
+  const Vector rb = Residual(m.before, keys, nullptr);
+  std::vector<Vector> columns(ordinary.size(), Vector(keys.size(), 0.0));
+  for (std::size_t j = 0; j < ordinary.size(); ++j) {
+    for (std::size_t k = 0; k < keys.size(); ++k) columns[j][k] = ordinary[j][k] * m.to_common.at(keys[k]);
+  }
+  double left = Norm2(rb);
+  if (!columns.empty()) LeastSquares(rb, columns, false, &left);
+  return left;
+}
+
 }  // namespace
 
 ExplainResult Explain(const std::vector<Observable>& recording_in, const MeasureModel& measure,
@@ -1047,6 +1062,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     const MeanRuns means = CompareMeanRuns(recording_in, recording, base_runs, fitted_runs);
     r.mean_run_before = means.before.chi2;
     r.mean_run_after = means.after.chi2;
+    r.ordinary_mean_run = OrdinaryOnMeanRun(means, keys, ordinary);
     // 7. Refinement on the mean runs, for a module that is off at zero of a linear parameter (wall
     // friction, rolling resistance, asperity wear). The fit's parabolas go through single runs'
     // misfits, which the runs' chaos biases: a stronger module that makes the packings differ more
@@ -1136,6 +1152,19 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     r.verdict = "not explained by the catalogue";
     r.reason = "fitting " + best.module + " lowers the misfit only from " + Number(before_v) + " to " +
                Number(after_v) + over + " (" + Percent(options.min_explained) + " of it needed)";
+    return qualified(r);
+  }
+  // The module must explain what the ordinary parameters alone would not: a module whose fit ends where
+  // the friction alone would go (or short of it) is not needed for what it explains. On the full-size
+  // stiffness control (the contacts half as stiff, 12 degrees more friction to hide it) the friction
+  // alone predicted 63 % of the residual, and rolling resistance fitted with it 51 %.
+  if (on_mean_runs && std::isfinite(r.ordinary_mean_run) &&
+      after_v > (1.0 - options.min_beyond_ordinary) * r.ordinary_mean_run) {
+    r.verdict = "not explained by the catalogue";
+    r.reason = "the grains' friction alone would lower the misfit from " + Number(before_v) + " to " +
+               Number(r.ordinary_mean_run) + " (its linear prediction), and fitting " + best.module +
+               " with it lowers it to " + Number(after_v) + over + ": less than " +
+               Percent(options.min_beyond_ordinary) + " of what the friction alone leaves";
     return qualified(r);
   }
   r.verdict = best.module;

@@ -145,8 +145,25 @@ double SegmentDistance(const Vec3& p, const Vec3& c, const Vec3& u, double h) {
 
 }  // namespace
 
+double LargestGrain(const SimulationConfig& model) {
+  double d = 0.0;
+  for (std::size_t k = 0; k < model.materials.size(); ++k) {
+    if (!model.HasMaterial(k)) continue;
+    d = std::max(d, model.materials[k].diameter_mm * (1.0 + model.materials[k].grading));
+  }
+  return d;
+}
+
+SoilSpaceAt SoilSpaceOfScan(double shear_mm, const SimulationConfig& model) {
+  SoilSpaceAt s;
+  s.lower_box_mm = shear_mm;
+  if (shear_mm != 0.0) s.rise_mm = LargestGrain(model);
+  return s;
+}
+
 GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& origin_mm,
-                        const std::array<double, 3>& spacing_mm, const SimulationConfig& model) {
+                        const std::array<double, 3>& spacing_mm, const SimulationConfig& model,
+                        const SoilSpaceAt& space) {
   const auto t0 = std::chrono::steady_clock::now();
   GrainsResult out;
   const ShearTest box(model);
@@ -166,7 +183,8 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
   for (int64_t k = 0; k < nz; ++k) {
     for (int64_t j = 0; j < ny; ++j) {
       for (int64_t i = 0; i < nx; ++i) {
-        soil[static_cast<std::size_t>(scan.index(i, j, k))] = box.InSoilSpace(at(i, j, k), vmax) ? 1 : 0;
+        soil[static_cast<std::size_t>(scan.index(i, j, k))] =
+            box.InSoilSpace(at(i, j, k), vmax, space.lower_box_mm, space.rise_mm) ? 1 : 0;
       }
     }
   }
@@ -221,7 +239,7 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
         if (scan.data()[idx] > threshold) ++solid;
       }
     }
-    if (inside > 100 && solid >= 0.9 * static_cast<double>(inside)) {
+    if (inside > 100 && solid >= 0.8 * static_cast<double>(inside)) {
       platen_k = k;
       break;
     }
@@ -611,6 +629,105 @@ GrainsComparison CompareGrains(const std::vector<ParticleState>& found,
     g.radius_mean_error_mm = mr / n;
   }
   return g;
+}
+
+GrainTracking GrainRotations(const std::vector<ParticleState>& first,
+                             const std::vector<ParticleState>& second, double lower_box_step_mm,
+                             double shear_plane_mm, double grain_mm, const FieldFrame& frame,
+                             const std::string& increment) {
+  GrainTracking out;
+  out.first = static_cast<int64_t>(first.size());
+  out.second = static_cast<int64_t>(second.size());
+  const double d = grain_mm;
+  if (first.empty() || second.empty() || frame.z_edges_mm.size() < 2 || !(d > 0.0)) return out;
+  std::vector<double> edges;  // bins of one diameter over the frame's heights
+  for (double z = frame.z_edges_mm.front(); z < frame.z_edges_mm.back() + 1e-9; z += d) edges.push_back(z);
+  if (edges.size() < 2) return out;
+  const auto bin_of = [&](double z) -> int {
+    if (z < edges.front() || z >= edges.back()) return -1;
+    return static_cast<int>(std::upper_bound(edges.begin(), edges.end(), z) - edges.begin()) - 1;
+  };
+  const std::size_t bins = edges.size() - 1;
+  Grid grid(0.35 * d);
+  for (std::size_t j = 0; j < second.size(); ++j) grid.Add(second[j].position_mm, static_cast<int>(j));
+  // Pairs each first clump whose prediction has a mutual nearest second clump within `reach`.
+  const auto pair = [&](const std::vector<Vec3>& predicted, double reach) {
+    std::vector<int> nearest(first.size(), -1);
+    std::vector<double> nearest_d(first.size(), reach);
+    std::vector<int> back(second.size(), -1);
+    std::vector<double> back_d(second.size(), reach);
+    for (std::size_t i = 0; i < first.size(); ++i) {
+      grid.Near(predicted[i], [&](int j) {
+        const double dist = Norm(Sub(second[static_cast<std::size_t>(j)].position_mm, predicted[i]));
+        if (dist < nearest_d[i]) {
+          nearest_d[i] = dist;
+          nearest[i] = j;
+        }
+        if (dist < back_d[static_cast<std::size_t>(j)]) {
+          back_d[static_cast<std::size_t>(j)] = dist;
+          back[static_cast<std::size_t>(j)] = static_cast<int>(i);
+        }
+      });
+    }
+    for (std::size_t i = 0; i < first.size(); ++i) {
+      if (nearest[i] >= 0 && back[static_cast<std::size_t>(nearest[i])] != static_cast<int>(i))
+        nearest[i] = -1;
+    }
+    return nearest;
+  };
+  std::vector<Vec3> predicted(first.size());
+  for (std::size_t i = 0; i < first.size(); ++i) {
+    predicted[i] = first[i].position_mm;
+    if (first[i].position_mm[2] < shear_plane_mm) predicted[i][0] += lower_box_step_mm;
+  }
+  std::vector<int> match = pair(predicted, 0.35 * d);
+  // Again, each clump predicted by the median displacement of its height bin's pairs.
+  std::vector<std::array<std::vector<double>, 3>> moves(bins);
+  for (std::size_t i = 0; i < first.size(); ++i) {
+    const int b = bin_of(first[i].position_mm[2]);
+    if (match[i] < 0 || b < 0) continue;
+    const Vec3 u = Sub(second[static_cast<std::size_t>(match[i])].position_mm, first[i].position_mm);
+    for (int a = 0; a < 3; ++a)
+      moves[static_cast<std::size_t>(b)][static_cast<std::size_t>(a)].push_back(
+          u[static_cast<std::size_t>(a)]);
+  }
+  for (std::size_t i = 0; i < first.size(); ++i) {
+    const int b = bin_of(first[i].position_mm[2]);
+    if (b < 0 || moves[static_cast<std::size_t>(b)][0].size() < 3) continue;
+    for (std::size_t a = 0; a < 3; ++a) {
+      std::vector<double> m = moves[static_cast<std::size_t>(b)][a];
+      std::nth_element(m.begin(), m.begin() + static_cast<std::ptrdiff_t>(m.size() / 2), m.end());
+      predicted[i][a] = first[i].position_mm[a] + m[m.size() / 2];
+    }
+  }
+  match = pair(predicted, 0.25 * d);
+  std::vector<std::vector<double>> angles(bins);
+  for (std::size_t i = 0; i < first.size(); ++i) {
+    if (match[i] < 0) continue;
+    ++out.paired;
+    const Vec3& p = first[i].position_mm;
+    const int b = bin_of(p[2]);
+    if (b < 0 || p[0] < frame.x_mm[0] || p[0] > frame.x_mm[1] || p[1] < frame.y_mm[0] || p[1] > frame.y_mm[1])
+      continue;
+    const Vec3 u0 = Rotate(first[i].orientation, {1.0, 0.0, 0.0});
+    const Vec3 u1 = Rotate(second[static_cast<std::size_t>(match[i])].orientation, {1.0, 0.0, 0.0});
+    const double cosine = std::min(1.0, std::abs(u0[0] * u1[0] + u0[1] * u1[1] + u0[2] * u1[2]));
+    angles[static_cast<std::size_t>(b)].push_back(std::acos(cosine) * 180.0 / 3.14159265358979323846);
+  }
+  for (std::size_t b = 0; b < bins; ++b) {
+    const std::vector<double>& a = angles[b];
+    if (a.size() < 8) continue;
+    const double n = static_cast<double>(a.size());
+    double mean = 0.0;
+    for (double v : a) mean += v / n;
+    double var = 0.0;
+    for (double v : a) var += (v - mean) * (v - mean) / (n - 1.0);
+    char region[64];
+    std::snprintf(region, sizeof region, "z %.2f-%.2f mm", edges[b], edges[b + 1]);
+    out.observables.push_back({"grain_rotation", region, increment, "deg", 0.5 * (edges[b] + edges[b + 1]),
+                               mean, std::max(std::sqrt(var / n), 0.01)});
+  }
+  return out;
 }
 
 }  // namespace dem

@@ -356,7 +356,8 @@ std::vector<MisfitShare> RankMisfit(const Misfit& misfit) {
   double total = 0.0;
   for (const MisfitTerm& t : misfit.terms) {
     std::string region = t.recording.region;
-    if (t.recording.name == "gamma_xz" || t.recording.name == "volumetric") {
+    if (t.recording.name == "gamma_xz" || t.recording.name == "volumetric" ||
+        t.recording.name == "grain_rotation") {
       const auto b = band.find(t.recording.increment);
       if (b == band.end()) {
         region = "profile";

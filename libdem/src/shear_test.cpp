@@ -186,10 +186,10 @@ struct ShearTest::Impl {
 
   // Inside the soil's space: the lower box (moved by `shift` along x) below the lid's level, the upper
   // box above it. A negative margin is a tolerance.
-  bool InsideSpecimen(Vec3 p, double margin, double shift = 0.0) const {
+  bool InsideSpecimen(Vec3 p, double margin, double shift = 0.0, double rise = 0.0) const {
     const double z = p[2];
     if (z < hl + gap - margin) p[0] -= shift;
-    if (z < margin || z > Top() - margin) return false;
+    if (z < margin || z > Top() + rise - margin) return false;
     const bool lower = z < hl + gap - margin;
     if (cylinder) {
       const double ax = lower ? std::clamp(p[0], -stroke, 0.0) : 0.0;
@@ -544,8 +544,9 @@ ShearTest::~ShearTest() = default;
 
 const World& ShearTest::world() const { return *impl_->world; }
 
-bool ShearTest::InSoilSpace(const Vec3& p_mm, double margin_mm) const {
-  return impl_->InsideSpecimen({p_mm[0] * 1e-3, p_mm[1] * 1e-3, p_mm[2] * 1e-3}, margin_mm * 1e-3);
+bool ShearTest::InSoilSpace(const Vec3& p_mm, double margin_mm, double lower_box_mm, double rise_mm) const {
+  return impl_->InsideSpecimen({p_mm[0] * 1e-3, p_mm[1] * 1e-3, p_mm[2] * 1e-3}, margin_mm * 1e-3,
+                               lower_box_mm * 1e-3, rise_mm * 1e-3);
 }
 
 void ShearTest::Run() {

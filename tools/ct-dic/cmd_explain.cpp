@@ -52,6 +52,7 @@ struct ExplainArgs {
   int fit_evaluations = 5;
   int realisations = 3;
   bool ordinary = true;
+  bool rotations = true;            // the grains' rotations among the observables
   bool packing_from_scan = false;   // the model starts from the grains of the recording's first scan
   double packing_jitter_mm = -1.0;  // their jitter between the model's packings (< 0: 0.06 voxel)
   CorrelateSettings settings;
@@ -137,6 +138,54 @@ std::vector<dem::Observable> MeasureFields(const std::vector<Scan>& scans, const
         const auto obs = dem::FieldObservables(field, strain, frame, name);
         out.insert(out.end(), obs.begin(), obs.end());
       });
+  return out;
+}
+
+// The grains' finder's revision: the clumps kept beside a measurement are found again when it changes.
+constexpr const char* kGrainsRevision = "grains-2";
+
+// Finds the clumps in every scan (kept in `folder`/<scan>.csv), with the lower box where each scan's
+// shear displacement puts it and room for the soil to rise (SoilSpaceOfScan), and returns
+// the grains' rotation profile of each increment. `seconds` gains the time taken.
+std::vector<dem::Observable> MeasureRotations(const std::vector<Scan>& scans,
+                                              const dem::SimulationConfig& config,
+                                              const dem::FieldOfView& fov, const dem::FieldFrame& frame,
+                                              const fs::path& folder, double* seconds) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::error_code ec;
+  if (KeptKey(folder / "grains.key") != kGrainsRevision) fs::remove_all(folder, ec);
+  fs::create_directories(folder, ec);
+  if (ec) throw UsageError(folder.string() + ": cannot create the folder: " + ec.message());
+  WriteTextFile((folder / "grains.key").string(), kGrainsRevision);
+  std::vector<std::vector<dem::ParticleState>> found;
+  for (const Scan& s : scans) {
+    const fs::path file = folder / (s.name + ".csv");
+    if (fs::exists(file)) {
+      found.push_back(dem::ReadStatesCsv(file.string()));
+      continue;
+    }
+    const dic::Volume v = LoadScan(s.path, s.name, CorrelateSettings{});
+    try {
+      found.push_back(dem::FindGrains(v, fov.origin_mm, fov.voxel_mm, config,
+                                      dem::SoilSpaceOfScan(s.shear_mm.value_or(0.0), config))
+                          .clumps);
+    } catch (const std::invalid_argument& err) {
+      throw UsageError("scan " + s.name + " (" + s.path + "): " + err.what());
+    }
+    const fs::path part = folder / (s.name + ".csv.part");
+    dem::WriteStatesCsv(found.back(), part.string());
+    fs::rename(part, file);
+  }
+  const double plane = config.box.lower_height_mm + 0.5 * config.box.gap_mm;
+  std::vector<dem::Observable> out;
+  for (std::size_t k = 1; k < scans.size(); ++k) {
+    const double step = scans[k].shear_mm.value_or(0.0) - scans[k - 1].shear_mm.value_or(0.0);
+    const dem::GrainTracking t =
+        dem::GrainRotations(found[k - 1], found[k], step, plane, dem::LargestGrain(config), frame,
+                            scans[k - 1].name + "-" + scans[k].name);
+    out.insert(out.end(), t.observables.begin(), t.observables.end());
+  }
+  *seconds += SecondsSince(t0);
   return out;
 }
 
@@ -492,7 +541,7 @@ void RunExplain(ExplainArgs& args) {
   std::fprintf(stderr, "explain: measuring the recording (%zu scans)\n", e.scans.size());
   // Where the time goes, for the report.
   struct Timing {
-    double recording = 0.0, simulate = 0.0, render = 0.0, correlate = 0.0;
+    double recording = 0.0, simulate = 0.0, render = 0.0, correlate = 0.0, grains = 0.0;
     int simulated = 0, reused = 0;
   } time;
   // How the recording and the model are measured: a kept rendering or field is reused only if it was
@@ -525,6 +574,11 @@ void RunExplain(ExplainArgs& args) {
   recording.observables = MeasureFields(e.scans, settings, frame, out / "recording");
   WriteTextFile((out / "recording" / "measurement.key").string(), measurement_key);
   time.recording = SecondsSince(t_recording);
+  if (args.rotations) {
+    const auto rot =
+        MeasureRotations(e.scans, config, fov, frame, out / "recording" / "grains", &time.grains);
+    recording.observables.insert(recording.observables.end(), rot.begin(), rot.end());
+  }
   if (has_curve) {
     const auto c = dem::CurveObservables(curve, at);
     recording.observables.insert(recording.observables.end(), c.begin(), c.end());
@@ -582,6 +636,10 @@ void RunExplain(ExplainArgs& args) {
     t = std::chrono::steady_clock::now();
     m.observables = MeasureFields(re.scans, settings, frame, measured / "increments");
     time.correlate += SecondsSince(t);
+    if (args.rotations) {
+      const auto rot = MeasureRotations(re.scans, config, fov, frame, measured / "grains", &time.grains);
+      m.observables.insert(m.observables.end(), rot.begin(), rot.end());
+    }
     m.curve = dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string());
     m.has_curve = true;
     if (has_curve) {
@@ -665,7 +723,9 @@ void RunExplain(ExplainArgs& args) {
       {"fitted_alone", r.ordinary_fit},
       {"misfit_run_alone",
        std::isfinite(r.ordinary_measured) ? nlohmann::json(r.ordinary_measured) : nlohmann::json()},
-      {"fitted_with_module", r.fitted_ordinary}};
+      {"fitted_with_module", r.fitted_ordinary},
+      {"mean_run_alone",
+       std::isfinite(r.ordinary_mean_run) ? nlohmann::json(r.ordinary_mean_run) : nlohmann::json()}};
   j["spread"] = nlohmann::json::array();
   for (const dem::Spread& s : r.spread) {
     j["spread"].push_back({{"observable", s.name},
@@ -705,8 +765,9 @@ void RunExplain(ExplainArgs& args) {
   for (const auto& o : r.recording) j["recording_observables"].push_back(ObservableJson(o));
   j["seconds"] = SecondsSince(t0);
   j["time_s"] = {
-      {"recording_fields", time.recording}, {"simulation", time.simulate},      {"render", time.render},
-      {"correlation", time.correlate},      {"runs_simulated", time.simulated}, {"runs_reused", time.reused}};
+      {"recording_fields", time.recording}, {"simulation", time.simulate}, {"render", time.render},
+      {"correlation", time.correlate},      {"grains", time.grains},       {"runs_simulated", time.simulated},
+      {"runs_reused", time.reused}};
   if (!args.answer.empty()) {
     const Answer answer = ReadAnswer(args.answer);
     j["answer"] = ScoreAnswer(answer, r);
@@ -727,7 +788,7 @@ void RunExplain(ExplainArgs& args) {
     }
   }
 
-  // Figures: the located misfit, the curves, the shear-strain profiles per increment.
+  // Figures: the located misfit, the curves, the profiles per increment.
   WritePng(DrawShares(r.located), (out / "figures" / "located.png").string());
   std::vector<std::string> figures = {"located.png"};
   WritePng(
@@ -741,28 +802,36 @@ void RunExplain(ExplainArgs& args) {
     WritePng(DrawLoadCurves(lines, "Shear stress"), (out / "figures" / "curves.png").string());
     figures.push_back("curves.png");
   }
-  for (std::size_t k = 1; k < e.scans.size(); ++k) {
-    const std::string inc = e.scans[k - 1].name + "-" + e.scans[k].name;
-    std::vector<PlotLine> ls;
-    const auto add = [&](const std::vector<dem::Observable>& obs, const std::string& label, int colour, bool dashed) {
-      PlotLine l;
-      l.label = label;
-      l.colour = SeriesColour(colour);
-      l.dashed = dashed;
-      l.markers = true;
-      l.x = ProfileOf(obs, "gamma_xz", inc, &l.y);
-      ls.push_back(l);
-    };
-    add(recording.observables, "recording", 7, false);
-    add(base.observables, "model", 1, true);
-    if (fitted) add(fitted->observables, fitted_name, 0, false);
-    PlotOptions p;
-    p.title = inc + ": gamma_xz over the shear area";
-    p.x_label = "gamma_xz";
-    p.y_label = "z (mm)";
-    p.width = 560;
-    WritePng(DrawLinePlot(ls, p), (out / "figures" / ("profile_" + inc + ".png")).string());
-    figures.push_back("profile_" + inc + ".png");
+  // A profile per increment of gamma_xz and, where measured, of the grains' rotations.
+  const std::vector<std::array<std::string, 4>> profiles = {
+      {"gamma_xz", "gamma_xz over the shear area", "gamma_xz", "profile_"},
+      {"grain_rotation", "the grains' rotation (mean angle their axes turn)", "rotation (deg)", "rotation_"}};
+  for (const auto& [name, title, axis, prefix] : profiles) {
+    for (std::size_t k = 1; k < e.scans.size(); ++k) {
+      const std::string inc = e.scans[k - 1].name + "-" + e.scans[k].name;
+      std::vector<PlotLine> ls;
+      const auto add = [&](const std::vector<dem::Observable>& obs, const std::string& label, int colour,
+                           bool dashed) {
+        PlotLine l;
+        l.label = label;
+        l.colour = SeriesColour(colour);
+        l.dashed = dashed;
+        l.markers = true;
+        l.x = ProfileOf(obs, name, inc, &l.y);
+        ls.push_back(l);
+      };
+      add(recording.observables, "recording", 7, false);
+      if (ls.back().x.empty()) continue;
+      add(base.observables, "model", 1, true);
+      if (fitted) add(fitted->observables, fitted_name, 0, false);
+      PlotOptions p;
+      p.title = inc + ": " + title;
+      p.x_label = axis;
+      p.y_label = "z (mm)";
+      p.width = 560;
+      WritePng(DrawLinePlot(ls, p), (out / "figures" / (prefix + inc + ".png")).string());
+      figures.push_back(prefix + inc + ".png");
+    }
   }
   WriteTextFile((out / "explain.json").string(), j.dump(2) + "\n");
   std::string md = "# Explain: " + args.model + " against " + experiment_path + "\n\n";
@@ -776,9 +845,9 @@ void RunExplain(ExplainArgs& args) {
   std::snprintf(
       line, sizeof line,
       "Time: %.0f s in all; simulation %.0f s (%d runs, %d reused from the work folder), rendering %.0f s, "
-      "correlation %.0f s, the recording's correlation %.0f s.\n\n",
+      "correlation %.0f s, the recording's correlation %.0f s, finding the grains in every scan %.0f s.\n\n",
       j["seconds"].get<double>(), time.simulate, time.simulated, time.reused, time.render, time.correlate,
-      time.recording);
+      time.recording, time.grains);
   md += line;
   md += "## Where\n\n| observable | region | increment | share of the misfit | worst z |\n|---|---|---|---|---|\n";
   for (std::size_t k = 0; k < std::min<std::size_t>(r.located.size(), 10); ++k) {
@@ -983,6 +1052,9 @@ Command AddExplain(CLI::App& app) {
       ->check(CLI::Range(1, 20))
       ->capture_default_str();
   cmd->add_flag("!--no-ordinary", args->ordinary, "do not refit the grains' friction alongside the physics");
+  cmd->add_flag(
+      "!--no-grain-rotations", args->rotations,
+      "leave the grains' rotations (clumps found in every scan and tracked) out of the observables");
   cmd->add_flag("--packing-from-scan", args->packing_from_scan,
                 "start the model from the grains found in the recording's first scan (see `ct-dic grains`), "
                 "not from a packing of its own: the model then shears the recording's packing");

@@ -70,7 +70,8 @@ void RunGrains(const GrainsArgs& args) {
   const std::array<double, 3> spacing = e.spacing_mm ? *e.spacing_mm : v.spacing_mm;
   dem::GrainsResult found;
   try {
-    found = dem::FindGrains(v, *origin, spacing, config);
+    found = dem::FindGrains(v, *origin, spacing, config,
+                            dem::SoilSpaceOfScan(scan->shear_mm.value_or(0.0), config));
   } catch (const std::invalid_argument& err) {
     throw UsageError(scan->path + ": " + err.what());
   }

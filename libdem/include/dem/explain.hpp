@@ -60,6 +60,9 @@
 //    run's misfit near the recording is too chaotic to judge by, the scatter of either model from three
 //    packings is known only to a factor of several, and a module that only widens the scatter moves
 //    its mean run no nearer the recording.
+//    The module must also remove at least `min_beyond_ordinary` of what the ordinary parameters alone
+//    would leave of the baseline's mean run (their signatures' linear prediction on the same sigma):
+//    otherwise the friction explains what the module's fit gained, and the verdict is "not explained".
 //    A poorly determined value is said in the reason, whatever the verdict.
 #pragma once
 
@@ -104,6 +107,7 @@ struct ExplainOptions {
   double significant_chi2 = 2.0;              // below: no significant mismatch
   double min_attributed = 0.1;                // the least share at the probe for the best module to be fitted
   double min_explained = 0.5;                 // the least share of the mean misfit the fit must remove
+  double min_beyond_ordinary = 0.25;          // and of what the ordinary parameters alone would leave
   int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
 };
@@ -172,6 +176,8 @@ struct ExplainResult {
   // packings), on sigma^2 = sigma_recording^2 + s_baseline^2 + s_fitted^2: what the verdict compares.
   double mean_run_before = std::numeric_limits<double>::quiet_NaN();
   double mean_run_after = std::numeric_limits<double>::quiet_NaN();
+  // What the ordinary parameters alone would leave of the baseline's mean run (linear, on that sigma).
+  double ordinary_mean_run = std::numeric_limits<double>::quiet_NaN();
   // The refinement on the mean runs (a linear parameter off at zero): its value and standard
   // deviation, its mean run's misfit (NaN when it was not run, and why not), and whether it was kept
   // (it scored lower than the fitted model's mean run).

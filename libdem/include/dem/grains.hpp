@@ -6,7 +6,8 @@
 //   1. The soil's space is the model's box (ShearTest::InSoilSpace) where the scan shows it (origin and
 //      spacing place voxel (i, j, k) at origin + (i, j, k) * spacing in the model's frame), less a
 //      voxel's margin at the walls and floor, and less the platen: the lowest slice above the shear
-//      plane that is solid across the upper box (at least 90 % of it).
+//      plane that is solid across the upper box (at least 80 % of it: a loading cap clear of the walls
+//      by 0.5 mm leaves 9 % of a 20 x 15 mm box's slice air, and the soil's slices are never so solid).
 //   2. Solid is grey above Otsu's threshold of the soil's histogram (with tire chips, halfway between the
 //      air's peak and Otsu's, which then splits the two solids).
 //   3. The Euclidean distance from each solid voxel to the nearest one that is not (exact, separable, mm)
@@ -24,7 +25,8 @@
 //      volumes some percent low); grains whose radii scatter far more widely than the grading allows
 //      are refused.
 // A sphere left without a partner is reported (unpaired) and left out. The result is in the model's
-// frame, with the lower box where the scan has it (the scan taken before shearing: scan A).
+// frame, with the lower box where the scan has it (the scan taken before shearing, scan A; for a later
+// scan, SoilSpaceAt says where its lower box and its top are).
 #pragma once
 
 #include <array>
@@ -32,6 +34,7 @@
 #include <vector>
 
 #include "dem/config.hpp"
+#include "dem/observables.hpp"
 #include "dem/shear_test.hpp"
 #include "dic/volume.hpp"
 
@@ -50,10 +53,22 @@ struct GrainsResult {
   double seconds = 0.0;
 };
 
+// Where the soil's space is in a scan taken during shearing: the lower box moved along x by the scan's
+// shear displacement, and the soil risen above the closed box's top as it dilates (the platen, where in
+// view, still bounds it).
+struct SoilSpaceAt {
+  double lower_box_mm = 0.0;
+  double rise_mm = 0.0;
+};
+// A scan's at its shear displacement: the lower box moved by it, and, once sheared, the soil let rise by
+// the largest grain's diameter.
+SoilSpaceAt SoilSpaceOfScan(double shear_mm, const SimulationConfig& model);
+
 // Throws std::invalid_argument when the scan shows no soil (not in the model's frame, or the wrong box)
 // or no grains.
 GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& origin_mm,
-                        const std::array<double, 3>& spacing_mm, const SimulationConfig& model);
+                        const std::array<double, 3>& spacing_mm, const SimulationConfig& model,
+                        const SoilSpaceAt& at = {});
 
 // How the found clumps compare with the true ones (a simulation's states): each true clump matched to
 // the nearest found centre within half a radius.
@@ -65,5 +80,31 @@ struct GrainsComparison {
 };
 GrainsComparison CompareGrains(const std::vector<ParticleState>& found,
                                const std::vector<ParticleState>& truth);
+
+// How the grains turn in one increment, from the clumps found in its two scans: the grains' rotation
+// profile, which rolling resistance damps while softer or stiffer contacts barely change it.
+//   1. Tracking: each clump of the first scan is predicted where the second has it, moved by the lower
+//      box's step below the shear plane (lower_height + gap / 2) and not above it, and paired with the
+//      nearest clump of the second scan when each is the other's nearest and they are within 0.35 d
+//      (d = grain_mm, the largest grain's diameter). Then every clump is predicted again by the median
+//      displacement of the pairs in its height bin, and paired again within 0.25 d.
+//   2. A pair's rotation is the angle between its two axes (undirected, degrees); its sign is lost, as
+//      the rotation about the axis is: a clump of two spheres shows neither.
+//   3. Profile: the mean rotation over height bins of one diameter from the frame's lowest edge, of
+//      the pairs whose first centre lies in the shear area; a bin with fewer than 8 pairs
+//      gives none. Its uncertainty is the standard error of that mean (the pairs' scatter over the root
+//      of their number; the finder's own error, about 1 degree in an axis, is within that scatter).
+// The observables are "grain_rotation", region "z a-b mm", unit "deg".
+struct GrainTracking {
+  int64_t first = 0, second = 0;  // clumps in the two scans
+  int64_t paired = 0;
+  std::vector<Observable> observables;
+};
+GrainTracking GrainRotations(const std::vector<ParticleState>& first,
+                             const std::vector<ParticleState>& second, double lower_box_step_mm,
+                             double shear_plane_mm, double grain_mm, const FieldFrame& frame,
+                             const std::string& increment);
+// The largest diameter of the grains the model has (its materials' diameters and gradings).
+double LargestGrain(const SimulationConfig& model);
 
 }  // namespace dem

@@ -18,6 +18,9 @@
 // follows from the DVC's predicted error of each point (from noise and texture): a strain fitted over
 // 3 x 3 x 3 points of spacing h has sigma_grad ~ sigma_u / (h sqrt(18)); a bin mean over N points,
 // whose windows overlap, counts N / 9 independent ones.
+//
+// The grains' rotation profile of each increment, from the clumps found in its scans, is in
+// dem/grains.hpp (GrainRotations).
 #pragma once
 
 #include <array>
@@ -53,7 +56,7 @@ LoadCurve ReadLoadCurve(const std::string& path);
 struct Observable {
   std::string name;       // shear_stress, vertical_displacement, pre_peak_stiffness, peak_stress, peak_at,
                           // pause_drop, gamma_xz, volumetric, band_centre, band_thickness, wall_contrast,
-                          // asymmetry
+                          // asymmetry, grain_rotation (dem/grains.hpp)
   std::string region;     // where: "global", "at 1.5 mm", "pause C", "z 4.0-4.5 mm", "near walls", ...
   std::string increment;  // "" for the curves, else "A-B", ...
   std::string unit;

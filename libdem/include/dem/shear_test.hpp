@@ -143,9 +143,10 @@ class ShearTest {
   void Run();
   const ShearSummary& summary() const { return summary_; }
   const World& world() const;
-  // Whether a point (mm, the model's frame, the lower box where it starts) lies in the soil's space:
-  // inside the boxes, above the floor and below the closed box's top, at least `margin_mm` from them.
-  bool InSoilSpace(const Vec3& p_mm, double margin_mm) const;
+  // Whether a point (mm, the model's frame) lies in the soil's space: inside the boxes, above the floor
+  // and below the closed box's top (raised by `rise_mm`), at least `margin_mm` from them, with the lower
+  // box moved `lower_box_mm` along x from where it starts.
+  bool InSoilSpace(const Vec3& p_mm, double margin_mm, double lower_box_mm = 0.0, double rise_mm = 0.0) const;
 
  private:
   struct Impl;
