@@ -574,10 +574,19 @@ void RunExplain(ExplainArgs& args) {
   recording.observables = MeasureFields(e.scans, settings, frame, out / "recording");
   WriteTextFile((out / "recording" / "measurement.key").string(), measurement_key);
   time.recording = SecondsSince(t_recording);
+  // The grains' rotations, where the recording's scans show the model's clumps; if they do not, the
+  // explanation goes on without them (and says so).
+  std::string rotations_left_out = args.rotations ? "" : "--no-grain-rotations";
   if (args.rotations) {
-    const auto rot =
-        MeasureRotations(e.scans, config, fov, frame, out / "recording" / "grains", &time.grains);
-    recording.observables.insert(recording.observables.end(), rot.begin(), rot.end());
+    try {
+      const auto rot =
+          MeasureRotations(e.scans, config, fov, frame, out / "recording" / "grains", &time.grains);
+      recording.observables.insert(recording.observables.end(), rot.begin(), rot.end());
+    } catch (const UsageError& err) {
+      rotations_left_out = err.what();
+      args.rotations = false;
+      std::fprintf(stderr, "explain: warning: the grains' rotations are left out: %s\n", err.what());
+    }
   }
   if (has_curve) {
     const auto c = dem::CurveObservables(curve, at);
@@ -726,6 +735,7 @@ void RunExplain(ExplainArgs& args) {
       {"fitted_with_module", r.fitted_ordinary},
       {"mean_run_alone",
        std::isfinite(r.ordinary_mean_run) ? nlohmann::json(r.ordinary_mean_run) : nlohmann::json()}};
+  j["grain_rotations"] = {{"measured", rotations_left_out.empty()}, {"left_out_because", rotations_left_out}};
   j["spread"] = nlohmann::json::array();
   for (const dem::Spread& s : r.spread) {
     j["spread"].push_back({{"observable", s.name},
@@ -849,6 +859,8 @@ void RunExplain(ExplainArgs& args) {
       j["seconds"].get<double>(), time.simulate, time.simulated, time.reused, time.render, time.correlate,
       time.recording, time.grains);
   md += line;
+  if (!rotations_left_out.empty())
+    md += "The grains' rotations were left out: " + rotations_left_out + ".\n\n";
   md += "## Where\n\n| observable | region | increment | share of the misfit | worst z |\n|---|---|---|---|---|\n";
   for (std::size_t k = 0; k < std::min<std::size_t>(r.located.size(), 10); ++k) {
     const auto& s = r.located[k];
