@@ -1157,7 +1157,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // The module must explain what the ordinary parameters alone would not: a module whose fit ends where
   // the friction alone would go (or short of it) is not needed for what it explains. On the full-size
   // stiffness control (the contacts half as stiff, 12 degrees more friction to hide it) the friction
-  // alone predicted 63 % of the residual, and rolling resistance fitted with it 51 %.
+  // alone would leave 1.42 of the baseline's mean run of 2.74, and rolling resistance fitted with it
+  // left 1.13; on the wall-friction case, 5.11 of 5.60 and 2.32.
   if (on_mean_runs && std::isfinite(r.ordinary_mean_run) &&
       after_v > (1.0 - options.min_beyond_ordinary) * r.ordinary_mean_run) {
     r.verdict = "not explained by the catalogue";

@@ -185,7 +185,7 @@ struct ShearTest::Impl {
   }
 
   // Inside the soil's space: the lower box (moved by `shift` along x) below the lid's level, the upper
-  // box above it. A negative margin is a tolerance.
+  // box above it, up to the platen raised by `rise`. A negative margin is a tolerance.
   bool InsideSpecimen(Vec3 p, double margin, double shift = 0.0, double rise = 0.0) const {
     const double z = p[2];
     if (z < hl + gap - margin) p[0] -= shift;

@@ -88,8 +88,8 @@ GrainsComparison CompareGrains(const std::vector<ParticleState>& found,
 //      nearest clump of the second scan when each is the other's nearest and they are within 0.35 d
 //      (d = grain_mm, the largest grain's diameter). Then every clump is predicted again by the median
 //      displacement of the pairs in its height bin, and paired again within 0.25 d.
-//   2. A pair's rotation is the angle between its two axes (undirected, degrees); its sign is lost, as
-//      the rotation about the axis is: a clump of two spheres shows neither.
+//   2. A pair's rotation is the angle between its two axes (undirected, degrees): its size only, not
+//      its sense; the turn about the clump's own axis does not show on a clump of two spheres.
 //   3. Profile: the mean rotation over height bins of one diameter from the frame's lowest edge, of
 //      the pairs whose first centre lies in the shear area; a bin with fewer than 8 pairs
 //      gives none. Its uncertainty is the standard error of that mean (the pairs' scatter over the root
