@@ -208,8 +208,6 @@ TEST(Grains, APackingFileIsTakenFromTheConfigsFolderAndABadOneIsRefusedNamingIt)
   }
 }
 
-}  // namespace
-
 // A quaternion turning by `deg` about the unit axis `n`.
 dem::Quat Turn(const dem::Vec3& n, double deg) {
   const double h = 0.5 * deg * 3.14159265358979323846 / 180.0;
@@ -297,3 +295,5 @@ TEST(Grains, TracksTheClumpsOfAnIncrementAndMeasuresHowFarTheirAxesTurn) {
     EXPECT_LT(o.sigma, 0.1) << o.region;
   }
 }
+
+}  // namespace
