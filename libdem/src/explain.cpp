@@ -473,6 +473,16 @@ MeanRuns CompareMeanRuns(const std::vector<Observable>& recording_in,
   return m;
 }
 
+// The ordinary parameters' signatures (per step, on the baseline's sigma) on the mean runs' sigma.
+std::vector<Vector> OnCommonSigma(const MeanRuns& m, const std::vector<std::string>& keys,
+                                  const std::vector<Vector>& ordinary) {
+  std::vector<Vector> columns(ordinary.size(), Vector(keys.size(), 0.0));
+  for (std::size_t j = 0; j < ordinary.size(); ++j) {
+    for (std::size_t k = 0; k < keys.size(); ++k) columns[j][k] = ordinary[j][k] * m.to_common.at(keys[k]);
+  }
+  return columns;
+}
+
 // The refinement's Gauss-Newton step (step 7 in the header): on the fitted model's mean residual,
 // along the secant from the baseline's mean run (the module off, at a distance `du` in u) to the
 // fitted model's, with the ordinary parameters' signatures `ordinary` (per step, on the baseline's
@@ -488,12 +498,8 @@ RefinementStep RefineOnMeanRuns(const MeanRuns& m, const std::vector<std::string
                                 const std::vector<Vector>& ordinary, const Vector& applied, double du) {
   const Vector rb = Residual(m.before, keys, nullptr);
   const Vector rf = Residual(m.after, keys, nullptr);
-  std::vector<Vector> columns(1 + ordinary.size(), Vector(keys.size(), 0.0));
-  for (std::size_t j = 0; j < ordinary.size(); ++j) {
-    for (std::size_t k = 0; k < keys.size(); ++k) {
-      columns[1 + j][k] = ordinary[j][k] * m.to_common.at(keys[k]);
-    }
-  }
+  std::vector<Vector> columns = OnCommonSigma(m, keys, ordinary);
+  columns.insert(columns.begin(), Vector(keys.size(), 0.0));
   for (std::size_t k = 0; k < keys.size(); ++k) {
     double d = rf[k] - rb[k];
     for (std::size_t j = 0; j < ordinary.size(); ++j) d -= columns[1 + j][k] * applied[j];
@@ -519,10 +525,7 @@ RefinementStep RefineOnMeanRuns(const MeanRuns& m, const std::vector<std::string
 double OrdinaryOnMeanRun(const MeanRuns& m, const std::vector<std::string>& keys,
                          const std::vector<Vector>& ordinary) {
   const Vector rb = Residual(m.before, keys, nullptr);
-  std::vector<Vector> columns(ordinary.size(), Vector(keys.size(), 0.0));
-  for (std::size_t j = 0; j < ordinary.size(); ++j) {
-    for (std::size_t k = 0; k < keys.size(); ++k) columns[j][k] = ordinary[j][k] * m.to_common.at(keys[k]);
-  }
+  const std::vector<Vector> columns = OnCommonSigma(m, keys, ordinary);
   double left = Norm2(rb);
   if (!columns.empty()) LeastSquares(rb, columns, false, &left);
   return left;

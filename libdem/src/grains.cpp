@@ -143,6 +143,14 @@ double SegmentDistance(const Vec3& p, const Vec3& c, const Vec3& u, double h) {
   return Norm({d[0] - t * u[0], d[1] - t * u[1], d[2] - t * u[2]});
 }
 
+// The angle between two clumps' axes (body x in each orientation), undirected, in degrees.
+double AxisAngleDeg(const Quat& a, const Quat& b) {
+  const Vec3 ua = Rotate(a, {1.0, 0.0, 0.0});
+  const Vec3 ub = Rotate(b, {1.0, 0.0, 0.0});
+  const double cosine = std::min(1.0, std::abs(ua[0] * ub[0] + ua[1] * ub[1] + ua[2] * ub[2]));
+  return std::acos(cosine) * 180.0 / 3.14159265358979323846;
+}
+
 }  // namespace
 
 double LargestGrain(const SimulationConfig& model) {
@@ -613,10 +621,7 @@ GrainsComparison CompareGrains(const std::vector<ParticleState>& found,
     ++g.matched;
     sp += best_d * best_d;
     g.position_max_mm = std::max(g.position_max_mm, best_d);
-    const Vec3 ut = Rotate(t.orientation, {1.0, 0.0, 0.0});
-    const Vec3 uf = Rotate(f.orientation, {1.0, 0.0, 0.0});
-    const double cosine = std::min(1.0, std::abs(ut[0] * uf[0] + ut[1] * uf[1] + ut[2] * uf[2]));
-    const double angle = std::acos(cosine) * 180.0 / 3.14159265358979323846;
+    const double angle = AxisAngleDeg(t.orientation, f.orientation);
     sa += angle * angle;
     sr += (f.radius_mm - t.radius_mm) * (f.radius_mm - t.radius_mm);
     mr += f.radius_mm - t.radius_mm;
@@ -709,10 +714,8 @@ GrainTracking GrainRotations(const std::vector<ParticleState>& first,
     const int b = bin_of(p[2]);
     if (b < 0 || p[0] < frame.x_mm[0] || p[0] > frame.x_mm[1] || p[1] < frame.y_mm[0] || p[1] > frame.y_mm[1])
       continue;
-    const Vec3 u0 = Rotate(first[i].orientation, {1.0, 0.0, 0.0});
-    const Vec3 u1 = Rotate(second[static_cast<std::size_t>(match[i])].orientation, {1.0, 0.0, 0.0});
-    const double cosine = std::min(1.0, std::abs(u0[0] * u1[0] + u0[1] * u1[1] + u0[2] * u1[2]));
-    angles[static_cast<std::size_t>(b)].push_back(std::acos(cosine) * 180.0 / 3.14159265358979323846);
+    angles[static_cast<std::size_t>(b)].push_back(
+        AxisAngleDeg(first[i].orientation, second[static_cast<std::size_t>(match[i])].orientation));
   }
   for (std::size_t b = 0; b < bins; ++b) {
     const std::vector<double>& a = angles[b];
