@@ -156,7 +156,10 @@ TEST(Explain, TheIntervalCoversTheHiddenValueAsOftenAsOneStandardDeviationShould
   // Every module hidden on 8 recordings (other packings and noise); the fitted value's interval is one
   // standard deviation either side, from the packings' scatter and the runs' chaos: it should hold the
   // hidden value about 68 % of the time, and twice it about 95 %. Here the runs' chaos is a tenth of the
-  // packings' scatter, which bounds it in the interval, so it holds the value more often (38 of 48).
+  // packings' scatter, so the interval is mostly the packings' scatter, estimated from 4 of them (3
+  // degrees of freedom): it holds the value somewhat less often (28 of 48, twice it 43, with the
+  // regression's estimate; the parabola's vertex, whose interval counted each run's chaos in full,
+  // held it in 38 and 47).
   const auto& catalogue = dem::PhysicsCatalogue();
   int cases = 0, within = 0, within_twice = 0;
   for (std::size_t m = 0; m < catalogue.size(); ++m) {
@@ -307,6 +310,66 @@ TEST(Explain, TheFrictionsSignatureIsSteadyWhenEachRunIsChaotic) {
   EXPECT_GE(named, 7);
   EXPECT_GE(within, 7);
   EXPECT_LT(std::sqrt(friction_error2), 1.0);
+}
+
+TEST(Explain, TheFitsValueIsTheRegressionsOnItsRuns) {
+  // The fit's estimate is the regression's on its runs (EstimateByRegression), in which an observable
+  // counts as far as it moves with the module. Here wall friction moves only the first name's
+  // observables, three times as much as Observe's modules do, and three observables of names of their
+  // own (as the peak stress and where it is are) carry each run's chaos and nothing of the module:
+  // each weighs as much as a whole name, so a single run's misfit scatters by them. Hidden at 0.5,
+  // the friction 3 degrees lower, on 8 recordings: all within 6 %, 0.013 RMS (the parabola's vertex
+  // does as well here, 0.014: these runs' misfits are steady enough for it; on the full-size
+  // contact-creep case they were not, and the vertex was 29 % off where the regression is 9.5 %).
+  const char* const kModule = "wall_friction";
+  const dem::ModuleParameter& p = dem::FindModule(kModule)->parameters.front();
+  const std::size_t m = static_cast<std::size_t>(dem::FindModule(kModule) - dem::PhysicsCatalogue().data());
+  const double hidden = p.value + 0.6 * (p.hi - p.value);
+  const auto observe = [&](const dem::ModelChange& c, uint64_t packing, uint64_t noise_seed) {
+    std::vector<dem::Observable> out = Observe(c, packing, {}, noise_seed);
+    const uint64_t chaos = Hash(c) ^ (packing * 0x2545f4914f6cdd1dull);
+    for (int k = 1; k <= 3; ++k) {
+      out[static_cast<std::size_t>(k)].name = "single" + std::to_string(k);
+      out[static_cast<std::size_t>(k)].value += kPacking * Noise(chaos, k);
+    }
+    const auto it = c.modules.find(kModule);
+    if (it == c.modules.end()) return out;
+    const double g = Strength(p, it->second.at(p.name));
+    for (int k = 0; k < kObservables; ++k) {
+      out[static_cast<std::size_t>(k)].value += (k % 4 == 0 ? 1.0 : -0.5) * g * Pattern(m, k);
+    }
+    return out;
+  };
+  const dem::MeasureModel model = [&](const dem::ModelChange& c, const std::string&) {
+    return observe(c, static_cast<uint64_t>(c.realisation), 0);
+  };
+  double error2 = 0.0, vertex_error2 = 0.0;
+  int within = 0;
+  for (uint64_t k = 0; k < 8; ++k) {
+    const auto recording = observe(With(kModule, p.name, hidden, kFriction - 3.0), 900 + k, 950 + k);
+    dem::ExplainOptions by_vertex = Options();
+    by_vertex.regression_runs = 0;
+    const dem::ExplainResult r = dem::Explain(recording, model, Options());
+    const dem::ExplainResult v = dem::Explain(recording, model, by_vertex);
+    std::printf(
+        "recording %d: %s, fitted %.3g (%+.0f %%, interval %.3g-%.3g) from %d runs; by the vertex %.3g "
+        "(%+.0f %%)\n",
+        static_cast<int>(k), r.verdict.c_str(), r.fitted_value, 100.0 * (r.fitted_value / hidden - 1.0),
+        r.fitted_lo, r.fitted_hi, r.estimate_runs, v.fitted_value, 100.0 * (v.fitted_value / hidden - 1.0));
+    EXPECT_EQ(r.verdict, kModule) << r.reason;
+    EXPECT_GE(r.estimate_runs, 3);  // the probe, the baseline and the fit's runs, at most 5
+    EXPECT_LE(r.estimate_runs, 5);
+    EXPECT_EQ(v.estimate_runs, 0);
+    EXPECT_LE(r.fitted_lo, r.fitted_value);
+    EXPECT_GE(r.fitted_hi, r.fitted_value);
+    within += std::abs(r.fitted_value / hidden - 1.0) <= 0.25;
+    error2 += std::pow(r.fitted_value - hidden, 2) / 8.0;
+    vertex_error2 += std::pow(v.fitted_value - hidden, 2) / 8.0;
+  }
+  std::printf("RMS error: %.3f by the regression, %.3f by the vertex\n", std::sqrt(error2),
+              std::sqrt(vertex_error2));
+  EXPECT_EQ(within, 8);
+  EXPECT_LT(std::sqrt(error2), 0.05);
 }
 
 TEST(Explain, AModuleThatMostlyWidensTheScatterIsNotTakenForAnExplanation) {

@@ -98,7 +98,10 @@ Vector Residual(const Misfit& m, const std::vector<std::string>& keys, const Vec
 
 // min over x of |r + sum_j x_j c_j|^2 (normal equations, at most a few columns); x_0 >= 0 when
 // `first_nonnegative` (a module can only be added). Returns x; `left` gets the residual's norm^2.
-Vector LeastSquares(const Vector& r, const std::vector<Vector>& columns, bool first_nonnegative, double* left) {
+// `first_noise`, the expected part of |c_0|^2 that is c_0's noise, is taken out of the normal equations
+// (errors in the variables: the noise would shrink x_0), down to at most half of |c_0|^2.
+Vector LeastSquares(const Vector& r, const std::vector<Vector>& columns, bool first_nonnegative, double* left,
+                    double first_noise = 0.0) {
   const std::size_t m = columns.size();
   Vector x(m, 0.0);
   const auto solve = [&](std::size_t from) {
@@ -111,6 +114,7 @@ Vector LeastSquares(const Vector& r, const std::vector<Vector>& columns, bool fi
       for (std::size_t k = 0; k < r.size(); ++k) a[i][n] -= columns[from + i][k] * r[k];
       a[i][i] += 1e-12 * (1.0 + a[i][i]);
     }
+    if (from == 0 && n > 0 && first_noise > 0.0) a[0][0] -= std::min(first_noise, 0.5 * a[0][0]);
     for (std::size_t i = 0; i < n; ++i) {  // Gauss-Jordan with partial pivoting
       std::size_t p = i;
       for (std::size_t q = i + 1; q < n; ++q) {
@@ -427,6 +431,118 @@ double VertexDeviation(const std::vector<FitRun>& q, std::size_t b, double curva
     }
   }
   return std::sqrt(2.0 * along_j / (norm * norm * curvature) + chaos_var);
+}
+
+// The module's value from the fit's runs by regression, observable by observable: each run's weighted
+// residual, less the ordinary parameters' steps it was run with (along their signatures), is fitted by
+// a straight line in u over the `keep` runs nearest the best in u; the estimate is the u and the
+// ordinary steps that bring those lines nearest zero (least squares). A run's misfit sums the chaos of
+// every observable, and the parabola through three runs' misfits moves with all of it; here each
+// observable counts as far as it moves with the module, and one that only carries chaos drops out. (On
+// the full-size contact-creep case the four pause drops were 23-26 % at tau = 1 ms, 29-33 % at 0.65
+// and 36-37 % in the recording, at 0.5; the fit's runs at 0.55-0.70 ms scored 0.48-0.83 in no order,
+// and the vertex was 0.646, the regression 0.548.)
+// Its standard deviation, to first order: from each line's noise (its scatter about the line, in the
+// intercept and the slope), and, as in VertexDeviation, from the recording's packing and the model's
+// (`deviations`, the baseline packings' residuals about their mean) along the slopes' direction.
+struct RegressionEstimate {
+  bool ok = false;
+  double u = 0.0;
+  Vector steps;               // the ordinary parameters' steps at u
+  double sd = NAN;            // u's standard deviation
+  double lo = 0.0, hi = 0.0;  // the span of u the runs it is from cover
+  std::size_t runs = 0;
+};
+
+RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_t best,
+                                        const std::vector<Vector>& ordinary,
+                                        const std::vector<Vector>& deviations, std::size_t keep) {
+  RegressionEstimate e;
+  std::vector<const FitRun*> near;
+  for (const FitRun& x : q) near.push_back(&x);
+  const double ub = q[best].u;
+  std::stable_sort(near.begin(), near.end(), [ub](const FitRun* a, const FitRun* b) {
+    return std::abs(a->u - ub) < std::abs(b->u - ub);
+  });
+  if (near.size() > keep) near.resize(keep);
+  const std::size_t n = near.size();
+  if (n < 3) return e;
+  double mean_u = 0.0;
+  e.lo = e.hi = near.front()->u;
+  for (const FitRun* x : near) {
+    mean_u += x->u / static_cast<double>(n);
+    e.lo = std::min(e.lo, x->u);
+    e.hi = std::max(e.hi, x->u);
+  }
+  double sxx = 0.0;
+  for (const FitRun* x : near) sxx += (x->u - mean_u) * (x->u - mean_u);
+  if (!(sxx > 0.0)) return e;
+  const std::size_t m = near.front()->z.size();
+  Vector a(m, 0.0), slope(m, 0.0), scatter(m, 0.0);
+  std::vector<Vector> y(n, Vector(m, 0.0));
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < m; ++k) {
+      double v = near[i]->z[k];
+      for (std::size_t j = 0; j < ordinary.size(); ++j) v -= ordinary[j][k] * near[i]->applied[j];
+      y[i][k] = v;
+      a[k] += v / static_cast<double>(n);
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < m; ++k) slope[k] += (near[i]->u - mean_u) * (y[i][k] - a[k]) / sxx;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < m; ++k) {
+      const double r = y[i][k] - a[k] - slope[k] * (near[i]->u - mean_u);
+      scatter[k] += r * r / static_cast<double>(n - 2);
+    }
+  }
+  std::vector<Vector> columns = {slope};
+  columns.insert(columns.end(), ordinary.begin(), ordinary.end());
+  // The slopes' noise adds sum s^2 / Sxx to |slope|^2 on average, which would pull the estimate towards
+  // the runs' mean u: it is taken out.
+  double slope_noise = 0.0;
+  for (std::size_t k = 0; k < m; ++k) slope_noise += scatter[k] / sxx;
+  double left_norm = 0.0;
+  const Vector x = LeastSquares(a, columns, false, &left_norm, slope_noise);
+  Vector left = a;
+  for (std::size_t j = 0; j < columns.size(); ++j) {
+    for (std::size_t k = 0; k < m; ++k) left[k] += x[j] * columns[j][k];
+  }
+  // The lines' noise: the intercept's variance s^2 / n, the slope's s^2 / Sxx (independent about the
+  // mean u), by key as StepDeviation takes them.
+  std::vector<std::string> keys(m);
+  std::map<std::string, double> noise, column_noise;
+  for (std::size_t k = 0; k < m; ++k) {
+    keys[k] = std::to_string(k);
+    noise[keys[k]] = scatter[k] / static_cast<double>(n);
+    column_noise[keys[k]] = scatter[k] / sxx;
+  }
+  const double sd_lines = StepDeviation(columns, noise, column_noise, keys, left, x[0]);
+  // The packings': the slopes with the ordinary parameters projected out are J.
+  Vector j = slope;
+  if (!ordinary.empty()) {
+    const Vector c = LeastSquares(j, ordinary, false, nullptr);
+    for (std::size_t o = 0; o < ordinary.size(); ++o) {
+      for (std::size_t k = 0; k < m; ++k) j[k] += c[o] * ordinary[o][k];
+    }
+  }
+  const double jj = Norm2(j);
+  if (!(jj > 0.0)) return e;
+  double along_j = 0.0;
+  if (deviations.size() > 1) {
+    for (const Vector& d : deviations) {
+      double dj = 0.0;
+      for (std::size_t k = 0; k < m; ++k) dj += j[k] * d[k];
+      along_j += dj * dj / static_cast<double>(deviations.size() - 1);
+    }
+  }
+  e.ok = std::isfinite(x[0]);
+  e.u = mean_u + x[0];
+  e.steps.assign(x.begin() + 1, x.end());
+  e.sd = std::sqrt(sd_lines * sd_lines + 2.0 * along_j / (jj * jj));
+  e.runs = n;
+  return e;
 }
 
 // The baseline's and the fitted model's mean runs (each observable's mean over their packings) on one
@@ -947,6 +1063,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // determined, and its interval is at least the band of values the runs cannot tell from the minimum.
   r.poorly_determined = r.before.chi2 - fitted.profiled < 3.0 * r.misfit_scatter;
   double interval_u = 0.0, interval_curvature = 0.0;  // the parabola the interval is from (when it is)
+  Vector fitted_steps = fitted.steps;                 // the ordinary parameters' steps at u_fit
   {
     std::size_t b = 0;
     const std::vector<FitRun> q = ordered(&b);
@@ -955,6 +1072,18 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     if (bracketed) u_fit = u;
     interval_u = u;
     interval_curvature = curvature;
+    // Each baseline packing's residual about their mean.
+    std::vector<Vector> deviations = base_residuals;
+    {
+      Vector mean(keys.size(), 0.0);
+      for (const Vector& d : deviations) {
+        for (std::size_t k = 0; k < keys.size(); ++k) mean[k] += d[k] / static_cast<double>(base_runs.size());
+      }
+      for (Vector& d : deviations) {
+        for (std::size_t k = 0; k < keys.size(); ++k) d[k] -= mean[k];
+      }
+    }
+    if (bracketed) r.vertex_value = from_u(u);
     if (bracketed && base_runs.size() > 1) {
       Vector j(keys.size());
       const Vector& probe = probes.at(best.module).first;
@@ -966,15 +1095,6 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
           for (std::size_t k = 0; k < keys.size(); ++k) j[k] += x[c] * ordinary[c][k];
         }
       }
-      // Each baseline packing's residual about their mean.
-      std::vector<Vector> deviations = base_residuals;
-      Vector mean(keys.size(), 0.0);
-      for (const Vector& d : deviations) {
-        for (std::size_t k = 0; k < keys.size(); ++k) mean[k] += d[k] / static_cast<double>(base_runs.size());
-      }
-      for (Vector& d : deviations) {
-        for (std::size_t k = 0; k < keys.size(); ++k) d[k] -= mean[k];
-      }
       // A shallow minimum (above): values whose misfit on the parabola lies within a single
       // run's scatter of the minimum cannot be told from it.
       const double band = r.poorly_determined ? std::sqrt(r.misfit_scatter / curvature) : 0.0;
@@ -984,11 +1104,31 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         r.fitted_hi = from_u(std::clamp(u + std::max(sd, band), u_lo, u_hi));
       }
     }
+    // The estimate itself is the regression's (EstimateByRegression) when the runs allow one, kept within
+    // half their span beyond the runs it is from: a line through chaotic runs extrapolates poorly.
+    const RegressionEstimate g =
+        options.regression_runs >= 3
+            ? EstimateByRegression(q, b, ordinary, deviations, options.regression_runs)
+            : RegressionEstimate{};
+    if (g.ok) {
+      const double reach = 0.5 * (g.hi - g.lo);
+      u_fit = std::clamp(g.u, std::max(u_lo, g.lo - reach), std::min(u_hi, g.hi + reach));
+      fitted_steps = g.steps;
+      r.estimate_runs = static_cast<int>(g.runs);
+      interval_u = u_fit;
+      if (std::isfinite(g.sd)) {
+        const double band = r.poorly_determined && interval_curvature > 0.0
+                                ? std::sqrt(r.misfit_scatter / interval_curvature)
+                                : 0.0;
+        r.fitted_lo = from_u(std::clamp(u_fit - std::max(g.sd, band), u_lo, u_hi));
+        r.fitted_hi = from_u(std::clamp(u_fit + std::max(g.sd, band), u_lo, u_hi));
+      }
+    }
   }
   r.fitted_module = best.module;
   r.fitted_parameter = p.name;
   r.fitted_value = from_u(u_fit);
-  r.fitted_ordinary = ordinary_values(fitted.steps);
+  r.fitted_ordinary = ordinary_values(fitted_steps);
   // The fitted model, run again: the module at its fitted value and the ordinary parameters moved.
   // Its misfit is "after"; when neither moves from the fit's best run, that run is it.
   r.after = fitted.misfit;
@@ -1104,6 +1244,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         const auto runs = on_packings(c, label, base_packings, "the refined model", nullptr);
         if (runs.size() == base_packings.size()) {
           r.refined_mean_run = CompareObservables(means.common, MeanRun(runs)).chi2;
+          r.unrefined_mean_run = r.mean_run_after;
           if (r.refined_mean_run < r.mean_run_after) {
             r.refined = true;
             r.mean_run_after = r.refined_mean_run;

@@ -719,6 +719,10 @@ void RunExplain(ExplainArgs& args) {
     j["fit"]["interval"] =
         std::isfinite(r.fitted_lo) ? nlohmann::json{r.fitted_lo, r.fitted_hi} : nlohmann::json();
     j["fit"]["poorly_determined"] = r.poorly_determined;
+    // How the value was estimated: by the regression on the fit's runs (their number), or the
+    // parabola's vertex (0); the vertex for comparison (null when the runs did not bracket one).
+    j["fit"]["estimate_runs"] = r.estimate_runs;
+    j["fit"]["vertex"] = std::isfinite(r.vertex_value) ? nlohmann::json(r.vertex_value) : nlohmann::json();
     j["fit"]["path"] = nlohmann::json::array();
     for (const auto& p : r.fit_path) {
       j["fit"]["path"].push_back({{"value", p.value},
@@ -764,7 +768,10 @@ void RunExplain(ExplainArgs& args) {
     }
     if (std::isfinite(r.refined_value)) {
       j["refinement"] = {{"value", r.refined_value}, {"sd", r.refined_sd}, {"kept", r.refined}};
-      if (std::isfinite(r.refined_mean_run)) j["refinement"]["mean_run_misfit"] = r.refined_mean_run;
+      if (std::isfinite(r.refined_mean_run)) {
+        j["refinement"]["mean_run_misfit"] = r.refined_mean_run;
+        j["refinement"]["fitted_mean_run_misfit"] = r.unrefined_mean_run;  // what it was compared with
+      }
       if (!r.refined_not_run.empty()) j["refinement"]["not_run"] = r.refined_not_run;
     }
   }
@@ -902,6 +909,22 @@ void RunExplain(ExplainArgs& args) {
           r.fitted_parameter.c_str(), r.fitted_value);
     }
     md += line;
+    if (r.estimate_runs > 0) {
+      std::snprintf(line, sizeof line,
+                    "The value is the regression's on %d of the fit's runs: each observable's residual "
+                    "fitted by a line in %s, and the value that brings them nearest zero, so that an "
+                    "observable counts as far as it moves with the module",
+                    r.estimate_runs, r.fitted_parameter.c_str());
+      md += line;
+      if (std::isfinite(r.vertex_value)) {
+        std::snprintf(line, sizeof line,
+                      " (the parabola through the best run's misfit and its neighbours' "
+                      "has its vertex at %.3g)",
+                      r.vertex_value);
+        md += line;
+      }
+      md += ".\n\n";
+    }
     if (r.poorly_determined) {
       std::snprintf(
           line, sizeof line,
@@ -1002,9 +1025,11 @@ void RunExplain(ExplainArgs& args) {
             r.fitted_parameter.c_str(), r.refined_value, r.refined_sd);
         md += line;
         if (std::isfinite(r.refined_mean_run)) {
-          std::snprintf(line, sizeof line, "; the model run there scored %.3g as a mean run, %s.\n",
-                        r.refined_mean_run,
-                        r.refined ? "lower, so it is the fitted model" : "not lower, so it is not kept");
+          std::snprintf(
+              line, sizeof line,
+              "; the model run there scored %.3g as a mean run, against the fitted model's %.3g: %s.\n",
+              r.refined_mean_run, r.unrefined_mean_run,
+              r.refined ? "lower, so it is the fitted model" : "not lower, so it is not kept");
         } else {
           std::snprintf(line, sizeof line, ", %s, so the model was not run there.\n",
                         r.refined_not_run.c_str());

@@ -27,22 +27,30 @@
 //    parameters refitted) removes. Modules are ranked by it; the best is fitted if its share is at least
 //    `min_attributed` (a probe far from the truth has a weak signature in the chaos of the others, so
 //    the linear share is a ranking, and the fit is the test).
-// 6. Model: the best module's first parameter is fitted on the measured misfit (in log space where the
-//    range spans decades), the ordinary parameters profiled out linearly at each point. Each fit run is
-//    made with the ordinary parameters where the points so far put them, so the profile corrects only
-//    what is left. The steps: a secant step on the residual vectors from the probe's estimate, then
-//    parabolas through the best point and its neighbours (steadier than secants on single chaotic
-//    runs). The fitted value is the last parabola's vertex when the best point is bracketed, else the
-//    best point; its interval is one standard deviation of that minimum either side, as the scatter
-//    between packings and the chaos of each run's misfit move it. When the fit gains less than three
-//    times the scatter of the baseline packings' misfits (a single run's misfit is that uncertain), the
-//    value is "poorly determined", and the interval is at least the values whose misfit on the parabola
+// 6. Model: the best module's first parameter is fitted on the measured misfit (in log space where
+//    the range spans decades), the ordinary parameters profiled out linearly at each point. Each
+//    fit run is made with the ordinary parameters where the points so far put them, so the profile
+//    corrects only what is left. The steps: a secant step on the residual vectors from the probe's
+//    estimate, then parabolas through the best point and its neighbours (steadier than secants on
+//    single chaotic runs). The fitted value is then estimated from the `regression_runs` runs
+//    nearest the best (the probe, and the baseline for a module off at zero, among them): each
+//    observable's residual, less the ordinary parameters' steps it was run with, is fitted by a
+//    line in u, and the value (with the ordinary parameters' steps) is the one that brings those
+//    lines nearest zero, kept within half the runs' span beyond them. A run's misfit sums the chaos
+//    of every observable, and the parabola through three runs' misfits moves with all of it; in the
+//    regression an observable counts as far as it moves with the module. Its interval is one
+//    standard deviation either side, from the lines' scatter and from the scatter between packings
+//    along the module's direction. With fewer than three runs the value is the last parabola's
+//    vertex when the best point is bracketed (its interval from the packings' scatter and the chaos
+//    of each run's misfit), else the best point. When the fit gains less than three times the
+//    scatter of the baseline packings' misfits (a single run's misfit is that uncertain), the value
+//    is "poorly determined", and the interval is at least the values whose misfit on the parabola
 //    lies within that scatter of the minimum. The model is run again with the fitted module and the
-//    ordinary parameters at their fitted values; that run's misfit is "after". Unless the value is at
-//    the range's edge (its top is let through for a module that step 7 refines), the fitted model is
-//    also run on the baseline's other packings. When its misfits
-//    there scatter more than the baseline's (near the recording they can), the value's determination
-//    and its interval are judged again on their scatter. A run that fails is reported.
+//    ordinary parameters at their fitted values; that run's misfit is "after". Unless the value is
+//    at the range's edge (its top is let through for a module that step 7 refines), the fitted
+//    model is also run on the baseline's other packings. When its misfits there scatter more than
+//    the baseline's (near the recording they can), the value's determination and its interval are
+//    judged again on their scatter. A run that fails is reported.
 // 7. Refinement, for a module off at zero of a linear parameter (wall friction, rolling
 //    resistance, asperity wear): the fit's parabolas go through single runs' misfits, which chaos
 //    biases (a stronger module whose packings differ more scores worse by that alone); the mean runs'
@@ -109,6 +117,7 @@ struct ExplainOptions {
   double min_explained = 0.5;                 // the least share of the mean misfit the fit must remove
   double min_beyond_ordinary = 0.25;          // and of what the ordinary parameters alone would leave
   int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
+  int regression_runs = 5;  // the fit's runs nearest its best its estimate is from (< 3: the vertex)
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
 };
 
@@ -161,6 +170,11 @@ struct ExplainResult {
   double fitted_lo = std::numeric_limits<double>::quiet_NaN();
   double fitted_hi = std::numeric_limits<double>::quiet_NaN();
   std::map<std::string, double> fitted_ordinary;  // the ordinary parameters with the fitted module
+  // The fit's estimate: from the regression on that many of its runs (0: the parabola's vertex or the
+  // best run), and the vertex of the parabola through the best run and its neighbours (NaN when they
+  // do not bracket a minimum), for comparison.
+  int estimate_runs = 0;
+  double vertex_value = std::numeric_limits<double>::quiet_NaN();
   std::vector<FitPoint> fit_path;                 // every measurement of the fit, in order
   std::vector<Spread> spread;
   std::vector<Observable> recording;              // the recording's observables with the model spread in sigma
@@ -184,6 +198,8 @@ struct ExplainResult {
   double refined_value = std::numeric_limits<double>::quiet_NaN();
   double refined_sd = std::numeric_limits<double>::quiet_NaN();
   double refined_mean_run = std::numeric_limits<double>::quiet_NaN();
+  // The fitted model's mean run's misfit, which the refined model's was compared with.
+  double unrefined_mean_run = std::numeric_limits<double>::quiet_NaN();
   std::string refined_not_run;  // "too near the fitted value", "at the edge of the range", or empty
   bool refined = false;
   int realisations = 0;                           // baseline packings that ran
