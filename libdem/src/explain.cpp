@@ -1299,10 +1299,12 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     return qualified(r);
   }
   // The module must explain what the ordinary parameters alone would not: a module whose fit ends where
-  // the friction alone would go (or short of it) is not needed for what it explains. On the full-size
-  // stiffness control (the contacts half as stiff, 12 degrees more friction to hide it) the friction
-  // alone would leave 1.42 of the baseline's mean run of 2.74, and rolling resistance fitted with it
-  // left 1.13; on the wall-friction case, 5.11 of 5.60 and 2.32.
+  // the friction alone would go (or short of it) is not needed for what it explains. It must halve
+  // what the friction alone would leave, as the issue asks it to halve the misfit: the friction is not
+  // missing physics. On the full-size stiffness control (the contacts half as stiff, 12 degrees more
+  // friction to hide it) rolling resistance fitted with the friction left 0.70-0.80 of what the
+  // friction alone would (on the mean runs' sigma of two explains, whose fits differed); on the
+  // wall-friction, rolling-resistance and contact-creep cases, 0.39, 0.37 and 0.05.
   if (on_mean_runs && std::isfinite(r.ordinary_mean_run) &&
       after_v > (1.0 - options.min_beyond_ordinary) * r.ordinary_mean_run) {
     r.verdict = "not explained by the catalogue";

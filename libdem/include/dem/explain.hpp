@@ -71,6 +71,8 @@
 //    The module must also remove at least `min_beyond_ordinary` of what the ordinary parameters alone
 //    would leave of the baseline's mean run (their signatures' linear prediction on the same sigma):
 //    otherwise the friction explains what the module's fit gained, and the verdict is "not explained".
+//    The default is half, as the module's fit must halve the misfit: the friction is not missing
+//    physics, so the misfit a module must halve is the one the friction alone would leave too.
 //    A poorly determined value is said in the reason, whatever the verdict.
 #pragma once
 
@@ -115,7 +117,7 @@ struct ExplainOptions {
   double significant_chi2 = 2.0;              // below: no significant mismatch
   double min_attributed = 0.1;                // the least share at the probe for the best module to be fitted
   double min_explained = 0.5;                 // the least share of the mean misfit the fit must remove
-  double min_beyond_ordinary = 0.25;          // and of what the ordinary parameters alone would leave
+  double min_beyond_ordinary = 0.5;           // and of what the ordinary parameters alone would leave
   int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
   int regression_runs = 5;  // the fit's runs nearest its best its estimate is from (< 3: the vertex)
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
