@@ -504,7 +504,47 @@ RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_
   double slope_noise = 0.0;
   for (std::size_t k = 0; k < m; ++k) slope_noise += scatter[k] / sxx;
   double left_norm = 0.0;
-  const Vector x = LeastSquares(a, columns, false, &left_norm, slope_noise);
+  Vector x = LeastSquares(a, columns, false, &left_norm, slope_noise);
+  // The ordinary parameters' steps are kept within the steps the runs were made with, and half their
+  // span (at least one step) beyond: where the module trades off against the friction (rolling
+  // resistance moves it by tens of degrees), the module's slope and the friction's signature are nearly
+  // parallel, and the joint step can run far along them (on the full-size rolling-resistance case, to
+  // the friction's lower bound). A step held at its bound is moved into the target, and the others
+  // (the module's among them) are fitted again.
+  {
+    Vector held(ordinary.size(), NAN);
+    bool any = false;
+    for (std::size_t j = 0; j < ordinary.size(); ++j) {
+      double lo = near.front()->applied[j], hi = lo;
+      for (const FitRun* r : near) {
+        lo = std::min(lo, r->applied[j]);
+        hi = std::max(hi, r->applied[j]);
+      }
+      const double reach = std::max(0.5 * (hi - lo), 1.0);
+      const double s = x[1 + j];
+      if (s < lo - reach || s > hi + reach) {
+        held[j] = std::clamp(s, lo - reach, hi + reach);
+        any = true;
+      }
+    }
+    if (any) {
+      Vector target = a;
+      std::vector<Vector> free_columns = {slope};
+      std::vector<std::size_t> free;
+      for (std::size_t j = 0; j < ordinary.size(); ++j) {
+        if (std::isnan(held[j])) {
+          free_columns.push_back(ordinary[j]);
+          free.push_back(j);
+        } else {
+          for (std::size_t k = 0; k < m; ++k) target[k] += held[j] * ordinary[j][k];
+        }
+      }
+      const Vector y = LeastSquares(target, free_columns, false, &left_norm, slope_noise);
+      x[0] = y[0];
+      for (std::size_t j = 0; j < ordinary.size(); ++j) x[1 + j] = held[j];
+      for (std::size_t f = 0; f < free.size(); ++f) x[1 + free[f]] = y[1 + f];
+    }
+  }
   Vector left = a;
   for (std::size_t j = 0; j < columns.size(); ++j) {
     for (std::size_t k = 0; k < m; ++k) left[k] += x[j] * columns[j][k];
