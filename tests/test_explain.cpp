@@ -291,7 +291,7 @@ TEST(Explain, TheFrictionsSignatureIsSteadyWhenEachRunIsChaotic) {
   // more than the friction's step moves the observables, and every fit profiles the friction out
   // along it. Wall friction hidden at 0.2 (a weak effect), the friction 3 degrees lower to hide it, on
   // 8 recordings. With the probe on one packing the fitted friction was off by 1.33 degrees RMS (2.4 at
-  // worst); probed on every packing, 0.73.
+  // worst); probed on every packing, 0.73 (with the parabola's vertex; 0.94 with the regression).
   constexpr double kHidden = 0.2;
   int named = 0, within = 0;
   double friction_error2 = 0.0;

@@ -441,7 +441,7 @@ double VertexDeviation(const std::vector<FitRun>& q, std::size_t b, double curva
 // observable counts as far as it moves with the module, and one that only carries chaos drops out. (On
 // the full-size contact-creep case the four pause drops were 23-26 % at tau = 1 ms, 29-33 % at 0.65
 // and 36-37 % in the recording, at 0.5; the fit's runs at 0.55-0.70 ms scored 0.48-0.83 in no order,
-// and the vertex was 0.646, the regression 0.548.)
+// and the vertex was 0.646, the regression 0.505.)
 // Its standard deviation, to first order: from each line's noise (its scatter about the line, in the
 // intercept and the slope), and, as in VertexDeviation, from the recording's packing and the model's
 // (`deviations`, the baseline packings' residuals about their mean) along the slopes' direction.
@@ -1344,7 +1344,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // missing physics. On the full-size stiffness control (the contacts half as stiff, 12 degrees more
   // friction to hide it) rolling resistance fitted with the friction left 0.70-0.80 of what the
   // friction alone would (on the mean runs' sigma of two explains, whose fits differed); on the
-  // wall-friction, rolling-resistance and contact-creep cases, 0.39, 0.37 and 0.05.
+  // wall-friction and contact-creep cases, 0.48 and 0.06; on the rolling-resistance case, 0.37 in one
+  // explain and 0.78 in the next.
   if (on_mean_runs && std::isfinite(r.ordinary_mean_run) &&
       after_v > (1.0 - options.min_beyond_ordinary) * r.ordinary_mean_run) {
     r.verdict = "not explained by the catalogue";

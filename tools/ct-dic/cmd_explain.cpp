@@ -911,7 +911,7 @@ void RunExplain(ExplainArgs& args) {
     md += line;
     if (r.estimate_runs > 0) {
       std::snprintf(line, sizeof line,
-                    "The value is the regression's on %d of the fit's runs: each observable's residual "
+                    "The fit's estimate is the regression's on %d of its runs: each observable's residual "
                     "fitted by a line in %s, and the value that brings them nearest zero, so that an "
                     "observable counts as far as it moves with the module",
                     r.estimate_runs, r.fitted_parameter.c_str());
