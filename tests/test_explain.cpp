@@ -320,7 +320,7 @@ TEST(Explain, TheFitsValueIsTheRegressionsOnItsRuns) {
   // each weighs as much as a whole name, so a single run's misfit scatters by them. Hidden at 0.5,
   // the friction 3 degrees lower, on 8 recordings: all within 6 %, 0.013 RMS (the parabola's vertex
   // does as well here, 0.014: these runs' misfits are steady enough for it; on the full-size
-  // contact-creep case they were not, and the vertex was 29 % off where the regression is 9.5 %).
+  // contact-creep case they were not, and the vertex was 29 % off where the regression is 1 %).
   const char* const kModule = "wall_friction";
   const dem::ModuleParameter& p = dem::FindModule(kModule)->parameters.front();
   const std::size_t m = static_cast<std::size_t>(dem::FindModule(kModule) - dem::PhysicsCatalogue().data());
