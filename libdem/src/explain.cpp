@@ -141,6 +141,16 @@ Vector LeastSquares(const Vector& r, const std::vector<Vector>& columns, bool fi
   return x;
 }
 
+// `v` less its least-squares part along the ordinary parameters' signatures (what they cannot take up).
+Vector WithoutOrdinary(Vector v, const std::vector<Vector>& ordinary) {
+  if (ordinary.empty()) return v;
+  const Vector x = LeastSquares(v, ordinary, false, nullptr);
+  for (std::size_t c = 0; c < ordinary.size(); ++c) {
+    for (std::size_t k = 0; k < v.size(); ++k) v[k] += x[c] * ordinary[c][k];
+  }
+  return v;
+}
+
 // The standard deviation of the first coefficient x_0 of the least-squares step min |r + A x|^2, to
 // first order, when r's noise is independent with the variance `noise` gives each key, and the first
 // column's with the variance `column_noise` gives it: from r, [(A'A)^-1 A'CA (A'A)^-1]_00; from the
@@ -503,8 +513,7 @@ RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_
   // the runs' mean u: it is taken out.
   double slope_noise = 0.0;
   for (std::size_t k = 0; k < m; ++k) slope_noise += scatter[k] / sxx;
-  double left_norm = 0.0;
-  Vector x = LeastSquares(a, columns, false, &left_norm, slope_noise);
+  Vector x = LeastSquares(a, columns, false, nullptr, slope_noise);
   // The ordinary parameters' steps are kept within the steps the runs were made with, and half their
   // span (at least one step) beyond: where the module trades off against the friction (rolling
   // resistance moves it by tens of degrees), the module's slope and the friction's signature are nearly
@@ -539,10 +548,10 @@ RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_
           for (std::size_t k = 0; k < m; ++k) target[k] += held[j] * ordinary[j][k];
         }
       }
-      const Vector y = LeastSquares(target, free_columns, false, &left_norm, slope_noise);
-      x[0] = y[0];
+      const Vector refit = LeastSquares(target, free_columns, false, nullptr, slope_noise);
+      x[0] = refit[0];
       for (std::size_t j = 0; j < ordinary.size(); ++j) x[1 + j] = held[j];
-      for (std::size_t f = 0; f < free.size(); ++f) x[1 + free[f]] = y[1 + f];
+      for (std::size_t f = 0; f < free.size(); ++f) x[1 + free[f]] = refit[1 + f];
     }
   }
   Vector left = a;
@@ -560,13 +569,7 @@ RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_
   }
   const double sd_lines = StepDeviation(columns, noise, column_noise, keys, left, x[0]);
   // The packings': the slopes with the ordinary parameters projected out are J.
-  Vector j = slope;
-  if (!ordinary.empty()) {
-    const Vector c = LeastSquares(j, ordinary, false, nullptr);
-    for (std::size_t o = 0; o < ordinary.size(); ++o) {
-      for (std::size_t k = 0; k < m; ++k) j[k] += c[o] * ordinary[o][k];
-    }
-  }
+  const Vector j = WithoutOrdinary(slope, ordinary);
   const double jj = Norm2(j);
   if (!(jj > 0.0)) return e;
   double along_j = 0.0;
@@ -1125,16 +1128,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     }
     if (bracketed) r.vertex_value = from_u(u);
     if (bracketed && base_runs.size() > 1) {
-      Vector j(keys.size());
+      Vector signature(keys.size());
       const Vector& probe = probes.at(best.module).first;
-      for (std::size_t k = 0; k < keys.size(); ++k) j[k] = probe[k] - base[k];
-      if (!ordinary.empty()) {
-        double left = 0.0;
-        const Vector x = LeastSquares(j, ordinary, false, &left);
-        for (std::size_t c = 0; c < ordinary.size(); ++c) {
-          for (std::size_t k = 0; k < keys.size(); ++k) j[k] += x[c] * ordinary[c][k];
-        }
-      }
+      for (std::size_t k = 0; k < keys.size(); ++k) signature[k] = probe[k] - base[k];
+      const Vector j = WithoutOrdinary(signature, ordinary);
       // A shallow minimum (above): values whose misfit on the parabola lies within a single
       // run's scatter of the minimum cannot be told from it.
       const double band = r.poorly_determined ? std::sqrt(r.misfit_scatter / curvature) : 0.0;
