@@ -264,6 +264,9 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   const std::string j2 = Slurp(tmp.file("again") + "/explain.json");
   EXPECT_EQ(Number(j2, "misfit_of_answer"), Number(j, "misfit_before"))
       << j2.substr(j2.find("\"answer\""), 300);
+  // And on the baseline's other packings, its mean run is the baseline's (each run on its own packing).
+  EXPECT_EQ(Number(j2, "mean_run_misfit_of_answer"), Number(j, "baseline_mean_run_misfit"))
+      << j2.substr(j2.find("\"answer\""), 300);
   EXPECT_NE(Slurp(tmp.file("again") + "/report.md").find("The answer itself"), std::string::npos);
   EXPECT_EQ(Number(j2, "runs_reused"), 3.0);
   EXPECT_EQ(Number(j2, "runs_simulated"), 0.0);

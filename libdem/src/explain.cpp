@@ -60,7 +60,8 @@ std::vector<Observable> Simulated(const Misfit& m) {
   return out;
 }
 
-// The mean of each observable over the runs that have it.
+}  // namespace
+
 std::vector<Observable> MeanRun(const std::vector<std::vector<Observable>>& runs) {
   std::map<std::string, std::pair<Observable, int>> sum;
   std::vector<std::string> order;
@@ -82,6 +83,8 @@ std::vector<Observable> MeanRun(const std::vector<std::vector<Observable>>& runs
   }
   return out;
 }
+
+namespace {
 
 // The weighted residual sqrt(w) z of each of the recording's observables, in the order of `keys`; one
 // the run lacks takes `fallback`'s (no change).
@@ -589,13 +592,16 @@ RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_
 }
 
 // The baseline's and the fitted model's mean runs (each observable's mean over their packings) on one
-// yardstick, sigma^2 = sigma_recording^2 + s_baseline^2 + s_fitted^2 (the recording's packing and the
-// model's, one from each): there each model's chaos is a third, with three packings, and the
-// recording's own is common to both. With what the refinement's step needs of them, per key.
+// yardstick, the baseline's: sigma^2 = sigma_recording^2 + 2 s_baseline^2, the recording's sigma in
+// every per-run comparison. It does not move with the fit: the baseline's mean run scores the same
+// whichever module is fitted. (It took the fitted model's scatter too, sigma^2 = sigma_recording^2 +
+// s_baseline^2 + s_fitted^2; the fitted model's scatter from three packings is known only to a factor
+// of several, and on the full-size rolling-resistance case the same baseline runs scored 3.43 in one
+// explain and 4.81 in the next.) A module that only widens the scatter is not helped by it: its mean
+// run carries more chaos on the same sigma. With what the refinement's step needs of them, per key.
 struct MeanRuns {
   std::vector<Observable> common;           // the recording on that sigma
   Misfit before, after;                     // the two mean runs against it
-  std::map<std::string, double> to_common;  // sigma_baseline / sigma_common
   std::map<std::string, double> noise;      // the variance of the fitted mean run's sqrt(w) z
   std::map<std::string, double> secant;     // and of the difference of the two mean runs'
 };
@@ -609,14 +615,14 @@ MeanRuns CompareMeanRuns(const std::vector<Observable>& recording_in,
   MeanRuns m;
   std::vector<Spread> fitted_spread;
   std::map<std::string, std::vector<Variances>> fitted_variances;
-  m.common = WithModelSpread(recording_in, fitted_runs, &fitted_spread, &fitted_variances);
+  const std::vector<Observable> with_fitted =
+      WithModelSpread(recording_in, fitted_runs, &fitted_spread, &fitted_variances);
+  m.common = recording;
   const double runs = static_cast<double>(fitted_runs.size());
   for (std::size_t k = 0; k < m.common.size(); ++k) {
-    const double f = m.common[k].sigma, b = recording[k].sigma, rec = recording_in[k].sigma;
-    const double c2 = 0.5 * (f * f + b * b);
-    m.common[k].sigma = std::sqrt(c2);
+    const double f = with_fitted[k].sigma, b = recording[k].sigma, rec = recording_in[k].sigma;
+    const double c2 = b * b;
     const std::string key = Key(m.common[k]);
-    m.to_common[key] = b / m.common[k].sigma;
     // The recording's measurement and chaos, and the mean run's chaos, with the fitted model's
     // scatter taken for both (it is the model the refinement is about): s_f^2 (1 + 1/K).
     const double s2 = 0.5 * (f * f - rec * rec);
@@ -632,40 +638,63 @@ MeanRuns CompareMeanRuns(const std::vector<Observable>& recording_in,
   return m;
 }
 
-// The ordinary parameters' signatures (per step, on the baseline's sigma) on the mean runs' sigma.
-std::vector<Vector> OnCommonSigma(const MeanRuns& m, const std::vector<std::string>& keys,
-                                  const std::vector<Vector>& ordinary) {
-  std::vector<Vector> columns(ordinary.size(), Vector(keys.size(), 0.0));
-  for (std::size_t j = 0; j < ordinary.size(); ++j) {
-    for (std::size_t k = 0; k < keys.size(); ++k) columns[j][k] = ordinary[j][k] * m.to_common.at(keys[k]);
-  }
-  return columns;
-}
-
-// The refinement's Gauss-Newton step (step 7 in the header): on the fitted model's mean residual,
-// along the secant from the baseline's mean run (the module off, at a distance `du` in u) to the
-// fitted model's, with the ordinary parameters' signatures `ordinary` (per step, on the baseline's
-// sigma) refitted. `applied` are the ordinary steps the fitted model was run with, taken out of the
-// secant.
+// The refinement's Gauss-Newton steps (step 7 in the header), in the parameters x = [u, the ordinary
+// parameters' steps], on the mean runs' residuals (on the baseline's sigma).
 struct RefinementStep {
   double du = 0.0;  // the module's step in u
-  Vector ordinary;  // the ordinary parameters' steps, on top of `applied`
+  Vector ordinary;  // the ordinary parameters' steps
   double sd = 0.0;  // the step's standard deviation (StepDeviation)
 };
 
-RefinementStep RefineOnMeanRuns(const MeanRuns& m, const std::vector<std::string>& keys,
-                                const std::vector<Vector>& ordinary, const Vector& applied, double du) {
+// The first step's Jacobian: the secant from the baseline's mean run (the module off, at a distance
+// `du` in u) to the fitted model's, with the ordinary parameters' signatures `ordinary` (per step, on
+// the baseline's sigma) as their columns; `applied` are the ordinary steps the fitted model was run
+// with, taken out of the secant.
+std::vector<Vector> FirstJacobian(const MeanRuns& m, const std::vector<std::string>& keys,
+                                  const std::vector<Vector>& ordinary, const Vector& applied, double du) {
   const Vector rb = Residual(m.before, keys, nullptr);
   const Vector rf = Residual(m.after, keys, nullptr);
-  std::vector<Vector> columns = OnCommonSigma(m, keys, ordinary);
+  std::vector<Vector> columns = ordinary;
   columns.insert(columns.begin(), Vector(keys.size(), 0.0));
   for (std::size_t k = 0; k < keys.size(); ++k) {
     double d = rf[k] - rb[k];
     for (std::size_t j = 0; j < ordinary.size(); ++j) d -= columns[1 + j][k] * applied[j];
     columns[0][k] = d / du;
   }
-  const Vector x = LeastSquares(rf, columns, false, nullptr);
-  Vector left = rf;
+  return columns;
+}
+
+// Broyden's update of the Jacobian `columns` with a step `dx` that changed the mean residual by `dr`:
+// the least change (in the Frobenius norm, each parameter scaled so that its column has unit norm)
+// that makes the Jacobian predict what the step did. Where the module and the friction trade off, the
+// first step's friction signature (taken at the baseline) is what is wrong, and the step along it
+// shows by how much.
+void BroydenUpdate(std::vector<Vector>* columns, const Vector& dx, const Vector& dr) {
+  std::vector<Vector>& c = *columns;
+  const std::size_t n = c.size(), keys = dr.size();
+  Vector scale(n, 1.0), y(n, 0.0);  // the columns' norms; the step in the scaled parameters
+  double yy = 0.0;
+  for (std::size_t j = 0; j < n; ++j) {
+    const double norm = std::sqrt(Norm2(c[j]));
+    if (norm > 0.0) scale[j] = norm;
+    y[j] = dx[j] * scale[j];
+    yy += y[j] * y[j];
+  }
+  if (!(yy > 0.0)) return;
+  for (std::size_t k = 0; k < keys; ++k) {
+    double miss = dr[k];  // what the step did, less what the Jacobian predicted
+    for (std::size_t j = 0; j < n; ++j) miss -= c[j][k] * dx[j];
+    for (std::size_t j = 0; j < n; ++j) c[j][k] += miss * y[j] / yy / scale[j];
+  }
+}
+
+// One Gauss-Newton step min |r + J x|^2 from the model whose mean residual is `r`, J's columns
+// `columns` (the module's per unit of u first). The standard deviation is from the mean residual's
+// noise and the secant's (`m`, the secant over a distance `du` in u).
+RefinementStep GaussNewtonStep(const MeanRuns& m, const std::vector<std::string>& keys, const Vector& r,
+                               const std::vector<Vector>& columns, double du) {
+  const Vector x = LeastSquares(r, columns, false, nullptr);
+  Vector left = r;
   for (std::size_t j = 0; j < columns.size(); ++j) {
     for (std::size_t k = 0; k < keys.size(); ++k) left[k] += x[j] * columns[j][k];
   }
@@ -680,13 +709,12 @@ RefinementStep RefineOnMeanRuns(const MeanRuns& m, const std::vector<std::string
 
 // What the ordinary parameters alone would leave of the baseline's mean run (their signatures `ordinary`,
 // per step on the baseline's sigma, fitted to its mean residual by least squares): their linear
-// prediction on the mean runs' sigma.
+// prediction.
 double OrdinaryOnMeanRun(const MeanRuns& m, const std::vector<std::string>& keys,
                          const std::vector<Vector>& ordinary) {
   const Vector rb = Residual(m.before, keys, nullptr);
-  const std::vector<Vector> columns = OnCommonSigma(m, keys, ordinary);
   double left = Norm2(rb);
-  if (!columns.empty()) LeastSquares(rb, columns, false, &left);
+  if (!ordinary.empty()) LeastSquares(rb, ordinary, false, &left);
   return left;
 }
 
@@ -731,6 +759,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   const std::map<std::string, double> quantiles = NameQuantiles(variances);
   for (Spread& g : r.spread) g.quantile = quantiles.at(g.name);
   const std::vector<Observable>& recording = r.recording;
+  if (base_runs.size() > 1) r.baseline_mean_run = CompareObservables(recording, MeanRun(base_runs)).chi2;
   // Each packing's misfit, compared once: the first is "before", and all of them give the misfit's
   // scatter and (in the fit's interval) the residual's.
   std::vector<Misfit> base_misfits;
@@ -1239,65 +1268,98 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.misfit_after_mean = Mean(r.fitted_misfits);
   // The mean runs, on one yardstick for both models (CompareMeanRuns).
   if (fitted_runs.size() > 1) {
-    const MeanRuns means = CompareMeanRuns(recording_in, recording, base_runs, fitted_runs);
+    MeanRuns means = CompareMeanRuns(recording_in, recording, base_runs, fitted_runs);
     r.mean_run_before = means.before.chi2;
     r.mean_run_after = means.after.chi2;
+    r.unrefined_mean_run = r.mean_run_after;
     r.ordinary_mean_run = OrdinaryOnMeanRun(means, keys, ordinary);
     // 7. Refinement on the mean runs, for a module that is off at zero of a linear parameter (wall
     // friction, rolling resistance, asperity wear). The fit's parabolas go through single runs'
     // misfits, which the runs' chaos biases: a stronger module that makes the packings differ more
-    // scores worse by that alone. The mean runs' residuals are not biased so. One Gauss-Newton step
-    // (RefineOnMeanRuns) gives the refined value; the fitted model is run there on every packing, and
-    // the refined value is kept if its mean run scores lower on the same sigma.
-    const double u_after = to_u(after_change.modules.at(best.module).at(p.name));
-    if (refinable && fitted_runs.size() == base_runs.size() && u_after > u_lo) {
-      Vector applied(ordinary.size(), 0.0);  // the fitted model's ordinary steps
-      for (std::size_t j = 0; j < ordinary.size(); ++j) {
-        const OrdinaryParameter& o = options.ordinary[j];
-        const auto it = after_change.settings.find(o.key);
-        if (it != after_change.settings.end()) applied[j] = (it->second - o.value) / o.step;
-      }
-      const RefinementStep step = RefineOnMeanRuns(means, keys, ordinary, applied, u_after - u_lo);
-      const double u_new = std::clamp(u_after + step.du, u_lo, u_hi);
-      r.refined_value = from_u(u_new);
-      r.refined_sd = step.sd;
+    // scores worse by that alone. The mean runs' residuals are not biased so. A Gauss-Newton step
+    // (GaussNewtonStep, on FirstJacobian) gives the refined value; the model is run there on every
+    // packing, and the refined value is kept if its mean run scores lower on the same sigma. From a
+    // kept step another is taken, up to `refinement_steps`, with the Jacobian updated to what the step
+    // did (BroydenUpdate): the first step's friction signature is the baseline's, and where the module
+    // and the friction trade off it is wrong near the fitted model. On the full-size rolling-resistance
+    // case the first step went from 0.188 at 21.2 deg to 0.208 at 25.5 (mean run 5.96 to 4.05), the
+    // second to 0.259 at 21.0 (3.17; the truth, 0.2 at 21.9, scores 3.13). The step's standard
+    // deviation takes the first secant's noise for the module's column in every step.
+    // The refinement's parameters x = [u, the ordinary steps] of the model it steps from, its mean
+    // residual, and the Jacobian.
+    Vector x(1 + ordinary.size(), 0.0);
+    x[0] = to_u(after_change.modules.at(best.module).at(p.name));
+    for (std::size_t j = 0; j < ordinary.size(); ++j) {
+      const OrdinaryParameter& o = options.ordinary[j];
+      const auto it = after_change.settings.find(o.key);
+      if (it != after_change.settings.end()) x[1 + j] = (it->second - o.value) / o.step;
+    }
+    const double secant = x[0] - u_lo;
+    Vector residual = Residual(means.after, keys, nullptr);
+    std::vector<Vector> jacobian;
+    if (refinable && secant > 0.0 && fitted_runs.size() == base_runs.size()) {
+      jacobian = FirstJacobian(means, keys, ordinary, Vector(x.begin() + 1, x.end()), secant);
+    }
+    for (int s = 0; !jacobian.empty() && s < options.refinement_steps; ++s) {
+      const RefinementStep step = GaussNewtonStep(means, keys, residual, jacobian, secant);
+      const double u_new = std::clamp(x[0] + step.du, u_lo, u_hi);
+      RefinementTry t;
+      t.value = from_u(u_new);
+      t.sd = step.sd;
+      Vector x_new = x;
+      x_new[0] = u_new;
+      for (std::size_t j = 0; j < ordinary.size(); ++j) x_new[1 + j] += step.ordinary[j];
       // A step that ends at the range's edge is not run (three runs saved): the step went beyond the
-      // range, and a value there is "not explained" whatever its mean run; the fitted model stands.
-      if (at_edge(r.refined_value)) {
-        r.refined_not_run = "at the edge of the range";
-      } else if (std::abs(u_new - u_after) < tolerance) {
-        r.refined_not_run = "too near the fitted value";
+      // range, and a value there is "not explained" whatever its mean run; the model stands.
+      if (at_edge(t.value)) {
+        t.not_run = "at the edge of the range";
+      } else if (std::abs(u_new - x[0]) < tolerance) {
+        t.not_run = "too near the fitted value";
       } else {
         ModelChange c;
-        c.modules[best.module][p.name] = std::stod(Number(r.refined_value));
-        Vector steps(ordinary.size());
-        for (std::size_t j = 0; j < ordinary.size(); ++j) steps[j] = applied[j] + step.ordinary[j];
-        std::string label = "refined " + best.module + " " + p.name + "=" + Number(r.refined_value);
-        std::map<std::string, double> values;
-        for (const auto& [k, v] : ordinary_values(steps)) {
-          c.settings[k] = values[k] = std::stod(Number(v));
+        c.modules[best.module][p.name] = std::stod(Number(t.value));
+        std::string label = "refined " + best.module + " " + p.name + "=" + Number(t.value);
+        for (const auto& [k, v] : ordinary_values(Vector(x_new.begin() + 1, x_new.end()))) {
+          c.settings[k] = t.ordinary[k] = std::stod(Number(v));
           label += " " + k + "=" + Number(v);
         }
         const auto runs = on_packings(c, label, base_packings, "the refined model", nullptr);
         if (runs.size() == base_packings.size()) {
-          r.refined_mean_run = CompareObservables(means.common, MeanRun(runs)).chi2;
-          r.unrefined_mean_run = r.mean_run_after;
-          if (r.refined_mean_run < r.mean_run_after) {
+          t.mean_run = CompareObservables(means.common, MeanRun(runs)).chi2;
+          t.kept = t.mean_run < r.mean_run_after;
+          if (t.kept) {
             r.refined = true;
-            r.mean_run_after = r.refined_mean_run;
-            r.fitted_value = r.refined_value;
-            r.fitted_ordinary = values;
-            r.fitted_lo = from_u(std::clamp(u_new - r.refined_sd, u_lo, u_hi));
-            r.fitted_hi = from_u(std::clamp(u_new + r.refined_sd, u_lo, u_hi));
+            r.mean_run_after = t.mean_run;
+            r.fitted_value = t.value;
+            r.fitted_ordinary = t.ordinary;
+            r.fitted_lo = from_u(std::clamp(u_new - t.sd, u_lo, u_hi));
+            r.fitted_hi = from_u(std::clamp(u_new + t.sd, u_lo, u_hi));
             r.after = CompareObservables(recording, runs.front());
             r.after_label = label;
             r.fitted_misfits.clear();
             for (const auto& run : runs) r.fitted_misfits.push_back(CompareObservables(recording, run).chi2);
             r.misfit_after_mean = Mean(r.fitted_misfits);
             fitted_runs = runs;
+            // The step as run (the values rounded as the labels are), and what it did.
+            x_new[0] = to_u(c.modules[best.module][p.name]);
+            for (std::size_t j = 0; j < ordinary.size(); ++j) {
+              const OrdinaryParameter& o = options.ordinary[j];
+              const auto it = c.settings.find(o.key);
+              if (it != c.settings.end()) x_new[1 + j] = (it->second - o.value) / o.step;
+            }
+            means = CompareMeanRuns(recording_in, recording, base_runs, fitted_runs);
+            const Vector residual_new = Residual(means.after, keys, nullptr);
+            Vector dx(x.size()), dr(residual.size());
+            for (std::size_t j = 0; j < x.size(); ++j) dx[j] = x_new[j] - x[j];
+            for (std::size_t k = 0; k < residual.size(); ++k) dr[k] = residual_new[k] - residual[k];
+            BroydenUpdate(&jacobian, dx, dr);
+            x = x_new;
+            residual = residual_new;
           }
         }
       }
+      r.refinement.push_back(t);
+      if (!t.kept) break;
     }
   }
   // Near the recording a single run's misfit can scatter far more than the baseline's (the full-size
@@ -1314,15 +1376,13 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       r.fitted_hi = std::max(r.fitted_hi, from_u(std::clamp(centre + band, u_lo, u_hi)));
     }
   }
-  // The verdict compares the mean runs (above). A single run's misfit carries that run's chaos and, on
-  // the baseline's sigma, a fitted model whose packings scatter otherwise is measured with the wrong
-  // yardstick; the scatter itself, from three packings, is known only to a factor of several (the
-  // ratio of two such variances is F(2, 2)-distributed: its 90 % range is 0.05-19). The mean runs on
-  // both models' scatter are steadier, and a module that only widens the scatter moves its mean run
-  // no nearer the recording.
+  // The verdict compares the mean runs (above), on the baseline's sigma. A single run's misfit carries
+  // that run's chaos, and the fit's best run is the least of several such draws; a mean run carries a
+  // third of it (three packings). A module that only widens the scatter moves its mean run no nearer
+  // the recording, and its mean run carries more chaos on the same sigma.
   const bool on_mean_runs = std::isfinite(r.mean_run_before) && r.mean_run_before > 0.0;
   const std::string over = on_mean_runs ? " (the mean runs over " + std::to_string(fitted_runs.size()) +
-                                              " packings, on both models' scatter)"
+                                              " packings, on the baseline's scatter)"
                                         : "";
   const double before_v = on_mean_runs ? r.mean_run_before : r.misfit_before_mean;
   const double after_v = on_mean_runs ? r.mean_run_after : r.misfit_after_mean;
@@ -1338,11 +1398,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // The module must explain what the ordinary parameters alone would not: a module whose fit ends where
   // the friction alone would go (or short of it) is not needed for what it explains. It must halve
   // what the friction alone would leave, as the issue asks it to halve the misfit: the friction is not
-  // missing physics. On the full-size stiffness control (the contacts half as stiff, 12 degrees more
-  // friction to hide it) rolling resistance fitted with the friction left 0.70-0.80 of what the
-  // friction alone would (on the mean runs' sigma of two explains, whose fits differed); on the
-  // wall-friction and contact-creep cases, 0.48 and 0.06; on the rolling-resistance case, 0.37 in one
-  // explain and 0.78 in the next.
+  // missing physics. On the baseline's sigma, at full size: on the stiffness control (the contacts half
+  // as stiff, 12 degrees more friction to hide it) rolling resistance fitted with the friction left
+  // 0.68 of what the friction alone would; on the wall-friction, contact-creep and rolling-resistance
+  // cases, 0.47, 0.05 and 0.46 (the truth itself 0.45 on the rolling case).
   if (on_mean_runs && std::isfinite(r.ordinary_mean_run) &&
       after_v > (1.0 - options.min_beyond_ordinary) * r.ordinary_mean_run) {
     r.verdict = "not explained by the catalogue";

@@ -749,6 +749,7 @@ void RunExplain(ExplainArgs& args) {
                            {"significant_alone_beyond", s.quantile}});
   }
   j["realisations"] = r.realisations;
+  if (std::isfinite(r.baseline_mean_run)) j["baseline_mean_run_misfit"] = r.baseline_mean_run;
   if (grains) {
     j["packing"] = {{"from_scan", e.scans[0].name},    {"file", "grains.csv"},
                     {"clumps", grains->clumps.size()}, {"spheres_unpaired", grains->unpaired},
@@ -766,13 +767,21 @@ void RunExplain(ExplainArgs& args) {
       j["mean_run_misfit_before"] = r.mean_run_before;
       j["mean_run_misfit_after"] = r.mean_run_after;
     }
-    if (std::isfinite(r.refined_value)) {
-      j["refinement"] = {{"value", r.refined_value}, {"sd", r.refined_sd}, {"kept", r.refined}};
-      if (std::isfinite(r.refined_mean_run)) {
-        j["refinement"]["mean_run_misfit"] = r.refined_mean_run;
-        j["refinement"]["fitted_mean_run_misfit"] = r.unrefined_mean_run;  // what it was compared with
+    if (!r.refinement.empty()) {
+      // The last step tried, as before, and every step.
+      const dem::RefinementTry& last = r.refinement.back();
+      j["refinement"] = {{"value", last.value}, {"sd", last.sd}, {"kept", r.refined}};
+      if (std::isfinite(last.mean_run)) j["refinement"]["mean_run_misfit"] = last.mean_run;
+      j["refinement"]["fitted_mean_run_misfit"] = r.unrefined_mean_run;  // before any step
+      if (!last.not_run.empty()) j["refinement"]["not_run"] = last.not_run;
+      nlohmann::json steps = nlohmann::json::array();
+      for (const dem::RefinementTry& t : r.refinement) {
+        nlohmann::json x = {{"value", t.value}, {"sd", t.sd}, {"run_with", t.ordinary}, {"kept", t.kept}};
+        x["mean_run_misfit"] = std::isfinite(t.mean_run) ? nlohmann::json(t.mean_run) : nlohmann::json();
+        if (!t.not_run.empty()) x["not_run"] = t.not_run;
+        steps.push_back(x);
       }
-      if (!r.refined_not_run.empty()) j["refinement"]["not_run"] = r.refined_not_run;
+      j["refinement"]["steps"] = steps;
     }
   }
   j["fitted_run"] = r.after_label;
@@ -792,13 +801,25 @@ void RunExplain(ExplainArgs& args) {
     // scores, against which the fit's and the model's packings' can be read. (On the full-size cases
     // it scored about as well as the model's own packings without the module, except for contact
     // creep.) Only with --answer: explain never reads it otherwise.
+    // The answer on the baseline's other packings too (when all of them ran): its mean run on the
+    // baseline's sigma, as the verdict compares the mean runs, the least the fitted model's could be
+    // expected to score.
     j["answer"]["misfit_of_answer"] = nullptr;
+    j["answer"]["mean_run_misfit_of_answer"] = nullptr;
     if (answer.runnable) {
       dem::ModelChange change;
       change.settings = answer.settings;
       try {
-        j["answer"]["misfit_of_answer"] =
-            dem::CompareObservables(r.recording, measure(change, answer.label)).chi2;
+        std::vector<std::vector<dem::Observable>> answer_runs = {measure(change, answer.label)};
+        j["answer"]["misfit_of_answer"] = dem::CompareObservables(r.recording, answer_runs.front()).chi2;
+        if (std::isfinite(r.baseline_mean_run) && r.realisations == options.realisations) {
+          for (int k = 1; k < r.realisations; ++k) {
+            change.realisation = k;
+            answer_runs.push_back(measure(change, answer.label + " seed+" + std::to_string(k)));
+          }
+          j["answer"]["mean_run_misfit_of_answer"] =
+              dem::CompareObservables(r.recording, dem::MeanRun(answer_runs)).chi2;
+        }
       } catch (const std::exception& failure) {
         std::fprintf(stderr, "explain: the answer's own run failed (%s)\n", failure.what());
       }
@@ -955,6 +976,18 @@ void RunExplain(ExplainArgs& args) {
                     a["misfit_of_answer"].get<double>(), r.before.chi2, r.after.chi2);
       md += line;
     }
+    if (a["mean_run_misfit_of_answer"].is_number()) {
+      std::snprintf(line, sizeof line,
+                    "On the baseline's %d packings its mean run scores %.3g, against the model's %.3g",
+                    r.realisations, a["mean_run_misfit_of_answer"].get<double>(), r.baseline_mean_run);
+      md += line;
+      if (std::isfinite(r.mean_run_after)) {
+        std::snprintf(line, sizeof line, " and the fitted model's %.3g (the verdict's comparison)",
+                      r.mean_run_after);
+        md += line;
+      }
+      md += ".\n";
+    }
   }
   md +=
       "\n## Before and after, by observable\n\nRMS z (residual over uncertainty) of the model as configured\n"
@@ -1013,26 +1046,32 @@ void RunExplain(ExplainArgs& args) {
     if (std::isfinite(r.mean_run_before)) {
       std::snprintf(
           line, sizeof line,
-          "The verdict compares the mean runs (each observable's mean over the packings), on both "
-          "models' scatter: the fitted model's scores %.3g against the model's %.3g, a gain of %.0f "
+          "The verdict compares the mean runs (each observable's mean over the packings), on the "
+          "baseline's scatter: the fitted model's scores %.3g against the model's %.3g, a gain of %.0f "
           "%%.\n",
           r.mean_run_after, r.mean_run_before, 100.0 * r.explained_by_fit);
       md += line;
-      if (std::isfinite(r.refined_value)) {
-        std::snprintf(
-            line, sizeof line,
-            "A Gauss-Newton step on the mean runs' residuals put %s at %.4g (standard deviation %.2g)",
-            r.fitted_parameter.c_str(), r.refined_value, r.refined_sd);
+      double compared = r.unrefined_mean_run;  // the model each step stepped from
+      for (std::size_t s = 0; s < r.refinement.size(); ++s) {
+        const dem::RefinementTry& t = r.refinement[s];
+        std::snprintf(line, sizeof line,
+                      "%s Gauss-Newton step on the mean runs' residuals put %s at %.4g (standard deviation "
+                      "%.2g)",
+                      s == 0 ? "A" : "A further", r.fitted_parameter.c_str(), t.value, t.sd);
         md += line;
-        if (std::isfinite(r.refined_mean_run)) {
-          std::snprintf(
-              line, sizeof line,
-              "; the model run there scored %.3g as a mean run, against the fitted model's %.3g: %s.\n",
-              r.refined_mean_run, r.unrefined_mean_run,
-              r.refined ? "lower, so it is the fitted model" : "not lower, so it is not kept");
+        for (const auto& [key, value] : t.ordinary) {
+          std::snprintf(line, sizeof line, ", %s at %.4g", key.c_str(), value);
+          md += line;
+        }
+        if (std::isfinite(t.mean_run)) {
+          std::snprintf(line, sizeof line,
+                        "; the model run there scored %.3g as a mean run, against %.3g for the model it "
+                        "stepped from: %s.\n",
+                        t.mean_run, compared,
+                        t.kept ? "lower, so it is the fitted model" : "not lower, so it is not kept");
+          compared = t.mean_run;
         } else {
-          std::snprintf(line, sizeof line, ", %s, so the model was not run there.\n",
-                        r.refined_not_run.c_str());
+          std::snprintf(line, sizeof line, ", %s, so the model was not run there.\n", t.not_run.c_str());
         }
         md += line;
       }

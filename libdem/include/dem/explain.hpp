@@ -58,16 +58,20 @@
 //    module's signature, and one Gauss-Newton step on the fitted model's mean residual (the ordinary
 //    parameters refitted) is the refined value. The model is run there on every packing; it becomes
 //    the fitted model if its mean run scores lower, with the step's standard deviation (from the mean
-//    residual's noise and the secant's) as its interval. A step that ends at the range's edge is not
-//    run (the fitted model stands); a fitted value at the top edge, let through to this step, and
-//    still there after it is "not explained".
+//    residual's noise and the secant's) as its interval. From a kept step another is taken, up to
+//    `refinement_steps`, with the Jacobian updated by Broyden's rule to what the step did: the first
+//    step's friction signature is the baseline's, and where the module and the friction trade off it
+//    is wrong near the fitted model. A step that ends at the range's edge is not run
+//    (the model it stepped from stands); a fitted value at the top edge, let through to this step,
+//    and still there after it is "not explained".
 // 8. Verdict: the module, if the fitted model's mean run (each observable's mean over the baseline's
 //    packings) has a misfit at most 1 - `min_explained` of the baseline's mean run, and its fitted
 //    value is not at the edge of the range; otherwise "not explained by the catalogue". Both mean
-//    runs are measured on one sigma, sigma^2 = sigma_recording^2 + s_baseline^2 + s_fitted^2: a single
-//    run's misfit near the recording is too chaotic to judge by, the scatter of either model from three
-//    packings is known only to a factor of several, and a module that only widens the scatter moves
-//    its mean run no nearer the recording.
+//    runs are measured on the baseline's sigma, sigma^2 = sigma_recording^2 + 2 s_baseline^2 (the
+//    per-run comparisons'): a single run's misfit near the recording is too chaotic to judge by; the
+//    yardstick does not move with the fit (the fitted model's scatter from three packings is known
+//    only to a factor of several); and a module that only widens the scatter moves its mean run no
+//    nearer the recording, and gives it more chaos on the same sigma.
 //    The module must also remove at least `min_beyond_ordinary` of what the ordinary parameters alone
 //    would leave of the baseline's mean run (their signatures' linear prediction on the same sigma):
 //    otherwise the friction explains what the module's fit gained, and the verdict is "not explained".
@@ -120,6 +124,7 @@ struct ExplainOptions {
   double min_beyond_ordinary = 0.5;           // and of what the ordinary parameters alone would leave
   int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
   int regression_runs = 5;  // the fit's runs nearest its best its estimate is from (< 3: the vertex)
+  int refinement_steps = 2;  // Gauss-Newton steps on the mean runs at most (each runs every packing)
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
 };
 
@@ -132,6 +137,15 @@ struct Attribution {
   double estimate = 0.0;   // the parameter the linear step suggests (in the range)
   double chi2_probe = 0.0;
   std::string failure;     // the probe's run failed (an unstable simulation): why; the module explains nothing
+};
+
+struct RefinementTry {
+  double value = 0.0;
+  double sd = 0.0;
+  std::map<std::string, double> ordinary;  // the ordinary parameters it was run with
+  double mean_run = std::numeric_limits<double>::quiet_NaN();
+  std::string not_run;  // "too near the fitted value", "at the edge of the range", or empty
+  bool kept = false;
 };
 
 struct FitPoint {
@@ -188,25 +202,29 @@ struct ExplainResult {
   double misfit_scatter = 0.0;                    // the baseline's standard deviation (one run's misfit's)
   double fitted_scatter = 0.0;                    // the fitted model's on the same packings
   bool poorly_determined = false;                 // the fit gains less than 3 times the larger of the two
+  // The baseline's mean run's misfit (each observable's mean over its packings), on its sigma; NaN
+  // with one packing. It is mean_run_before when a fit ran.
+  double baseline_mean_run = std::numeric_limits<double>::quiet_NaN();
   // The misfits of the baseline's mean run and the fitted model's (each observable's mean over the
-  // packings), on sigma^2 = sigma_recording^2 + s_baseline^2 + s_fitted^2: what the verdict compares.
+  // packings), on the baseline's sigma: what the verdict compares.
   double mean_run_before = std::numeric_limits<double>::quiet_NaN();
   double mean_run_after = std::numeric_limits<double>::quiet_NaN();
   // What the ordinary parameters alone would leave of the baseline's mean run (linear, on that sigma).
   double ordinary_mean_run = std::numeric_limits<double>::quiet_NaN();
-  // The refinement on the mean runs (a linear parameter off at zero): its value and standard
-  // deviation, its mean run's misfit (NaN when it was not run, and why not), and whether it was kept
-  // (it scored lower than the fitted model's mean run).
-  double refined_value = std::numeric_limits<double>::quiet_NaN();
-  double refined_sd = std::numeric_limits<double>::quiet_NaN();
-  double refined_mean_run = std::numeric_limits<double>::quiet_NaN();
-  // The fitted model's mean run's misfit, which the refined model's was compared with.
+  // The refinement on the mean runs (a linear parameter off at zero), step by step: each step's
+  // value, standard deviation and ordinary parameters, its mean run's misfit (NaN when it was not
+  // run, and why not), and whether it was kept (it scored lower than the model it stepped from). The
+  // steps stop at the first that is not kept.
+  std::vector<RefinementTry> refinement;
+  // The fitted model's mean run's misfit, before any refinement.
   double unrefined_mean_run = std::numeric_limits<double>::quiet_NaN();
-  std::string refined_not_run;  // "too near the fitted value", "at the edge of the range", or empty
-  bool refined = false;
+  bool refined = false;                           // a step was kept
   int realisations = 0;                           // baseline packings that ran
   int measurements = 0;
 };
+
+// The mean of each observable over the runs that have it (a mean run), in the first run's order.
+std::vector<Observable> MeanRun(const std::vector<std::vector<Observable>>& runs);
 
 ExplainResult Explain(const std::vector<Observable>& recording, const MeasureModel& measure,
                       const ExplainOptions& options = {});
