@@ -1356,6 +1356,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
             x = x_new;
             residual = residual_new;
           }
+        } else {
+          t.not_run = "a run on one of the packings failed";
         }
       }
       r.refinement.push_back(t);

@@ -768,8 +768,10 @@ void RunExplain(ExplainArgs& args) {
       j["mean_run_misfit_after"] = r.mean_run_after;
     }
     if (!r.refinement.empty()) {
-      // The last step tried, as before, and every step.
-      const dem::RefinementTry& last = r.refinement.back();
+      // The last step kept (else the one tried), as before, and every step.
+      const dem::RefinementTry& last = r.refined && !r.refinement.back().kept
+                                           ? r.refinement[r.refinement.size() - 2]
+                                           : r.refinement.back();
       j["refinement"] = {{"value", last.value}, {"sd", last.sd}, {"kept", r.refined}};
       if (std::isfinite(last.mean_run)) j["refinement"]["mean_run_misfit"] = last.mean_run;
       j["refinement"]["fitted_mean_run_misfit"] = r.unrefined_mean_run;  // before any step
@@ -1068,10 +1070,13 @@ void RunExplain(ExplainArgs& args) {
                         "; the model run there scored %.3g as a mean run, against %.3g for the model it "
                         "stepped from: %s.\n",
                         t.mean_run, compared,
-                        t.kept ? "lower, so it is the fitted model" : "not lower, so it is not kept");
+                        t.kept ? "lower, so it is kept" : "not lower, so it is not kept");
           compared = t.mean_run;
         } else {
-          std::snprintf(line, sizeof line, ", %s, so the model was not run there.\n", t.not_run.c_str());
+          const bool ran = t.not_run.rfind("a run", 0) == 0;  // ran, but not on every packing
+          std::snprintf(line, sizeof line,
+                        ran ? ", but %s: it is not kept.\n" : ", %s, so the model was not run there.\n",
+                        t.not_run.c_str());
         }
         md += line;
       }

@@ -144,7 +144,7 @@ struct RefinementTry {
   double sd = 0.0;
   std::map<std::string, double> ordinary;  // the ordinary parameters it was run with
   double mean_run = std::numeric_limits<double>::quiet_NaN();
-  std::string not_run;  // "too near the fitted value", "at the edge of the range", or empty
+  std::string not_run;  // "too near the fitted value", "at the edge of the range", a failed run, or empty
   bool kept = false;
 };
 
