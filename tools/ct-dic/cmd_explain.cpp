@@ -800,9 +800,8 @@ void RunExplain(ExplainArgs& args) {
     const Answer answer = ReadAnswer(args.answer);
     j["answer"] = ScoreAnswer(answer, r);
     // The answer itself, run on the model's packing and measured the same way: the misfit the truth
-    // scores, against which the fit's and the model's packings' can be read. (On the full-size cases
-    // it scored about as well as the model's own packings without the module, except for contact
-    // creep.) Only with --answer: explain never reads it otherwise.
+    // scores, against which the fit's and the model's packings' can be read. Only with --answer:
+    // explain never reads it otherwise.
     // The answer on the baseline's other packings too (when all of them ran): its mean run on the
     // baseline's sigma, as the verdict compares the mean runs, the least the fitted model's could be
     // expected to score.
