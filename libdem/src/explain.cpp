@@ -1287,13 +1287,17 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     // deviation takes the first secant's noise for the module's column in every step.
     // The refinement's parameters x = [u, the ordinary steps] of the model it steps from, its mean
     // residual, and the Jacobian.
-    Vector x(1 + ordinary.size(), 0.0);
-    x[0] = to_u(after_change.modules.at(best.module).at(p.name));
-    for (std::size_t j = 0; j < ordinary.size(); ++j) {
-      const OrdinaryParameter& o = options.ordinary[j];
-      const auto it = after_change.settings.find(o.key);
-      if (it != after_change.settings.end()) x[1 + j] = (it->second - o.value) / o.step;
-    }
+    const auto parameters_of = [&](const ModelChange& change) {
+      Vector v(1 + ordinary.size(), 0.0);
+      v[0] = to_u(change.modules.at(best.module).at(p.name));
+      for (std::size_t j = 0; j < ordinary.size(); ++j) {
+        const OrdinaryParameter& o = options.ordinary[j];
+        const auto it = change.settings.find(o.key);
+        if (it != change.settings.end()) v[1 + j] = (it->second - o.value) / o.step;
+      }
+      return v;
+    };
+    Vector x = parameters_of(after_change);
     const double secant = x[0] - u_lo;
     Vector residual = Residual(means.after, keys, nullptr);
     std::vector<Vector> jacobian;
@@ -1341,12 +1345,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
             r.misfit_after_mean = Mean(r.fitted_misfits);
             fitted_runs = runs;
             // The step as run (the values rounded as the labels are), and what it did.
-            x_new[0] = to_u(c.modules[best.module][p.name]);
-            for (std::size_t j = 0; j < ordinary.size(); ++j) {
-              const OrdinaryParameter& o = options.ordinary[j];
-              const auto it = c.settings.find(o.key);
-              if (it != c.settings.end()) x_new[1 + j] = (it->second - o.value) / o.step;
-            }
+            x_new = parameters_of(c);
             means = CompareMeanRuns(recording_in, recording, base_runs, fitted_runs);
             const Vector residual_new = Residual(means.after, keys, nullptr);
             Vector dx(x.size()), dr(residual.size());
