@@ -11,6 +11,7 @@ add_library(ctdic_dem
   src/ground_truth.cpp
   src/observables.cpp
   src/explain.cpp
+  src/measure_runs.cpp
   src/grains.cpp
 )
 add_library(ctdic::dem ALIAS ctdic_dem)

@@ -250,6 +250,17 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   // Every observable's residual, before and (nothing fitted) after.
   EXPECT_NE(report.find("## Before and after, by observable"), std::string::npos);
   EXPECT_NE(report.find("| gamma_xz, A-B | "), std::string::npos);
+  // Explained again into a work folder of its own, on two threads with two runs at once (the first two
+  // baselines on one thread each, the third on both): the same runs, to the bit.
+  const auto at_once = RunCtDic("--threads 2 explain --recording '" + tmp.file("rec") + "' --model '" +
+                                model + "' --runs-at-once 2 --work '" + tmp.file("at-once-work") + "' -o '" +
+                                tmp.file("at-once") + "'");
+  ASSERT_EQ(at_once.exit_code, 0) << at_once.err;
+  const std::string j0 = Slurp(tmp.file("at-once") + "/explain.json");
+  EXPECT_EQ(Number(j0, "runs_simulated"), 3.0);
+  EXPECT_EQ(Number(j0, "runs_at_once"), 2.0);
+  EXPECT_EQ(Number(j0, "misfit_before"), Number(j, "misfit_before"));
+  EXPECT_EQ(Number(j0, "baseline_mean_run_misfit"), Number(j, "baseline_mean_run_misfit"));
   // Explained again from the same work folder: every run, its rendering and its fields are reused (kept
   // per way of measuring), and the numbers are the same. With an answer that hides nothing, the answer's
   // own run is the model as configured on its packing: it scores what the baseline scored, to the bit.

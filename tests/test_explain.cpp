@@ -8,12 +8,17 @@
 // another packing, plus noise) and a model that only has its friction wrong are "no significant
 // mismatch".
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <mutex>
 #include <stdexcept>
+#include <thread>
+#include <tuple>
 
 #include "dem/explain.hpp"
 #include "dem/physics.hpp"
@@ -651,3 +656,99 @@ TEST(Explain, AModuleWhoseFitGainsWhatTheFrictionAloneWouldIsNotNamed) {
 }
 
 }  // namespace
+
+TEST(MeasureRuns, KeepsTheOrderCarriesFailuresAndSharesTheThreadsBetweenTheRunsAtOnce) {
+  // Five runs two at a time on two threads: two rounds of two on one thread each, the fifth alone on
+  // both; a run on disk already ("kept") first and alone; a failure carried to its place.
+  std::mutex m;
+  std::map<std::string, int> threads;
+  std::vector<std::string> order;
+  int running = 0, most = 0;
+  const dem::MeasureModel measure = [&](const dem::ModelChange& c, const std::string& label) {
+    {
+      const std::lock_guard<std::mutex> lock(m);
+      threads[label] = omp_get_max_threads();
+      order.push_back(label);
+      most = std::max(most, ++running);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(label == "kept" ? 1 : 40));
+    {
+      const std::lock_guard<std::mutex> lock(m);
+      --running;
+    }
+    if (label == "bad") throw std::runtime_error("consolidation: unstable");
+    return Observe(c, static_cast<uint64_t>(c.realisation));
+  };
+  std::vector<dem::RunRequest> requests = dem::OnPackings({}, "baseline", {0, 1, 2});
+  requests.push_back({{}, "bad"});
+  requests.push_back({{}, "kept"});
+  requests.push_back({With("wall_friction", "mu_w", 0.3, kFriction), "probe"});
+  dem::RunSchedule schedule;
+  schedule.at_once = 2;
+  schedule.threads = 2;
+  schedule.kept = [](const dem::RunRequest& q) { return q.label == "kept"; };
+  const int caller = omp_get_max_threads();
+  const std::vector<dem::RunOutcome> out = dem::MeasureRuns(measure, requests, schedule);
+  ASSERT_EQ(out.size(), requests.size());
+  EXPECT_EQ(requests[1].label, "baseline seed+1");
+  EXPECT_EQ(requests[2].change.realisation, 2);
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    SCOPED_TRACE(requests[k].label);
+    if (requests[k].label == "bad") {
+      EXPECT_TRUE(out[k].error);
+      EXPECT_EQ(out[k].failure, "consolidation: unstable");
+      continue;
+    }
+    EXPECT_FALSE(out[k].error);
+    // Each outcome is its own request's.
+    const auto expected = Observe(requests[k].change, static_cast<uint64_t>(requests[k].change.realisation));
+    ASSERT_EQ(out[k].observables.size(), expected.size());
+    EXPECT_EQ(out[k].observables[3].value, expected[3].value);
+  }
+  EXPECT_EQ(order.front(), "kept");
+  EXPECT_EQ(threads.at("kept"), 2);
+  EXPECT_EQ(most, 2);
+  for (const char* label : {"baseline", "baseline seed+1", "baseline seed+2", "bad"})
+    EXPECT_EQ(threads.at(label), 1) << label;
+  EXPECT_EQ(threads.at("probe"), 2);
+  // The caller's own setting is as it was.
+  EXPECT_EQ(omp_get_max_threads(), caller);
+}
+
+TEST(Explain, RunsMeasuredSeveralAtATimeGiveTheSameExplanationAsOneByOne) {
+  // The explanation does not depend on the schedule: the same runs are asked for, and each result is
+  // the same to the bit. Wall friction (refined on the mean runs) and contact creep (log-scaled).
+  for (const auto& [module, parameter, value] : std::vector<std::tuple<std::string, std::string, double>>{
+           {"wall_friction", "mu_w", 0.35}, {"pause_relaxation", "tau_ms", 2.0}}) {
+    SCOPED_TRACE(module);
+    const auto recording = Observe(With(module, parameter, value, kFriction - 2.0), 31, {}, 31);
+    std::mutex m;
+    std::vector<std::string> asked;
+    const dem::MeasureModel model = [&](const dem::ModelChange& c, const std::string& label) {
+      {
+        const std::lock_guard<std::mutex> lock(m);
+        asked.push_back(label);
+      }
+      return Observe(c, static_cast<uint64_t>(c.realisation));
+    };
+    dem::ExplainOptions one = Options();
+    const dem::ExplainResult a = dem::Explain(recording, model, one);
+    std::vector<std::string> asked_one = asked;
+    asked.clear();
+    dem::ExplainOptions three = Options();
+    three.schedule.at_once = 3;
+    three.schedule.threads = 3;
+    const dem::ExplainResult b = dem::Explain(recording, model, three);
+    EXPECT_EQ(a.verdict, module) << a.reason;
+    EXPECT_EQ(b.verdict, a.verdict);
+    EXPECT_EQ(b.reason, a.reason);
+    EXPECT_EQ(b.fitted_value, a.fitted_value);
+    EXPECT_EQ(b.mean_run_after, a.mean_run_after);
+    EXPECT_EQ(b.measurements, a.measurements);
+    ASSERT_EQ(b.ranked.size(), a.ranked.size());
+    for (std::size_t k = 0; k < a.ranked.size(); ++k) EXPECT_EQ(b.ranked[k].explained, a.ranked[k].explained);
+    std::sort(asked_one.begin(), asked_one.end());
+    std::sort(asked.begin(), asked.end());
+    EXPECT_EQ(asked, asked_one);
+  }
+}

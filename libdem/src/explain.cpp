@@ -723,35 +723,41 @@ double OrdinaryOnMeanRun(const MeanRuns& m, const std::vector<std::string>& keys
 ExplainResult Explain(const std::vector<Observable>& recording_in, const MeasureModel& measure,
                       const ExplainOptions& options) {
   ExplainResult r;
-  // The model with `change` on each of `packings`, labelled `label` on its own packing (0) and
-  // "label seed+k" on packing k. A run that fails is reported as `what`'s and left out: the result
-  // holds the runs that ran, and `ran` (if given) gets their packings.
-  const auto on_packings = [&](ModelChange change, const std::string& label, const std::vector<int>& packings,
-                               const std::string& what, std::vector<int>* ran) {
+  // The outcomes of runs on `packings` (OnPackings's requests, measured together). A run that fails is
+  // reported as `what`'s and left out: the result holds the runs that ran, and `ran` (if given) gets
+  // their packings.
+  const auto ran_on_packings = [&](std::vector<RunOutcome> outcomes, const std::vector<int>& packings,
+                                   const std::string& what, std::vector<int>* ran) {
     std::vector<std::vector<Observable>> runs;
-    for (const int k : packings) {
-      change.realisation = k;
-      try {
-        runs.push_back(measure(change, k == 0 ? label : label + " seed+" + std::to_string(k)));
-        if (ran) ran->push_back(k);
-      } catch (const std::exception& e) {
-        std::fprintf(stderr, "explain: %s on packing %d failed (%s); it is left out\n", what.c_str(), k,
-                     e.what());
+    for (std::size_t j = 0; j < outcomes.size(); ++j) {
+      if (outcomes[j].error) {
+        std::fprintf(stderr, "explain: %s on packing %d failed (%s); it is left out\n", what.c_str(),
+                     packings[j], outcomes[j].failure.c_str());
+      } else {
+        runs.push_back(std::move(outcomes[j].observables));
+        if (ran) ran->push_back(packings[j]);
       }
       ++r.measurements;
     }
     return runs;
   };
+  // The model with `change` on each of `packings` (OnPackings's labels).
+  const auto on_packings = [&](const ModelChange& change, const std::string& label,
+                               const std::vector<int>& packings, const std::string& what,
+                               std::vector<int>* ran) {
+    return ran_on_packings(MeasureRuns(measure, OnPackings(change, label, packings), options.schedule),
+                           packings, what, ran);
+  };
   // 1. Baseline on its packings (the first must run).
-  std::vector<std::vector<Observable>> base_runs = {measure({}, "baseline")};
-  std::vector<int> base_packings = {0};  // the realisation each of base_runs is on
-  ++r.measurements;
+  std::vector<std::vector<Observable>> base_runs;
+  std::vector<int> base_packings;  // the realisation each of base_runs is on
   {
-    std::vector<int> others;
-    for (int k = 1; k < options.realisations; ++k) others.push_back(k);
-    for (auto& run : on_packings({}, "baseline", others, "the baseline", &base_packings)) {
-      base_runs.push_back(std::move(run));
-    }
+    std::vector<int> all;
+    for (int k = 0; k < std::max(1, options.realisations); ++k) all.push_back(k);
+    std::vector<RunOutcome> outcomes =
+        MeasureRuns(measure, OnPackings({}, "baseline", all), options.schedule);
+    if (outcomes.front().error) std::rethrow_exception(outcomes.front().error);
+    base_runs = ran_on_packings(std::move(outcomes), all, "the baseline", &base_packings);
   }
   r.realisations = static_cast<int>(base_runs.size());
   std::map<std::string, std::vector<Variances>> variances;
@@ -802,12 +808,50 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // two runs' chaos, every module's fit profiles the friction out along the signature, and a concealed
   // effect is hidden by the friction. (On the full-size wall case on other packings, the refined value
   // went from 0.401, not kept, to 0.596 for 0.6.)
+  // The modules' probes (step 5) do not depend on these: both are measured together.
+  const auto& catalogue = PhysicsCatalogue();
+  std::vector<const ModuleInfo*> tried;  // the modules probed, in the catalogue's order
+  for (const ModuleInfo& info : catalogue) {
+    if (options.modules.empty() ||
+        std::find(options.modules.begin(), options.modules.end(), info.name) != options.modules.end()) {
+      tried.push_back(&info);
+    }
+  }
+  // A module's probe: its first parameter at the value given, or its default.
+  const auto probe_of = [&](const ModuleInfo& info) {
+    const ModuleParameter& p = info.parameters.front();
+    const auto given = options.probes.find(info.name);
+    return given != options.probes.end() ? std::clamp(given->second, p.lo, p.hi) : p.value;
+  };
+  std::vector<RunOutcome> probe_outcomes;  // the friction's probes on every packing, then each module's
+  {
+    std::vector<RunRequest> requests;
+    for (const OrdinaryParameter& p : options.ordinary) {
+      ModelChange c;
+      c.settings[p.key] = p.value + p.step;
+      for (RunRequest& q : OnPackings(c, "probe " + p.key, base_packings)) requests.push_back(std::move(q));
+    }
+    for (const ModuleInfo* info : tried) {
+      const ModuleParameter& p = info->parameters.front();
+      ModelChange c;
+      c.modules[info->name][p.name] = probe_of(*info);
+      // A given probe is named by its value, so probes of one model at other values keep their own runs.
+      requests.push_back({c, options.probes.count(info->name) != 0
+                                 ? "probe " + info->name + " " + p.name + "=" + Number(probe_of(*info))
+                                 : "probe " + info->name});
+    }
+    probe_outcomes = MeasureRuns(measure, requests, options.schedule);
+  }
+  std::size_t next_outcome = 0;
   std::vector<Vector> ordinary;
   for (const OrdinaryParameter& p : options.ordinary) {
-    ModelChange c;
-    c.settings[p.key] = p.value + p.step;
     std::vector<int> ran;
-    const auto runs = on_packings(c, "probe " + p.key, base_packings, "the probe of " + p.key, &ran);
+    std::vector<RunOutcome> outcomes(
+        std::make_move_iterator(probe_outcomes.begin() + static_cast<std::ptrdiff_t>(next_outcome)),
+        std::make_move_iterator(probe_outcomes.begin() +
+                                static_cast<std::ptrdiff_t>(next_outcome + base_packings.size())));
+    next_outcome += base_packings.size();
+    const auto runs = ran_on_packings(std::move(outcomes), base_packings, "the probe of " + p.key, &ran);
     Vector s(keys.size(), 0.0);
     for (std::size_t j = 0; j < runs.size(); ++j) {
       const std::size_t k = static_cast<std::size_t>(
@@ -838,36 +882,26 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.ordinary_fit = ordinary_values(ordinary_steps);
 
   // 5. Attribution: each module's signature against the residual the ordinary parameters leave.
-  const auto& catalogue = PhysicsCatalogue();
   std::map<std::string, std::pair<Vector, Misfit>> probes;  // module -> its probe's residual and misfit
-  for (const ModuleInfo& info : catalogue) {
-    if (!options.modules.empty() &&
-        std::find(options.modules.begin(), options.modules.end(), info.name) == options.modules.end()) {
-      continue;
-    }
+  for (const ModuleInfo* module : tried) {
+    const ModuleInfo& info = *module;
     const ModuleParameter& p = info.parameters.front();
     Attribution a;
     a.module = info.name;
     a.parameter = p.name;
-    const auto given = options.probes.find(info.name);
-    a.probe = given != options.probes.end() ? std::clamp(given->second, p.lo, p.hi) : p.value;
+    a.probe = probe_of(info);
+    const RunOutcome& outcome = probe_outcomes[next_outcome++];
+    ++r.measurements;
     Misfit probe;
     try {
-      ModelChange c;
-      c.modules[info.name][p.name] = a.probe;
-      // A given probe is named by its value, so probes of one model at other values keep their own runs.
-      const std::string label = given != options.probes.end()
-                                    ? "probe " + info.name + " " + p.name + "=" + Number(a.probe)
-                                    : "probe " + info.name;
-      probe = CompareObservables(recording, measure(c, label));
+      if (outcome.error) std::rethrow_exception(outcome.error);
+      probe = CompareObservables(recording, outcome.observables);
     } catch (const std::exception& e) {
-      ++r.measurements;
       a.failure = e.what();
       a.chi2_probe = NAN;
       r.ranked.push_back(a);
       continue;
     }
-    ++r.measurements;
     a.chi2_probe = probe.chi2;
     const Vector z = Residual(probe, keys, &base);
     probes[info.name] = {z, probe};

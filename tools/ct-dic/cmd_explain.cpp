@@ -3,6 +3,8 @@
 // view, correlated with the same settings), the misfit located, attributed to the physics catalogue,
 // the best module fitted, and the result reported (explain.json, report.md, figures/). Intermediate runs
 // are kept in OUT/work/ and reused when run again with the same settings.
+#include <omp.h>
+
 #include <algorithm>
 #include <cctype>
 #include <chrono>
@@ -15,6 +17,7 @@
 #include <iterator>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
@@ -51,6 +54,7 @@ struct ExplainArgs {
   std::vector<std::string> probes;  // MODULE=VALUE: a module's first parameter at its probe
   int fit_evaluations = 5;
   int realisations = 3;
+  int runs_at_once = 1;  // runs measured at once where they do not depend on each other
   bool ordinary = true;
   bool rotations = true;            // the grains' rotations among the observables
   bool packing_from_scan = false;   // the model starts from the grains of the recording's first scan
@@ -596,8 +600,12 @@ void RunExplain(ExplainArgs& args) {
   }
 
   // 4. The model, measured the same way, with any modules switched on.
+  // Explain measures runs that do not depend on each other several at a time (RunSchedule): what
+  // they share is guarded.
   std::map<std::string, Measured> runs;
-  const dem::MeasureModel measure = [&](const dem::ModelChange& change, const std::string& label) {
+  std::mutex shared;
+  // The model's configuration with `change`, and the folder of the run named `label`.
+  const auto config_of = [&](const dem::ModelChange& change) {
     std::vector<std::string> sets = args.overrides;
     for (const auto& [key, value] : change.settings) {
       char v[64];
@@ -609,17 +617,27 @@ void RunExplain(ExplainArgs& args) {
       for (const auto& [key, value] : params) c.physics.modules[name][key] = value;
     }
     c.seed = config.seed + static_cast<uint64_t>(change.realisation);
+    return c;
+  };
+  const auto simulation_of = [&](const std::string& label) {
+    return (runs_folder / Slug(label) / "simulation").string();
+  };
+  const dem::MeasureModel measure = [&](const dem::ModelChange& change, const std::string& label) {
+    std::error_code run_ec;
+    const dem::SimulationConfig c = config_of(change);
     const fs::path run = runs_folder / Slug(label);
-    const std::string sim = (run / "simulation").string();
+    const std::string sim = simulation_of(label);
     const bool reuse = HoldsSimulationOf(sim, c);
     std::fprintf(stderr, "explain: %s%s\n", label.c_str(), reuse ? " (reused)" : "");
     auto t = std::chrono::steady_clock::now();
     if (!reuse) {
-      fs::remove_all(run, ec);
+      fs::remove_all(run, run_ec);
       RunSimulation(c, args.model, sim, true);
+      const std::lock_guard<std::mutex> lock(shared);
       time.simulate += SecondsSince(t);
       ++time.simulated;
     } else {
+      const std::lock_guard<std::mutex> lock(shared);
       ++time.reused;
     }
     const SimulationOutput output = ReadSimulationOutput(sim);
@@ -631,22 +649,24 @@ void RunExplain(ExplainArgs& args) {
     // A work folder of an earlier version kept one measurement beside the simulation, made by an
     // earlier revision of the correlation (its key lacks the revision): removed.
     if (fs::exists(run / "measurement.key")) {
-      fs::remove_all(run / "recording", ec);
-      fs::remove_all(run / "increments", ec);
-      fs::remove(run / "measurement.key", ec);
+      fs::remove_all(run / "recording", run_ec);
+      fs::remove_all(run / "increments", run_ec);
+      fs::remove(run / "measurement.key", run_ec);
     }
-    if (KeptKey(measured / "measurement.key") != measurement_key) fs::remove_all(measured, ec);
+    if (KeptKey(measured / "measurement.key") != measurement_key) fs::remove_all(measured, run_ec);
     t = std::chrono::steady_clock::now();
-    if (!fs::exists(rendered / "experiment.toml")) RenderSeries(output, imaging, "explain", rendered.string(), true);
-    time.render += SecondsSince(t);
+    if (!fs::exists(rendered / "experiment.toml"))
+      RenderSeries(output, imaging, "explain", rendered.string(), true);
+    const double render_s = SecondsSince(t);
     WriteTextFile((measured / "measurement.key").string(), measurement_key);
     const Experiment re = ReadExperimentFile((rendered / "experiment.toml").string());
     Measured m;
     t = std::chrono::steady_clock::now();
     m.observables = MeasureFields(re.scans, settings, frame, measured / "increments");
-    time.correlate += SecondsSince(t);
+    const double correlate_s = SecondsSince(t);
+    double grains_s = 0.0;
     if (args.rotations) {
-      const auto rot = MeasureRotations(re.scans, config, fov, frame, measured / "grains", &time.grains);
+      const auto rot = MeasureRotations(re.scans, config, fov, frame, measured / "grains", &grains_s);
       m.observables.insert(m.observables.end(), rot.begin(), rot.end());
     }
     m.curve = dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string());
@@ -655,8 +675,17 @@ void RunExplain(ExplainArgs& args) {
       const auto co = dem::CurveObservables(m.curve, at);
       m.observables.insert(m.observables.end(), co.begin(), co.end());
     }
+    const std::lock_guard<std::mutex> lock(shared);
+    time.render += render_s;
+    time.correlate += correlate_s;
+    time.grains += grains_s;
     runs[label] = m;
     return m.observables;
+  };
+  // A run whose simulation is in the work folder already: reading it and measuring it again (if need
+  // be) is quick, and it is measured alone before the others.
+  const auto kept = [&](const dem::RunRequest& q) {
+    return HoldsSimulationOf(simulation_of(q.label), config_of(q.change));
   };
   dem::ExplainOptions options;
   options.modules = modules;
@@ -668,6 +697,15 @@ void RunExplain(ExplainArgs& args) {
   for (const auto& [name, value] : probes) options.probes[name] = value;
   options.fit_evaluations = args.fit_evaluations;
   options.realisations = args.realisations;
+  // Runs that do not depend on each other, `--runs-at-once` at a time, the threads shared between them.
+  // One by one unless asked: on two cores, two at once on one thread each gained nothing at full size
+  // (the platen-tilt case: 1,747 s for 19 runs, 92 s a run, against about 88 one by one). Each stage but
+  // the simulation uses two cores nearly fully (the correlation's points: 4.15 s a pair on two threads,
+  // 8.08 s on one), and two runs at once slow each other.
+  const int threads = omp_get_max_threads();
+  options.schedule.threads = threads;
+  options.schedule.at_once = std::min(args.runs_at_once, threads);
+  options.schedule.kept = kept;
   if (args.ordinary) {
     // The grains' friction, of each material the model has: what a model is usually tuned by. Probed
     // 5 degrees up: the full-size cases' model gains about 2-2.7 kPa of shear stress a degree, while two
@@ -792,10 +830,14 @@ void RunExplain(ExplainArgs& args) {
   j["recording_observables"] = nlohmann::json::array();
   for (const auto& o : r.recording) j["recording_observables"].push_back(ObservableJson(o));
   j["seconds"] = SecondsSince(t0);
-  j["time_s"] = {
-      {"recording_fields", time.recording}, {"simulation", time.simulate}, {"render", time.render},
-      {"correlation", time.correlate},      {"grains", time.grains},       {"runs_simulated", time.simulated},
-      {"runs_reused", time.reused}};
+  j["time_s"] = {{"recording_fields", time.recording},
+                 {"simulation", time.simulate},
+                 {"render", time.render},
+                 {"correlation", time.correlate},
+                 {"grains", time.grains},
+                 {"runs_simulated", time.simulated},
+                 {"runs_reused", time.reused},
+                 {"runs_at_once", options.schedule.at_once}};
   if (!args.answer.empty()) {
     const Answer answer = ReadAnswer(args.answer);
     j["answer"] = ScoreAnswer(answer, r);
@@ -810,14 +852,25 @@ void RunExplain(ExplainArgs& args) {
     if (answer.runnable) {
       dem::ModelChange change;
       change.settings = answer.settings;
+      std::vector<int> packings = {0};
+      if (std::isfinite(r.baseline_mean_run) && r.realisations == options.realisations) {
+        for (int k = 1; k < r.realisations; ++k) packings.push_back(k);
+      }
+      const std::vector<dem::RunOutcome> outcomes =
+          dem::MeasureRuns(measure, dem::OnPackings(change, answer.label, packings), options.schedule);
+      std::vector<std::vector<dem::Observable>> answer_runs;
+      for (const dem::RunOutcome& o : outcomes) {
+        if (o.error) {
+          std::fprintf(stderr, "explain: the answer's own run failed (%s)\n", o.failure.c_str());
+          break;
+        }
+        answer_runs.push_back(o.observables);
+      }
       try {
-        std::vector<std::vector<dem::Observable>> answer_runs = {measure(change, answer.label)};
-        j["answer"]["misfit_of_answer"] = dem::CompareObservables(r.recording, answer_runs.front()).chi2;
-        if (std::isfinite(r.baseline_mean_run) && r.realisations == options.realisations) {
-          for (int k = 1; k < r.realisations; ++k) {
-            change.realisation = k;
-            answer_runs.push_back(measure(change, answer.label + " seed+" + std::to_string(k)));
-          }
+        if (!answer_runs.empty()) {
+          j["answer"]["misfit_of_answer"] = dem::CompareObservables(r.recording, answer_runs.front()).chi2;
+        }
+        if (packings.size() > 1 && answer_runs.size() == packings.size()) {
           j["answer"]["mean_run_misfit_of_answer"] =
               dem::CompareObservables(r.recording, dem::MeanRun(answer_runs)).chi2;
         }
@@ -888,6 +941,11 @@ void RunExplain(ExplainArgs& args) {
       j["seconds"].get<double>(), time.simulate, time.simulated, time.reused, time.render, time.correlate,
       time.recording, time.grains);
   md += line;
+  if (options.schedule.at_once > 1) {
+    md += "Runs that did not depend on each other were measured " + std::to_string(options.schedule.at_once) +
+          " at a time, sharing the threads: each stage's time is summed over the runs, so together they "
+          "come to more than the whole.\n\n";
+  }
   if (!rotations_left_out.empty())
     md += "The grains' rotations were left out: " + rotations_left_out + ".\n\n";
   md += "## Where\n\n| observable | region | increment | share of the misfit | worst z |\n|---|---|---|---|---|\n";
@@ -1144,6 +1202,12 @@ Command AddExplain(CLI::App& app) {
       ->check(CLI::Range(0.0, 0.5));
   cmd->add_option("--fit-evaluations", args->fit_evaluations, "runs of the fit")
       ->check(CLI::Range(3, 40))
+      ->capture_default_str();
+  cmd->add_option("--runs-at-once", args->runs_at_once,
+                  "model runs measured at once where they do not depend on each other, sharing the threads "
+                  "(for more cores than one run uses well; on two cores it gains nothing); results do not "
+                  "depend on it")
+      ->check(CLI::Range(1, 64))
       ->capture_default_str();
   AddCorrelateOptions(cmd, &args->settings);
   return {cmd, [args] { RunExplain(*args); }};

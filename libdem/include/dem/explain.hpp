@@ -78,8 +78,12 @@
 //    The default is half, as the module's fit must halve the misfit: the friction is not missing
 //    physics, so the misfit a module must halve is the one the friction alone would leave too.
 //    A poorly determined value is said in the reason, whatever the verdict.
+// Runs that do not depend on each other are measured together, as `schedule` says (MeasureRuns): the
+// baseline's packings; the friction's probes with the modules'; the fitted model's other packings;
+// each refined step's packings. The fit's runs each depend on the last, and are measured one by one.
 #pragma once
 
+#include <exception>
 #include <functional>
 #include <limits>
 #include <map>
@@ -104,6 +108,42 @@ struct ModelChange {
 // and files ("baseline", "probe rolling_resistance", ...). Throws if the run fails.
 using MeasureModel = std::function<std::vector<Observable>(const ModelChange& change, const std::string& label)>;
 
+// One run of the model: `change`, named `label`.
+struct RunRequest {
+  ModelChange change;
+  std::string label;
+};
+
+// `change` on each of `packings`: labelled `label` on the model's own packing (0) and "label seed+k" on
+// packing k (the labels name the runs' folders, so that a run asked for again is found).
+std::vector<RunRequest> OnPackings(ModelChange change, const std::string& label,
+                                   const std::vector<int>& packings);
+
+// How runs that do not depend on each other are measured: up to `at_once` at a time, sharing
+// `threads` OpenMP threads (0: as many as the caller has). When fewer runs remain than `at_once`, they
+// share all the threads. A run that `kept` says is on disk already (quick to read) is measured first,
+// alone. A run's results do not depend on its threads, so neither do the schedule's. Whether it saves
+// time depends on how well one run uses the threads: on two cores the full-size model's simulation
+// took 47 s on two threads and 73 s on one (two at once: 77 s for both), but its correlation and
+// rendering nearly halve on two, and whole runs two at once took as long as one after the other.
+struct RunSchedule {
+  int at_once = 1;
+  int threads = 0;
+  std::function<bool(const RunRequest&)> kept;
+};
+
+// A run's observables, or its failure (`error` set, `failure` its message).
+struct RunOutcome {
+  std::vector<Observable> observables;
+  std::exception_ptr error;
+  std::string failure;
+};
+
+// Measures every request, in the order of `requests` whatever the schedule: the calling thread and up
+// to `at_once` - 1 others call `measure` at once, which must then be safe to call so.
+std::vector<RunOutcome> MeasureRuns(const MeasureModel& measure, const std::vector<RunRequest>& requests,
+                                    const RunSchedule& schedule);
+
 // A parameter of the model that is not physics it lacks but may be set wrong (fitted alongside).
 struct OrdinaryParameter {
   std::string key;     // config key, e.g. "sand.friction_deg"
@@ -126,6 +166,7 @@ struct ExplainOptions {
   int regression_runs = 5;  // the fit's runs nearest its best its estimate is from (< 3: the vertex)
   int refinement_steps = 2;  // Gauss-Newton steps on the mean runs at most (each runs every packing)
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
+  RunSchedule schedule;                       // how runs that do not depend on each other are measured
 };
 
 struct Attribution {
