@@ -23,6 +23,7 @@
 #include "dem/explain.hpp"
 #include "dem/physics.hpp"
 #include "detail/random.hpp"
+#include "detail/refinement.hpp"
 
 namespace {
 
@@ -751,4 +752,45 @@ TEST(Explain, RunsMeasuredSeveralAtATimeGiveTheSameExplanationAsOneByOne) {
     std::sort(asked.begin(), asked.end());
     EXPECT_EQ(asked, asked_one);
   }
+}
+
+TEST(Explain, BroydensUpdatePredictsTheStepItWasGivenWithTheLeastScaledChange) {
+  // A module's column of norm about 30 per unit (as rolling resistance's per unit of mu_r) and a
+  // friction's of about 1 per step: after a step, the updated Jacobian predicts exactly what it did
+  // (J dx = dr), and each column changes by miss * s_j^2 dx_j / sum_k s_k^2 dx_k^2 (the least change
+  // with each column scaled to unit norm). A parameter that did not move keeps its column.
+  const std::size_t keys = 12;
+  std::vector<std::vector<double>> j(3, std::vector<double>(keys));
+  for (std::size_t k = 0; k < keys; ++k) {
+    j[0][k] = 30.0 * std::cos(0.7 * static_cast<double>(k));
+    j[1][k] = std::sin(0.4 * static_cast<double>(k) + 0.3);
+    j[2][k] = 0.5 + 0.1 * static_cast<double>(k);
+  }
+  const std::vector<std::vector<double>> before = j;
+  const std::vector<double> dx = {0.02, -0.9, 0.0};
+  std::vector<double> dr(keys);
+  for (std::size_t k = 0; k < keys; ++k) dr[k] = 0.3 * std::sin(1.3 * static_cast<double>(k)) + 0.1;
+  dem::detail::BroydenUpdate(&j, dx, dr);
+  std::vector<double> s(3, 0.0);
+  for (std::size_t c = 0; c < 3; ++c) {
+    for (double v : before[c]) s[c] += v * v;
+    s[c] = std::sqrt(s[c]);
+  }
+  const double yy = s[0] * s[0] * dx[0] * dx[0] + s[1] * s[1] * dx[1] * dx[1];
+  for (std::size_t k = 0; k < keys; ++k) {
+    double predicted = 0.0, miss = dr[k];
+    for (std::size_t c = 0; c < 3; ++c) {
+      predicted += j[c][k] * dx[c];
+      miss -= before[c][k] * dx[c];
+    }
+    EXPECT_NEAR(predicted, dr[k], 1e-12) << k;
+    for (std::size_t c = 0; c < 2; ++c) {
+      EXPECT_NEAR(j[c][k] - before[c][k], miss * s[c] * s[c] * dx[c] / yy, 1e-12) << c << " " << k;
+    }
+    EXPECT_EQ(j[2][k], before[2][k]);
+  }
+  // No step, no change.
+  std::vector<std::vector<double>> same = before;
+  dem::detail::BroydenUpdate(&same, {0.0, 0.0, 0.0}, dr);
+  EXPECT_EQ(same, before);
 }

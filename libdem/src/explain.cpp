@@ -8,6 +8,7 @@
 
 #include "dem/physics.hpp"
 #include "detail/random.hpp"
+#include "detail/refinement.hpp"
 
 namespace dem {
 namespace {
@@ -61,6 +62,37 @@ std::vector<Observable> Simulated(const Misfit& m) {
 }
 
 }  // namespace
+
+namespace detail {
+
+// Broyden's update of the Jacobian `columns` with a step `dx` that changed the mean residual by `dr`
+// (see refinement.hpp). Where the module and the friction trade off, the first step's friction
+// signature (taken at the baseline) is what is wrong, and the step along it shows by how much. In the
+// scaled parameters y_j = s_j dx_j (s_j the column's norm) the columns are c_j / s_j, and the least
+// change that predicts `dr` adds miss y_j / |y|^2 to each, with miss = dr - J dx: back in x, c_j gains
+// miss s_j y_j / |y|^2. (An earlier version added miss y_j / (s_j |y|^2), which makes up only
+// |dx|^2 / |y|^2 of the miss: with columns of norms far from 1 it barely moved the Jacobian. The
+// full-size second steps in the README up to 243298e were taken with it.)
+void BroydenUpdate(std::vector<Vector>* columns, const Vector& dx, const Vector& dr) {
+  std::vector<Vector>& c = *columns;
+  const std::size_t n = c.size(), keys = dr.size();
+  Vector scale(n, 1.0), y(n, 0.0);  // the columns' norms; the step in the scaled parameters
+  double yy = 0.0;
+  for (std::size_t j = 0; j < n; ++j) {
+    const double norm = std::sqrt(Norm2(c[j]));
+    if (norm > 0.0) scale[j] = norm;
+    y[j] = dx[j] * scale[j];
+    yy += y[j] * y[j];
+  }
+  if (!(yy > 0.0)) return;
+  for (std::size_t k = 0; k < keys; ++k) {
+    double miss = dr[k];  // what the step did, less what the Jacobian predicted
+    for (std::size_t j = 0; j < n; ++j) miss -= c[j][k] * dx[j];
+    for (std::size_t j = 0; j < n; ++j) c[j][k] += miss * y[j] * scale[j] / yy;
+  }
+}
+
+}  // namespace detail
 
 std::vector<Observable> MeanRun(const std::vector<std::vector<Observable>>& runs) {
   std::map<std::string, std::pair<Observable, int>> sum;
@@ -662,30 +694,6 @@ std::vector<Vector> FirstJacobian(const MeanRuns& m, const std::vector<std::stri
     columns[0][k] = d / du;
   }
   return columns;
-}
-
-// Broyden's update of the Jacobian `columns` with a step `dx` that changed the mean residual by `dr`:
-// the least change (in the Frobenius norm, each parameter scaled so that its column has unit norm)
-// that makes the Jacobian predict what the step did. Where the module and the friction trade off, the
-// first step's friction signature (taken at the baseline) is what is wrong, and the step along it
-// shows by how much.
-void BroydenUpdate(std::vector<Vector>* columns, const Vector& dx, const Vector& dr) {
-  std::vector<Vector>& c = *columns;
-  const std::size_t n = c.size(), keys = dr.size();
-  Vector scale(n, 1.0), y(n, 0.0);  // the columns' norms; the step in the scaled parameters
-  double yy = 0.0;
-  for (std::size_t j = 0; j < n; ++j) {
-    const double norm = std::sqrt(Norm2(c[j]));
-    if (norm > 0.0) scale[j] = norm;
-    y[j] = dx[j] * scale[j];
-    yy += y[j] * y[j];
-  }
-  if (!(yy > 0.0)) return;
-  for (std::size_t k = 0; k < keys; ++k) {
-    double miss = dr[k];  // what the step did, less what the Jacobian predicted
-    for (std::size_t j = 0; j < n; ++j) miss -= c[j][k] * dx[j];
-    for (std::size_t j = 0; j < n; ++j) c[j][k] += miss * y[j] / yy / scale[j];
-  }
 }
 
 // One Gauss-Newton step min |r + J x|^2 from the model whose mean residual is `r`, J's columns
@@ -1385,7 +1393,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
             Vector dx(x.size()), dr(residual.size());
             for (std::size_t j = 0; j < x.size(); ++j) dx[j] = x_new[j] - x[j];
             for (std::size_t k = 0; k < residual.size(); ++k) dr[k] = residual_new[k] - residual[k];
-            BroydenUpdate(&jacobian, dx, dr);
+            detail::BroydenUpdate(&jacobian, dx, dr);
             x = x_new;
             residual = residual_new;
           }

@@ -699,9 +699,9 @@ void RunExplain(ExplainArgs& args) {
   options.realisations = args.realisations;
   // Runs that do not depend on each other, `--runs-at-once` at a time, the threads shared between them.
   // One by one unless asked: on two cores, two at once on one thread each gained nothing at full size
-  // (the platen-tilt case: 1,747 s for 19 runs, 92 s a run, against about 88 one by one). Each stage but
-  // the simulation uses two cores nearly fully (the correlation's points: 4.15 s a pair on two threads,
-  // 8.08 s on one), and two runs at once slow each other.
+  // (in one explain of the platen-tilt case, two runs at once took 178-181 s, one alone on both threads
+  // 89-102 s). The correlation's points nearly halve on two threads (4.15 s a pair, 8.08 s on one),
+  // and the rest of a run's correlation took nearly 3 times as long two at once as alone.
   const int threads = omp_get_max_threads();
   options.schedule.threads = threads;
   options.schedule.at_once = std::min(args.runs_at_once, threads);
