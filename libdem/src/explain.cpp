@@ -1325,8 +1325,9 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     // did (BroydenUpdate): the first step's friction signature is the baseline's, and where the module
     // and the friction trade off it is wrong near the fitted model. On the full-size rolling-resistance
     // case the first step went from 0.188 at 21.2 deg to 0.208 at 25.5 (mean run 5.96 to 4.05), the
-    // second to 0.259 at 21.0 (3.17; the truth, 0.2 at 21.9, scores 3.13). The step's standard
-    // deviation takes the first secant's noise for the module's column in every step.
+    // second to 0.259 at 21.0 (3.17; the truth, 0.2 at 21.9, scores 3.13), that second step with an
+    // update that was wrong (see detail::BroydenUpdate). The step's standard deviation takes the first
+    // secant's noise for the module's column in every step.
     // The refinement's parameters x = [u, the ordinary steps] of the model it steps from, its mean
     // residual, and the Jacobian.
     const auto parameters_of = [&](const ModelChange& change) {
