@@ -43,12 +43,19 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
   PairForces(dt);
   const auto nc = static_cast<int64_t>(x.size());
   const std::size_t nw = walls.size();
-  if (wall_contacts.size() != spheres() * nw) {
+  if (wall_contacts.size() != spheres() * nw || wall_touch.size() != spheres()) {
     wall_contacts.assign(spheres() * nw, WallContact{});
     wall_force.assign(spheres() * nw, Vec3{});
     wall_kn.assign(spheres() * nw, 0.0);
+    wall_touch.assign(spheres(), 0);  // no contact continues
   }
-  wall_touch.resize(spheres());
+  wall_planes.resize(nw);
+  for (std::size_t k = 0; k < nw; ++k) {
+    const Wall& wl = walls[k];
+    const bool level_plate = wl.kind == Wall::Kind::kPlate && !(wl.axis == 2 && wl.tilt != 0.0);
+    wall_planes[k] = {level_plate ? wl.axis : 0,
+                      level_plate ? wl.position : std::numeric_limits<double>::quiet_NaN()};
+  }
   for (auto* scratch : {&clump_elastic, &clump_dissipated, &clump_damping, &clump_work, &clump_overlap, &clump_moved}) {
     scratch->assign(static_cast<std::size_t>(nc), 0.0);
   }
@@ -60,16 +67,14 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
     double overlap = 0.0;
     for (int64_t s = 2 * c; s < 2 * c + 2; ++s) {
       for (int32_t k = incidence_start[static_cast<std::size_t>(s)]; k < incidence_start[static_cast<std::size_t>(s + 1)]; ++k) {
-        const int32_t e = incidence[static_cast<std::size_t>(k)];
-        const Pair& p = pairs[static_cast<std::size_t>(e / 2)];
-        if (!p.touching) continue;
-        const double sign = (e % 2 == 0) ? 1.0 : -1.0;
-        const Vec3& tq = (e % 2 == 0) ? p.torque_i : p.torque_j;
+        // A pair out of touch has a share of zeros: adding it changes nothing (f and t are never -0 here),
+        // and a branch on it would be mispredicted.
+        const PairShare& share = shares[static_cast<std::size_t>(k)];
         for (int a = 0; a < 3; ++a) {
-          f[a] += sign * p.force[a];
-          t[a] += tq[a];
+          f[a] += share.force[a];
+          t[a] += share.torque[a];
         }
-        overlap = std::max(overlap, p.overlap_ratio);
+        overlap = std::max(overlap, share.overlap_ratio);
       }
       WallContacts(s, dt, &f, &t, &clump_elastic[ci], &clump_dissipated[ci], &clump_work[ci], &overlap);
     }
@@ -135,57 +140,42 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
   max_moved2 = 0.0;
   for (double d2 : clump_moved) max_moved2 = std::max(max_moved2, d2);
   spheres_current = true;
-  // Totals, in fixed blocks of clumps and of pairs: one pass each, the same for any thread count.
-  const auto np = static_cast<int64_t>(pairs.size());
+  // Totals, in fixed blocks of clumps (the pairs' blocks were summed by PairForces): the same for any
+  // thread count.
   const int64_t clump_blocks = (nc + kBlock - 1) / kBlock;
-  const int64_t pair_blocks = (np + kBlock - 1) / kBlock;
+  const auto pair_blocks = static_cast<int64_t>(pair_sums.size() / 3);
   constexpr int kClumpSums = 6;  // damping, friction at walls, boundary work, gravity work, wall elastic, -
   constexpr std::size_t kWallSums = 6;  // per wall: fx, fy, fz, stiffness, contacts, moment about y
   const std::size_t per_block = kClumpSums + kWallSums * nw;
   block_sums.assign(static_cast<std::size_t>(clump_blocks) * per_block, 0.0);
-  pair_sums.assign(static_cast<std::size_t>(pair_blocks) * 3, 0.0);
-#pragma omp parallel if (nc > serial_below / 2)
-  {
-#pragma omp for schedule(static) nowait
-    for (int64_t blk = 0; blk < clump_blocks; ++blk) {
-      double* out = &block_sums[static_cast<std::size_t>(blk) * per_block];
-      for (int64_t c = blk * kBlock; c < std::min(nc, (blk + 1) * kBlock); ++c) {
-        const auto ci = static_cast<std::size_t>(c);
-        out[0] += clump_damping[ci];
-        out[1] += clump_dissipated[ci];
-        out[2] += clump_work[ci];
-        out[3] += -g * mass[ci].mass * v[ci][2] * dt;
-        out[4] += clump_elastic[ci];
-        for (std::size_t s = 2 * ci; s < 2 * ci + 2; ++s) {
-          // The walls that pushed this sphere, in order (most spheres touch none).
-          for (uint64_t bits = wall_touch[s]; bits != 0; bits &= bits - 1) {
-            const auto k = static_cast<std::size_t>(__builtin_ctzll(bits));
-            const double kn = wall_kn[s * nw + k];
-            if (kn <= 0.0) continue;
-            double* wk = out + kClumpSums + kWallSums * k;
-            const Vec3& f = wall_force[s * nw + k];
-            for (int ax = 0; ax < 3; ++ax) wk[ax] -= f[static_cast<std::size_t>(ax)];
-            wk[3] += kn;
-            wk[4] += 1.0;
-            const Wall& wl = walls[k];
-            if (wl.kind == Wall::Kind::kPlate && wl.axis == 2) {
-              // The force on the wall is -f, applied about where the sphere is.
-              const double rx = sx[s][0] - wl.tilt_cx, rz = sx[s][2] - wl.position;
-              wk[5] += rz * -f[0] - rx * -f[2];
-            }
+#pragma omp parallel for schedule(static) if (nc > serial_below / 2)
+  for (int64_t blk = 0; blk < clump_blocks; ++blk) {
+    double* out = &block_sums[static_cast<std::size_t>(blk) * per_block];
+    for (int64_t c = blk * kBlock; c < std::min(nc, (blk + 1) * kBlock); ++c) {
+      const auto ci = static_cast<std::size_t>(c);
+      out[0] += clump_damping[ci];
+      out[1] += clump_dissipated[ci];
+      out[2] += clump_work[ci];
+      out[3] += -g * mass[ci].mass * v[ci][2] * dt;
+      out[4] += clump_elastic[ci];
+      for (std::size_t s = 2 * ci; s < 2 * ci + 2; ++s) {
+        // The walls that pushed this sphere, in order (most spheres touch none).
+        for (uint64_t bits = wall_touch[s]; bits != 0; bits &= bits - 1) {
+          const auto k = static_cast<std::size_t>(__builtin_ctzll(bits));
+          const double kn = wall_kn[s * nw + k];
+          if (kn <= 0.0) continue;
+          double* wk = out + kClumpSums + kWallSums * k;
+          const Vec3& f = wall_force[s * nw + k];
+          for (int ax = 0; ax < 3; ++ax) wk[ax] -= f[static_cast<std::size_t>(ax)];
+          wk[3] += kn;
+          wk[4] += 1.0;
+          const Wall& wl = walls[k];
+          if (wl.kind == Wall::Kind::kPlate && wl.axis == 2) {
+            // The force on the wall is -f, applied about where the sphere is.
+            const double rx = sx[s][0] - wl.tilt_cx, rz = sx[s][2] - wl.position;
+            wk[5] += rz * -f[0] - rx * -f[2];
           }
         }
-      }
-    }
-#pragma omp for schedule(static)
-    for (int64_t blk = 0; blk < pair_blocks; ++blk) {
-      double* out = &pair_sums[static_cast<std::size_t>(blk) * 3];
-      for (int64_t k = blk * kBlock; k < std::min(np, (blk + 1) * kBlock); ++k) {
-        const Pair& p = pairs[static_cast<std::size_t>(k)];
-        if (!p.touching) continue;
-        out[0] += p.dissipated;
-        out[1] += p.elastic;
-        out[2] += 1.0;
       }
     }
   }
@@ -385,9 +375,11 @@ std::vector<ContactReport> World::Contacts() const {
     ContactReport r;
     r.clump_i = p.i / 2;
     r.clump_j = p.j / 2;
-    r.force_on_i = p.force;
+    const PairShare& on_i = m.shares[static_cast<std::size_t>(p.share_i)];
+    r.force_on_i = on_i.force;
     r.tangential_on_i = p.ft;
-    r.overlap = p.overlap_ratio * std::min(m.rad[static_cast<std::size_t>(r.clump_i)], m.rad[static_cast<std::size_t>(r.clump_j)]);
+    r.overlap = on_i.overlap_ratio * std::min(m.rad[static_cast<std::size_t>(r.clump_i)],
+                                              m.rad[static_cast<std::size_t>(r.clump_j)]);
     out.push_back(r);
   }
   return out;

@@ -90,11 +90,11 @@ void World::Impl::BuildVerlet(double skin) {
     ++incidence_start[static_cast<std::size_t>(p.j + 1)];
   }
   for (int64_t s = 0; s < ns; ++s) incidence_start[static_cast<std::size_t>(s + 1)] += incidence_start[static_cast<std::size_t>(s)];
-  incidence.assign(static_cast<std::size_t>(incidence_start.back()), 0);
+  shares.assign(static_cast<std::size_t>(incidence_start.back()), PairShare{});
   std::vector<int32_t> fill(incidence_start.begin(), incidence_start.end() - 1);
-  for (std::size_t k = 0; k < pairs.size(); ++k) {
-    incidence[static_cast<std::size_t>(fill[static_cast<std::size_t>(pairs[k].i)]++)] = static_cast<int32_t>(2 * k);
-    incidence[static_cast<std::size_t>(fill[static_cast<std::size_t>(pairs[k].j)]++)] = static_cast<int32_t>(2 * k + 1);
+  for (Pair& p : pairs) {
+    p.share_i = fill[static_cast<std::size_t>(p.i)]++;
+    p.share_j = fill[static_cast<std::size_t>(p.j)]++;
   }
   sx_at_build = sx;
   growth_since_build = 0.0;
@@ -108,90 +108,100 @@ double World::Impl::Stiffness(int a, int b, double ri, double rj) const {
 void World::Impl::PairForces(double dt) {
   const auto np = static_cast<int64_t>(pairs.size());
   const bool any_hook = !hooks.empty();
+  // Blocks of kBlock pairs, each summed in order: the same totals for any thread count.
+  const int64_t blocks = (np + kBlock - 1) / kBlock;
+  pair_sums.assign(static_cast<std::size_t>(blocks) * 3, 0.0);
 #pragma omp parallel for schedule(static) if (np > serial_below)
-  for (int64_t k = 0; k < np; ++k) {
-    Pair& p = pairs[static_cast<std::size_t>(k)];
-    const int ci = p.i / 2;
-    const int cj = p.j / 2;
-    const Vec3& pi = sx[static_cast<std::size_t>(p.i)];
-    const Vec3& pj = sx[static_cast<std::size_t>(p.j)];
-    const Vec3 d = {pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]};
-    const double dist = std::sqrt(Dot(d, d));
-    const double ri = rad[static_cast<std::size_t>(ci)];
-    const double rj = rad[static_cast<std::size_t>(cj)];
-    const double overlap = ri + rj - dist;
-    if (overlap <= 0.0 || dist <= 0.0) {
-      p.touching = false;
-      p.ft = {0, 0, 0};
-      p.extra = {0, 0, 0};
-      p.force = {0, 0, 0};
-      p.torque_i = {0, 0, 0};
-      p.torque_j = {0, 0, 0};
-      p.kn = 0.0;
-      p.elastic = 0.0;
-      p.dissipated = 0.0;
-      p.overlap_ratio = 0.0;
-      continue;
-    }
-    const Vec3 n = {d[0] / dist, d[1] / dist, d[2] / dist};
-    const int mi = mat[static_cast<std::size_t>(ci)];
-    const int mj = mat[static_cast<std::size_t>(cj)];
-    const double r_ij = 2.0 * ri * rj / (ri + rj);
-    double kn = Stiffness(mi, mj, ri, rj);
-    // The tangential spring keeps the linear stiffness (an incremental spring whose stiffness changed
-    // with the overlap would not conserve the energy it stores).
-    const double kt = law.tangential_ratio * kn;
-    double normal_energy = 0.0;
-    const double fn = detail::NormalForce(overlap, r_ij, law.hertz_overlap_ref, &kn, &normal_energy);
-    // Contact point: on the line of centres, in the middle of the overlap.
-    const double to_contact = ri - 0.5 * overlap;
-    const Vec3 c = {pi[0] + n[0] * to_contact, pi[1] + n[1] * to_contact, pi[2] + n[2] * to_contact};
-    const Vec3& xi = x[static_cast<std::size_t>(ci)];
-    const Vec3& xj = x[static_cast<std::size_t>(cj)];
-    const Vec3 arm_i = {c[0] - xi[0], c[1] - xi[1], c[2] - xi[2]};
-    // (x of the clumps, not of the spheres: torques are about the clump centres.)
-    const Vec3 arm_j = {c[0] - xj[0], c[1] - xj[1], c[2] - xj[2]};
-    const Vec3& wi = w[static_cast<std::size_t>(ci)];
-    const Vec3& wj = w[static_cast<std::size_t>(cj)];
-    const Vec3 vi = v[static_cast<std::size_t>(ci)];
-    const Vec3 vj = v[static_cast<std::size_t>(cj)];
-    const Vec3 ui = Cross(wi, arm_i);
-    const Vec3 uj = Cross(wj, arm_j);
-    const Vec3 rel = {vj[0] + uj[0] - vi[0] - ui[0], vj[1] + uj[1] - vi[1] - ui[1], vj[2] + uj[2] - vi[2] - ui[2]};
-    double mu = std::min(materials[static_cast<std::size_t>(mi)].friction, materials[static_cast<std::size_t>(mj)].friction);
-    if (law.wear_softening > 0.0) {
-      const double worn = 0.5 * (wear[static_cast<std::size_t>(ci)] + wear[static_cast<std::size_t>(cj)]);
-      mu *= 1.0 - law.wear_softening * (1.0 - std::exp(-worn / law.wear_work_j));
-    }
-    double slip_energy = 0.0;
-    // On i: dragged along with j; turned with the pair's mean spin.
-    Vec3 ft = detail::StepTangentialSpring(
-        p.ft, p.touching, p.n, n, {0.5 * (wi[0] + wj[0]), 0.5 * (wi[1] + wj[1]), 0.5 * (wi[2] + wj[2])}, rel, kt,
-        mu * fn, dt, &slip_energy);
-    if (paused && law.pause_relaxation_rate > 0.0) detail::RelaxSpring(law.pause_relaxation_rate, dt, kt, &ft, &slip_energy);
-    p.ft = ft;
-    p.n = n;
-    p.touching = true;
-    p.kn = kn;
-    // Force on i: the normal push away from j, plus the tangential spring.
-    Vec3 f = {-fn * n[0] + ft[0], -fn * n[1] + ft[1], -fn * n[2] + ft[2]};
-    p.force = f;
-    p.torque_i = Cross(arm_i, f);
-    const Vec3 fj = {-f[0], -f[1], -f[2]};
-    p.torque_j = Cross(arm_j, fj);
-    if (any_hook) {
-      ContactKinematics kin{n, wi, wj, fn, kt, r_ij, dt};
-      ContactExtra extra;
-      for (const PhysicsModule* m : hooks) m->ContactHook(kin, &p.extra, &extra);
-      for (int a = 0; a < 3; ++a) {
-        p.torque_i[a] += extra.torque_i[a];
-        p.torque_j[a] += extra.torque_j[a];
+  for (int64_t blk = 0; blk < blocks; ++blk) {
+    double* sums = &pair_sums[static_cast<std::size_t>(blk) * 3];
+    for (int64_t k = blk * kBlock; k < std::min(np, (blk + 1) * kBlock); ++k) {
+      Pair& p = pairs[static_cast<std::size_t>(k)];
+      PairShare& on_i = shares[static_cast<std::size_t>(p.share_i)];
+      PairShare& on_j = shares[static_cast<std::size_t>(p.share_j)];
+      const int ci = p.i / 2;
+      const int cj = p.j / 2;
+      const Vec3& pi = sx[static_cast<std::size_t>(p.i)];
+      const Vec3& pj = sx[static_cast<std::size_t>(p.j)];
+      const Vec3 d = {pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]};
+      const double dist = std::sqrt(Dot(d, d));
+      const double ri = rad[static_cast<std::size_t>(ci)];
+      const double rj = rad[static_cast<std::size_t>(cj)];
+      const double overlap = ri + rj - dist;
+      if (overlap <= 0.0 || dist <= 0.0) {
+        p.touching = false;
+        p.ft = {0, 0, 0};
+        p.extra = {0, 0, 0};
+        p.dissipated = 0.0;
+        on_i = PairShare{};
+        on_j = PairShare{};
+        continue;
       }
-      slip_energy += extra.dissipated;
+      const Vec3 n = {d[0] / dist, d[1] / dist, d[2] / dist};
+      const int mi = mat[static_cast<std::size_t>(ci)];
+      const int mj = mat[static_cast<std::size_t>(cj)];
+      const double r_ij = 2.0 * ri * rj / (ri + rj);
+      double kn = Stiffness(mi, mj, ri, rj);
+      // The tangential spring keeps the linear stiffness (an incremental spring whose stiffness changed
+      // with the overlap would not conserve the energy it stores).
+      const double kt = law.tangential_ratio * kn;
+      double normal_energy = 0.0;
+      const double fn = detail::NormalForce(overlap, r_ij, law.hertz_overlap_ref, &kn, &normal_energy);
+      // Contact point: on the line of centres, in the middle of the overlap.
+      const double to_contact = ri - 0.5 * overlap;
+      const Vec3 c = {pi[0] + n[0] * to_contact, pi[1] + n[1] * to_contact, pi[2] + n[2] * to_contact};
+      const Vec3& xi = x[static_cast<std::size_t>(ci)];
+      const Vec3& xj = x[static_cast<std::size_t>(cj)];
+      const Vec3 arm_i = {c[0] - xi[0], c[1] - xi[1], c[2] - xi[2]};
+      // (x of the clumps, not of the spheres: torques are about the clump centres.)
+      const Vec3 arm_j = {c[0] - xj[0], c[1] - xj[1], c[2] - xj[2]};
+      const Vec3& wi = w[static_cast<std::size_t>(ci)];
+      const Vec3& wj = w[static_cast<std::size_t>(cj)];
+      const Vec3 vi = v[static_cast<std::size_t>(ci)];
+      const Vec3 vj = v[static_cast<std::size_t>(cj)];
+      const Vec3 ui = Cross(wi, arm_i);
+      const Vec3 uj = Cross(wj, arm_j);
+      const Vec3 rel = {vj[0] + uj[0] - vi[0] - ui[0], vj[1] + uj[1] - vi[1] - ui[1],
+                        vj[2] + uj[2] - vi[2] - ui[2]};
+      double mu = std::min(materials[static_cast<std::size_t>(mi)].friction,
+                           materials[static_cast<std::size_t>(mj)].friction);
+      if (law.wear_softening > 0.0) {
+        const double worn = 0.5 * (wear[static_cast<std::size_t>(ci)] + wear[static_cast<std::size_t>(cj)]);
+        mu *= 1.0 - law.wear_softening * (1.0 - std::exp(-worn / law.wear_work_j));
+      }
+      double slip_energy = 0.0;
+      // On i: dragged along with j; turned with the pair's mean spin.
+      Vec3 ft = detail::StepTangentialSpring(
+          p.ft, p.touching, p.n, n, {0.5 * (wi[0] + wj[0]), 0.5 * (wi[1] + wj[1]), 0.5 * (wi[2] + wj[2])},
+          rel, kt, mu * fn, dt, &slip_energy);
+      if (paused && law.pause_relaxation_rate > 0.0)
+        detail::RelaxSpring(law.pause_relaxation_rate, dt, kt, &ft, &slip_energy);
+      p.ft = ft;
+      p.n = n;
+      p.touching = true;
+      // Force on i: the normal push away from j, plus the tangential spring; j gets the opposite.
+      const Vec3 f = {-fn * n[0] + ft[0], -fn * n[1] + ft[1], -fn * n[2] + ft[2]};
+      const Vec3 fj = {-f[0], -f[1], -f[2]};
+      on_i.force = f;
+      on_j.force = fj;
+      on_i.torque = Cross(arm_i, f);
+      on_j.torque = Cross(arm_j, fj);
+      if (any_hook) {
+        ContactKinematics kin{n, wi, wj, fn, kt, r_ij, dt};
+        ContactExtra extra;
+        for (const PhysicsModule* m : hooks) m->ContactHook(kin, &p.extra, &extra);
+        for (int a = 0; a < 3; ++a) {
+          on_i.torque[a] += extra.torque_i[a];
+          on_j.torque[a] += extra.torque_j[a];
+        }
+        slip_energy += extra.dissipated;
+      }
+      p.dissipated = slip_energy;
+      on_i.overlap_ratio = overlap / std::min(ri, rj);
+      on_j.overlap_ratio = on_i.overlap_ratio;
+      sums[0] += slip_energy;
+      sums[1] += normal_energy + 0.5 * Dot(ft, ft) / kt;
+      sums[2] += 1.0;
     }
-    p.dissipated = slip_energy;
-    p.overlap_ratio = overlap / std::min(ri, rj);
-    p.elastic = normal_energy + 0.5 * Dot(ft, ft) / kt;
   }
 }
 
@@ -250,11 +260,23 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
   const double r = rad[static_cast<std::size_t>(c)];
   const Vec3& p = sx[static_cast<std::size_t>(s)];
   const std::size_t nw = walls.size();
+  // A wall's bit from the last step says whether its contact continues (its spring is kept); walls out of
+  // reach are passed over without touching their contact's memory.
   uint64_t& touched = wall_touch[static_cast<std::size_t>(s)];
+  const uint64_t touched_before = touched;
   touched = 0;
+  // The walls whose plane is within r (a tilted plate or a curved wall is always tried), without a
+  // branch; then each of those in order.
+  uint64_t within = 0;
   for (std::size_t k = 0; k < nw; ++k) {
+    const WallPlane& plane = wall_planes[k];
+    within |=
+        static_cast<uint64_t>(!(std::abs(p[static_cast<std::size_t>(plane.axis)] - plane.position) >= r))
+        << k;
+  }
+  for (; within != 0; within &= within - 1) {
+    const auto k = static_cast<std::size_t>(__builtin_ctzll(within));
     const Wall& wl = walls[k];
-    WallContact& wc = wall_contacts[static_cast<std::size_t>(s) * nw + k];
     // Cheap rejection: a plate farther than r along its normal, a cylinder's surface farther than r.
     bool far = false;
     if (wl.kind == Wall::Kind::kPlate) {
@@ -268,10 +290,7 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
       const double gap_to_wall = wl.radius - std::hypot(p[0] - ax, p[1] - wl.cy);
       far = gap_to_wall >= r || p[2] < wl.z0 - r || p[2] > wl.z1 + r;
     }
-    if (far) {
-      wc.touching = false;
-      continue;
-    }
+    if (far) continue;
     Vec3 point;
     bool touching = Closest(wl, p, &point);
     Vec3 d = {p[0] - point[0], p[1] - point[1], p[2] - point[2]};
@@ -290,11 +309,7 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
       for (double& e : d) e /= dn;
       for (double& e : d) e *= std::max(dist, 1e-30);
     }
-    if (!touching || overlap <= 0.0 || dist <= 0.0) {
-      wc.touching = false;
-      wc.ft = {0, 0, 0};
-      continue;
-    }
+    if (!touching || overlap <= 0.0 || dist <= 0.0) continue;
     const Vec3 n = {d[0] / dist, d[1] / dist, d[2] / dist};  // from the wall to the sphere
     const int m = mat[static_cast<std::size_t>(c)];
     double kn = materials[static_cast<std::size_t>(m)].modulus * r;
@@ -306,20 +321,21 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
                       cp[2] - x[static_cast<std::size_t>(c)][2]};
     Vec3 f = {fn * n[0], fn * n[1], fn * n[2]};
     if (law.wall_friction > 0.0) {
+      WallContact& wc = wall_contacts[static_cast<std::size_t>(s) * nw + k];
       const double kt = kt_linear;
       const Vec3 u = Cross(w[static_cast<std::size_t>(c)], arm);
       const Vec3 rel = {wl.velocity[0] - v[static_cast<std::size_t>(c)][0] - u[0],
                         wl.velocity[1] - v[static_cast<std::size_t>(c)][1] - u[1],
                         wl.velocity[2] - v[static_cast<std::size_t>(c)][2] - u[2]};
-      Vec3 ft = detail::StepTangentialSpring(wc.ft, wc.touching, wc.n, n, w[static_cast<std::size_t>(c)], rel, kt,
-                                             law.wall_friction * fn, dt, dissipated);
+      Vec3 ft = detail::StepTangentialSpring(wc.ft, ((touched_before >> k) & 1U) != 0, wc.n, n,
+                                             w[static_cast<std::size_t>(c)], rel, kt, law.wall_friction * fn,
+                                             dt, dissipated);
       if (paused && law.pause_relaxation_rate > 0.0) detail::RelaxSpring(law.pause_relaxation_rate, dt, kt, &ft, dissipated);
       wc.ft = ft;
       wc.n = n;
       for (int a = 0; a < 3; ++a) f[a] += ft[a];
       e += 0.5 * Dot(ft, ft) / kt;
     }
-    wc.touching = true;
     const Vec3 t = Cross(arm, f);
     for (int a = 0; a < 3; ++a) {
       (*force)[a] += f[a];

@@ -36,24 +36,35 @@ inline double OrderedSum(int64_t n, F f, int64_t serial_below) {
 struct Pair {
   int32_t i;  // sphere indices, i < j
   int32_t j;
+  int32_t share_i;  // where this contact's PairShare on i (on j) is: in i's (j's) run of the incidence order
+  int32_t share_j;
   Vec3 ft;    // tangential force on i (N)
   Vec3 n;     // the contact normal of the last step
   Vec3 extra; // a module's per-contact state
   bool touching;
-  // Results of this step, on sphere i (j gets the opposite force):
-  Vec3 force;
-  Vec3 torque_i;  // about sphere i's clump centre
-  Vec3 torque_j;
-  double kn;
-  double elastic;     // J stored in the springs
-  double overlap_ratio;  // overlap / smaller radius
   double dissipated;  // J, this step (sliding, modules)
 };
 
-struct WallContact {
+// What a contact did to one of its spheres this step. The shares lie sphere by sphere, each sphere's in
+// the order of its pairs (CSR, `incidence_start`), so a clump gathers its forces from one run of memory;
+// the contact writes its two shares where they belong.
+struct alignas(64) PairShare {  // all zeros while the pair is out of touch
+  Vec3 force{};                 // on this sphere (N)
+  Vec3 torque{};                // about its clump's centre
+  double overlap_ratio = 0.0;   // overlap / smaller radius
+};
+
+// A wall's plane for the first test of a sphere's reach: a sphere whose centre is r or more from it
+// (along `axis`) cannot touch the wall. position is NaN where that test does not apply (a tilted plate, a
+// curved wall): such a wall is never ruled out by it.
+struct WallPlane {
+  int axis = 0;
+  double position = 0.0;
+};
+
+struct WallContact {  // continuing where the sphere's bit in wall_touch was set the step before
   Vec3 ft{};  // tangential force on the sphere
   Vec3 n{};   // normal of the last step
-  bool touching = false;
 };
 
 }  // namespace dem::detail
@@ -65,7 +76,9 @@ using detail::Dot;
 using detail::kBlock;
 using detail::OrderedSum;
 using detail::Pair;
+using detail::PairShare;
 using detail::WallContact;
+using detail::WallPlane;
 
 struct World::Impl {
 
@@ -87,15 +100,16 @@ struct World::Impl {
   std::vector<Vec3> sx_at_build;
   double growth_since_build = 0.0;
   std::vector<Pair> pairs;
-  std::vector<int32_t> incidence_start;  // CSR: pairs of each sphere
-  std::vector<int32_t> incidence;         // pair index * 2 + (0: sphere is i, 1: sphere is j)
+  std::vector<int32_t> incidence_start;  // CSR: sphere s's pairs' shares are [start[s], start[s + 1])
+  std::vector<PairShare> shares;         // in pair order within each sphere's run
   // Walls.
   std::vector<Wall> walls;
   std::vector<WallLoad> loads;
-  std::vector<WallContact> wall_contacts;  // sphere * walls + wall
+  std::vector<WallContact> wall_contacts;  // sphere * walls + wall (with wall friction)
   std::vector<Vec3> wall_force;            // sphere * walls + wall: force on the sphere this step
   std::vector<double> wall_kn;             // (both valid only where the sphere's bit in wall_touch is set)
   std::vector<uint64_t> wall_touch;        // per sphere: bit k set when wall k pushed it this step
+  std::vector<WallPlane> wall_planes;      // per wall, where it stands this step
   // Bookkeeping.
   Energy energy;
   double max_overlap = 0.0;
@@ -108,7 +122,8 @@ struct World::Impl {
 
   double pair_elastic = 0.0;
   std::vector<double> block_sums;
-  std::vector<double> pair_sums;
+  std::vector<double>
+      pair_sums;  // per block of kBlock pairs: sliding and module work, elastic energy, contacts
   std::vector<double> clump_elastic, clump_dissipated, clump_damping, clump_work, clump_overlap, clump_moved;
   bool spheres_current = false;  // sx matches the clumps' poses
   double max_moved2 = 0.0;       // largest squared sphere displacement since the last build
@@ -118,6 +133,7 @@ struct World::Impl {
   void BuildVerlet(double skin);
   // Stiffness of a contact between materials a, b and radii ri, rj (eq. 4 times R_ij).
   double Stiffness(int a, int b, double ri, double rj) const;
+  // Every pair's forces and shares, and pair_sums.
   void PairForces(double dt);
   // The closest point of wall `wl` to p; false where the wall has no point near p (over a hole's
   // centre, on a cylinder's axis).
