@@ -268,4 +268,22 @@ TEST(Physics, PlatenTiltLetsThePlatenTurn) {
   EXPECT_EQ(free.summary.lost_clumps, 0);
 }
 
+TEST(Physics, PlatenTiltSettlesOnASoilFarStifferThanItsSpring) {
+  // A spring of 1e-4 N m/rad on the small box's soil: the soil's own tilt stiffness is some
+  // million times more. Aimed at the spring's balance alone (-M / k), the platen rocked from one side
+  // to the other every step and consolidation ran to its cap of 200,000 steps (277,794 steps in all,
+  // against 111,195 level); the platen's turning was not in the energy balance (error 0.36).
+  const Outcome& level = Base();
+  const Outcome free = Simulate(SmallBox("[physics.platen_tilt]\nstiffness_nm_per_rad = 1e-4\n"));
+  std::printf("platen tilt on a weak spring: %ld steps (level %ld), energy balance error %.2g\n",
+              static_cast<long>(free.summary.steps), static_cast<long>(level.summary.steps),
+              free.summary.energy_balance_error);
+  EXPECT_LT(free.summary.steps, level.summary.steps + 100000);
+  EXPECT_LT(free.summary.energy_balance_error, 0.005);
+  double most = 0.0;
+  for (const auto& p : free.curve) most = std::max(most, std::abs(p.platen_tilt_rad));
+  EXPECT_LT(most, 0.1);  // inside the limit, not pinned at it
+  EXPECT_EQ(free.summary.lost_clumps, 0);
+}
+
 }  // namespace

@@ -343,14 +343,22 @@ struct ShearTest::Impl {
 
   // physics.platen_tilt: the platen turns about y towards the tilt where its stiffness balances the
   // moment of the contact forces (a positive moment about y lowers its +x end), relaxing over 0.1 ms,
-  // at most 0.1 rad.
+  // at most 0.1 rad. The contacts' moment grows as the platen tilts (by their tilt stiffness, the sum of
+  // k_n x^2), so the balance is found by Newton's step on both. Aimed at -M / k, the spring's balance
+  // alone, a soil hundreds of times stiffer than the spring made the platen rock between +-3e-4 rad
+  // every step, the moment flipping sign each time, and consolidation never settled.
   void Tilt() {
     const double k = world->law().platen_tilt_stiffness;
     if (!(k > 0.0)) return;
     Wall& p = world->wall(platen);
-    const double target = std::clamp(-world->wall_load(platen).moment_y / k, -0.1, 0.1);
-    p.tilt += (target - p.tilt) * std::min(1.0, dt / 1e-4);
+    const WallLoad& load = world->wall_load(platen);
+    const double imbalance = k * p.tilt + load.moment_y;  // N m, zero in balance
+    const double target = std::clamp(p.tilt - imbalance / (k + load.tilt_stiffness), -0.1, 0.1);
+    const double turn = (target - p.tilt) * std::min(1.0, dt / 1e-4);
+    p.tilt += turn;
+    tilt_work += load.moment_y * turn;  // the soil's moment resists the turn that raises it
   }
+  double tilt_work = 0.0;  // J done on the soil by the platen's turning (the walls' work is the World's)
 
   // The floating upper box: it carries no vertical load, so a grain pressed against its edge lifts it
   // instead of wedging; it never sinks below where it started (the gap only opens).
@@ -788,9 +796,9 @@ void ShearTest::Run() {
   summary_.energy.gravitational = e1.gravitational - e0.gravitational;
   summary_.energy.friction = e1.friction - e0.friction;
   summary_.energy.damping = e1.damping - e0.damping;
-  summary_.energy.boundary_work = e1.boundary_work - e0.boundary_work;
+  summary_.energy.boundary_work = e1.boundary_work - e0.boundary_work + m.tilt_work;
   summary_.energy.gravity_work = e1.gravity_work - e0.gravity_work;
-  const double work = (e1.boundary_work - e0.boundary_work) + (e1.gravity_work - e0.gravity_work);
+  const double work = summary_.energy.boundary_work + summary_.energy.gravity_work;
   const double stored = (e1.kinetic - e0.kinetic) + (e1.elastic - e0.elastic);
   const double dissipated = (e1.friction - e0.friction) + (e1.damping - e0.damping);
   const double scale_energy = std::max({std::abs(work), dissipated, 1e-300});

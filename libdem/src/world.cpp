@@ -145,7 +145,8 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
   const int64_t clump_blocks = (nc + kBlock - 1) / kBlock;
   const auto pair_blocks = static_cast<int64_t>(pair_sums.size() / 3);
   constexpr int kClumpSums = 6;  // damping, friction at walls, boundary work, gravity work, wall elastic, -
-  constexpr std::size_t kWallSums = 6;  // per wall: fx, fy, fz, stiffness, contacts, moment about y
+  constexpr std::size_t kWallSums =
+      7;  // per wall: fx, fy, fz, stiffness, contacts, moment and tilt stiffness about y
   const std::size_t per_block = kClumpSums + kWallSums * nw;
   block_sums.assign(static_cast<std::size_t>(clump_blocks) * per_block, 0.0);
 #pragma omp parallel for schedule(static) if (nc > serial_below / 2)
@@ -174,6 +175,7 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
             // The force on the wall is -f, applied about where the sphere is.
             const double rx = sx[s][0] - wl.tilt_cx, rz = sx[s][2] - wl.position;
             wk[5] += rz * -f[0] - rx * -f[2];
+            wk[6] += kn * rx * rx;  // tilting the plate by d theta moves this contact by rx d theta
           }
         }
       }
@@ -216,6 +218,7 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
     load.stiffness = wall_totals[kWallSums * k + 3];
     load.contacts = static_cast<int>(wall_totals[kWallSums * k + 4]);
     load.moment_y = wall_totals[kWallSums * k + 5];
+    load.tilt_stiffness = wall_totals[kWallSums * k + 6];
     loads[k] = load;
     Wall& wl = walls[k];
     // Move: plates along every axis, cylinders and stadiums in x and y, all in z.

@@ -70,6 +70,7 @@ struct WallLoad {
   double stiffness = 0.0;     // sum of k_n of its contacts (for servo control)
   int contacts = 0;
   double moment_y = 0.0;      // N m, about the y axis through (tilt_cx, position) (plates along z)
+  double tilt_stiffness = 0.0;  // N m/rad: how fast moment_y grows as the plate tilts (sum of k_n x^2)
 };
 
 // A particle-particle contact of the last step.
