@@ -269,10 +269,10 @@ TEST(Physics, PlatenTiltLetsThePlatenTurn) {
 }
 
 TEST(Physics, PlatenTiltSettlesOnASoilFarStifferThanItsSpring) {
-  // A spring of 1e-4 N m/rad on the small box's soil: the soil's own tilt stiffness is some
-  // million times more. Aimed at the spring's balance alone (-M / k), the platen rocked from one side
-  // to the other every step and consolidation ran to its cap of 200,000 steps (277,794 steps in all,
-  // against 111,195 level); the platen's turning was not in the energy balance (error 0.36).
+  // A spring of 1e-4 N m/rad on the small box's soil, whose own tilt stiffness is far more. Aimed at
+  // the spring's balance alone (-M / k), the platen went unstable and consolidation ran to its cap of
+  // 200,000 steps (277,794 steps in all, against 111,195 level); the platen's turning was not in the
+  // energy balance (error 0.36).
   const Outcome& level = Base();
   const Outcome free = Simulate(SmallBox("[physics.platen_tilt]\nstiffness_nm_per_rad = 1e-4\n"));
   std::printf("platen tilt on a weak spring: %ld steps (level %ld), energy balance error %.2g\n",
