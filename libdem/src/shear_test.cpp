@@ -356,7 +356,7 @@ struct ShearTest::Impl {
     const double target = std::clamp(p.tilt - imbalance / (k + load.tilt_stiffness), -0.1, 0.1);
     const double turn = (target - p.tilt) * std::min(1.0, dt / 1e-4);
     p.tilt += turn;
-    tilt_work += load.moment_y * turn;  // the soil's moment resists the turn that raises it
+    tilt_work += load.moment_y * turn;  // M d(theta): a positive moment opposes a positive turn
   }
   double tilt_work = 0.0;  // J done on the soil by the platen's turning (the walls' work is the World's)
 

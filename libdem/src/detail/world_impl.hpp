@@ -122,8 +122,8 @@ struct World::Impl {
 
   double pair_elastic = 0.0;
   std::vector<double> block_sums;
-  std::vector<double>
-      pair_sums;  // per block of kBlock pairs: sliding and module work, elastic energy, contacts
+  // Per block of kBlock pairs: sliding and module work, elastic energy, contacts.
+  std::vector<double> pair_sums;
   std::vector<double> clump_elastic, clump_dissipated, clump_damping, clump_work, clump_overlap, clump_moved;
   bool spheres_current = false;  // sx matches the clumps' poses
   double max_moved2 = 0.0;       // largest squared sphere displacement since the last build
