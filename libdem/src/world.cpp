@@ -145,8 +145,8 @@ void World::Impl::Step(double dt, double skin, double alpha, double g) {
   const int64_t clump_blocks = (nc + kBlock - 1) / kBlock;
   const auto pair_blocks = static_cast<int64_t>(pair_sums.size() / 3);
   constexpr int kClumpSums = 6;  // damping, friction at walls, boundary work, gravity work, wall elastic, -
-  constexpr std::size_t kWallSums =
-      7;  // per wall: fx, fy, fz, stiffness, contacts, moment and tilt stiffness about y
+  // Per wall: fx, fy, fz, stiffness, contacts, moment and tilt stiffness about y.
+  constexpr std::size_t kWallSums = 7;
   const std::size_t per_block = kClumpSums + kWallSums * nw;
   block_sums.assign(static_cast<std::size_t>(clump_blocks) * per_block, 0.0);
 #pragma omp parallel for schedule(static) if (nc > serial_below / 2)

@@ -277,13 +277,13 @@ void World::Impl::WallContacts(int64_t s, double dt, Vec3* force, Vec3* torque, 
   for (; within != 0; within &= within - 1) {
     const auto k = static_cast<std::size_t>(__builtin_ctzll(within));
     const Wall& wl = walls[k];
-    // Cheap rejection: a plate farther than r along its normal, a cylinder's surface farther than r.
+    // Cheap rejection of the walls the plane test passed over: a tilted plate farther than r along its
+    // normal, a cylinder's surface farther than r. (A level plate within r is past it already.)
     bool far = false;
     if (wl.kind == Wall::Kind::kPlate) {
       if (wl.axis == 2 && wl.tilt != 0.0) {
-        far = std::abs(-std::sin(wl.tilt) * (p[0] - wl.tilt_cx) + std::cos(wl.tilt) * (p[2] - wl.position)) >= r;
-      } else {
-        far = std::abs(p[static_cast<std::size_t>(wl.axis)] - wl.position) >= r;
+        far = std::abs(-std::sin(wl.tilt) * (p[0] - wl.tilt_cx) + std::cos(wl.tilt) * (p[2] - wl.position)) >=
+              r;
       }
     } else {
       const double ax = wl.kind == Wall::Kind::kStadium ? std::clamp(p[0], wl.cx - wl.length, wl.cx) : wl.cx;
