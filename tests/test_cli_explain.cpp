@@ -1,7 +1,8 @@
 // ct-dic explain refuses a bad recording before it writes anything: a missing scan, a spacing that
 // disagrees with the experiment file, curves whose displacement goes back, an unknown frame. ct-dic
 // conceal hides a module in the stress curve by the friction; explain finds the model on another
-// packing of itself no significant mismatch, and runs an answer it is given.
+// packing of itself no significant mismatch, and runs an answer it is given; a platen free to tilt is
+// named and its stiffness fitted from the scans' tilt.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -216,6 +217,40 @@ TEST(CtDicConceal, HidesAModuleInTheStressCurveByTheFrictionAndWritesTheAnswer) 
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("grain_crushing"), std::string::npos) << bad.err;
   EXPECT_FALSE(fs::exists(tmp.file("bad")));
+}
+
+TEST(CtDicExplain, APlatenFreeToTiltIsNamedAndItsStiffnessFittedFromTheScansTilt) {
+  // The model with its platen on a spring of 5 N m/rad, on another packing (seed 10), explained with
+  // platen tilt and asperity wear to choose between, on two packings (the model's seeds 3 and 4). The
+  // scans show the platen's tilt (3.8 mrad at 0.6 mm), which no other module moves: platen tilt is
+  // named and fitted within 25 %, and the mean runs' misfit falls by more than half. (On two threads:
+  // 5.99 N m/rad, 73 -> 10.1, 2 min 16 s.)
+  ctdic_test::TempDir tmp;
+  const std::string model = kCaseModel;
+  ASSERT_EQ(RunCtDic("--threads 1 simulate '" + model +
+                     "' --set seed=10 --set physics.platen_tilt.stiffness_nm_per_rad=5 -o '" +
+                     tmp.file("sim") + "'")
+                .exit_code,
+            0);
+  ASSERT_EQ(RunCtDic("--threads 1 render '" + tmp.file("sim") + "' -o '" + tmp.file("rec") + "'").exit_code,
+            0);
+  const auto r =
+      RunCtDic("--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model + "' -o '" +
+               tmp.file("out") + "' --modules platen_tilt,asperity_wear --no-ordinary --realisations 2 " +
+               "--fit-evaluations 3 --no-grain-rotations");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string j = Slurp(tmp.file("out") + "/explain.json");
+  EXPECT_NE(j.find("\"verdict\": \"platen_tilt\""), std::string::npos) << j.substr(0, 600);
+  // The fit's own value (its keys in order: ..., path, poorly_determined, value, vertex).
+  const std::size_t fit = j.find("\"poorly_determined\"", j.find("\"fit\": {"));
+  ASSERT_NE(fit, std::string::npos) << j.substr(0, 600);
+  const double k = Number(j.substr(fit), "value");
+  const double before = Number(j, "mean_run_misfit_before"), after = Number(j, "mean_run_misfit_after");
+  std::printf("platen tilt: fitted %.3f N m/rad (hidden 5); mean runs %.3f -> %.3f\n", k, before, after);
+  EXPECT_NEAR(k, 5.0, 1.25);
+  EXPECT_LT(after, 0.5 * before);
+  EXPECT_NE(j.find("\"measured\": true"), std::string::npos);
+  EXPECT_TRUE(fs::exists(tmp.file("out") + "/figures/platen_tilt.png"));
 }
 
 TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {

@@ -1,5 +1,5 @@
 // Synthetic CT of DEM states: a clump's volume and centroid from grey levels, rigid motion measured by the
-// DVC, ground truth, walls, determinism, the imaging file.
+// DVC, ground truth, walls, the platen's tilt measured from a scan, determinism, the imaging file.
 #include <gtest/gtest.h>
 #include <omp.h>
 
@@ -12,6 +12,7 @@
 #include "dem/clump.hpp"
 #include "dem/config.hpp"
 #include "dem/ground_truth.hpp"
+#include "dem/observables.hpp"
 #include "dem/phantom.hpp"
 #include "dem/render.hpp"
 #include "dic/correlation.hpp"
@@ -294,6 +295,46 @@ TEST(Render, ATiltedPlatenIsDrawnTilted) {
   EXPECT_NEAR(v(20, 20, 24), al, 0.02 * (al - air));  // z = 2.4
   EXPECT_NEAR(v(35, 20, 29), al, 0.02 * (al - air));  // z = 2.9: inside only because it is tilted
   EXPECT_NEAR(v(5, 20, 29), air, 0.02 * (al - air));  // the other end went down
+}
+
+TEST(Render, ThePlatensTiltIsMeasuredFromTheScanAsTheModelTurnedIt) {
+  // Soil (a clump packing, z 0-5 mm) under a 1.5 mm platen whose underside is at z = 5.2 mm at x = 6 mm,
+  // tilted about y, air above; with the default texture and noise. The tilt measured from the platen's
+  // top face is the one drawn.
+  const dem::ScanState soil = ctdic_test::ClumpPacking({120, 60, 50}, 7);
+  dem::ImagingModel m;
+  m.voxel_mm = {0.1, 0.1, 0.1};
+  const dem::FieldOfView fov = Fov({120, 60, 80}, m.voxel_mm, {0.0, 0.0, 0.0});
+  dem::FieldFrame frame;
+  frame.voxel_mm = m.voxel_mm;
+  frame.x_mm = {0.0, 12.0};
+  frame.y_mm = {0.0, 6.0};
+  for (double tilt : {0.0, 0.004, 0.017, -0.03, 0.06}) {
+    dem::ScanState scan = soil;
+    dem::ApparatusPart platen;
+    platen.part = "platen";
+    platen.axis = 2;
+    platen.outward = 1;
+    platen.position_mm = 5.2;
+    platen.bound_a_mm = {0.5, 11.5};
+    platen.bound_b_mm = {0.5, 5.5};
+    platen.tilt_rad = tilt;
+    platen.tilt_cx_mm = 6.0;
+    scan.apparatus = {platen};
+    const dem::PlatenTilt t = dem::MeasurePlatenTilt(dem::RenderScan(scan, m, fov, 0), frame);
+    std::printf(
+        "platen drawn at %+.4f rad: measured %+.5f +- %.5f rad, face at %.3f mm, %d columns, rms %.4f mm\n",
+        tilt, t.tilt_rad, t.sigma_rad, t.height_mm, t.columns, t.rms_mm);
+    EXPECT_NEAR(t.tilt_rad, tilt, std::max(3.0 * t.sigma_rad, 1e-4));
+    EXPECT_GT(t.sigma_rad, 0.0);
+    EXPECT_LT(t.sigma_rad, 1e-3);
+    EXPECT_NEAR(t.height_mm, 6.7, 0.02 + std::abs(tilt) * 0.1);
+    EXPECT_GE(t.columns, 90);
+  }
+  // The soil alone: its surface is the strongest edge, but not a plate's.
+  EXPECT_THROW(dem::MeasurePlatenTilt(
+                   dem::RenderScan(soil, m, Fov({120, 60, 60}, m.voxel_mm, {0.0, 0.0, 0.0}), 0), frame),
+               dem::ObservableError);
 }
 
 TEST(Render, SameScanForAnyThreadCountAndNoiseAsAsked) {

@@ -40,7 +40,9 @@ for spec in $cases; do
     pause_relaxation) hide=physics.pause_relaxation.tau_ms=0.5 ;;
     asperity_wear) hide=physics.asperity_wear.softening=0.5 ;;
     hertz_compliance) hide=physics.hertz_compliance.overlap_ref=0.03 ;;
-    platen_tilt) hide=physics.platen_tilt.stiffness_nm_per_rad=0.5 ;;
+    # At 5 N m/rad the platen turns about half as far as when nearly free (0.2-2 N m/rad), where the
+    # soil's own tilt stiffness holds it and its stiffness hardly shows.
+    platen_tilt) hide=physics.platen_tilt.stiffness_nm_per_rad=5 ;;
     control) hide=sand.grading=0.3 ;;
     # A control for --packing-from-scan, whose grains carry the grading: the sand's contact half as stiff.
     control_stiffness) hide=sand.stiffness_modulus_pa=1.12e8 ;;

@@ -316,6 +316,150 @@ std::vector<Observable> FieldObservables(const dic::DisplacementField& field, co
   return out;
 }
 
+PlatenTilt MeasurePlatenTilt(const dic::Volume& scan, const FieldFrame& f) {
+  const int64_t nx = scan.nx(), ny = scan.ny(), nz = scan.nz();
+  const double vx = f.voxel_mm[0], vz = f.voxel_mm[2];
+  // The columns over the shear area, a millimetre in from its walls (the platen's clearance to them
+  // and the point spread).
+  const auto index_range = [&](int axis, const std::array<double, 2>& mm, int64_t n) {
+    const double a = (mm[0] + 1.0 - f.origin_mm[static_cast<std::size_t>(axis)]) /
+                     f.voxel_mm[static_cast<std::size_t>(axis)];
+    const double b = (mm[1] - 1.0 - f.origin_mm[static_cast<std::size_t>(axis)]) /
+                     f.voxel_mm[static_cast<std::size_t>(axis)];
+    return std::pair<int64_t, int64_t>{std::max<int64_t>(0, static_cast<int64_t>(std::ceil(a))),
+                                       std::min<int64_t>(n - 1, static_cast<int64_t>(std::floor(b)))};
+  };
+  const auto [i0, i1] = index_range(0, f.x_mm, nx);
+  const auto [j0, j1] = index_range(1, f.y_mm, ny);
+  if (i1 - i0 < 9 || j1 < j0 || nz < 8) {
+    throw ObservableError("the platen's tilt: the shear area spans too few voxels of the scan");
+  }
+  const int64_t columns = i1 - i0 + 1;
+  // Each column's grey along z, averaged over y; and the voxels' scatter over y (to tell a solid plate
+  // from the soil).
+  std::vector<double> mean(static_cast<std::size_t>(columns * nz), 0.0), spread(mean.size(), 0.0);
+  const double count = static_cast<double>(j1 - j0 + 1);
+  for (int64_t k = 0; k < nz; ++k) {
+    for (int64_t i = i0; i <= i1; ++i) {
+      double s = 0.0, s2 = 0.0;
+      for (int64_t j = j0; j <= j1; ++j) {
+        const double g = scan(i, j, k);
+        s += g;
+        s2 += g * g;
+      }
+      const std::size_t at = static_cast<std::size_t>((i - i0) * nz + k);
+      mean[at] = s / count;
+      spread[at] = std::sqrt(std::max(0.0, s2 / count - mean[at] * mean[at]));
+    }
+  }
+  const auto P = [&](int64_t c, int64_t k) { return mean[static_cast<std::size_t>(c * nz + k)]; };
+  // Levels a few voxels either side of a face.
+  const int64_t near = std::max<int64_t>(3, static_cast<int64_t>(std::lround(0.3 / vz)));
+  const int64_t far = near + std::max<int64_t>(2, static_cast<int64_t>(std::lround(0.2 / vz)));
+  std::vector<double> xs, zs;
+  double plate_spread = 0.0, contrast = 0.0;
+  for (int64_t c = 0; c < columns; ++c) {
+    int64_t best = -1;
+    double drop = 0.0;
+    // A column's face: its strongest fall of grey going up (the floor's top, aluminium under the
+    // soil, falls by far less). The air above may be a few voxels only (a small margin of the field
+    // of view).
+    for (int64_t k = far; k <= nz - 2 - near; ++k) {
+      if (P(c, k) - P(c, k + 1) > drop) {
+        drop = P(c, k) - P(c, k + 1);
+        best = k;
+      }
+    }
+    if (best < 0) continue;
+    double below = 0.0, above = 0.0, scatter = 0.0;
+    for (int64_t d = near; d <= far; ++d) {
+      below += P(c, best - d);
+      scatter += spread[static_cast<std::size_t>(c * nz + best - d)];
+    }
+    const int64_t top = std::min(far, nz - 2 - best);
+    for (int64_t d = near; d <= top; ++d) above += P(c, best + 1 + d);
+    const double n = static_cast<double>(far - near + 1);
+    below /= n;
+    above /= static_cast<double>(top - near + 1);
+    if (below <= above) continue;
+    // The face's height from the grey's area over the step (a plate below it, air above), which no
+    // sampling phase biases, unlike a crossing's interpolation: sum_k (P_k - air) / (plate - air)
+    // over the voxels k0..k1 about the step is the face's height above k0's lower edge.
+    double filled = 0.0;
+    for (int64_t k = best - near; k <= best + 1 + near; ++k) filled += (P(c, k) - above) / (below - above);
+    const double z = f.origin_mm[2] + (static_cast<double>(best - near) - 0.5 + filled) * vz;
+    xs.push_back(f.origin_mm[0] + static_cast<double>(i0 + c) * vx);
+    zs.push_back(z);
+    plate_spread += scatter / n;
+    contrast += below - above;
+  }
+  if (xs.size() < 10) throw ObservableError("the platen's tilt: no edge of a platen over the shear area");
+  plate_spread /= static_cast<double>(xs.size());
+  contrast /= static_cast<double>(xs.size());
+  // Under a solid plate the voxels of a row differ by the noise only; under the soil's surface by its
+  // grains and pores.
+  if (plate_spread > 0.25 * contrast) {
+    throw ObservableError(
+        "the platen's tilt: the brightest edge over the shear area is not a solid plate's (its "
+        "voxels scatter by " +
+        std::to_string(plate_spread / contrast) + " of its contrast)");
+  }
+  // The line, fitted again without the columns far off it.
+  std::vector<uint8_t> keep(xs.size(), 1);
+  PlatenTilt out;
+  double slope = 0.0, middle = 0.0, sxx = 0.0, rss = 0.0;
+  int used = 0;
+  for (int pass = 0; pass < 2; ++pass) {
+    double sx = 0.0, sz = 0.0;
+    used = 0;
+    for (std::size_t k = 0; k < xs.size(); ++k) {
+      if (!keep[k]) continue;
+      sx += xs[k];
+      sz += zs[k];
+      ++used;
+    }
+    if (used < 10) throw ObservableError("the platen's tilt: its face is not a plane over the shear area");
+    const double mx = sx / used, mz = sz / used;
+    double sxz = 0.0;
+    sxx = 0.0;
+    for (std::size_t k = 0; k < xs.size(); ++k) {
+      if (!keep[k]) continue;
+      sxx += (xs[k] - mx) * (xs[k] - mx);
+      sxz += (xs[k] - mx) * (zs[k] - mz);
+    }
+    slope = sxz / sxx;
+    middle = mz;
+    std::vector<double> off;
+    rss = 0.0;
+    for (std::size_t k = 0; k < xs.size(); ++k) {
+      const double r = zs[k] - mz - slope * (xs[k] - mx);
+      if (keep[k]) {
+        rss += r * r;
+        off.push_back(std::abs(r));
+      }
+    }
+    if (pass == 1) break;
+    std::nth_element(off.begin(), off.begin() + static_cast<std::ptrdiff_t>(off.size() / 2), off.end());
+    const double mad = 1.4826 * off[off.size() / 2];
+    for (std::size_t k = 0; k < xs.size(); ++k) {
+      keep[k] = std::abs(zs[k] - mz - slope * (xs[k] - mx)) <= 5.0 * mad + 1e-3 * vz;
+    }
+  }
+  out.columns = used;
+  out.rms_mm = std::sqrt(rss / used);
+  if (out.rms_mm > vz) {
+    throw ObservableError(
+        "the platen's tilt: its face is not a plane over the shear area (its heights scatter by " +
+        std::to_string(out.rms_mm / vz) + " voxels about a line)");
+  }
+  out.tilt_rad = std::atan(slope);
+  const double span = xs.back() - xs.front();
+  const double slope_sigma = std::max(2.0 * std::sqrt(rss / std::max(1, used - 2) / sxx), 0.01 * vz / span);
+  out.sigma_rad = slope_sigma / (1.0 + slope * slope);
+  out.height_mm = middle;
+  return out;
+}
+
 Misfit CompareObservables(const std::vector<Observable>& recording, const std::vector<Observable>& simulation) {
   std::map<std::string, const Observable*> sim;
   const auto key = [](const Observable& o) { return o.name + "|" + o.region + "|" + o.increment; };

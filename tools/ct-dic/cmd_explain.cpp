@@ -68,9 +68,12 @@ struct ExplainArgs {
 // asperity wear by 0.043; probed here, by 0.047, 0.078 and 0.123. Rolling resistance at its default
 // already raises the peak by 59 %. On the full-size wall-friction case (mu_w = 0.6 hidden), probed at
 // the defaults, wall friction explained 13 % of the residual and rolling resistance 36 %; probed here,
-// wall friction explained 41 % and its fit halved the misfit.
+// wall friction explained 41 % and its fit halved the misfit. Platen tilt is probed at its default
+// (5 N m/rad): its tilt, which the scans show, grows with a weaker spring up to about 2 N m/rad
+// (on full.toml, 0.017 rad at the end at 5, 0.030 at 2, 0.005 at 20) and hardly below, where the
+// soil's own tilt stiffness holds the platen.
 const std::map<std::string, double> kStrongProbes = {
-    {"wall_friction", 0.5}, {"asperity_wear", 0.6}, {"hertz_compliance", 0.05}, {"platen_tilt", 0.5}};
+    {"wall_friction", 0.5}, {"asperity_wear", 0.6}, {"hertz_compliance", 0.05}};
 
 // What a measurement gave: its observables, and the curve and profiles for the figures.
 struct Measured {
@@ -190,6 +193,24 @@ std::vector<dem::Observable> MeasureRotations(const std::vector<Scan>& scans,
     out.insert(out.end(), t.observables.begin(), t.observables.end());
   }
   *seconds += SecondsSince(t0);
+  return out;
+}
+
+// The top platen's tilt in every scan (dem::MeasurePlatenTilt), in mrad at the scan's shear
+// displacement. Throws UsageError naming the scan where it shows no platen.
+std::vector<dem::Observable> MeasurePlatenTilts(const std::vector<Scan>& scans,
+                                                const dem::FieldFrame& frame) {
+  std::vector<dem::Observable> out;
+  for (const Scan& s : scans) {
+    const dic::Volume v = LoadScan(s.path, s.name, CorrelateSettings{});
+    try {
+      const dem::PlatenTilt t = dem::MeasurePlatenTilt(v, frame);
+      out.push_back({"platen_tilt", "scan " + s.name, "", "mrad", s.shear_mm.value_or(0.0), 1e3 * t.tilt_rad,
+                     1e3 * t.sigma_rad});
+    } catch (const dem::ObservableError& err) {
+      throw UsageError("scan " + s.name + " (" + s.path + "): " + err.what());
+    }
+  }
   return out;
 }
 
@@ -592,6 +613,17 @@ void RunExplain(ExplainArgs& args) {
       std::fprintf(stderr, "explain: warning: the grains' rotations are left out: %s\n", err.what());
     }
   }
+  // The platen's tilt, where the recording's scans show a platen (the same way: left out otherwise).
+  std::string platen_left_out;
+  bool platen_tilts = true;
+  try {
+    const auto tilts = MeasurePlatenTilts(e.scans, frame);
+    recording.observables.insert(recording.observables.end(), tilts.begin(), tilts.end());
+  } catch (const UsageError& err) {
+    platen_left_out = err.what();
+    platen_tilts = false;
+    std::fprintf(stderr, "explain: warning: the platen's tilt is left out: %s\n", err.what());
+  }
   if (has_curve) {
     const auto c = dem::CurveObservables(curve, at);
     recording.observables.insert(recording.observables.end(), c.begin(), c.end());
@@ -668,6 +700,10 @@ void RunExplain(ExplainArgs& args) {
     if (args.rotations) {
       const auto rot = MeasureRotations(re.scans, config, fov, frame, measured / "grains", &grains_s);
       m.observables.insert(m.observables.end(), rot.begin(), rot.end());
+    }
+    if (platen_tilts) {
+      const auto tilts = MeasurePlatenTilts(re.scans, frame);
+      m.observables.insert(m.observables.end(), tilts.begin(), tilts.end());
     }
     m.curve = dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string());
     m.has_curve = true;
@@ -778,6 +814,7 @@ void RunExplain(ExplainArgs& args) {
       {"mean_run_alone",
        std::isfinite(r.ordinary_mean_run) ? nlohmann::json(r.ordinary_mean_run) : nlohmann::json()}};
   j["grain_rotations"] = {{"measured", rotations_left_out.empty()}, {"left_out_because", rotations_left_out}};
+  j["platen_tilt"] = {{"measured", platen_tilts}, {"left_out_because", platen_left_out}};
   j["spread"] = nlohmann::json::array();
   for (const dem::Spread& s : r.spread) {
     j["spread"].push_back({{"observable", s.name},
@@ -894,6 +931,34 @@ void RunExplain(ExplainArgs& args) {
     WritePng(DrawLoadCurves(lines, "Shear stress"), (out / "figures" / "curves.png").string());
     figures.push_back("curves.png");
   }
+  // The platen's tilt at every scan, where the scans show it.
+  if (platen_tilts) {
+    std::vector<PlotLine> ls;
+    const auto add = [&](const std::vector<dem::Observable>& obs, const std::string& label, int colour,
+                         bool dashed) {
+      PlotLine l;
+      l.label = label;
+      l.colour = SeriesColour(colour);
+      l.dashed = dashed;
+      l.markers = true;
+      for (const dem::Observable& o : obs) {
+        if (o.name != "platen_tilt") continue;
+        l.x.push_back(o.at);
+        l.y.push_back(o.value);
+      }
+      ls.push_back(l);
+    };
+    add(recording.observables, "recording", 7, false);
+    add(base.observables, "model", 1, true);
+    if (fitted) add(fitted->observables, fitted_name, 0, false);
+    PlotOptions p;
+    p.title = "The platen's tilt in each scan (+: its +x end higher)";
+    p.x_label = "shear displacement (mm)";
+    p.y_label = "tilt (mrad)";
+    p.width = 560;
+    WritePng(DrawLinePlot(ls, p), (out / "figures" / "platen_tilt.png").string());
+    figures.push_back("platen_tilt.png");
+  }
   // A profile per increment of gamma_xz and, where measured, of the grains' rotations.
   const std::vector<std::array<std::string, 4>> profiles = {
       {"gamma_xz", "gamma_xz over the shear area", "gamma_xz", "profile_"},
@@ -948,6 +1013,7 @@ void RunExplain(ExplainArgs& args) {
   }
   if (!rotations_left_out.empty())
     md += "The grains' rotations were left out: " + rotations_left_out + ".\n\n";
+  if (!platen_left_out.empty()) md += "The platen's tilt was left out: " + platen_left_out + ".\n\n";
   md += "## Where\n\n| observable | region | increment | share of the misfit | worst z |\n|---|---|---|---|---|\n";
   for (std::size_t k = 0; k < std::min<std::size_t>(r.located.size(), 10); ++k) {
     const auto& s = r.located[k];

@@ -56,7 +56,8 @@ LoadCurve ReadLoadCurve(const std::string& path);
 struct Observable {
   std::string name;       // shear_stress, vertical_displacement, pre_peak_stiffness, peak_stress, peak_at,
                           // pause_drop, gamma_xz, volumetric, band_centre, band_thickness, wall_contrast,
-                          // asymmetry, grain_rotation (dem/grains.hpp)
+                          // asymmetry, platen_tilt (cmd_explain, one per scan), grain_rotation
+                          // (dem/grains.hpp)
   std::string region;     // where: "global", "at 1.5 mm", "pause C", "z 4.0-4.5 mm", "near walls", ...
   std::string increment;  // "" for the curves, else "A-B", ...
   std::string unit;
@@ -81,6 +82,24 @@ struct FieldFrame {
 // 4 points gives no profile value.
 std::vector<Observable> FieldObservables(const dic::DisplacementField& field, const dic::StrainField& strain,
                                          const FieldFrame& frame, const std::string& increment);
+
+// The top platen's tilt about y in one scan, from the face where it meets the air above it (the
+// strongest dark-over-bright edge in the columns over the shear area): each column of voxels along x,
+// averaged over y, gives the face's height where the grey is halfway between the air's and the
+// platen's (linear interpolation), and a straight line through those heights, refitted once without
+// the columns more than five robust deviations off it, gives the tilt, atan(dz/dx), positive when the
+// platen's +x end is higher (as physics.platen_tilt turns it). Its uncertainty is the line's slope
+// error from the heights' scatter (doubled: the point spread ties neighbouring columns), at least
+// 0.01 voxel over the span. Throws ObservableError when the scan shows no such face over the area
+// (no platen in the field of view) or the heights do not lie on a line (the face is not a plane).
+struct PlatenTilt {
+  double tilt_rad = 0.0;
+  double sigma_rad = 0.0;
+  double height_mm = 0.0;  // the face's height at the span's middle
+  double rms_mm = 0.0;     // the heights' scatter about the line
+  int columns = 0;         // columns the line was fitted to
+};
+PlatenTilt MeasurePlatenTilt(const dic::Volume& scan, const FieldFrame& frame);
 
 struct MisfitTerm {
   Observable recording;
