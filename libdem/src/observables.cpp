@@ -400,7 +400,7 @@ PlatenTilt MeasurePlatenTilt(const dic::Volume& scan, const FieldFrame& f) {
   // grains and pores.
   if (plate_spread > 0.25 * contrast) {
     throw ObservableError(
-        "the platen's tilt: the brightest edge over the shear area is not a solid plate's (its "
+        "the platen's tilt: the strongest edge over the shear area is not a solid plate's (its "
         "voxels scatter by " +
         std::to_string(plate_spread / contrast) + " of its contrast)");
   }

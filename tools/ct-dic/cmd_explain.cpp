@@ -613,7 +613,7 @@ void RunExplain(ExplainArgs& args) {
       std::fprintf(stderr, "explain: warning: the grains' rotations are left out: %s\n", err.what());
     }
   }
-  // The platen's tilt, where the recording's scans show a platen (the same way: left out otherwise).
+  // The platen's tilt, where the recording's scans show a platen (left out otherwise, as the rotations are).
   std::string platen_left_out;
   bool platen_tilts = true;
   try {
