@@ -83,14 +83,14 @@ struct FieldFrame {
 std::vector<Observable> FieldObservables(const dic::DisplacementField& field, const dic::StrainField& strain,
                                          const FieldFrame& frame, const std::string& increment);
 
-// The top platen's tilt about y in one scan, from the face where it meets the air above it (the
-// strongest dark-over-bright edge in the columns over the shear area): each column of voxels along x,
-// averaged over y, gives the face's height where the grey is halfway between the air's and the
-// platen's (linear interpolation), and a straight line through those heights, refitted once without
-// the columns more than five robust deviations off it, gives the tilt, atan(dz/dx), positive when the
-// platen's +x end is higher (as physics.platen_tilt turns it). Its uncertainty is the line's slope
-// error from the heights' scatter (doubled: the point spread ties neighbouring columns), at least
-// 0.01 voxel over the span. Throws ObservableError when the scan shows no such face over the area
+// The top platen's tilt about y in one scan, from the face where it meets the air above it (each
+// column's strongest fall of grey going up, over the shear area): each column of voxels along x,
+// averaged over y, gives the face's height from the grey's area over the step between the platen's
+// level and the air's (which no sampling phase biases), and a straight line through those heights,
+// refitted once without the columns more than five robust deviations off it, gives the tilt,
+// atan(dz/dx), positive when the platen's +x end is higher (as physics.platen_tilt turns it). Its uncertainty
+// is the line's slope error from the heights' scatter (doubled: the point spread ties neighbouring columns),
+// at least 0.01 voxel over the span. Throws ObservableError when the scan shows no such face over the area
 // (no platen in the field of view) or the heights do not lie on a line (the face is not a plane).
 struct PlatenTilt {
   double tilt_rad = 0.0;
