@@ -273,19 +273,25 @@ TEST(Render, WallsAreDrawnWhereTheApparatusStandsAndMoveWithIt) {
   EXPECT_NEAR(w(30, 20, 10), 0.5 * (al + air), 0.01 * 65535);
 }
 
-TEST(Render, ATiltedPlatenIsDrawnTilted) {
-  // The platen (physics.platen_tilt) at z = 2 mm, tilted 0.2 rad about y through x = 2 mm, 0.8 mm thick.
-  dem::ScanState scan;
+// The platen with its underside at z (mm) over x in `x_mm` and y in `y_mm`, tilted about y through x = cx.
+dem::ApparatusPart Platen(double z, std::array<double, 2> x_mm, std::array<double, 2> y_mm, double tilt,
+                          double cx) {
   dem::ApparatusPart platen;
   platen.part = "platen";
   platen.axis = 2;
   platen.outward = 1;
-  platen.position_mm = 2.0;
-  platen.bound_a_mm = {0.0, 4.0};
-  platen.bound_b_mm = {0.0, 4.0};
-  platen.tilt_rad = 0.2;
-  platen.tilt_cx_mm = 2.0;
-  scan.apparatus = {platen};
+  platen.position_mm = z;
+  platen.bound_a_mm = x_mm;
+  platen.bound_b_mm = y_mm;
+  platen.tilt_rad = tilt;
+  platen.tilt_cx_mm = cx;
+  return platen;
+}
+
+TEST(Render, ATiltedPlatenIsDrawnTilted) {
+  // The platen (physics.platen_tilt) at z = 2 mm, tilted 0.2 rad about y through x = 2 mm, 0.8 mm thick.
+  dem::ScanState scan;
+  scan.apparatus = {Platen(2.0, {0.0, 4.0}, {0.0, 4.0}, 0.2, 2.0)};
   dem::ImagingModel m = Plain();
   m.wall_thickness_mm = 0.8;
   const dem::FieldOfView fov = Fov({41, 41, 41}, m.voxel_mm, {0.0, 0.0, 0.0});
@@ -311,16 +317,7 @@ TEST(Render, ThePlatensTiltIsMeasuredFromTheScanAsTheModelTurnedIt) {
   frame.y_mm = {0.0, 6.0};
   for (double tilt : {0.0, 0.004, 0.017, -0.03, 0.06}) {
     dem::ScanState scan = soil;
-    dem::ApparatusPart platen;
-    platen.part = "platen";
-    platen.axis = 2;
-    platen.outward = 1;
-    platen.position_mm = 5.2;
-    platen.bound_a_mm = {0.5, 11.5};
-    platen.bound_b_mm = {0.5, 5.5};
-    platen.tilt_rad = tilt;
-    platen.tilt_cx_mm = 6.0;
-    scan.apparatus = {platen};
+    scan.apparatus = {Platen(5.2, {0.5, 11.5}, {0.5, 5.5}, tilt, 6.0)};
     const dem::PlatenTilt t = dem::MeasurePlatenTilt(dem::RenderScan(scan, m, fov, 0), frame);
     std::printf(
         "platen drawn at %+.4f rad: measured %+.5f +- %.5f rad, face at %.3f mm, %d columns, rms %.4f mm\n",

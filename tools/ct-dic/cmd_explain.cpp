@@ -931,26 +931,35 @@ void RunExplain(ExplainArgs& args) {
     WritePng(DrawLoadCurves(lines, "Shear stress"), (out / "figures" / "curves.png").string());
     figures.push_back("curves.png");
   }
+  // The recording, the model and the fitted model, as every figure below draws them.
+  struct Series {
+    const std::vector<dem::Observable>* observables;
+    std::string label;
+    int colour;
+    bool dashed;
+  };
+  std::vector<Series> series = {{&recording.observables, "recording", 7, false},
+                                {&base.observables, "model", 1, true}};
+  if (fitted) series.push_back({&fitted->observables, fitted_name, 0, false});
+  const auto line_of = [](const Series& s) {
+    PlotLine l;
+    l.label = s.label;
+    l.colour = SeriesColour(s.colour);
+    l.dashed = s.dashed;
+    l.markers = true;
+    return l;
+  };
   // The platen's tilt at every scan, where the scans show it.
   if (platen_tilts) {
     std::vector<PlotLine> ls;
-    const auto add = [&](const std::vector<dem::Observable>& obs, const std::string& label, int colour,
-                         bool dashed) {
-      PlotLine l;
-      l.label = label;
-      l.colour = SeriesColour(colour);
-      l.dashed = dashed;
-      l.markers = true;
-      for (const dem::Observable& o : obs) {
+    for (const Series& s : series) {
+      PlotLine& l = ls.emplace_back(line_of(s));
+      for (const dem::Observable& o : *s.observables) {
         if (o.name != "platen_tilt") continue;
         l.x.push_back(o.at);
         l.y.push_back(o.value);
       }
-      ls.push_back(l);
-    };
-    add(recording.observables, "recording", 7, false);
-    add(base.observables, "model", 1, true);
-    if (fitted) add(fitted->observables, fitted_name, 0, false);
+    }
     PlotOptions p;
     p.title = "The platen's tilt in each scan (+: its +x end higher)";
     p.x_label = "shear displacement (mm)";
@@ -967,20 +976,11 @@ void RunExplain(ExplainArgs& args) {
     for (std::size_t k = 1; k < e.scans.size(); ++k) {
       const std::string inc = e.scans[k - 1].name + "-" + e.scans[k].name;
       std::vector<PlotLine> ls;
-      const auto add = [&](const std::vector<dem::Observable>& obs, const std::string& label, int colour,
-                           bool dashed) {
-        PlotLine l;
-        l.label = label;
-        l.colour = SeriesColour(colour);
-        l.dashed = dashed;
-        l.markers = true;
-        l.x = ProfileOf(obs, name, inc, &l.y);
-        ls.push_back(l);
-      };
-      add(recording.observables, "recording", 7, false);
-      if (ls.back().x.empty()) continue;
-      add(base.observables, "model", 1, true);
-      if (fitted) add(fitted->observables, fitted_name, 0, false);
+      for (const Series& s : series) {
+        PlotLine& l = ls.emplace_back(line_of(s));
+        l.x = ProfileOf(*s.observables, name, inc, &l.y);
+      }
+      if (ls.front().x.empty()) continue;  // not measured in the recording
       PlotOptions p;
       p.title = inc + ": " + title;
       p.x_label = axis;
