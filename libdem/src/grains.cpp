@@ -462,22 +462,33 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
       const double r = e0.r;
       const double h = HalfLengthFor(r, e0.angularity);
       const double reach = r + h + shell;
-      std::vector<int> others;
+      struct Other {
+        Vec3 c, u;
+        double h, r;
+      };
+      std::vector<Other> others;
       near.Near(c, [&](int m) {
         if (m == static_cast<int>(n)) return;
         const Estimate& o = est[static_cast<std::size_t>(m)];
-        if (Norm(Sub(o.c, c)) < reach + o.r + HalfLengthFor(o.r, o.angularity)) others.push_back(m);
+        const double h_o = HalfLengthFor(o.r, o.angularity);
+        if (Norm(Sub(o.c, c)) < reach + o.r + h_o) others.push_back({o.c, o.u, h_o, o.r});
       });
+      // The voxels within `extent` of the axis segment lie in this box (a voxel more on each side).
       int64_t box_lo[3], box_hi[3];
-      for (int ax = 0; ax < 3; ++ax) {
-        const auto sa = static_cast<std::size_t>(ax);
-        const int64_t len_ax = ax == 0 ? nx : (ax == 1 ? ny : nz);
-        box_lo[ax] = std::max<int64_t>(
-            0, static_cast<int64_t>(std::floor((c[sa] - reach - origin_mm[sa]) / spacing_mm[sa])));
-        box_hi[ax] = std::min<int64_t>(
-            len_ax - 1, static_cast<int64_t>(std::ceil((c[sa] + reach - origin_mm[sa]) / spacing_mm[sa])));
-      }
+      const auto bound = [&](double extent) {
+        for (int ax = 0; ax < 3; ++ax) {
+          const auto sa = static_cast<std::size_t>(ax);
+          const int64_t len_ax = ax == 0 ? nx : (ax == 1 ? ny : nz);
+          const double half = std::min(reach, h * std::abs(u[sa]) + extent);
+          box_lo[ax] = std::max<int64_t>(
+              0, static_cast<int64_t>(std::floor((c[sa] - half - origin_mm[sa]) / spacing_mm[sa])) - 1);
+          box_hi[ax] = std::min<int64_t>(
+              len_ax - 1,
+              static_cast<int64_t>(std::ceil((c[sa] + half - origin_mm[sa]) / spacing_mm[sa])) + 1);
+        }
+      };
       // The core's grey (within 0.7 R of the axis) is this grain's solid level.
+      bound(0.7 * r);
       double core = 0.0, core_n = 0.0;
       for (int64_t k = box_lo[2]; k <= box_hi[2]; ++k) {
         for (int64_t j = box_lo[1]; j <= box_hi[1]; ++j) {
@@ -490,6 +501,7 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
       }
       const double level = core_n > 0.0 ? core / core_n : solid_grey;
       if (!(level > air)) continue;
+      bound(r + shell);
       double sw = 0.0;
       Eigen::Vector3d m1 = Eigen::Vector3d::Zero();
       Eigen::Matrix3d m2 = Eigen::Matrix3d::Zero();
@@ -502,9 +514,12 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
             const double own = SegmentDistance(p, c, u, h) - r;
             if (own > shell) continue;
             bool nearest = true;
-            for (int m : others) {
-              const Estimate& o = est[static_cast<std::size_t>(m)];
-              if (SegmentDistance(p, o.c, o.u, HalfLengthFor(o.r, o.angularity)) - o.r < own) {
+            for (const Other& o : others) {
+              // Its surface is at least |p - o.c| - h - r away: far enough, it cannot be nearer.
+              const double clear = own + o.r + o.h;
+              const Vec3 d = Sub(p, o.c);
+              if (clear <= 0.0 || d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > clear * clear) continue;
+              if (SegmentDistance(p, o.c, o.u, o.h) - o.r < own) {
                 nearest = false;
                 break;
               }

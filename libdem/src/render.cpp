@@ -563,9 +563,35 @@ dic::Volume RenderScan(const ScanState& scan, const ImagingModel& model, const F
       int64_t x0, x1, y0, y1;
       range(c.lo[0], c.hi[0], 0, nx, &x0, &x1);
       range(c.lo[1], c.hi[1], 1, ny, &y0, &y1);
+      // Along a row each wave's phase grows by k_x dx a voxel: its cosine and sine are turned on by that
+      // step's (a rotation), not taken afresh.
+      std::array<double, kWaves> step_cos{}, step_sin{};
+      for (int w = 0; w < kWaves; ++w) {
+        const double dphase = c.waves[static_cast<std::size_t>(w)].k[0] * fov.voxel_mm[0];
+        step_cos[static_cast<std::size_t>(w)] = std::cos(dphase);
+        step_sin[static_cast<std::size_t>(w)] = std::sin(dphase);
+      }
       for (int64_t y = y0; y <= y1; ++y) {
         const double py = fov.origin_mm[1] + static_cast<double>(y) * fov.voxel_mm[1];
+        std::array<double, kWaves> wave_cos{}, wave_sin{};
+        {
+          const double qx = fov.origin_mm[0] + static_cast<double>(x0) * fov.voxel_mm[0] - c.centre[0];
+          const double qy = py - c.centre[1], qz = pz - c.centre[2];
+          for (int w = 0; w < kWaves; ++w) {
+            const Wave& wv = c.waves[static_cast<std::size_t>(w)];
+            const double phase = wv.k[0] * qx + wv.k[1] * qy + wv.k[2] * qz + wv.phase;
+            wave_cos[static_cast<std::size_t>(w)] = std::cos(phase);
+            wave_sin[static_cast<std::size_t>(w)] = std::sin(phase);
+          }
+        }
         for (int64_t x = x0; x <= x1; ++x) {
+          if (x > x0) {
+            for (std::size_t w = 0; w < kWaves; ++w) {
+              const double cw = wave_cos[w] * step_cos[w] - wave_sin[w] * step_sin[w];
+              wave_sin[w] = wave_sin[w] * step_cos[w] + wave_cos[w] * step_sin[w];
+              wave_cos[w] = cw;
+            }
+          }
           const double px = fov.origin_mm[0] + static_cast<double>(x) * fov.voxel_mm[0];
           double outside = 1.0;  // share of the voxel outside both spheres
           for (int s = 0; s < c.spheres; ++s) {
@@ -589,8 +615,7 @@ dic::Volume RenderScan(const ScanState& scan, const ImagingModel& model, const F
           const double share = 1.0 - outside;
           if (share <= 0.0) continue;
           double grey = c.mean;
-          const double qx = px - c.centre[0], qy = py - c.centre[1], qz = pz - c.centre[2];
-          for (const Wave& w : c.waves) grey += w.amplitude * std::cos(w.k[0] * qx + w.k[1] * qy + w.k[2] * qz + w.phase);
+          for (std::size_t w = 0; w < kWaves; ++w) grey += c.waves[w].amplitude * wave_cos[w];
           volume(x, y, z) += static_cast<float>(grey * share);
           covered(x, y, z) += static_cast<float>(share);
         }

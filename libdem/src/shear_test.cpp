@@ -612,10 +612,15 @@ void ShearTest::Run() {
   }
   m.dt = wd.CriticalTimeStep(c.numerics.time_step_safety);
   summary_.time_step_s = m.dt;
-  for (int s = 0; s < 20000; ++s) {
+  // A random packing settles until its kinetic energy is a small part of its elastic. A measured one
+  // (packing.from) hardly touches before consolidation (elastic energy about 1e-9 J on the full-size
+  // case, against 1e-6 J of kinetic from the growth), so that test never held, and its grains flew
+  // apart for the whole 20,000 steps: it gets as many steps as it grew for.
+  const int settle_steps = c.packing.from.empty() ? 20000 : growth_steps;
+  for (int s = 0; s < settle_steps; ++s) {
     wd.Step(m.dt);
     m.Check("packing", false);
-    if (s % 100 == 0) progress("packing", 0.5 + 0.5 * s / 20000.0);
+    if (s % 100 == 0) progress("packing", 0.5 + 0.5 * s / static_cast<double>(settle_steps));
     if (s > 1000 && s % 100 == 0) {
       const Energy e = wd.energy();
       if (e.kinetic < 1e-4 * e.elastic + 1e-15) break;

@@ -19,6 +19,9 @@ namespace {
 
 constexpr int64_t kBlock = 32;      // registration works on cubes of this many voxels holding wall voxels
 constexpr std::size_t kMaxBlocks = 96;  // and on at most this many of them per half (evenly chosen)
+// The smoothed levels of the registration sample the wall voxels with (x + y + z) % kCoarseLattice == 0
+// (a quarter of a half's million or so), where most of its iterations are; the last level takes all.
+constexpr int64_t kCoarseLattice = 4;
 constexpr int kDilation = 2;        // the rim around the wall columns that carries their edges
 constexpr double kMinCorrelation = 0.9;
 
@@ -233,6 +236,7 @@ RigidMotion RegisterHalf(const Volume& reference, const Volume& deformed, std::v
       if (sigma > 0) ref_crop = detail::GaussianSmooth(ref_crop, sigma, 0.0f);
       b.samples.clear();
       for (const auto& v : b.voxels) {
+        if (sigma > 0 && (v[0] + v[1] + v[2]) % kCoarseLattice != 0) continue;
         const int64_t x = v[0] - lo[0];
         const int64_t y = v[1] - lo[1];
         const int64_t z = v[2] - lo[2];

@@ -160,6 +160,8 @@ Refinement RefineIcgn(const ReferenceSubset& subset, const BSplineVolume& deform
   const double cy = static_cast<double>(subset.centre[1]);
   const double cz = static_cast<double>(subset.centre[2]);
   Matrix4 warp = WarpMatrix(initial);
+  constexpr int kRatios = 5;  // the last steps' sizes, the last four ratios between them
+  std::array<double, kRatios> norms{};
 
   for (int iteration = 1; iteration <= max_iterations; ++iteration) {
     result.iterations = iteration;
@@ -252,9 +254,30 @@ Refinement RefineIcgn(const ReferenceSubset& subset, const BSplineVolume& deform
       result.status = PointStatus::kLowTexture;
       return result;
     }
-    if (std::sqrt(norm2) < convergence) {
+    const double norm = std::sqrt(norm2);
+    if (norm < convergence) {
       result.status = PointStatus::kConverged;
       return result;
+    }
+    // Past the first steps the step shrinks by a roughly steady ratio. A refinement stops here, as at
+    // the cap, when its step would still be ten times the tolerance at the cap, even at the best of
+    // its last four ratios, or when it has not shrunk in four steps: a subset against a box's floor
+    // or platen creeps along a valley of the criterion, and used up the cap (a tenth of the points of
+    // the full-size concealed case, over half of the iterations). Ratios can fall as a refinement
+    // nears its answer, hence the factor: on that case's four increments, 1 of about 4,000 converged
+    // points (at 46 iterations) stops short.
+    norms[static_cast<std::size_t>(iteration % kRatios)] = norm;
+    if (iteration > kRatios) {
+      double ratio = 1e300;
+      for (int k = 0; k < kRatios - 1; ++k) {
+        const double now = norms[static_cast<std::size_t>((iteration - k) % kRatios)];
+        const double before = norms[static_cast<std::size_t>((iteration - k - 1 + kRatios) % kRatios)];
+        ratio = std::min(ratio, now / before);
+      }
+      if (ratio >= 1.0 || norm * std::pow(ratio, max_iterations - iteration) > 10.0 * convergence) {
+        result.status = PointStatus::kMaxIterations;
+        return result;
+      }
     }
   }
   result.status = PointStatus::kMaxIterations;

@@ -107,6 +107,7 @@ nlohmann::json SummaryJson(const dem::ShearSummary& s, const dem::SimulationConf
                         {"balance_relative_error", s.energy_balance_error}}},
                       {"config", ConfigJson(c)}};
   if (!s.failure.empty()) j["failure"] = s.failure;
+  j["simulation_revision"] = dem::kSimulationRevision;  // a kept run of another revision is not reused
   return j;
 }
 
@@ -118,6 +119,7 @@ bool HoldsSimulationOf(const std::string& folder, const dem::SimulationConfig& c
   try {
     const nlohmann::json s = nlohmann::json::parse(in);
     if (!s.value("complete", false) || !s.contains("config")) return false;
+    if (s.value("simulation_revision", 1) != dem::kSimulationRevision) return false;
     // A packing file is the same by what it holds (its hash), wherever it lies: explain writes the
     // recording's grains into each output folder.
     const auto without_path = [](nlohmann::json j) {

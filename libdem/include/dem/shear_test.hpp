@@ -86,6 +86,11 @@ struct ScanState {
   std::vector<ApparatusPart> apparatus;  // every wall, where it stands
 };
 
+// Raised whenever a change makes the same config simulate otherwise: kept runs of another revision are
+// run again (ct-dic explain's work folder). 2: a measured packing (packing.from) settles for as many
+// steps as it grew for.
+constexpr int kSimulationRevision = 2;
+
 struct ShearSummary {
   int64_t clumps = 0;
   int64_t spheres = 0;

@@ -69,7 +69,9 @@ bool ParseGridRegion(const std::string& text, GridRegion* region);
 // Raised whenever a change makes the same scans and options give other results (points, statuses,
 // box motion): kept results made by another revision are made again (ct-dic explain's measurements).
 // 2: a well-matched refinement stopped at max_iterations is not searched again.
-constexpr int kCorrelationRevision = 2;
+// 3: a refinement that cannot converge by the cap stops early; the boxes' registration samples a
+//    quarter of the wall voxels on its smoothed levels.
+constexpr int kCorrelationRevision = 3;
 
 struct CorrelationOptions {
   int subset = 15;           // voxels per side, odd
