@@ -160,7 +160,8 @@ Refinement RefineIcgn(const ReferenceSubset& subset, const BSplineVolume& deform
   const double cy = static_cast<double>(subset.centre[1]);
   const double cz = static_cast<double>(subset.centre[2]);
   Matrix4 warp = WarpMatrix(initial);
-  constexpr int kRatios = 5;  // the last steps' sizes, the last four ratios between them
+  constexpr int kRatios = 5;         // the last steps' sizes, the last four ratios between them
+  constexpr int kForecastFrom = 10;  // iterations before the first forecast
   std::array<double, kRatios> norms{};
 
   for (int iteration = 1; iteration <= max_iterations; ++iteration) {
@@ -259,15 +260,17 @@ Refinement RefineIcgn(const ReferenceSubset& subset, const BSplineVolume& deform
       result.status = PointStatus::kConverged;
       return result;
     }
-    // Past the first steps the step shrinks by a roughly steady ratio. A refinement stops here, as at
-    // the cap, when its step would still be ten times the tolerance at the cap, even at the best of
-    // its last four ratios, or when it has not shrunk in four steps: a subset against a box's floor
-    // or platen creeps along a valley of the criterion, and used up the cap (a tenth of the points of
-    // the full-size concealed case, over half of the iterations). Ratios can fall as a refinement
-    // nears its answer, hence the factor: on that case's four increments, 1 of about 4,000 converged
-    // points (at 46 iterations) stops short.
+    // Past the first steps the step shrinks by a roughly steady ratio. After ten iterations a
+    // refinement stops here, as at the cap, when its step would still be ten times the tolerance at
+    // the cap, even at the best of its last four ratios, or when it has not shrunk in four steps: a
+    // subset against a box's floor or platen creeps along a valley of the criterion, and used up the
+    // cap (a tenth of the points of the full-size concealed case, over half of the iterations).
+    // Ratios can fall as a refinement nears its answer, hence the factor and the ten: on that case's
+    // four increments 1 of about 16,000 converged points (at 46 iterations) stops short, and on the
+    // sheared box-wall phantom 1 of 86 (at 47); forecasting from the sixth iteration, 1 more there
+    // (at 34).
     norms[static_cast<std::size_t>(iteration % kRatios)] = norm;
-    if (iteration > kRatios) {
+    if (iteration > kForecastFrom) {
       double ratio = 1e300;
       for (int k = 0; k < kRatios - 1; ++k) {
         const double now = norms[static_cast<std::size_t>((iteration - k) % kRatios)];

@@ -71,7 +71,8 @@ bool ParseGridRegion(const std::string& text, GridRegion* region);
 // 2: a well-matched refinement stopped at max_iterations is not searched again.
 // 3: a refinement that cannot converge by the cap stops early; the boxes' registration samples a
 //    quarter of the wall voxels on its smoothed levels.
-constexpr int kCorrelationRevision = 3;
+// 4: that forecast only after ten iterations.
+constexpr int kCorrelationRevision = 4;
 
 struct CorrelationOptions {
   int subset = 15;           // voxels per side, odd
