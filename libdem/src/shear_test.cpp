@@ -614,8 +614,8 @@ void ShearTest::Run() {
   summary_.time_step_s = m.dt;
   // A random packing settles until its kinetic energy is a small part of its elastic. A measured one
   // (packing.from) hardly touches before consolidation (elastic energy about 1e-9 J on the full-size
-  // case, against 1e-6 J of kinetic from the growth), so that test never held, and its grains flew
-  // apart for the whole 20,000 steps: it gets as many steps as it grew for.
+  // case, against 1e-6 J of kinetic from the growth), so that test never held: it ran all 20,000 steps,
+  // its grains still moving (1.8e-8 J at the end). It gets as many steps as it grew for.
   const int settle_steps = c.packing.from.empty() ? 20000 : growth_steps;
   for (int s = 0; s < settle_steps; ++s) {
     wd.Step(m.dt);
