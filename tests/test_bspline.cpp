@@ -1,11 +1,14 @@
-// Cubic B-spline interpolation and the FFT integer search (internal building blocks of the DVC).
+// The internal building blocks of the DVC: cubic B-spline interpolation, the FFT integer search and
+// the IC-GN refinement.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "dem/phantom.hpp"
 #include "detail/bspline.hpp"
 #include "detail/fft_search.hpp"
+#include "detail/icgn.hpp"
 
 namespace {
 
@@ -84,6 +87,68 @@ TEST(FftSearch, IgnoresShiftsThatLeaveTheScan) {
   ASSERT_TRUE(peak.found);
   EXPECT_NEAR(peak.displacement[0], 0.0, 0.1);  // integer peak 0, parabolic refinement within noise
   EXPECT_NEAR(peak.zncc, 1.0, 1e-4);
+}
+
+// A subset refined against a scan that does not hold it (another packing's phantom) takes steps that
+// do not shrink towards the tolerance. Most wander out of the scan within 15 iterations; the others
+// IC-GN stops soon after its tenth, with the status it gives at the cap, instead of running to the cap
+// (a box's floor and platen rows used more than half of a full-size case's iterations so). Measured:
+// 20 out of bounds by iteration 15, 7 stopped at iterations 11-22. The same subsets on the truly
+// shifted scan converge, each in a few iterations.
+TEST(IcGn, StopsARefinementThatCannotConvergeLongBeforeTheCap) {
+  dem::PhantomOptions o;
+  o.dims = {64, 64, 64};
+  o.noise_sigma = 1.0;
+  const auto grains = dem::PlaceGrains(o);
+  const dic::Volume ref = dem::RenderPhantom(grains, o, nullptr, 0);
+  const dic::detail::BSplineVolume shifted(dem::RenderPhantom(
+                                               grains, o,
+                                               [](const std::array<double, 3>&) {
+                                                 return std::array<double, 3>{0.4, -0.3, 0.2};
+                                               },
+                                               1),
+                                           0.0f);
+  dem::PhantomOptions other = o;
+  other.seed = o.seed + 1;
+  const dic::detail::BSplineVolume unrelated(dem::RenderPhantom(dem::PlaceGrains(other), other, nullptr, 0),
+                                             0.0f);
+  const dic::detail::VoxelReader reader{&ref, 0.0f};
+  constexpr int kCap = 200;
+  std::vector<double> scratch;
+  int prepared = 0, stopped = 0, latest_stop = 0, latest_end = 0, slowest_converged = 0;
+  for (int64_t z = 24; z <= 40; z += 8) {
+    for (int64_t y = 24; y <= 40; y += 8) {
+      for (int64_t x = 24; x <= 40; x += 8) {
+        dic::detail::ReferenceSubset subset;
+        if (dic::detail::PrepareReference(reader, {x, y, z}, 15, 1.0, o.noise_sigma, &subset) !=
+            dic::PointStatus::kConverged)
+          continue;
+        ++prepared;
+        const dic::detail::ShapeParameters start = dic::detail::MakeShape({0, 0, 0}, {});
+        const dic::detail::Refinement right =
+            dic::detail::RefineIcgn(subset, shifted, start, kCap, 1e-3, &scratch);
+        EXPECT_EQ(right.status, dic::PointStatus::kConverged) << x << "," << y << "," << z;
+        EXPECT_NEAR(right.p[0], 0.4, 0.05);
+        slowest_converged = std::max(slowest_converged, right.iterations);
+        const dic::detail::Refinement wrong =
+            dic::detail::RefineIcgn(subset, unrelated, start, kCap, 1e-3, &scratch);
+        EXPECT_NE(wrong.status, dic::PointStatus::kConverged) << x << "," << y << "," << z;
+        latest_end = std::max(latest_end, wrong.iterations);
+        if (wrong.status == dic::PointStatus::kMaxIterations) {
+          ++stopped;
+          latest_stop = std::max(latest_stop, wrong.iterations);
+        }
+      }
+    }
+  }
+  std::printf(
+      "%d subsets: converged on the shifted scan within %d iterations; on an unrelated scan %d stopped "
+      "(the latest at iteration %d of %d), the others left the scan; every one ended by iteration %d\n",
+      prepared, slowest_converged, stopped, latest_stop, kCap, latest_end);
+  EXPECT_EQ(prepared, 27);
+  EXPECT_LE(slowest_converged, 10);
+  EXPECT_GE(stopped, 5);
+  EXPECT_LE(latest_end, 30);
 }
 
 }  // namespace

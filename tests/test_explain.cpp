@@ -656,6 +656,69 @@ TEST(Explain, AModuleWhoseFitGainsWhatTheFrictionAloneWouldIsNotNamed) {
   EXPECT_GE(named_without, cases - 1);
 }
 
+TEST(Explain, AModuleThatTradesOffAgainstTheFrictionIsProbedAgainConcealed) {
+  // Rolling resistance's situation at full size: the module raises the stress as the friction does,
+  // and with it on the friction counts for more, in a pattern of its own (here `Q`). The recording hid
+  // it (at 1.6 times the probe's strength) by a friction 8 degrees lower, so its residual holds that
+  // pattern, which the probe at the model's friction lacks: there the module's share is small. Probed
+  // again where its first probe puts the friction, it explains most of the residual, and is named and
+  // fitted; a module that pulls the friction little (the others) is not probed again. (Here the other
+  // modules' patterns do not resemble the residual, so the module is named either way; at full size
+  // three others outranked it.)
+  const auto& catalogue = dem::PhysicsCatalogue();
+  const dem::ModuleParameter& p = catalogue[0].parameters.front();
+  const auto q = [](int k) { return std::sin(1.3 * k + 0.4); };
+  // The module's terms beyond Observe's own: a friction-like rise, and the friction's extra pattern.
+  const auto trading = [&](const dem::ModelChange& c, std::vector<dem::Observable> out) {
+    const auto m = c.modules.find(catalogue[0].name);
+    if (m == c.modules.end()) return out;
+    const double g = Strength(p, m->second.at(p.name));
+    const auto f = c.settings.find(kFrictionKey);
+    const double moved = (f == c.settings.end() ? kFriction : f->second) - kFriction;
+    for (int k = 0; k < kObservables; ++k) {
+      out[static_cast<std::size_t>(k)].value += 0.4 * g * FrictionPattern(k) + 0.1 * g * moved * q(k);
+    }
+    return out;
+  };
+  const dem::MeasureModel model = [&](const dem::ModelChange& c, const std::string&) {
+    return trading(c, Observe(c, static_cast<uint64_t>(c.realisation)));
+  };
+  const double hidden = p.value * 1.6;
+  const dem::ModelChange truth = With(catalogue[0].name, p.name, hidden, kFriction - 8.0);
+  const std::vector<dem::Observable> recording = trading(truth, Observe(truth, 91, {}, 91));
+  const dem::ExplainResult r = dem::Explain(recording, model, Options());
+  dem::ExplainOptions plain = Options();
+  plain.conceal_pull = 1e9;
+  const dem::ExplainResult w = dem::Explain(recording, model, plain);
+  const double friction = r.fitted_ordinary.count(kFrictionKey) ? r.fitted_ordinary.at(kFrictionKey) : NAN;
+  std::printf(
+      "concealed probe: %s first (%.0f %%, %.0f %% at the model's friction), fitted %.4g for %.4g, "
+      "friction %.2f; mean runs %.2f -> %.2f; without it %s first (%.0f %%), %s\n",
+      r.ranked.front().module.c_str(), 100.0 * r.ranked.front().explained,
+      100.0 * r.ranked.front().explained_at_model, r.fitted_value, hidden, friction, r.mean_run_before,
+      r.mean_run_after, w.ranked.front().module.c_str(), 100.0 * w.ranked.front().explained,
+      w.verdict.c_str());
+  ASSERT_FALSE(r.ranked.empty());
+  EXPECT_EQ(r.ranked.front().module, catalogue[0].name);
+  EXPECT_EQ(r.verdict, catalogue[0].name) << r.reason;
+  EXPECT_NEAR(r.fitted_value / hidden, 1.0, 0.25);
+  EXPECT_LT(r.mean_run_after, 0.5 * r.mean_run_before);
+  ASSERT_EQ(r.ranked.front().probe_with.count(kFrictionKey), 1u);
+  EXPECT_LT(r.ranked.front().probe_with.at(kFrictionKey), kFriction - 2.0);
+  // Measured: 92 % concealed, 38 % at the model's friction (the same without concealed probes).
+  EXPECT_GT(r.ranked.front().explained, 0.8);
+  EXPECT_LT(r.ranked.front().explained_at_model, 0.5);
+  for (const auto& a : w.ranked) {
+    if (a.module == catalogue[0].name) {
+      EXPECT_DOUBLE_EQ(a.explained, r.ranked.front().explained_at_model);
+    }
+  }
+  // Only the module that pulls the friction far is probed again.
+  for (std::size_t k = 1; k < r.ranked.size(); ++k)
+    EXPECT_TRUE(r.ranked[k].probe_with.empty()) << r.ranked[k].module;
+  EXPECT_EQ(r.measurements, w.measurements + 1);
+}
+
 }  // namespace
 
 TEST(MeasureRuns, KeepsTheOrderCarriesFailuresAndSharesTheThreadsBetweenTheRunsAtOnce) {

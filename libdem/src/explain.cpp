@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <limits>
 #include <set>
+#include <tuple>
 
 #include "dem/physics.hpp"
 #include "detail/random.hpp"
@@ -403,6 +404,19 @@ std::string SignificantName(const Misfit& m, const std::map<std::string, double>
     }
   }
   return worst;
+}
+
+// The parameter a step `step` along a module's signature at `probe` suggests: for a range from 0 (the
+// module's off state), step times the probe. For a range in decades, a step above 1 (more effect than
+// the probe gave) moves the value the way the effect grows, by log(step), at most a third of the range.
+double StepEstimate(const ModuleParameter& p, double probe, double step) {
+  const auto to_u = [&p](double v) { return p.log_scale ? std::log(v) : v; };
+  const auto from_u = [&p](double u) { return p.log_scale ? std::exp(u) : u; };
+  const double third = (to_u(p.hi) - to_u(p.lo)) / 3.0;
+  const double u = p.log_scale
+                       ? to_u(probe) + p.grows * std::clamp(std::log(std::max(step, 1e-300)), -third, third)
+                       : step * probe;
+  return std::clamp(from_u(u), p.lo, p.hi);
 }
 
 // A measured point of the fit (step 6): the module at u (in the fit's space), the ordinary parameters
@@ -832,6 +846,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     return given != options.probes.end() ? std::clamp(given->second, p.lo, p.hi) : p.value;
   };
   std::vector<RunOutcome> probe_outcomes;  // the friction's probes on every packing, then each module's
+  std::map<std::string, RunRequest> probe_runs;  // module -> the run its counted probe is
   {
     std::vector<RunRequest> requests;
     for (const OrdinaryParameter& p : options.ordinary) {
@@ -847,6 +862,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       requests.push_back({c, options.probes.count(info->name) != 0
                                  ? "probe " + info->name + " " + p.name + "=" + Number(probe_of(*info))
                                  : "probe " + info->name});
+      probe_runs[info->name] = requests.back();
     }
     probe_outcomes = MeasureRuns(measure, requests, options.schedule);
   }
@@ -907,6 +923,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     } catch (const std::exception& e) {
       a.failure = e.what();
       a.chi2_probe = NAN;
+      std::fprintf(stderr, "explain: the probe of %s failed (%s); it explains nothing\n", info.name.c_str(),
+                   a.failure.c_str());
       r.ranked.push_back(a);
       continue;
     }
@@ -920,16 +938,94 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     const Vector x = LeastSquares(base, columns, true, &left);
     a.step = x[0];
     a.explained = ordinary_left > 0.0 ? std::clamp(1.0 - left / ordinary_left, 0.0, 1.0) : 0.0;
-    const auto to_u = [&p](double v) { return p.log_scale ? std::log(v) : v; };
-    const auto from_u = [&p](double u) { return p.log_scale ? std::exp(u) : u; };
-    // The parameter the step suggests: for a range from 0 (the module's off state), alpha times the probe.
-    // For a range in decades, a step alpha > 1 (more effect than the probe gave) moves the value the way
-    // the effect grows, by log(alpha), at most a third of the range.
-    const double third = (to_u(p.hi) - to_u(p.lo)) / 3.0;
-    const double u = p.log_scale ? to_u(a.probe) + p.grows * std::clamp(std::log(std::max(a.step, 1e-300)), -third, third)
-                                 : a.step * a.probe;
-    a.estimate = std::clamp(from_u(u), p.lo, p.hi);
+    a.estimate = StepEstimate(p, a.probe, a.step);
     r.ranked.push_back(a);
+  }
+  // 5b. Concealed probes (see the header): a module whose probe pulls an ordinary parameter far is
+  // probed again at the same value with the ordinary parameters where that probe's residual puts them.
+  std::map<std::string, Vector> probe_applied;  // module -> the ordinary steps its counted probe was run with
+  if (!ordinary.empty()) {
+    // The modules that pull far, the farthest first, at most `conceal_probes` of them (each is a run).
+    std::vector<std::tuple<double, std::size_t, Vector>> pulling;  // pull, index into r.ranked, steps
+    for (std::size_t i = 0; i < r.ranked.size(); ++i) {
+      const Attribution& a = r.ranked[i];
+      if (!a.failure.empty()) continue;
+      const Vector pulled = LeastSquares(probes.at(a.module).first, ordinary, false, nullptr);
+      double pull = 0.0;
+      for (std::size_t j = 0; j < pulled.size(); ++j)
+        pull = std::max(pull, std::abs(pulled[j] - ordinary_steps[j]));
+      if (pull > options.conceal_pull) pulling.emplace_back(pull, i, pulled);
+    }
+    std::stable_sort(pulling.begin(), pulling.end(),
+                     [](const auto& x, const auto& y) { return std::get<0>(x) > std::get<0>(y); });
+    if (pulling.size() > static_cast<std::size_t>(std::max(0, options.conceal_probes))) {
+      for (std::size_t k = static_cast<std::size_t>(std::max(0, options.conceal_probes)); k < pulling.size();
+           ++k) {
+        std::fprintf(stderr,
+                     "explain: %s's probe pulls the ordinary parameters by %s steps, but only %d are probed "
+                     "again\n",
+                     r.ranked[std::get<1>(pulling[k])].module.c_str(),
+                     Number(std::get<0>(pulling[k])).c_str(), options.conceal_probes);
+      }
+      pulling.resize(static_cast<std::size_t>(std::max(0, options.conceal_probes)));
+    }
+    std::vector<RunRequest> requests;
+    std::vector<std::size_t> which;  // into r.ranked
+    std::vector<Vector> applied_of;  // the ordinary steps each request is run with
+    for (const auto& [pull, i, pulled] : pulling) {
+      const Attribution& a = r.ranked[i];
+      ModelChange c;
+      c.modules[a.module][a.parameter] = a.probe;
+      std::string label = "probe " + a.module + " " + a.parameter + "=" + Number(a.probe) + " concealed";
+      Vector applied(ordinary.size(), 0.0);
+      for (std::size_t j = 0; j < ordinary.size(); ++j) {
+        const OrdinaryParameter& o = options.ordinary[j];
+        // As the label says it, so that a run kept under this label is the run.
+        const std::string written = Number(std::clamp(o.value + pulled[j] * o.step, o.lo, o.hi));
+        c.settings[o.key] = std::stod(written);
+        applied[j] = (c.settings[o.key] - o.value) / o.step;
+        label += " " + o.key + "=" + written;
+      }
+      std::fprintf(stderr,
+                   "explain: %s's probe pulls the ordinary parameters by %s steps: probed again concealed\n",
+                   a.module.c_str(), Number(pull).c_str());
+      requests.push_back({c, label});
+      which.push_back(i);
+      applied_of.push_back(applied);
+    }
+    const std::vector<RunOutcome> outcomes = MeasureRuns(measure, requests, options.schedule);
+    for (std::size_t q = 0; q < outcomes.size(); ++q) {
+      Attribution& a = r.ranked[which[q]];
+      ++r.measurements;
+      Misfit concealed;
+      try {
+        if (outcomes[q].error) std::rethrow_exception(outcomes[q].error);
+        concealed = CompareObservables(recording, outcomes[q].observables);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "explain: %s's concealed probe failed (%s); its first probe counts\n",
+                     a.module.c_str(), e.what());
+        continue;
+      }
+      const Vector z = Residual(concealed, keys, &base);
+      std::vector<Vector> columns = {Vector(keys.size())};
+      for (std::size_t k = 0; k < keys.size(); ++k) columns[0][k] = z[k] - base[k];
+      columns.insert(columns.end(), ordinary.begin(), ordinary.end());
+      double left = 0.0;
+      const Vector x = LeastSquares(base, columns, true, &left);
+      const double explained = ordinary_left > 0.0 ? std::clamp(1.0 - left / ordinary_left, 0.0, 1.0) : 0.0;
+      std::fprintf(stderr, "explain: %s explains %s concealed, %s at the model's parameters\n",
+                   a.module.c_str(), Percent(explained).c_str(), Percent(a.explained).c_str());
+      if (explained <= a.explained) continue;
+      a.explained_at_model = a.explained;
+      a.explained = explained;
+      a.step = x[0];
+      a.chi2_probe = concealed.chi2;
+      for (const auto& [key, value] : requests[q].change.settings) a.probe_with[key] = value;
+      a.estimate = StepEstimate(FindModule(a.module)->parameters.front(), a.probe, a.step);
+      probes[a.module] = {z, concealed};
+      probe_applied[a.module] = applied_of[q];
+      probe_runs[a.module] = requests[q];
+    }
   }
   std::stable_sort(r.ranked.begin(), r.ranked.end(),
                    [](const Attribution& x, const Attribution& y) { return x.explained > y.explained; });
@@ -1011,9 +1107,14 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     for (std::size_t j = 0; j < q.steps.size(); ++j) q.steps[j] += applied[j];
     return q;
   };
-  points.push_back(profile(to_u(best.probe), probes.at(best.module).first, no_steps));
+  {
+    const auto applied = probe_applied.find(best.module);
+    points.push_back(profile(to_u(best.probe), probes.at(best.module).first,
+                             applied != probe_applied.end() ? applied->second : no_steps));
+  }
   points.back().misfit = probes.at(best.module).second;
-  points.back().label = "probe " + best.module;
+  points.back().label = probe_runs.at(best.module).label;
+  points.back().change = probe_runs.at(best.module).change;
   if (!p.log_scale && p.lo == 0.0) {  // off is the range's low end
     points.push_back(profile(0.0, base, no_steps));
     points.back().misfit = r.before;

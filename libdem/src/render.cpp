@@ -46,6 +46,9 @@ struct Wave {
   Vec3 k;  // world frame, rad/mm
   double phase;
   double amplitude;  // with the point spread's gain
+  // Along a row the phase grows by k_x dx a voxel: the cosine and sine of that step turn the wave's
+  // cosine and sine on from one voxel to the next (a rotation), instead of taking them afresh.
+  double step_cos = 1.0, step_sin = 0.0;
 };
 
 struct DrawnClump {
@@ -516,6 +519,8 @@ dic::Volume RenderScan(const ScanState& scan, const ImagingModel& model, const F
         attenuation += ka * ka;
       }
       wave.amplitude = amplitude * std::exp(-0.5 * attenuation);
+      wave.step_cos = std::cos(wave.k[0] * fov.voxel_mm[0]);
+      wave.step_sin = std::sin(wave.k[0] * fov.voxel_mm[0]);
     }
     clumps.push_back(c);
   }
@@ -563,14 +568,6 @@ dic::Volume RenderScan(const ScanState& scan, const ImagingModel& model, const F
       int64_t x0, x1, y0, y1;
       range(c.lo[0], c.hi[0], 0, nx, &x0, &x1);
       range(c.lo[1], c.hi[1], 1, ny, &y0, &y1);
-      // Along a row each wave's phase grows by k_x dx a voxel: its cosine and sine are turned on by that
-      // step's (a rotation), not taken afresh.
-      std::array<double, kWaves> step_cos{}, step_sin{};
-      for (int w = 0; w < kWaves; ++w) {
-        const double dphase = c.waves[static_cast<std::size_t>(w)].k[0] * fov.voxel_mm[0];
-        step_cos[static_cast<std::size_t>(w)] = std::cos(dphase);
-        step_sin[static_cast<std::size_t>(w)] = std::sin(dphase);
-      }
       for (int64_t y = y0; y <= y1; ++y) {
         const double py = fov.origin_mm[1] + static_cast<double>(y) * fov.voxel_mm[1];
         std::array<double, kWaves> wave_cos{}, wave_sin{};
@@ -587,8 +584,9 @@ dic::Volume RenderScan(const ScanState& scan, const ImagingModel& model, const F
         for (int64_t x = x0; x <= x1; ++x) {
           if (x > x0) {
             for (std::size_t w = 0; w < kWaves; ++w) {
-              const double cw = wave_cos[w] * step_cos[w] - wave_sin[w] * step_sin[w];
-              wave_sin[w] = wave_sin[w] * step_cos[w] + wave_cos[w] * step_sin[w];
+              const Wave& wv = c.waves[w];
+              const double cw = wave_cos[w] * wv.step_cos - wave_sin[w] * wv.step_sin;
+              wave_sin[w] = wave_sin[w] * wv.step_cos + wave_cos[w] * wv.step_sin;
               wave_cos[w] = cw;
             }
           }

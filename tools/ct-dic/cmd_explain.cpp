@@ -148,69 +148,113 @@ std::vector<dem::Observable> MeasureFields(const std::vector<Scan>& scans, const
   return out;
 }
 
-// The grains' finder's revision: the clumps kept beside a measurement are found again when it changes.
-constexpr const char* kGrainsRevision = "grains-2";
+// The revision of what is kept of each scan's own measures (the clumps found, the platen's tilt): they
+// are measured again when it changes.
+constexpr const char* kScanMeasuresRevision = "grains-2 platen-tilt-1";
 
-// Finds the clumps in every scan (kept in `folder`/<scan>.csv), with the lower box where each scan's
-// shear displacement puts it and room for the soil to rise (SoilSpaceOfScan), and returns
-// the grains' rotation profile of each increment. `seconds` gains the time taken.
-std::vector<dem::Observable> MeasureRotations(const std::vector<Scan>& scans,
-                                              const dem::SimulationConfig& config,
-                                              const dem::FieldOfView& fov, const dem::FieldFrame& frame,
-                                              const fs::path& folder, double* seconds) {
+// What each scan shows by itself, beside the fields: the grains' rotation profile of each increment
+// and the platen's tilt in each scan. The rotations are left out, with the reason, where a scan does
+// not show the clumps; a scan's tilt, where it shows no platen (a model that dilates more than the
+// recording lifts the platen's top face to the top edge of the recording's field of view: 0.42-0.46 mm
+// of rise on the full-size wall case's).
+struct ScanMeasures {
+  std::vector<dem::Observable> rotations;
+  std::string rotations_left_out;  // why the rotations are missing (empty: measured, or not asked for)
+  std::vector<dem::Observable> tilts;
+  std::vector<std::string> tilts_left_out;  // each scan's whose tilt is missing, why
+};
+
+// Finds the clumps in every scan, with the lower box where each scan's shear displacement puts it and
+// room for the soil to rise (SoilSpaceOfScan), and the top platen's tilt (dem::MeasurePlatenTilt, in
+// mrad at the scan's shear displacement), as `rotations` and `tilts` ask. Both are kept in `folder`
+// (<scan>.csv, <scan>.tilt, which also keeps why a scan has no tilt), and a scan is loaded once for
+// whatever is not kept. A scan that shows no frame of clumps leaves the rotations out, one that shows
+// no platen its own tilt, each with a reason naming the scan. `seconds` gains the time taken.
+ScanMeasures MeasureScans(const std::vector<Scan>& scans, const dem::SimulationConfig& config,
+                          const dem::FieldOfView& fov, const dem::FieldFrame& frame, const fs::path& folder,
+                          bool rotations, bool tilts, double* seconds) {
   const auto t0 = std::chrono::steady_clock::now();
+  ScanMeasures out;
+  if (!rotations && !tilts) return out;
   std::error_code ec;
-  if (KeptKey(folder / "grains.key") != kGrainsRevision) fs::remove_all(folder, ec);
+  if (KeptKey(folder / "grains.key") != kScanMeasuresRevision) fs::remove_all(folder, ec);
   fs::create_directories(folder, ec);
   if (ec) throw UsageError(folder.string() + ": cannot create the folder: " + ec.message());
-  WriteTextFile((folder / "grains.key").string(), kGrainsRevision);
+  WriteTextFile((folder / "grains.key").string(), kScanMeasuresRevision);
+  const auto named = [](const Scan& s, const std::string& what) {
+    return "scan " + s.name + " (" + s.path + "): " + what;
+  };
   std::vector<std::vector<dem::ParticleState>> found;
   for (const Scan& s : scans) {
-    const fs::path file = folder / (s.name + ".csv");
-    if (fs::exists(file)) {
-      found.push_back(dem::ReadStatesCsv(file.string()));
-      continue;
+    const fs::path grains_file = folder / (s.name + ".csv");
+    const fs::path tilt_file = folder / (s.name + ".tilt");
+    const bool find = rotations && out.rotations_left_out.empty();
+    const bool kept_grains = find && fs::exists(grains_file);
+    if (kept_grains) found.push_back(dem::ReadStatesCsv(grains_file.string()));
+    dem::PlatenTilt t;
+    bool have_tilt = false;
+    std::string no_tilt;  // why the scan has no tilt, when it is known
+    if (tilts && fs::exists(tilt_file)) {
+      std::ifstream in(tilt_file);
+      std::string first;
+      if (in >> first && first == "-") {
+        std::getline(in >> std::ws, no_tilt);
+      } else if (!first.empty()) {
+        t.tilt_rad = std::strtod(first.c_str(), nullptr);
+        have_tilt = static_cast<bool>(in >> t.sigma_rad);
+      }
     }
-    const dic::Volume v = LoadScan(s.path, s.name, CorrelateSettings{});
-    try {
-      found.push_back(dem::FindGrains(v, fov.origin_mm, fov.voxel_mm, config,
-                                      dem::SoilSpaceOfScan(s.shear_mm.value_or(0.0), config))
-                          .clumps);
-    } catch (const std::invalid_argument& err) {
-      throw UsageError("scan " + s.name + " (" + s.path + "): " + err.what());
+    const bool tilt = tilts && !have_tilt && no_tilt.empty();
+    const bool find_now = find && !kept_grains;
+    if (find_now || tilt) {
+      const dic::Volume v = LoadScan(s.path, s.name, CorrelateSettings{});
+      if (find_now) {
+        try {
+          found.push_back(dem::FindGrains(v, fov.origin_mm, fov.voxel_mm, config,
+                                          dem::SoilSpaceOfScan(s.shear_mm.value_or(0.0), config))
+                              .clumps);
+          const fs::path part = folder / (s.name + ".csv.part");
+          dem::WriteStatesCsv(found.back(), part.string());
+          fs::rename(part, grains_file);
+        } catch (const std::invalid_argument& err) {
+          out.rotations_left_out = named(s, err.what());
+        }
+      }
+      if (tilt) {
+        std::string text;
+        try {
+          t = dem::MeasurePlatenTilt(v, frame);
+          have_tilt = true;
+          char line[80];
+          std::snprintf(line, sizeof line, "%.17g %.17g\n", t.tilt_rad, t.sigma_rad);
+          text = line;
+        } catch (const dem::ObservableError& err) {
+          no_tilt = err.what();
+          text = "- " + no_tilt + "\n";
+        }
+        const fs::path part = folder / (s.name + ".tilt.part");
+        WriteTextFile(part.string(), text);
+        fs::rename(part, tilt_file);
+      }
     }
-    const fs::path part = folder / (s.name + ".csv.part");
-    dem::WriteStatesCsv(found.back(), part.string());
-    fs::rename(part, file);
+    if (have_tilt) {
+      out.tilts.push_back({"platen_tilt", "scan " + s.name, "", "mrad", s.shear_mm.value_or(0.0),
+                           1e3 * t.tilt_rad, 1e3 * t.sigma_rad});
+    } else if (tilts) {
+      out.tilts_left_out.push_back(named(s, no_tilt));
+    }
   }
-  const double plane = config.box.lower_height_mm + 0.5 * config.box.gap_mm;
-  std::vector<dem::Observable> out;
-  for (std::size_t k = 1; k < scans.size(); ++k) {
-    const double step = scans[k].shear_mm.value_or(0.0) - scans[k - 1].shear_mm.value_or(0.0);
-    const dem::GrainTracking t =
-        dem::GrainRotations(found[k - 1], found[k], step, plane, dem::LargestGrain(config), frame,
-                            scans[k - 1].name + "-" + scans[k].name);
-    out.insert(out.end(), t.observables.begin(), t.observables.end());
+  if (rotations && out.rotations_left_out.empty()) {
+    const double plane = config.box.lower_height_mm + 0.5 * config.box.gap_mm;
+    for (std::size_t k = 1; k < scans.size(); ++k) {
+      const double step = scans[k].shear_mm.value_or(0.0) - scans[k - 1].shear_mm.value_or(0.0);
+      const dem::GrainTracking g =
+          dem::GrainRotations(found[k - 1], found[k], step, plane, dem::LargestGrain(config), frame,
+                              scans[k - 1].name + "-" + scans[k].name);
+      out.rotations.insert(out.rotations.end(), g.observables.begin(), g.observables.end());
+    }
   }
   *seconds += SecondsSince(t0);
-  return out;
-}
-
-// The top platen's tilt in every scan (dem::MeasurePlatenTilt), in mrad at the scan's shear
-// displacement. Throws UsageError naming the scan where it shows no platen.
-std::vector<dem::Observable> MeasurePlatenTilts(const std::vector<Scan>& scans,
-                                                const dem::FieldFrame& frame) {
-  std::vector<dem::Observable> out;
-  for (const Scan& s : scans) {
-    const dic::Volume v = LoadScan(s.path, s.name, CorrelateSettings{});
-    try {
-      const dem::PlatenTilt t = dem::MeasurePlatenTilt(v, frame);
-      out.push_back({"platen_tilt", "scan " + s.name, "", "mrad", s.shear_mm.value_or(0.0), 1e3 * t.tilt_rad,
-                     1e3 * t.sigma_rad});
-    } catch (const dem::ObservableError& err) {
-      throw UsageError("scan " + s.name + " (" + s.path + "): " + err.what());
-    }
-  }
   return out;
 }
 
@@ -566,7 +610,8 @@ void RunExplain(ExplainArgs& args) {
   std::fprintf(stderr, "explain: measuring the recording (%zu scans)\n", e.scans.size());
   // Where the time goes, for the report.
   struct Timing {
-    double recording = 0.0, simulate = 0.0, render = 0.0, correlate = 0.0, grains = 0.0;
+    double recording = 0.0, simulate = 0.0, render = 0.0, correlate = 0.0;
+    double grains = 0.0;  // finding the grains and the platen's tilt in every scan
     int simulated = 0, reused = 0;
   } time;
   // How the recording and the model are measured: a kept rendering or field is reused only if it was
@@ -599,30 +644,32 @@ void RunExplain(ExplainArgs& args) {
   recording.observables = MeasureFields(e.scans, settings, frame, out / "recording");
   WriteTextFile((out / "recording" / "measurement.key").string(), measurement_key);
   time.recording = SecondsSince(t_recording);
-  // The grains' rotations, where the recording's scans show the model's clumps; if they do not, the
-  // explanation goes on without them (and says so).
+  // The grains' rotations, where the recording's scans show the model's clumps, and the platen's tilt,
+  // where they show a platen; if they do not, the explanation goes on without them (and says so).
   std::string rotations_left_out = args.rotations ? "" : "--no-grain-rotations";
-  if (args.rotations) {
-    try {
-      const auto rot =
-          MeasureRotations(e.scans, config, fov, frame, out / "recording" / "grains", &time.grains);
-      recording.observables.insert(recording.observables.end(), rot.begin(), rot.end());
-    } catch (const UsageError& err) {
-      rotations_left_out = err.what();
-      args.rotations = false;
-      std::fprintf(stderr, "explain: warning: the grains' rotations are left out: %s\n", err.what());
-    }
-  }
-  // The platen's tilt, where the recording's scans show a platen (left out otherwise, as the rotations are).
   std::string platen_left_out;
   bool platen_tilts = true;
-  try {
-    const auto tilts = MeasurePlatenTilts(e.scans, frame);
-    recording.observables.insert(recording.observables.end(), tilts.begin(), tilts.end());
-  } catch (const UsageError& err) {
-    platen_left_out = err.what();
-    platen_tilts = false;
-    std::fprintf(stderr, "explain: warning: the platen's tilt is left out: %s\n", err.what());
+  {
+    const ScanMeasures own = MeasureScans(e.scans, config, fov, frame, out / "recording" / "grains",
+                                          args.rotations, true, &time.grains);
+    if (!own.rotations_left_out.empty()) {
+      rotations_left_out = own.rotations_left_out;
+      args.rotations = false;
+      std::fprintf(stderr, "explain: warning: the grains' rotations are left out: %s\n",
+                   rotations_left_out.c_str());
+    }
+    if (own.tilts.empty()) {
+      platen_left_out = own.tilts_left_out.front();
+      platen_tilts = false;
+      std::fprintf(stderr, "explain: warning: the platen's tilt is left out: %s\n", platen_left_out.c_str());
+    } else {
+      for (const std::string& why : own.tilts_left_out) {
+        std::fprintf(stderr, "explain: warning: the platen's tilt is left out of one scan: %s\n",
+                     why.c_str());
+      }
+    }
+    recording.observables.insert(recording.observables.end(), own.rotations.begin(), own.rotations.end());
+    recording.observables.insert(recording.observables.end(), own.tilts.begin(), own.tilts.end());
   }
   if (has_curve) {
     const auto c = dem::CurveObservables(curve, at);
@@ -697,19 +744,30 @@ void RunExplain(ExplainArgs& args) {
     m.observables = MeasureFields(re.scans, settings, frame, measured / "increments");
     const double correlate_s = SecondsSince(t);
     double grains_s = 0.0;
-    if (args.rotations) {
-      const auto rot = MeasureRotations(re.scans, config, fov, frame, measured / "grains", &grains_s);
-      m.observables.insert(m.observables.end(), rot.begin(), rot.end());
-    }
-    if (platen_tilts) {
-      const auto tilts = MeasurePlatenTilts(re.scans, frame);
-      m.observables.insert(m.observables.end(), tilts.begin(), tilts.end());
+    {
+      const ScanMeasures own = MeasureScans(re.scans, config, fov, frame, measured / "grains", args.rotations,
+                                            platen_tilts, &grains_s);
+      // The recording's scans showed the clumps: a run's that do not is a failed run. A scan without a
+      // platen's tilt only lacks that observable, which the comparison then takes as unchanged.
+      if (!own.rotations_left_out.empty()) throw UsageError(own.rotations_left_out);
+      for (const std::string& why : own.tilts_left_out) {
+        std::fprintf(stderr, "explain: %s: the platen's tilt is left out of %s\n", label.c_str(),
+                     why.c_str());
+      }
+      m.observables.insert(m.observables.end(), own.rotations.begin(), own.rotations.end());
+      m.observables.insert(m.observables.end(), own.tilts.begin(), own.tilts.end());
     }
     m.curve = dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string());
     m.has_curve = true;
     if (has_curve) {
       const auto co = dem::CurveObservables(m.curve, at);
       m.observables.insert(m.observables.end(), co.begin(), co.end());
+    }
+    {
+      // What the run measured, beside its measurement (for anyone comparing runs by hand).
+      nlohmann::json list = nlohmann::json::array();
+      for (const dem::Observable& o : m.observables) list.push_back(ObservableJson(o));
+      WriteTextFile((measured / "observables.json").string(), list.dump(1) + "\n");
     }
     const std::lock_guard<std::mutex> lock(shared);
     time.render += render_s;
@@ -777,6 +835,12 @@ void RunExplain(ExplainArgs& args) {
                            {"params", params},
                            {"probe", {{a.parameter, a.probe}}},
                            {"misfit_at_probe", a.chi2_probe}});
+    if (!a.failure.empty()) j["ranked"].back()["failure"] = a.failure;
+    if (!a.probe_with.empty()) {
+      // A concealed probe: the ordinary parameters it was run with, and what the first probe explained.
+      j["ranked"].back()["probe_with"] = a.probe_with;
+      j["ranked"].back()["explained_at_model"] = a.explained_at_model;
+    }
   }
   j["located"] = nlohmann::json::array();
   for (const dem::MisfitShare& s : r.located) {
@@ -1002,7 +1066,8 @@ void RunExplain(ExplainArgs& args) {
   std::snprintf(
       line, sizeof line,
       "Time: %.0f s in all; simulation %.0f s (%d runs, %d reused from the work folder), rendering %.0f s, "
-      "correlation %.0f s, the recording's correlation %.0f s, finding the grains in every scan %.0f s.\n\n",
+      "correlation %.0f s, the recording's correlation %.0f s, finding the grains and the platen's tilt in "
+      "every scan %.0f s.\n\n",
       j["seconds"].get<double>(), time.simulate, time.simulated, time.reused, time.render, time.correlate,
       time.recording, time.grains);
   md += line;
@@ -1023,9 +1088,24 @@ void RunExplain(ExplainArgs& args) {
   }
   md += "\n## Which physics\n\n| module | explains | parameter at the probe | misfit at the probe |\n|---|---|---|---|\n";
   for (const auto& a : r.ranked) {
-    std::snprintf(line, sizeof line, "| %s | %.0f %% | %s = %.3g | %.3g |\n", a.module.c_str(), 100.0 * a.explained,
-                  a.parameter.c_str(), a.probe, a.chi2_probe);
+    std::string with;
+    for (const auto& [key, value] : a.probe_with) {
+      char v[96];
+      std::snprintf(v, sizeof v, "%s%s = %.3g", with.empty() ? " (concealed: " : ", ", key.c_str(), value);
+      with += v;
+    }
+    if (!with.empty()) {
+      char v[64];
+      std::snprintf(v, sizeof v, "; %.0f %% at the model's)", 100.0 * a.explained_at_model);
+      with += v;
+    }
+    std::snprintf(line, sizeof line, "| %s | %.0f %% | %s = %.3g%s | %.3g |\n", a.module.c_str(),
+                  100.0 * a.explained, a.parameter.c_str(), a.probe, with.c_str(), a.chi2_probe);
     md += line;
+  }
+  for (const auto& a : r.ranked) {
+    if (!a.failure.empty())
+      md += "\nThe probe of " + a.module + " failed, so it explains nothing: " + a.failure + "\n";
   }
   if (!r.fitted_module.empty()) {
     md += "\n## Fit\n\n" + r.fitted_module + "." + r.fitted_parameter + ":";

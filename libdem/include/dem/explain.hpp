@@ -27,6 +27,18 @@
 //    parameters refitted) removes. Modules are ranked by it; the best is fitted if its share is at least
 //    `min_attributed` (a probe far from the truth has a weak signature in the chaos of the others, so
 //    the linear share is a ranking, and the fit is the test).
+//    A module whose probe pulls an ordinary parameter by more than `conceal_pull` of its step (fitted
+//    to the probe's residual, beyond what the baseline's asks) trades off against it, and the trade is
+//    not linear: rolling resistance stiffens the soil and makes the friction count for more, so the
+//    friction's signature at the model's value, extrapolated by tens of degrees, says little of what
+//    it does with the module on. (On the full-size rolling case, mu_r = 0.2 was hidden by the friction
+//    17 degrees lower; at the probe, 0.1 at the model's friction, the module explained 8 % and three
+//    others more.) Such a module is probed again, at the same value with the ordinary parameters where
+//    the first probe's residual puts them, as a recording that hid it would be made ("concealed"). The
+//    share it explains there counts when it is the larger, and the fit starts from that run. Each is a
+//    run more, so at most `conceal_probes` modules are, those that pull farthest. (On the full-size
+//    rolling case three pulled beyond a step: rolling resistance by 2.6 steps, asperity wear by 1.2
+//    and wall friction by 1.1; asperity wear's concealed probe explained 9 %, its first 10 %.)
 // 6. Model: the best module's first parameter is fitted on the measured misfit (in log space where
 //    the range spans decades), the ordinary parameters profiled out linearly at each point. Each
 //    fit run is made with the ordinary parameters where the points so far put them, so the profile
@@ -79,8 +91,9 @@
 //    physics, so the misfit a module must halve is the one the friction alone would leave too.
 //    A poorly determined value is said in the reason, whatever the verdict.
 // Runs that do not depend on each other are measured together, as `schedule` says (MeasureRuns): the
-// baseline's packings; the friction's probes with the modules'; the fitted model's other packings;
-// each refined step's packings. The fit's runs each depend on the last, and are measured one by one.
+// baseline's packings; the friction's probes with the modules'; the concealed probes; the fitted
+// model's other packings; each refined step's packings. The fit's runs each depend on the last, and
+// are measured one by one.
 #pragma once
 
 #include <exception>
@@ -160,6 +173,8 @@ struct ExplainOptions {
   int realisations = 3;                       // packings of the baseline (1: no model spread)
   double significant_chi2 = 2.0;              // below: no significant mismatch
   double min_attributed = 0.1;                // the least share at the probe for the best module to be fitted
+  double conceal_pull = 1.0;  // a probe pulling an ordinary parameter by more steps is run concealed
+  int conceal_probes = 2;     // at most this many concealed probes (the farthest pulls)
   double min_explained = 0.5;                 // the least share of the mean misfit the fit must remove
   double min_beyond_ordinary = 0.5;           // and of what the ordinary parameters alone would leave
   int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
@@ -178,6 +193,10 @@ struct Attribution {
   double estimate = 0.0;   // the parameter the linear step suggests (in the range)
   double chi2_probe = 0.0;
   std::string failure;     // the probe's run failed (an unstable simulation): why; the module explains nothing
+  // A concealed probe (step 5 in the header): the ordinary parameters the counted probe was run with
+  // (empty: the model's), and the share the probe at the model's own values explained.
+  std::map<std::string, double> probe_with;
+  double explained_at_model = 0.0;
 };
 
 struct RefinementTry {

@@ -66,7 +66,9 @@ CoarseBoxMotion EstimateCoarseBoxMotion(const Volume& reference, const Volume& d
                                         const BoxMotionOptions& options);
 
 struct WallMotion {
-  RigidMotion lower;  // points = wall voxels registered, rms_residual = grey-level RMS after the fit
+  // points = wall voxels registered (all of them on the last, unsmoothed level, which gives the motion;
+  // the smoothed levels before it sample a quarter), rms_residual = grey-level RMS after the fit
+  RigidMotion lower;
   RigidMotion upper;
   double lower_correlation = 0.0;  // ZNCC of the walls after registration
   double upper_correlation = 0.0;
