@@ -900,12 +900,36 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     }
     return v;
   };
+  // A run's change with the ordinary parameters moved by `steps` (kept in their ranges), written as
+  // its label says them, so that a run kept under this label is the run; a zero step keeps the
+  // model's value. Returns the steps as written.
+  const auto with_ordinary = [&](Vector steps, ModelChange* c, std::string* label) {
+    for (std::size_t j = 0; j < steps.size(); ++j) {
+      if (steps[j] == 0.0) continue;
+      const OrdinaryParameter& o = options.ordinary[j];
+      const std::string written = Number(std::clamp(o.value + steps[j] * o.step, o.lo, o.hi));
+      c->settings[o.key] = std::stod(written);
+      steps[j] = (c->settings[o.key] - o.value) / o.step;
+      *label += " " + o.key + "=" + written;
+    }
+    return steps;
+  };
   double ordinary_left = norm2;
   const Vector ordinary_steps = LeastSquares(base, ordinary, false, &ordinary_left);
   r.ordinary_explained = norm2 > 0.0 ? std::clamp(1.0 - ordinary_left / norm2, 0.0, 1.0) : 0.0;
   r.ordinary_fit = ordinary_values(ordinary_steps);
 
   // 5. Attribution: each module's signature against the residual the ordinary parameters leave.
+  // The share of that residual a probe whose residual is `z` explains, and (`step`) the best
+  // non-negative multiple of its signature z - base, the ordinary parameters refitted with it.
+  const auto share_of = [&](const Vector& z, double* step) {
+    std::vector<Vector> columns = {Vector(keys.size())};
+    for (std::size_t k = 0; k < keys.size(); ++k) columns[0][k] = z[k] - base[k];
+    columns.insert(columns.end(), ordinary.begin(), ordinary.end());
+    double left = 0.0;
+    *step = LeastSquares(base, columns, true, &left)[0];
+    return ordinary_left > 0.0 ? std::clamp(1.0 - left / ordinary_left, 0.0, 1.0) : 0.0;
+  };
   std::map<std::string, std::pair<Vector, Misfit>> probes;  // module -> its probe's residual and misfit
   for (const ModuleInfo* module : tried) {
     const ModuleInfo& info = *module;
@@ -931,13 +955,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     a.chi2_probe = probe.chi2;
     const Vector z = Residual(probe, keys, &base);
     probes[info.name] = {z, probe};
-    std::vector<Vector> columns = {Vector(keys.size())};
-    for (std::size_t k = 0; k < keys.size(); ++k) columns[0][k] = z[k] - base[k];
-    columns.insert(columns.end(), ordinary.begin(), ordinary.end());
-    double left = 0.0;
-    const Vector x = LeastSquares(base, columns, true, &left);
-    a.step = x[0];
-    a.explained = ordinary_left > 0.0 ? std::clamp(1.0 - left / ordinary_left, 0.0, 1.0) : 0.0;
+    a.explained = share_of(z, &a.step);
     a.estimate = StepEstimate(p, a.probe, a.step);
     r.ranked.push_back(a);
   }
@@ -958,16 +976,16 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     }
     std::stable_sort(pulling.begin(), pulling.end(),
                      [](const auto& x, const auto& y) { return std::get<0>(x) > std::get<0>(y); });
-    if (pulling.size() > static_cast<std::size_t>(std::max(0, options.conceal_probes))) {
-      for (std::size_t k = static_cast<std::size_t>(std::max(0, options.conceal_probes)); k < pulling.size();
-           ++k) {
+    const std::size_t keep = static_cast<std::size_t>(std::max(0, options.conceal_probes));
+    if (pulling.size() > keep) {
+      for (std::size_t k = keep; k < pulling.size(); ++k) {
         std::fprintf(stderr,
                      "explain: %s's probe pulls the ordinary parameters by %s steps, but only %d are probed "
                      "again\n",
                      r.ranked[std::get<1>(pulling[k])].module.c_str(),
                      Number(std::get<0>(pulling[k])).c_str(), options.conceal_probes);
       }
-      pulling.resize(static_cast<std::size_t>(std::max(0, options.conceal_probes)));
+      pulling.resize(keep);
     }
     std::vector<RunRequest> requests;
     std::vector<std::size_t> which;  // into r.ranked
@@ -977,15 +995,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       ModelChange c;
       c.modules[a.module][a.parameter] = a.probe;
       std::string label = "probe " + a.module + " " + a.parameter + "=" + Number(a.probe) + " concealed";
-      Vector applied(ordinary.size(), 0.0);
-      for (std::size_t j = 0; j < ordinary.size(); ++j) {
-        const OrdinaryParameter& o = options.ordinary[j];
-        // As the label says it, so that a run kept under this label is the run.
-        const std::string written = Number(std::clamp(o.value + pulled[j] * o.step, o.lo, o.hi));
-        c.settings[o.key] = std::stod(written);
-        applied[j] = (c.settings[o.key] - o.value) / o.step;
-        label += " " + o.key + "=" + written;
-      }
+      const Vector applied = with_ordinary(pulled, &c, &label);
       std::fprintf(stderr,
                    "explain: %s's probe pulls the ordinary parameters by %s steps: probed again concealed\n",
                    a.module.c_str(), Number(pull).c_str());
@@ -1007,18 +1017,14 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         continue;
       }
       const Vector z = Residual(concealed, keys, &base);
-      std::vector<Vector> columns = {Vector(keys.size())};
-      for (std::size_t k = 0; k < keys.size(); ++k) columns[0][k] = z[k] - base[k];
-      columns.insert(columns.end(), ordinary.begin(), ordinary.end());
-      double left = 0.0;
-      const Vector x = LeastSquares(base, columns, true, &left);
-      const double explained = ordinary_left > 0.0 ? std::clamp(1.0 - left / ordinary_left, 0.0, 1.0) : 0.0;
+      double step = 0.0;
+      const double explained = share_of(z, &step);
       std::fprintf(stderr, "explain: %s explains %s concealed, %s at the model's parameters\n",
                    a.module.c_str(), Percent(explained).c_str(), Percent(a.explained).c_str());
       if (explained <= a.explained) continue;
       a.explained_at_model = a.explained;
       a.explained = explained;
-      a.step = x[0];
+      a.step = step;
       a.chi2_probe = concealed.chi2;
       for (const auto& [key, value] : requests[q].change.settings) a.probe_with[key] = value;
       a.estimate = StepEstimate(FindModule(a.module)->parameters.front(), a.probe, a.step);
@@ -1150,19 +1156,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     const double v = from_u(u);
     ModelChange c;
     c.modules[best.module][p.name] = v;
-    Vector applied = predicted_steps(u);
     std::string label = "fit " + best.module + " " + p.name + "=" + Number(v);
-    std::map<std::string, double> values;
-    for (std::size_t j = 0; j < applied.size(); ++j) {
-      if (applied[j] == 0.0) continue;
-      const OrdinaryParameter& o = options.ordinary[j];
-      // As the label says it, so that a run kept under this label is the run.
-      const std::string written = Number(o.value + applied[j] * o.step);
-      c.settings[o.key] = values[o.key] = std::stod(written);
-      applied[j] = (c.settings[o.key] - o.value) / o.step;
-      label += " " + o.key + "=" + written;
-    }
-    FitPoint f{v, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), values};
+    const Vector applied = with_ordinary(predicted_steps(u), &c, &label);
+    FitPoint f{v, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+               c.settings};
     try {
       const Misfit m = CompareObservables(recording, measure(c, label));
       FitRun q = profile(u, Residual(m, keys, &base), applied);
