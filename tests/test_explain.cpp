@@ -716,7 +716,59 @@ TEST(Explain, AModuleThatTradesOffAgainstTheFrictionIsProbedAgainConcealed) {
   // Only the module that pulls the friction far is probed again.
   for (std::size_t k = 1; k < r.ranked.size(); ++k)
     EXPECT_TRUE(r.ranked[k].probe_with.empty()) << r.ranked[k].module;
-  EXPECT_EQ(r.measurements, w.measurements + 1);
+}
+
+TEST(Explain, AFitPointRunFarFromItsFrictionIsMeasuredAgainWhereItsProfilePutsIt) {
+  // Rolling resistance's valley at full size: with the module on, the friction counts for more the
+  // stronger the module is (by 1 + 0.8 g here, g = 1 at the probe), so the friction that hides it falls
+  // ever more slowly as it grows, and the module's own pattern is weak (a fifth of Observe's). The
+  // fit's points are run far from their valley, which the profile on the friction's signature at the
+  // model's value misjudges. Measured again where their profile puts the friction, and profiled on the
+  // signature scaled by the gain the two runs show, they follow the valley.
+  const auto& catalogue = dem::PhysicsCatalogue();
+  const dem::ModuleParameter& p = catalogue[0].parameters.front();
+  const double gain = 0.8, rise = 0.4;
+  const auto valley = [&](const dem::ModelChange& c, std::vector<dem::Observable> out) {
+    const auto m = c.modules.find(catalogue[0].name);
+    if (m == c.modules.end()) return out;
+    const double g = Strength(p, m->second.at(p.name));
+    const auto f = c.settings.find(kFrictionKey);
+    const double moved = (f == c.settings.end() ? kFriction : f->second) - kFriction;
+    for (int k = 0; k < kObservables; ++k) {
+      out[static_cast<std::size_t>(k)].value +=
+          (rise * g + 0.05 * gain * g * moved) * FrictionPattern(k) - 0.8 * 0.5 * g * Pattern(0, k);
+    }
+    return out;
+  };
+  const dem::MeasureModel model = [&](const dem::ModelChange& c, const std::string&) {
+    return valley(c, Observe(c, static_cast<uint64_t>(c.realisation)));
+  };
+  const double hidden = p.value * 2.0;
+  const double g = Strength(p, hidden);
+  const double hiding = -rise * g / (0.05 * (1.0 + gain * g));  // the friction that cancels the rise
+  const dem::ModelChange truth = With(catalogue[0].name, p.name, hidden, kFriction + hiding);
+  const std::vector<dem::Observable> recording = valley(truth, Observe(truth, 91, {}, 91));
+  const dem::ExplainResult r = dem::Explain(recording, model, Options());
+  dem::ExplainOptions plain = Options();
+  plain.recentre = 1e9;
+  const dem::ExplainResult w = dem::Explain(recording, model, plain);
+  int again = 0;
+  for (const dem::FitPoint& f : r.fit_path) again += f.role == "again";
+  std::printf(
+      "recentring: hidden %.4g at %.2f degrees; fitted %.4g (%+.0f %%), %d points measured again, mean runs "
+      "%.2f -> %.2f; without it %.4g (%+.0f %%), %.2f -> %.2f\n",
+      hidden, kFriction + hiding, r.fitted_value, 100.0 * (r.fitted_value / hidden - 1.0), again,
+      r.mean_run_before, r.mean_run_after, w.fitted_value, 100.0 * (w.fitted_value / hidden - 1.0),
+      w.mean_run_before, w.mean_run_after);
+  // Measured: 0.198 (-1 %), 2 points measured again, mean runs 1.69 -> 0.79; without it 0.2511
+  // (+26 %), 1.69 -> 11.5. With the baseline's signature unscaled, the points measured again were
+  // overcorrected and the fit was "not explained".
+  EXPECT_EQ(r.verdict, catalogue[0].name) << r.reason;
+  EXPECT_NEAR(r.fitted_value / hidden, 1.0, 0.25);
+  EXPECT_LT(r.mean_run_after, 0.5 * r.mean_run_before);
+  EXPECT_GE(again, 1);
+  EXPECT_TRUE(std::abs(w.fitted_value / hidden - 1.0) > 0.25 || !(w.mean_run_after < 0.5 * w.mean_run_before))
+      << w.fitted_value << " " << w.mean_run_after;
 }
 
 }  // namespace

@@ -430,6 +430,9 @@ struct FitRun {
   Misfit misfit;    // measured, the ordinary parameters as it was run with them
   std::string label;
   ModelChange change;  // what it was run with
+  // The ordinary parameters' signatures its profile is on: the baseline's, each scaled by the gain a
+  // point measured again showed (see recentring in Explain).
+  std::vector<Vector> columns;
 };
 
 // The parabola through three points of the profiled misfit (a < b < c in u), if it opens upwards:
@@ -1107,25 +1110,41 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   const Vector no_steps(ordinary.size(), 0.0);
   // A point measured at u with the ordinary parameters moved by `applied`: what is left of the
   // residual is profiled out linearly about them.
-  const auto profile = [&](double u, const Vector& z, const Vector& applied) {
-    FitRun q{u, z, 0.0, {}, applied, {}, {}, {}};
-    q.steps = LeastSquares(z, ordinary, false, &q.profiled);
+  const auto profile = [&](double u, const Vector& z, const Vector& applied,
+                           const std::vector<Vector>& columns) {
+    FitRun q{u, z, 0.0, {}, applied, {}, {}, {}, columns};
+    q.steps = LeastSquares(z, columns, false, &q.profiled);
     for (std::size_t j = 0; j < q.steps.size(); ++j) q.steps[j] += applied[j];
     return q;
   };
   {
     const auto applied = probe_applied.find(best.module);
     points.push_back(profile(to_u(best.probe), probes.at(best.module).first,
-                             applied != probe_applied.end() ? applied->second : no_steps));
+                             applied != probe_applied.end() ? applied->second : no_steps, ordinary));
   }
   points.back().misfit = probes.at(best.module).second;
   points.back().label = probe_runs.at(best.module).label;
   points.back().change = probe_runs.at(best.module).change;
   if (!p.log_scale && p.lo == 0.0) {  // off is the range's low end
-    points.push_back(profile(0.0, base, no_steps));
+    points.push_back(profile(0.0, base, no_steps, ordinary));
     points.back().misfit = r.before;
     points.back().label = "baseline";
   }
+  // A point as the fit's path reports it.
+  const auto path_point = [&](const FitRun& q, const std::string& role) {
+    return FitPoint{from_u(q.u), q.misfit.chi2, q.profiled, q.change.settings, ordinary_values(q.steps),
+                    role};
+  };
+  for (const FitRun& q : points)
+    r.fit_path.push_back(path_point(q, q.label == "baseline" ? "baseline" : "probe"));
+  // The ordinary parameters' steps kept in their ranges (as a run is made with them).
+  const auto in_range = [&](Vector s) {
+    for (std::size_t j = 0; j < s.size(); ++j) {
+      const OrdinaryParameter& o = options.ordinary[j];
+      s[j] = (std::clamp(o.value + s[j] * o.step, o.lo, o.hi) - o.value) / o.step;
+    }
+    return s;
+  };
   // The ordinary parameters' steps a run at u is made with: the fitted steps of the points so far,
   // interpolated in u (or extrapolated from the nearest two, at most by their distance), kept in their
   // ranges. A module that trades off strongly against the friction (rolling resistance moves it by
@@ -1144,36 +1163,144 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         s[j] = q[0]->steps[j] + t * (q[1]->steps[j] - q[0]->steps[j]);
       }
     }
-    for (std::size_t j = 0; j < s.size(); ++j) {
-      const OrdinaryParameter& o = options.ordinary[j];
-      s[j] = (std::clamp(o.value + s[j] * o.step, o.lo, o.hi) - o.value) / o.step;
-      // Steps this small are the chaos of the signature: the model's own value is kept.
-      if (std::abs(s[j]) < 0.1) s[j] = 0.0;
-    }
+    s = in_range(s);
+    // Steps this small are the chaos of the signature: the model's own value is kept.
+    for (double& x : s) x = std::abs(x) < 0.1 ? 0.0 : x;
     return s;
   };
-  const auto evaluate = [&](double u) {
+  // The model measured at u with the ordinary parameters moved by `steps`: the point (false when the
+  // run failed, which is said). `role` names it in the fit's path.
+  const auto measure_at = [&](double u, const Vector& steps, const std::vector<Vector>& columns,
+                              const std::string& role, FitRun* out) {
     const double v = from_u(u);
     ModelChange c;
     c.modules[best.module][p.name] = v;
     std::string label = "fit " + best.module + " " + p.name + "=" + Number(v);
-    const Vector applied = with_ordinary(predicted_steps(u), &c, &label);
-    FitPoint f{v, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
-               c.settings};
+    const Vector applied = with_ordinary(steps, &c, &label);
+    bool ran = false;
+    FitPoint f;  // a failed run's: an infinite misfit
+    f.value = v;
+    f.chi2 = f.profiled = std::numeric_limits<double>::infinity();
+    f.ordinary = c.settings;
+    f.role = role;
     try {
       const Misfit m = CompareObservables(recording, measure(c, label));
-      FitRun q = profile(u, Residual(m, keys, &base), applied);
-      q.misfit = m;
-      q.label = label;
-      q.change = c;
-      f.chi2 = m.chi2;
-      f.profiled = q.profiled;
-      points.push_back(q);
+      *out = profile(u, Residual(m, keys, &base), applied, columns);
+      out->misfit = m;
+      out->label = label;
+      out->change = c;
+      f = path_point(*out, role);
+      ran = true;
     } catch (const std::exception& e) {
       std::fprintf(stderr, "explain: the fit's run at %s = %s failed (%s)\n", p.name.c_str(), Number(v).c_str(), e.what());
     }
     ++r.measurements;
     r.fit_path.push_back(f);
+    return ran;
+  };
+  // The signatures a new point at u is profiled on: those of the nearest point measured again (the
+  // friction's gain with the module on changes slowly with it), else the baseline's.
+  std::vector<double> recentred;  // the u of the points measured again
+  const auto columns_near = [&](double u) {
+    const FitRun* nearest = nullptr;
+    for (const FitRun& x : points) {
+      if (std::find(recentred.begin(), recentred.end(), x.u) == recentred.end()) continue;
+      if (!nearest || std::abs(x.u - u) < std::abs(nearest->u - u)) nearest = &x;
+    }
+    return nearest ? nearest->columns : ordinary;
+  };
+  const auto evaluate = [&](double u) {
+    FitRun q;
+    if (measure_at(u, predicted_steps(u), columns_near(u), "fit", &q)) points.push_back(std::move(q));
+  };
+  // How far (in steps) a point's profile moves the ordinary parameters from where it was run.
+  const auto off_centre = [&](const FitRun& q) {
+    const Vector s = in_range(q.steps);
+    double off = 0.0;
+    for (std::size_t j = 0; j < s.size(); ++j) off = std::max(off, std::abs(s[j] - q.applied[j]));
+    return off;
+  };
+  // Recentring: the profile is linear about the model's parameters, where the friction's signature was
+  // measured. With the module on, the friction may count for more or less (rolling resistance stiffens
+  // the soil), so a point run far from where its profile puts the friction is misjudged by it: on the
+  // full-size rolling case the concealed probe (mu_r = 0.1 at 19.2 degrees) profiled well above the
+  // fit's run at 0.066 (26.3 degrees), and the parabola's minimum sat below the probe, at 0.066, for
+  // 0.2. Of the best point and its neighbours (the parabola's), the one with the module on that is
+  // farthest off, beyond `recentre` of a step, is measured again where its profile puts the ordinary
+  // parameters; each point once. The baseline is not: its profile is about the point the friction's
+  // signature was measured at. The two runs at one u show the friction's gain there: each signature is
+  // scaled by the least-squares ratio of what the step did to what the signature predicted (kept
+  // within 1/4-4; a single pair's difference carries two runs' chaos, so only the gain is taken from
+  // it, not a new pattern). Both runs are profiled on the scaled signatures, and the one nearer where
+  // its profile puts the friction stands for that u. (With the baseline's signatures, a friction that
+  // counts for twice as much with the module on was overcorrected, and the points moved away from the
+  // valley.) On the full-size rolling case the probe, measured again at 23.3 degrees, scored 0.886;
+  // the friction counted 1.16 times as much there and 1.31 times at 0.15, and the fit gave 0.155.
+  const auto recentre_one = [&]() {
+    if (ordinary.empty()) return false;
+    std::vector<FitRun> q = points;
+    std::sort(q.begin(), q.end(), [](const FitRun& x, const FitRun& y) { return x.u < y.u; });
+    const std::size_t b = static_cast<std::size_t>(
+        std::min_element(q.begin(), q.end(),
+                         [](const FitRun& x, const FitRun& y) { return x.profiled < y.profiled; }) -
+        q.begin());
+    const FitRun* worst = nullptr;
+    double worst_off = options.recentre;
+    for (std::size_t i = b > 0 ? b - 1 : 0; i <= std::min(b + 1, q.size() - 1); ++i) {
+      if (q[i].label == "baseline" ||
+          std::find(recentred.begin(), recentred.end(), q[i].u) != recentred.end())
+        continue;
+      const double off = off_centre(q[i]);
+      if (off > worst_off) {
+        worst_off = off;
+        worst = &q[i];
+      }
+    }
+    if (!worst) return false;
+    const FitRun first = *worst;
+    recentred.push_back(first.u);
+    std::fprintf(stderr,
+                 "explain: the fit's point at %s = %s is %s steps from where its profile puts the "
+                 "ordinary parameters: measured again there\n",
+                 p.name.c_str(), Number(from_u(first.u)).c_str(), Number(worst_off).c_str());
+    FitRun again;
+    if (!measure_at(first.u, first.steps, first.columns, "again", &again)) return true;  // the first stands
+    // The friction's gain at u, each ordinary parameter's.
+    std::vector<Vector> scaled = first.columns;
+    {
+      std::vector<Vector> moved;
+      std::vector<std::size_t> which;
+      Vector dr(keys.size());
+      for (std::size_t k = 0; k < keys.size(); ++k) dr[k] = again.z[k] - first.z[k];
+      for (std::size_t j = 0; j < scaled.size(); ++j) {
+        const double dx = again.applied[j] - first.applied[j];
+        if (dx == 0.0) continue;
+        Vector c = scaled[j];
+        for (double& x : c) x *= dx;
+        moved.push_back(c);
+        which.push_back(j);
+      }
+      const Vector gain = LeastSquares(dr, moved, false, nullptr);
+      for (std::size_t i = 0; i < which.size(); ++i) {
+        const double g = std::clamp(-gain[i], 0.25, 4.0);
+        for (double& x : scaled[which[i]]) x *= g;
+        const double total = std::sqrt(Norm2(scaled[which[i]]) / Norm2(ordinary[which[i]]));
+        std::fprintf(stderr, "explain: at %s = %s, %s counts %s times as much as at the model's parameters\n",
+                     p.name.c_str(), Number(from_u(first.u)).c_str(), options.ordinary[which[i]].key.c_str(),
+                     Number(total).c_str());
+      }
+    }
+    FitRun a = profile(first.u, first.z, first.applied, scaled);
+    FitRun c = profile(first.u, again.z, again.applied, scaled);
+    a.misfit = first.misfit, a.label = first.label, a.change = first.change;
+    c.misfit = again.misfit, c.label = again.label, c.change = again.change;
+    FitRun& stands = off_centre(a) < off_centre(c) ? a : c;
+    r.fit_path.back().profiled = c.profiled;
+    r.fit_path.back().refitted = ordinary_values(c.steps);
+    for (FitRun& x : points) {
+      if (x.u == first.u) x = stands;
+    }
+    return true;
   };
   const double tolerance = 0.01 * (u_hi - u_lo);
   const auto by_profile = [](const FitRun& x, const FitRun& y) { return x.profiled < y.profiled; };
@@ -1256,6 +1383,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     return !near(*u);
   };
   for (int k = 0; k < options.fit_evaluations; ++k) {
+    if (recentre_one()) {
+      if (points.size() >= 2) next = std::clamp(next_point(), u_lo, u_hi);
+      continue;
+    }
     if (near(next) && !bracketing_step(&next)) break;
     evaluate(next);
     if (points.size() < 2) break;
@@ -1314,7 +1445,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     // half their span beyond the runs it is from: a line through chaotic runs extrapolates poorly.
     const RegressionEstimate g =
         options.regression_runs >= 3
-            ? EstimateByRegression(q, b, ordinary, deviations, options.regression_runs)
+            ? EstimateByRegression(q, b, q[b].columns, deviations, options.regression_runs)
             : RegressionEstimate{};
     if (g.ok) {
       const double reach = 0.5 * (g.hi - g.lo);
@@ -1420,8 +1551,9 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     // (GaussNewtonStep, on FirstJacobian) gives the refined value; the model is run there on every
     // packing, and the refined value is kept if its mean run scores lower on the same sigma. From a
     // kept step another is taken, up to `refinement_steps`, with the Jacobian updated to what the step
-    // did (BroydenUpdate): the first step's friction signature is the baseline's, and where the module
-    // and the friction trade off it is wrong near the fitted model. On the full-size rolling-resistance
+    // did (BroydenUpdate): the first step's friction signature is the baseline's (scaled, below, by
+    // the gain recentring found), and where the module and the friction trade off it is wrong near
+    // the fitted model. On the full-size rolling-resistance
     // case the first step went from 0.188 at 21.2 deg to 0.208 at 25.5 (mean run 5.96 to 4.05), the
     // second to 0.259 at 21.0 (3.17; the truth, 0.2 at 21.9, scores 3.13), that second step with an
     // update that was wrong (see detail::BroydenUpdate). The step's standard deviation takes the first
@@ -1444,6 +1576,12 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     std::vector<Vector> jacobian;
     if (refinable && secant > 0.0 && fitted_runs.size() == base_runs.size()) {
       jacobian = FirstJacobian(means, keys, ordinary, Vector(x.begin() + 1, x.end()), secant);
+      // The module's column is its secant at the fitted model's friction (the friction's part of the
+      // way there taken out at the model's, where its signature was measured); the step's friction
+      // columns are those at the fitted model: scaled by the gain the fit's points measured again
+      // showed near it (recentring), else the baseline's.
+      const std::vector<Vector> local = columns_near(x[0]);
+      std::copy(local.begin(), local.end(), jacobian.begin() + 1);
     }
     for (int s = 0; !jacobian.empty() && s < options.refinement_steps; ++s) {
       const RefinementStep step = GaussNewtonStep(means, keys, residual, jacobian, secant);

@@ -861,12 +861,17 @@ void RunExplain(ExplainArgs& args) {
     // parabola's vertex (0); the vertex for comparison (null when the runs did not bracket one).
     j["fit"]["estimate_runs"] = r.estimate_runs;
     j["fit"]["vertex"] = std::isfinite(r.vertex_value) ? nlohmann::json(r.vertex_value) : nlohmann::json();
+    // The fit's start points (its probe, and the baseline for a module off at zero), then each of its
+    // runs in order ("fit", or "again": a point measured again where its profile put the friction);
+    // `refitted_at` is where each point's profile puts the ordinary parameters.
     j["fit"]["path"] = nlohmann::json::array();
     for (const auto& p : r.fit_path) {
-      j["fit"]["path"].push_back({{"value", p.value},
+      j["fit"]["path"].push_back({{"role", p.role},
+                                  {"value", p.value},
                                   {"misfit", p.chi2},
                                   {"misfit_friction_refitted", p.profiled},
-                                  {"run_with", p.ordinary}});
+                                  {"run_with", p.ordinary},
+                                  {"refitted_at", p.refitted}});
     }
   }
   j["ordinary"] = {
@@ -1115,8 +1120,9 @@ void RunExplain(ExplainArgs& args) {
         std::snprintf(line, sizeof line, ", run with %s = %.3g", k.c_str(), v);
         with += line;
       }
-      std::snprintf(line, sizeof line, " %.3g (misfit %.3g%s; %.3g with the friction refitted);", p.value,
-                    p.chi2, with.c_str(), p.profiled);
+      std::string role = p.role == "fit" ? "" : p.role == "again" ? "measured again, " : p.role + ", ";
+      std::snprintf(line, sizeof line, " %.3g (%smisfit %.3g%s; %.3g with the friction refitted);", p.value,
+                    role.c_str(), p.chi2, with.c_str(), p.profiled);
       md += line;
     }
     md += "\n\n";

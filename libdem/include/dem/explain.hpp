@@ -42,11 +42,17 @@
 // 6. Model: the best module's first parameter is fitted on the measured misfit (in log space where
 //    the range spans decades), the ordinary parameters profiled out linearly at each point. Each
 //    fit run is made with the ordinary parameters where the points so far put them, so the profile
-//    corrects only what is left. The steps: a secant step on the residual vectors from the probe's
+//    corrects only what is left. Where the points so far put the friction wrongly (the module
+//    trades off against it along a curved valley), a point with the module on whose profile moves
+//    an ordinary parameter by more than `recentre` of a step is measured again there, and the two
+//    runs at its u give the friction's gain there: its signature is scaled by it for that point and
+//    for the new points nearest it (recentring, in the fit's code). Such a run counts among the
+//    fit's `fit_evaluations`. The steps: a secant step on the residual vectors from the probe's
 //    estimate, then parabolas through the best point and its neighbours (steadier than secants on
 //    single chaotic runs). The fitted value is then estimated from the `regression_runs` runs
 //    nearest the best (the probe, and the baseline for a module off at zero, among them): each
-//    observable's residual, less the ordinary parameters' steps it was run with, is fitted by a
+//    observable's residual, less the ordinary parameters' steps it was run with (on the best
+//    point's signatures), is fitted by a
 //    line in u, and the value (with the ordinary parameters' steps) is the one that brings those
 //    lines nearest zero, kept within half the runs' span beyond them. A run's misfit sums the chaos
 //    of every observable, and the parabola through three runs' misfits moves with all of it; in the
@@ -72,7 +78,8 @@
 //    the fitted model if its mean run scores lower, with the step's standard deviation (from the mean
 //    residual's noise and the secant's) as its interval. From a kept step another is taken, up to
 //    `refinement_steps`, with the Jacobian updated by Broyden's rule to what the step did: the first
-//    step's friction signature is the baseline's, and where the module and the friction trade off it
+//    step's friction signature is the baseline's (scaled by the gain that recentring, step 6, found
+//    nearest the fitted model, where it ran), and where the module and the friction trade off it
 //    is wrong near the fitted model. A step that ends at the range's edge is not run
 //    (the model it stepped from stands); a fitted value at the top edge, let through to this step,
 //    and still there after it is "not explained".
@@ -178,6 +185,8 @@ struct ExplainOptions {
   double min_explained = 0.5;                 // the least share of the mean misfit the fit must remove
   double min_beyond_ordinary = 0.5;           // and of what the ordinary parameters alone would leave
   int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
+  double recentre = 0.5;    // a fit point with the module on whose profile moves an ordinary parameter by
+                            // more steps than this from where it ran is measured again there, once
   int regression_runs = 5;  // the fit's runs nearest its best its estimate is from (< 3: the vertex)
   int refinement_steps = 2;  // Gauss-Newton steps on the mean runs at most (each runs every packing)
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
@@ -213,6 +222,8 @@ struct FitPoint {
   double chi2 = 0.0;      // measured, with the ordinary parameters it was run with
   double profiled = 0.0;  // with the ordinary parameters refitted about those (linear prediction)
   std::map<std::string, double> ordinary;  // those it was run with, where they differ from the model's
+  std::map<std::string, double> refitted;  // where its profile puts them (every ordinary parameter)
+  std::string role;  // "probe", "baseline" (the fit's start), "fit", or "again" (measured again, recentred)
 };
 
 // How uncertain the observables of one name are: the recording's own (DVC noise, curve scatter) and
@@ -251,7 +262,7 @@ struct ExplainResult {
   // do not bracket a minimum), for comparison.
   int estimate_runs = 0;
   double vertex_value = std::numeric_limits<double>::quiet_NaN();
-  std::vector<FitPoint> fit_path;                 // every measurement of the fit, in order
+  std::vector<FitPoint> fit_path;  // the fit's start points, then every measurement, in order
   std::vector<Spread> spread;
   std::vector<Observable> recording;              // the recording's observables with the model spread in sigma
   double explained_by_fit = 0.0;  // 1 - mean_run_after / mean_run_before (single runs' means without them)
