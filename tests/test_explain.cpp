@@ -14,6 +14,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <stdexcept>
@@ -656,6 +657,22 @@ TEST(Explain, AModuleWhoseFitGainsWhatTheFrictionAloneWouldIsNotNamed) {
   EXPECT_GE(named_without, cases - 1);
 }
 
+// A module's terms beyond Observe's own: `term(g, moved, k)` added to observable k when the
+// catalogue's first module is on in `c`, at strength g, with the friction moved by `moved` degrees from
+// the model's.
+std::vector<dem::Observable> WithFirstModulesTerm(const dem::ModelChange& c, std::vector<dem::Observable> out,
+                                                  const std::function<double(double, double, int)>& term) {
+  const auto& catalogue = dem::PhysicsCatalogue();
+  const dem::ModuleParameter& p = catalogue[0].parameters.front();
+  const auto m = c.modules.find(catalogue[0].name);
+  if (m == c.modules.end()) return out;
+  const double g = Strength(p, m->second.at(p.name));
+  const auto f = c.settings.find(kFrictionKey);
+  const double moved = (f == c.settings.end() ? kFriction : f->second) - kFriction;
+  for (int k = 0; k < kObservables; ++k) out[static_cast<std::size_t>(k)].value += term(g, moved, k);
+  return out;
+}
+
 TEST(Explain, AModuleThatTradesOffAgainstTheFrictionIsProbedAgainConcealed) {
   // Rolling resistance's situation at full size: the module raises the stress as the friction does,
   // and with it on the friction counts for more, in a pattern of its own (here `Q`). The recording hid
@@ -670,15 +687,9 @@ TEST(Explain, AModuleThatTradesOffAgainstTheFrictionIsProbedAgainConcealed) {
   const auto q = [](int k) { return std::sin(1.3 * k + 0.4); };
   // The module's terms beyond Observe's own: a friction-like rise, and the friction's extra pattern.
   const auto trading = [&](const dem::ModelChange& c, std::vector<dem::Observable> out) {
-    const auto m = c.modules.find(catalogue[0].name);
-    if (m == c.modules.end()) return out;
-    const double g = Strength(p, m->second.at(p.name));
-    const auto f = c.settings.find(kFrictionKey);
-    const double moved = (f == c.settings.end() ? kFriction : f->second) - kFriction;
-    for (int k = 0; k < kObservables; ++k) {
-      out[static_cast<std::size_t>(k)].value += 0.4 * g * FrictionPattern(k) + 0.1 * g * moved * q(k);
-    }
-    return out;
+    return WithFirstModulesTerm(c, std::move(out), [&](double g, double moved, int k) {
+      return 0.4 * g * FrictionPattern(k) + 0.1 * g * moved * q(k);
+    });
   };
   const dem::MeasureModel model = [&](const dem::ModelChange& c, const std::string&) {
     return trading(c, Observe(c, static_cast<uint64_t>(c.realisation)));
@@ -729,16 +740,9 @@ TEST(Explain, AFitPointRunFarFromItsFrictionIsMeasuredAgainWhereItsProfilePutsIt
   const dem::ModuleParameter& p = catalogue[0].parameters.front();
   const double gain = 0.8, rise = 0.4;
   const auto valley = [&](const dem::ModelChange& c, std::vector<dem::Observable> out) {
-    const auto m = c.modules.find(catalogue[0].name);
-    if (m == c.modules.end()) return out;
-    const double g = Strength(p, m->second.at(p.name));
-    const auto f = c.settings.find(kFrictionKey);
-    const double moved = (f == c.settings.end() ? kFriction : f->second) - kFriction;
-    for (int k = 0; k < kObservables; ++k) {
-      out[static_cast<std::size_t>(k)].value +=
-          (rise * g + 0.05 * gain * g * moved) * FrictionPattern(k) - 0.8 * 0.5 * g * Pattern(0, k);
-    }
-    return out;
+    return WithFirstModulesTerm(c, std::move(out), [&](double g, double moved, int k) {
+      return (rise * g + 0.05 * gain * g * moved) * FrictionPattern(k) - 0.8 * 0.5 * g * Pattern(0, k);
+    });
   };
   const dem::MeasureModel model = [&](const dem::ModelChange& c, const std::string&) {
     return valley(c, Observe(c, static_cast<uint64_t>(c.realisation)));

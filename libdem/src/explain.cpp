@@ -1220,88 +1220,6 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     for (std::size_t j = 0; j < s.size(); ++j) off = std::max(off, std::abs(s[j] - q.applied[j]));
     return off;
   };
-  // Recentring: the profile is linear about the model's parameters, where the friction's signature was
-  // measured. With the module on, the friction may count for more or less (rolling resistance stiffens
-  // the soil), so a point run far from where its profile puts the friction is misjudged by it: on the
-  // full-size rolling case the concealed probe (mu_r = 0.1 at 19.2 degrees) profiled well above the
-  // fit's run at 0.066 (26.3 degrees), and the parabola's minimum sat below the probe, at 0.066, for
-  // 0.2. Of the best point and its neighbours (the parabola's), the one with the module on that is
-  // farthest off, beyond `recentre` of a step, is measured again where its profile puts the ordinary
-  // parameters; each point once. The baseline is not: its profile is about the point the friction's
-  // signature was measured at. The two runs at one u show the friction's gain there: each signature is
-  // scaled by the least-squares ratio of what the step did to what the signature predicted (kept
-  // within 1/4-4; a single pair's difference carries two runs' chaos, so only the gain is taken from
-  // it, not a new pattern). Both runs are profiled on the scaled signatures, and the one nearer where
-  // its profile puts the friction stands for that u. (With the baseline's signatures, a friction that
-  // counts for twice as much with the module on was overcorrected, and the points moved away from the
-  // valley.) On the full-size rolling case the probe, measured again at 23.3 degrees, scored 0.886;
-  // the friction counted 1.16 times as much there and 1.31 times at 0.15, and the fit gave 0.155.
-  const auto recentre_one = [&]() {
-    if (ordinary.empty()) return false;
-    std::vector<FitRun> q = points;
-    std::sort(q.begin(), q.end(), [](const FitRun& x, const FitRun& y) { return x.u < y.u; });
-    const std::size_t b = static_cast<std::size_t>(
-        std::min_element(q.begin(), q.end(),
-                         [](const FitRun& x, const FitRun& y) { return x.profiled < y.profiled; }) -
-        q.begin());
-    const FitRun* worst = nullptr;
-    double worst_off = options.recentre;
-    for (std::size_t i = b > 0 ? b - 1 : 0; i <= std::min(b + 1, q.size() - 1); ++i) {
-      if (q[i].label == "baseline" ||
-          std::find(recentred.begin(), recentred.end(), q[i].u) != recentred.end())
-        continue;
-      const double off = off_centre(q[i]);
-      if (off > worst_off) {
-        worst_off = off;
-        worst = &q[i];
-      }
-    }
-    if (!worst) return false;
-    const FitRun first = *worst;
-    recentred.push_back(first.u);
-    std::fprintf(stderr,
-                 "explain: the fit's point at %s = %s is %s steps from where its profile puts the "
-                 "ordinary parameters: measured again there\n",
-                 p.name.c_str(), Number(from_u(first.u)).c_str(), Number(worst_off).c_str());
-    FitRun again;
-    if (!measure_at(first.u, first.steps, first.columns, "again", &again)) return true;  // the first stands
-    // The friction's gain at u, each ordinary parameter's.
-    std::vector<Vector> scaled = first.columns;
-    {
-      std::vector<Vector> moved;
-      std::vector<std::size_t> which;
-      Vector dr(keys.size());
-      for (std::size_t k = 0; k < keys.size(); ++k) dr[k] = again.z[k] - first.z[k];
-      for (std::size_t j = 0; j < scaled.size(); ++j) {
-        const double dx = again.applied[j] - first.applied[j];
-        if (dx == 0.0) continue;
-        Vector c = scaled[j];
-        for (double& x : c) x *= dx;
-        moved.push_back(c);
-        which.push_back(j);
-      }
-      const Vector gain = LeastSquares(dr, moved, false, nullptr);
-      for (std::size_t i = 0; i < which.size(); ++i) {
-        const double g = std::clamp(-gain[i], 0.25, 4.0);
-        for (double& x : scaled[which[i]]) x *= g;
-        const double total = std::sqrt(Norm2(scaled[which[i]]) / Norm2(ordinary[which[i]]));
-        std::fprintf(stderr, "explain: at %s = %s, %s counts %s times as much as at the model's parameters\n",
-                     p.name.c_str(), Number(from_u(first.u)).c_str(), options.ordinary[which[i]].key.c_str(),
-                     Number(total).c_str());
-      }
-    }
-    FitRun a = profile(first.u, first.z, first.applied, scaled);
-    FitRun c = profile(first.u, again.z, again.applied, scaled);
-    a.misfit = first.misfit, a.label = first.label, a.change = first.change;
-    c.misfit = again.misfit, c.label = again.label, c.change = again.change;
-    FitRun& stands = off_centre(a) < off_centre(c) ? a : c;
-    r.fit_path.back().profiled = c.profiled;
-    r.fit_path.back().refitted = ordinary_values(c.steps);
-    for (FitRun& x : points) {
-      if (x.u == first.u) x = stands;
-    }
-    return true;
-  };
   const double tolerance = 0.01 * (u_hi - u_lo);
   const auto by_profile = [](const FitRun& x, const FitRun& y) { return x.profiled < y.profiled; };
   const auto by_u = [](const FitRun& x, const FitRun& y) { return x.u < y.u; };
@@ -1381,6 +1299,84 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     const double neighbour = b == 0 ? q[1].u : q[q.size() - 2].u;
     *u = std::clamp(q[b].u + 0.5 * (q[b].u - neighbour), u_lo, u_hi);
     return !near(*u);
+  };
+  // Recentring: the profile is linear about the model's parameters, where the friction's signature was
+  // measured. With the module on, the friction may count for more or less (rolling resistance stiffens
+  // the soil), so a point run far from where its profile puts the friction is misjudged by it: on the
+  // full-size rolling case the concealed probe (mu_r = 0.1 at 19.2 degrees) profiled well above the
+  // fit's run at 0.066 (26.3 degrees), and the parabola's minimum sat below the probe, at 0.066, for
+  // 0.2. Of the best point and its neighbours (the parabola's), the one with the module on that is
+  // farthest off, beyond `recentre` of a step, is measured again where its profile puts the ordinary
+  // parameters; each point once. The baseline is not: its profile is about the point the friction's
+  // signature was measured at. The two runs at one u show the friction's gain there: each signature is
+  // scaled by the least-squares ratio of what the step did to what the signature predicted (kept
+  // within 1/4-4; a single pair's difference carries two runs' chaos, so only the gain is taken from
+  // it, not a new pattern). Both runs are profiled on the scaled signatures, and the one nearer where
+  // its profile puts the friction stands for that u. (With the baseline's signatures, a friction that
+  // counts for twice as much with the module on was overcorrected, and the points moved away from the
+  // valley.) On the full-size rolling case the probe, measured again at 23.3 degrees, scored 0.886;
+  // the friction counted 1.16 times as much there and 1.31 times at 0.15, and the fit gave 0.155.
+  const auto recentre_one = [&]() {
+    if (ordinary.empty()) return false;
+    std::size_t b = 0;
+    const std::vector<FitRun> q = ordered(&b);
+    const FitRun* worst = nullptr;
+    double worst_off = options.recentre;
+    for (std::size_t i = b > 0 ? b - 1 : 0; i <= std::min(b + 1, q.size() - 1); ++i) {
+      if (q[i].label == "baseline" ||
+          std::find(recentred.begin(), recentred.end(), q[i].u) != recentred.end())
+        continue;
+      const double off = off_centre(q[i]);
+      if (off > worst_off) {
+        worst_off = off;
+        worst = &q[i];
+      }
+    }
+    if (!worst) return false;
+    const FitRun first = *worst;
+    recentred.push_back(first.u);
+    std::fprintf(stderr,
+                 "explain: the fit's point at %s = %s is %s steps from where its profile puts the "
+                 "ordinary parameters: measured again there\n",
+                 p.name.c_str(), Number(from_u(first.u)).c_str(), Number(worst_off).c_str());
+    FitRun again;
+    if (!measure_at(first.u, first.steps, first.columns, "again", &again)) return true;  // the first stands
+    // The friction's gain at u, each ordinary parameter's.
+    std::vector<Vector> scaled = first.columns;
+    {
+      std::vector<Vector> moved;
+      std::vector<std::size_t> which;
+      Vector dr(keys.size());
+      for (std::size_t k = 0; k < keys.size(); ++k) dr[k] = again.z[k] - first.z[k];
+      for (std::size_t j = 0; j < scaled.size(); ++j) {
+        const double dx = again.applied[j] - first.applied[j];
+        if (dx == 0.0) continue;
+        Vector c = scaled[j];
+        for (double& x : c) x *= dx;
+        moved.push_back(c);
+        which.push_back(j);
+      }
+      const Vector gain = LeastSquares(dr, moved, false, nullptr);
+      for (std::size_t i = 0; i < which.size(); ++i) {
+        const double g = std::clamp(-gain[i], 0.25, 4.0);
+        for (double& x : scaled[which[i]]) x *= g;
+        const double total = std::sqrt(Norm2(scaled[which[i]]) / Norm2(ordinary[which[i]]));
+        std::fprintf(stderr, "explain: at %s = %s, %s counts %s times as much as at the model's parameters\n",
+                     p.name.c_str(), Number(from_u(first.u)).c_str(), options.ordinary[which[i]].key.c_str(),
+                     Number(total).c_str());
+      }
+    }
+    FitRun a = profile(first.u, first.z, first.applied, scaled);
+    FitRun c = profile(first.u, again.z, again.applied, scaled);
+    a.misfit = first.misfit, a.label = first.label, a.change = first.change;
+    c.misfit = again.misfit, c.label = again.label, c.change = again.change;
+    FitRun& stands = off_centre(a) < off_centre(c) ? a : c;
+    r.fit_path.back().profiled = c.profiled;
+    r.fit_path.back().refitted = ordinary_values(c.steps);
+    for (FitRun& x : points) {
+      if (x.u == first.u) x = stands;
+    }
+    return true;
   };
   for (int k = 0; k < options.fit_evaluations; ++k) {
     if (recentre_one()) {
