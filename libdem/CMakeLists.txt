@@ -13,6 +13,7 @@ add_library(ctdic_dem
   src/explain.cpp
   src/measure_runs.cpp
   src/grains.cpp
+  src/conceal.cpp
 )
 add_library(ctdic::dem ALIAS ctdic_dem)
 target_include_directories(ctdic_dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

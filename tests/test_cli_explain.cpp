@@ -197,6 +197,17 @@ TEST(CtDicConceal, HidesAModuleInTheStressCurveByTheFrictionAndWritesTheAnswer) 
   ctdic_test::TempDir tmp;
   const std::string model = kCaseModel;
   const std::string rec = tmp.file("rec");
+  // One try, to within 0.1 %: not concealed, an error naming the tries, and no recording. Its two
+  // simulations (the target and the first try) stay in the work folder, and the run below reuses them.
+  const auto miss = RunCtDic("--threads 1 conceal '" + model +
+                             "' --hide physics.rolling_resistance.mu_r=0.1 --set seed=4 "
+                             "--tolerance 0.001 --iterations 1 -o '" +
+                             rec + "'");
+  EXPECT_EQ(miss.exit_code, 2);
+  EXPECT_NE(miss.err.find("not concealed"), std::string::npos) << miss.err;
+  EXPECT_NE(miss.err.find("+0.00 deg"), std::string::npos) << miss.err;
+  EXPECT_FALSE(fs::exists(rec));
+  EXPECT_TRUE(fs::exists(rec + ".conceal-work/hidden_+0.000"));
   const auto c = RunCtDic("--threads 1 conceal '" + model + "' --hide physics.rolling_resistance.mu_r=0.1 --set seed=4 --tolerance 0.05 "
                           "--iterations 4 -o '" + rec + "'");
   ASSERT_EQ(c.exit_code, 0) << c.err;

@@ -57,7 +57,13 @@ for spec in $cases; do
   start=$(date +%s)
   # A recording made before (its answer written last) is kept; REDO=1 makes it again.
   if [ "${REDO:-0}" = 1 ] || [ ! -f "$out/$c/recording/concealed.json" ]; then
-    "$ct_dic" conceal "$model" --hide "$hide" --set seed="$seed" -o "$out/$c/recording" --force
+    # A recording conceal cannot match to the model's mean stress is not written: the case gets a row
+    # that says so, and the next case runs.
+    if ! "$ct_dic" conceal "$model" --hide "$hide" --set seed="$seed" -o "$out/$c/recording" --force; then
+      printf '| %s | %s | not concealed (see conceal'"'"'s message) | | | | | no | %s | |\n' "$c" "$hide" \
+        "$(($(date +%s) - start))" >> "$summary"
+      continue
+    fi
   fi
   # shellcheck disable=SC2086 # EXPLAIN_ARGS is a list of options
   "$ct_dic" explain --recording "$out/$c/recording" --model "$model" --work "$out/model-runs" ${EXPLAIN_ARGS:-} \

@@ -1,18 +1,21 @@
 // ct-dic conceal MODEL.toml --hide physics.NAME.PARAM=VALUE -o REC: a recording with physics the model
 // lacks, hidden in the shear-stress curve. The model is simulated as configured (the target), then with
-// the hidden module switched on while the grains' friction is moved (secant steps) until the mean shear
-// stress matches the target's; that run is rendered as a CT recording. What was hidden and how well it
-// is hidden goes into REC/concealed.json (the answer, which `explain` does not read).
-#include <nlohmann/json.hpp>
-
+// the hidden module switched on while the grains' friction is moved (dem::NextFrictionMove) until the
+// mean shear stress matches the target's; that run is rendered as a CT recording. When no try matches
+// within the iterations, it is an error and nothing is written. What was hidden and how well it is
+// hidden goes into REC/concealed.json (the answer, which `explain` does not read).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <stdexcept>
 
 #include "cli_common.hpp"
+#include "dem/conceal.hpp"
 #include "dem/config.hpp"
 #include "dem/observables.hpp"
 #include "dem/render.hpp"
@@ -32,7 +35,7 @@ struct ConcealArgs {
   std::string output;
   std::string imaging;
   double tolerance = 0.03;
-  int iterations = 5;
+  int iterations = 6;
   bool force = false;
 };
 
@@ -95,8 +98,12 @@ void RunConceal(const ConcealArgs& args) {
     std::string folder;
   };
   std::vector<Try> tries;
-  double delta = 0.0;
-  for (int k = 0; k < args.iterations; ++k) {
+  std::vector<dem::FrictionTry> moves;
+  const double friction = base.materials[base.HasMaterial(0) ? 0 : 1].friction_deg;
+  double prior_slope = 0.0;  // tan scaling at the first try
+  std::optional<double> next = 0.0;
+  for (int k = 0; k < args.iterations && next; ++k) {
+    const double delta = *next;
     std::vector<std::string> sets = hidden_sets;
     const auto f = FrictionSets(base, delta);
     sets.insert(sets.end(), f.begin(), f.end());
@@ -108,25 +115,36 @@ void RunConceal(const ConcealArgs& args) {
     if (!HoldsSimulationOf(sim, c)) RunSimulation(c, args.model, sim, true);
     const double mean = MeanStress(dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string()));
     tries.push_back({delta, mean, sim});
+    moves.push_back({delta, mean});
     std::fprintf(stderr, "conceal: mean shear stress %.2f kPa, the target's %.2f\n", mean, goal);
     if (std::abs(mean - goal) <= args.tolerance * std::abs(goal)) break;
-    // Secant on the last two tries; the first step assumes tan(phi) scales the stress.
-    double next;
-    if (tries.size() == 1) {
-      const double phi = base.materials[base.HasMaterial(0) ? 0 : 1].friction_deg * M_PI / 180.0;
-      const double dphi = std::atan(std::tan(phi) * goal / mean) - phi;
-      next = delta + dphi * 180.0 / M_PI;
-    } else {
-      const Try& a = tries[tries.size() - 2];
-      const Try& b = tries.back();
-      const double slope = (b.mean - a.mean) / (b.delta - a.delta);
-      next = std::abs(slope) > 1e-9 ? b.delta + (goal - b.mean) / slope : b.delta;
-    }
-    delta = std::clamp(next, delta - 10.0, delta + 10.0);
+    if (k == 0) prior_slope = dem::TanScalingSlope(mean, friction + delta);
+    next = dem::NextFrictionMove(moves, goal, prior_slope);
   }
   const Try& best = *std::min_element(tries.begin(), tries.end(), [goal](const Try& a, const Try& b) {
     return std::abs(a.mean - goal) < std::abs(b.mean - goal);
   });
+  // A recording whose mean stress misses the target does not hide the physics: nothing is written, and
+  // the simulations stay in the work folder for a run with more iterations.
+  if (std::abs(best.mean - goal) > args.tolerance * std::abs(goal)) {
+    std::string list;
+    for (const Try& t : tries) {
+      char item[80];
+      std::snprintf(item, sizeof item, "%s%+.2f deg: %.2f kPa", list.empty() ? "" : "; ", t.delta, t.mean);
+      list += item;
+    }
+    char what[256];
+    std::snprintf(
+        what, sizeof what,
+        "conceal: the hidden physics is not concealed: after %zu simulations the nearest mean shear stress "
+        "is %.2f kPa, %.1f %% from the model's %.2f (tolerance %.1f %%). ",
+        tries.size(), best.mean, 100.0 * std::abs(best.mean - goal) / std::abs(goal), goal,
+        100.0 * args.tolerance);
+    throw std::runtime_error(
+        std::string(what) + "Tries: " + list +
+        (next ? ". Pass --iterations to try more" : ". The next move was one tried already") +
+        " (the simulations are kept in " + work.string() + "); nothing was written");
+  }
 
   // How well the stress curve is hidden: at 10 points, in units of the target curve's own scatter.
   const dem::LoadCurve concealed = dem::ReadLoadCurve((fs::path(best.folder) / "curves.csv").string());
