@@ -137,9 +137,19 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
         100.0 * (r.fitted_value / hidden - 1.0), r.fitted_lo, r.fitted_hi, friction, kFriction - 3.0,
         100.0 * (r.ranked.empty() ? 0.0 : r.ranked.front().explained), r.before.chi2, r.after.chi2,
         r.measurements);
+    for (const dem::RefinementTry& t : r.refinement) {
+      std::printf("  refinement step: %.4g (sd %.3g), mean run %.3g against %.3g unrefined%s%s\n", t.value,
+                  t.sd, t.mean_run, r.unrefined_mean_run, t.kept ? ", kept" : "",
+                  t.not_run.empty() ? "" : (", " + t.not_run).c_str());
+    }
     EXPECT_EQ(r.verdict, catalogue[m].name) << r.reason;
     ASSERT_FALSE(r.ranked.empty());
     EXPECT_EQ(r.ranked.front().module, catalogue[m].name);
+    // Every module is refined on the mean runs: a linear one off at zero on the secant from the
+    // baseline, one in decades on the regression's slopes. There, a module's step within its standard
+    // deviation is not taken: platen tilt's step (0.41 to 0.33, sd 0.29 in log) was kept on a mean run
+    // 3.5 % lower and ended at -32 %.
+    EXPECT_FALSE(r.refinement.empty());
     EXPECT_NEAR(r.fitted_value / hidden, 1.0, 0.25);
     EXPECT_FALSE(r.poorly_determined) << "the fit gains " << r.before.chi2 - r.after.chi2
                                       << ", a single run's misfit scatters by " << r.misfit_scatter;

@@ -514,6 +514,8 @@ struct RegressionEstimate {
   double sd = NAN;            // u's standard deviation
   double lo = 0.0, hi = 0.0;  // the span of u the runs it is from cover
   std::size_t runs = 0;
+  Vector slope;        // each observable's line's slope in u (the module's column, the ordinary held)
+  Vector slope_noise;  // and its variance
 };
 
 RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_t best,
@@ -637,6 +639,9 @@ RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_
   e.steps.assign(x.begin() + 1, x.end());
   e.sd = std::sqrt(sd_lines * sd_lines + 2.0 * along_j / (jj * jj));
   e.runs = n;
+  e.slope = slope;
+  e.slope_noise.resize(m);
+  for (std::size_t k = 0; k < m; ++k) e.slope_noise[k] = scatter[k] / sxx;
   return e;
 }
 
@@ -716,15 +721,22 @@ std::vector<Vector> FirstJacobian(const MeanRuns& m, const std::vector<std::stri
 // One Gauss-Newton step min |r + J x|^2 from the model whose mean residual is `r`, J's columns
 // `columns` (the module's per unit of u first). The standard deviation is from the mean residual's
 // noise and the secant's (`m`, the secant over a distance `du` in u).
+// The variance of the secant's column per unit of u, per key: the secant over a distance `du` in u.
+std::map<std::string, double> SecantNoise(const MeanRuns& m, double du) {
+  std::map<std::string, double> column_noise;
+  for (const auto& [key, v] : m.secant) column_noise[key] = v / (du * du);
+  return column_noise;
+}
+
+// `column_noise` is the variance of the module's column, per key (SecantNoise, or the regression's).
 RefinementStep GaussNewtonStep(const MeanRuns& m, const std::vector<std::string>& keys, const Vector& r,
-                               const std::vector<Vector>& columns, double du) {
+                               const std::vector<Vector>& columns,
+                               const std::map<std::string, double>& column_noise) {
   const Vector x = LeastSquares(r, columns, false, nullptr);
   Vector left = r;
   for (std::size_t j = 0; j < columns.size(); ++j) {
     for (std::size_t k = 0; k < keys.size(); ++k) left[k] += x[j] * columns[j][k];
   }
-  std::map<std::string, double> column_noise;  // the secant's, per unit of u
-  for (const auto& [key, v] : m.secant) column_noise[key] = v / (du * du);
   RefinementStep step;
   step.du = x[0];
   step.ordinary.assign(x.begin() + 1, x.end());
@@ -1403,6 +1415,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   r.poorly_determined = r.before.chi2 - fitted.profiled < 3.0 * r.misfit_scatter;
   double interval_u = 0.0, interval_curvature = 0.0;  // the parabola the interval is from (when it is)
   Vector fitted_steps = fitted.steps;                 // the ordinary parameters' steps at u_fit
+  Vector regression_slope, regression_noise;          // the regression's module column and its variance
   {
     std::size_t b = 0;
     const std::vector<FitRun> q = ordered(&b);
@@ -1444,6 +1457,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
             ? EstimateByRegression(q, b, q[b].columns, deviations, options.regression_runs)
             : RegressionEstimate{};
     if (g.ok) {
+      regression_slope = g.slope;
+      regression_noise = g.slope_noise;
       const double reach = 0.5 * (g.hi - g.lo);
       u_fit = std::clamp(g.u, std::max(u_lo, g.lo - reach), std::min(u_hi, g.hi + reach));
       fitted_steps = g.steps;
@@ -1540,8 +1555,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     r.mean_run_after = means.after.chi2;
     r.unrefined_mean_run = r.mean_run_after;
     r.ordinary_mean_run = OrdinaryOnMeanRun(means, keys, ordinary);
-    // 7. Refinement on the mean runs, for a module that is off at zero of a linear parameter (wall
-    // friction, rolling resistance, asperity wear). The fit's parabolas go through single runs'
+    // 7. Refinement on the mean runs (for a module whose parameter spans decades, on the regression's
+    // slopes, below). The fit's parabolas go through single runs'
     // misfits, which the runs' chaos biases: a stronger module that makes the packings differ more
     // scores worse by that alone. The mean runs' residuals are not biased so. A Gauss-Newton step
     // (GaussNewtonStep, on FirstJacobian) gives the refined value; the model is run there on every
@@ -1570,18 +1585,43 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     const double secant = x[0] - u_lo;
     Vector residual = Residual(means.after, keys, nullptr);
     std::vector<Vector> jacobian;
-    if (refinable && secant > 0.0 && fitted_runs.size() == base_runs.size()) {
-      jacobian = FirstJacobian(means, keys, ordinary, Vector(x.begin() + 1, x.end()), secant);
+    std::map<std::string, double> module_noise;  // the module column's variance, per key
+    const bool complete = fitted_runs.size() == base_runs.size();
+    const bool by_secant = complete && refinable && secant > 0.0;
+    if (by_secant) {
       // The module's column is its secant at the fitted model's friction (the friction's part of the
-      // way there taken out at the model's, where its signature was measured); the step's friction
-      // columns are those at the fitted model: scaled by the gain the fit's points measured again
-      // showed near it (recentring), else the baseline's.
+      // way there taken out at the model's, where its signature was measured).
+      jacobian = FirstJacobian(means, keys, ordinary, Vector(x.begin() + 1, x.end()), secant);
+      module_noise = SecantNoise(means, secant);
+    } else if (complete && !refinable && !regression_slope.empty()) {
+      // A module whose parameter spans decades (contact creep's tau, Hertz's overlap, the platen's
+      // stiffness) is not off at a finite u, so there is no secant from the baseline: its column is the
+      // regression's slopes, each observable's line in u through the fit's runs with the ordinary
+      // parameters held. (On the full-size Hertz case, overlap_ref = 0.1 hidden, the fit's runs at
+      // 0.044-0.067 put it at 0.065, where the mean runs fell 30 %; the truth's fell 68 %.)
+      jacobian.assign(1 + ordinary.size(), Vector());
+      jacobian[0] = regression_slope;
+      for (std::size_t k = 0; k < keys.size(); ++k) module_noise[keys[k]] = regression_noise[k];
+    }
+    if (!jacobian.empty()) {
+      // The step's friction columns are those at the fitted model: scaled by the gain the fit's points
+      // measured again showed near it (recentring), else the baseline's.
       const std::vector<Vector> local = columns_near(x[0]);
       std::copy(local.begin(), local.end(), jacobian.begin() + 1);
     }
     for (int s = 0; !jacobian.empty() && s < options.refinement_steps; ++s) {
-      const RefinementStep step = GaussNewtonStep(means, keys, residual, jacobian, secant);
-      const double u_new = std::clamp(x[0] + step.du, u_lo, u_hi);
+      const RefinementStep step = GaussNewtonStep(means, keys, residual, jacobian, module_noise);
+      // The regression's slopes are from single chaotic runs: a module's step within its own standard
+      // deviation is their noise, and the module is held where it is; the ordinary parameters' steps,
+      // on their measured signatures, are still run when they move by a tenth of a step. (On
+      // manufactured observables, a platen tilt fitted at 0.41 for 0.48 stepped to 0.33, sd 0.29 in
+      // log, was kept on a mean run 3.5 % lower and ended at -32 %. On the full-size Hertz case,
+      // overlap_ref = 0.1 hidden, the step from 0.065 to 0.071, sd 0.115, moved the friction from 36.7
+      // to 38.2 degrees, and its mean run scored 42 % lower.)
+      const bool held = !by_secant && std::abs(step.du) < step.sd;
+      double ordinary_move = 0.0;
+      for (double d : step.ordinary) ordinary_move = std::max(ordinary_move, std::abs(d));
+      const double u_new = held ? x[0] : std::clamp(x[0] + step.du, u_lo, u_hi);
       RefinementTry t;
       t.value = from_u(u_new);
       t.sd = step.sd;
@@ -1592,7 +1632,9 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       // range, and a value there is "not explained" whatever its mean run; the model stands.
       if (at_edge(t.value)) {
         t.not_run = "at the edge of the range";
-      } else if (std::abs(u_new - x[0]) < tolerance) {
+      } else if (held && ordinary_move < 0.1) {
+        t.not_run = "within its standard deviation of the fitted value, the ordinary parameters hardly moved";
+      } else if (!held && std::abs(u_new - x[0]) < tolerance) {
         t.not_run = "too near the fitted value";
       } else {
         ModelChange c;

@@ -69,12 +69,16 @@
 //    model is also run on the baseline's other packings. When its misfits there scatter more than
 //    the baseline's (near the recording they can), the value's determination and its interval are
 //    judged again on their scatter. A run that fails is reported.
-// 7. Refinement, for a module off at zero of a linear parameter (wall friction, rolling
-//    resistance, asperity wear): the fit's parabolas go through single runs' misfits, which chaos
-//    biases (a stronger module whose packings differ more scores worse by that alone); the mean runs'
-//    residuals are not biased so. The secant from the baseline's mean run to the fitted model's is the
-//    module's signature, and one Gauss-Newton step on the fitted model's mean residual (the ordinary
-//    parameters refitted) is the refined value. The model is run there on every packing; it becomes
+// 7. Refinement: the fit's parabolas go through single runs' misfits, which chaos biases (a
+//    stronger module whose packings differ more scores worse by that alone); the mean runs' residuals
+//    are not biased so. For a module off at zero of a linear parameter (wall friction, rolling
+//    resistance, asperity wear) the secant from the baseline's mean run to the fitted model's is the
+//    module's signature; for one whose parameter spans decades (contact creep, Hertz compliance,
+//    platen tilt), which is not off at a finite u, it is the regression's slopes through the fit's
+//    runs (step 6), and a module's step within its own standard deviation is not taken (the module
+//    is held; the ordinary parameters' steps are run when one moves by a tenth of a step). One
+//    Gauss-Newton step on the fitted model's mean residual (the
+//    ordinary parameters refitted) is the refined value. The model is run there on every packing; it becomes
 //    the fitted model if its mean run scores lower, with the step's standard deviation (from the mean
 //    residual's noise and the secant's) as its interval. From a kept step another is taken, up to
 //    `refinement_steps`, with the Jacobian updated by Broyden's rule to what the step did: the first
