@@ -718,9 +718,6 @@ std::vector<Vector> FirstJacobian(const MeanRuns& m, const std::vector<std::stri
   return columns;
 }
 
-// One Gauss-Newton step min |r + J x|^2 from the model whose mean residual is `r`, J's columns
-// `columns` (the module's per unit of u first). The standard deviation is from the mean residual's
-// noise and the secant's (`m`, the secant over a distance `du` in u).
 // The variance of the secant's column per unit of u, per key: the secant over a distance `du` in u.
 std::map<std::string, double> SecantNoise(const MeanRuns& m, double du) {
   std::map<std::string, double> column_noise;
@@ -728,7 +725,9 @@ std::map<std::string, double> SecantNoise(const MeanRuns& m, double du) {
   return column_noise;
 }
 
-// `column_noise` is the variance of the module's column, per key (SecantNoise, or the regression's).
+// One Gauss-Newton step min |r + J x|^2 from the model whose mean residual is `r`, J's columns
+// `columns` (the module's per unit of u first). The standard deviation is from the mean residual's
+// noise (`m`) and the module column's, `column_noise` per key (SecantNoise, or the regression's).
 RefinementStep GaussNewtonStep(const MeanRuns& m, const std::vector<std::string>& keys, const Vector& r,
                                const std::vector<Vector>& columns,
                                const std::map<std::string, double>& column_noise) {

@@ -77,10 +77,10 @@
 //    platen tilt), which is not off at a finite u, it is the regression's slopes through the fit's
 //    runs (step 6), and a module's step within its own standard deviation is not taken (the module
 //    is held; the ordinary parameters' steps are run when one moves by a tenth of a step). One
-//    Gauss-Newton step on the fitted model's mean residual (the
-//    ordinary parameters refitted) is the refined value. The model is run there on every packing; it becomes
-//    the fitted model if its mean run scores lower, with the step's standard deviation (from the mean
-//    residual's noise and the secant's) as its interval. From a kept step another is taken, up to
+//    Gauss-Newton step on the fitted model's mean residual (the ordinary parameters refitted) is the
+//    refined value. The model is run there on every packing; it becomes the fitted model if its mean
+//    run scores lower, with the step's standard deviation (from the mean residual's noise and the
+//    module column's) as its interval. From a kept step another is taken, up to
 //    `refinement_steps`, with the Jacobian updated by Broyden's rule to what the step did: the first
 //    step's friction signature is the baseline's (scaled by the gain that recentring, step 6, found
 //    nearest the fitted model, where it ran), and where the module and the friction trade off it
