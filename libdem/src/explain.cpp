@@ -616,10 +616,12 @@ RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_
   // mean u), by key as StepDeviation takes them.
   std::vector<std::string> keys(m);
   std::map<std::string, double> noise, column_noise;
+  e.slope_noise.resize(m);
   for (std::size_t k = 0; k < m; ++k) {
     keys[k] = std::to_string(k);
     noise[keys[k]] = scatter[k] / static_cast<double>(n);
-    column_noise[keys[k]] = scatter[k] / sxx;
+    e.slope_noise[k] = scatter[k] / sxx;
+    column_noise[keys[k]] = e.slope_noise[k];
   }
   const double sd_lines = StepDeviation(columns, noise, column_noise, keys, left, x[0]);
   // The packings': the slopes with the ordinary parameters projected out are J.
@@ -640,8 +642,6 @@ RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_
   e.sd = std::sqrt(sd_lines * sd_lines + 2.0 * along_j / (jj * jj));
   e.runs = n;
   e.slope = slope;
-  e.slope_noise.resize(m);
-  for (std::size_t k = 0; k < m; ++k) e.slope_noise[k] = scatter[k] / sxx;
   return e;
 }
 

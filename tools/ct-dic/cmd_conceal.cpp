@@ -92,13 +92,8 @@ void RunConceal(const ConcealArgs& args) {
   const double goal = MeanStress(target);
 
   // The hidden module, with the friction moved until the mean stress matches.
-  struct Try {
-    double delta;
-    double mean;
-    std::string folder;
-  };
-  std::vector<Try> tries;
-  std::vector<dem::FrictionTry> moves;
+  std::vector<dem::FrictionTry> tries;
+  std::vector<std::string> folders;  // each try's simulation
   const double friction = base.materials[base.HasMaterial(0) ? 0 : 1].friction_deg;
   double prior_slope = 0.0;  // tan scaling at the first try
   std::optional<double> next = 0.0;
@@ -114,23 +109,27 @@ void RunConceal(const ConcealArgs& args) {
     std::fprintf(stderr, "conceal: the hidden physics with the friction moved by %+.2f degrees\n", delta);
     if (!HoldsSimulationOf(sim, c)) RunSimulation(c, args.model, sim, true);
     const double mean = MeanStress(dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string()));
-    tries.push_back({delta, mean, sim});
-    moves.push_back({delta, mean});
+    tries.push_back({delta, mean});
+    folders.push_back(sim);
     std::fprintf(stderr, "conceal: mean shear stress %.2f kPa, the target's %.2f\n", mean, goal);
     if (std::abs(mean - goal) <= args.tolerance * std::abs(goal)) break;
     if (k == 0) prior_slope = dem::TanScalingSlope(mean, friction + delta);
-    next = dem::NextFrictionMove(moves, goal, prior_slope);
+    next = dem::NextFrictionMove(tries, goal, prior_slope);
   }
-  const Try& best = *std::min_element(tries.begin(), tries.end(), [goal](const Try& a, const Try& b) {
-    return std::abs(a.mean - goal) < std::abs(b.mean - goal);
-  });
+  const auto nearest = std::min_element(tries.begin(), tries.end(),
+                                        [goal](const dem::FrictionTry& a, const dem::FrictionTry& b) {
+                                          return std::abs(a.mean_kpa - goal) < std::abs(b.mean_kpa - goal);
+                                        });
+  const dem::FrictionTry& best = *nearest;
+  const std::string& best_folder = folders[static_cast<std::size_t>(nearest - tries.begin())];
   // A recording whose mean stress misses the target does not hide the physics: nothing is written, and
   // the simulations stay in the work folder for a run with more iterations.
-  if (std::abs(best.mean - goal) > args.tolerance * std::abs(goal)) {
+  if (std::abs(best.mean_kpa - goal) > args.tolerance * std::abs(goal)) {
     std::string list;
-    for (const Try& t : tries) {
+    for (const dem::FrictionTry& t : tries) {
       char item[80];
-      std::snprintf(item, sizeof item, "%s%+.2f deg: %.2f kPa", list.empty() ? "" : "; ", t.delta, t.mean);
+      std::snprintf(item, sizeof item, "%s%+.2f deg: %.2f kPa", list.empty() ? "" : "; ", t.move_deg,
+                    t.mean_kpa);
       list += item;
     }
     char what[256];
@@ -138,7 +137,7 @@ void RunConceal(const ConcealArgs& args) {
         what, sizeof what,
         "conceal: the hidden physics is not concealed: after %zu simulations the nearest mean shear stress "
         "is %.2f kPa, %.1f %% from the model's %.2f (tolerance %.1f %%). ",
-        tries.size(), best.mean, 100.0 * std::abs(best.mean - goal) / std::abs(goal), goal,
+        tries.size(), best.mean_kpa, 100.0 * std::abs(best.mean_kpa - goal) / std::abs(goal), goal,
         100.0 * args.tolerance);
     throw std::runtime_error(
         std::string(what) + "Tries: " + list +
@@ -147,7 +146,7 @@ void RunConceal(const ConcealArgs& args) {
   }
 
   // How well the stress curve is hidden: at 10 points, in units of the target curve's own scatter.
-  const dem::LoadCurve concealed = dem::ReadLoadCurve((fs::path(best.folder) / "curves.csv").string());
+  const dem::LoadCurve concealed = dem::ReadLoadCurve((fs::path(best_folder) / "curves.csv").string());
   std::vector<double> at;
   for (int k = 1; k <= 10; ++k) at.push_back(target.shear_mm.back() * k / 10.0);
   const auto t_obs = dem::CurveObservables(target, at);
@@ -166,28 +165,31 @@ void RunConceal(const ConcealArgs& args) {
   rms_stress = n_stress ? std::sqrt(rms_stress / n_stress) : 0.0;
 
   // The recording.
-  const SimulationOutput sim = ReadSimulationOutput(best.folder);
+  const SimulationOutput sim = ReadSimulationOutput(best_folder);
   RenderSeries(sim, imaging, args.imaging, args.output, true);
   nlohmann::json j;
   j["hidden"] = args.hide;
   j["model"] = args.model;
   j["overrides"] = args.overrides;
-  j["friction_moved_deg"] = best.delta;
-  j["friction_sets"] = FrictionSets(base, best.delta);
-  j["mean_shear_stress_kpa"] = {{"target", goal}, {"concealed", best.mean}};
+  j["friction_moved_deg"] = best.move_deg;
+  j["friction_sets"] = FrictionSets(base, best.move_deg);
+  j["mean_shear_stress_kpa"] = {{"target", goal}, {"concealed", best.mean_kpa}};
   j["stress_curve_z"] = {{"rms", rms_stress}, {"worst", worst_stress}};
   j["vertical_curve_worst_z"] = worst_vertical;
   j["tries"] = nlohmann::json::array();
-  for (const Try& t : tries) j["tries"].push_back({{"friction_moved_deg", t.delta}, {"mean_shear_stress_kpa", t.mean}});
+  for (const dem::FrictionTry& t : tries) {
+    j["tries"].push_back({{"friction_moved_deg", t.move_deg}, {"mean_shear_stress_kpa", t.mean_kpa}});
+  }
   WriteTextFile((out / "concealed.json").string(), j.dump(2) + "\n");
   WritePng(DrawLoadCurves({{"model (target)", &target, 1, true}, {"concealed recording", &concealed, 7, false}},
                           "Shear stress: the hidden physics concealed"),
            (out / "concealed_curves.png").string());
   fs::remove_all(work, ec);
-  std::fprintf(stderr,
-               "conceal: friction moved by %+.2f degrees; mean shear stress %.2f kPa (target %.2f); stress curve "
-               "within %.1f sigma (RMS %.1f), vertical displacement up to %.1f sigma -> %s (concealed.json)\n",
-               best.delta, best.mean, goal, worst_stress, rms_stress, worst_vertical, args.output.c_str());
+  std::fprintf(
+      stderr,
+      "conceal: friction moved by %+.2f degrees; mean shear stress %.2f kPa (target %.2f); stress curve "
+      "within %.1f sigma (RMS %.1f), vertical displacement up to %.1f sigma -> %s (concealed.json)\n",
+      best.move_deg, best.mean_kpa, goal, worst_stress, rms_stress, worst_vertical, args.output.c_str());
 }
 
 }  // namespace
