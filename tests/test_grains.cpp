@@ -136,6 +136,66 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
       moved.position_rms_mm, again.summary.void_ratio_consolidated, truth.summary.void_ratio_consolidated);
 }
 
+TEST(Grains, AMeasuredPackingSettlesNoLongerThanItGrewAndConsolidatesBackToItself) {
+  // The packing's own clumps, consolidated, as the file a model starts from (no jitter): shrunk by 3 %,
+  // grown back and settled with no gravity, then consolidated under the same stress. Hardly touching,
+  // its grains drift on the speed the growth gave them while they settle, so the settling is as long as
+  // the growth (2,000 steps here). Settled for 20,000 steps, as a random packing is, they stood 0.0104 mm
+  // RMS (0.056 at most) from the file when consolidation began, and 0.0077 mm (0.042) after it.
+  const dem::SimulationConfig config = Box();
+  const Scanned truth = Shear(config);
+  ASSERT_TRUE(truth.summary.complete);
+  ctdic_test::TempDir dir;
+  dem::WriteStatesCsv(truth.a.particles, dir.file("packing.csv"));
+  dem::SimulationConfig from = config;
+  from.packing.from = dir.file("packing.csv");
+  dem::ShearTest test(from);
+  std::vector<dem::ParticleState> settled;  // where they stand when consolidation begins
+  double platen_mm = 0.0;
+  test.on_progress = [&](const std::string& phase, double) {
+    if (phase != "consolidation" || !settled.empty()) return;
+    const dem::World& w = test.world();
+    for (std::size_t k = 0; k < w.clump_count(); ++k) {
+      const int i = static_cast<int>(k);
+      dem::ParticleState p;
+      p.clump = i;
+      p.material = w.material(i);
+      const dem::Vec3 x = w.position(i);
+      p.position_mm = {x[0] * 1e3, x[1] * 1e3, x[2] * 1e3};
+      p.orientation = w.orientation(i);
+      p.radius_mm = w.radius(i) * 1e3;
+      p.half_length_mm = w.half_length(i) * 1e3;
+      settled.push_back(p);
+    }
+  };
+  dem::ScanState again;
+  test.on_scan = [&again, &platen_mm](const dem::ScanState& scan) {
+    again = scan;
+    platen_mm = scan.platen_z_mm;
+  };
+  test.Run();
+  ASSERT_TRUE(test.summary().complete);
+  ASSERT_FALSE(settled.empty());
+  const dem::GrainsComparison g = dem::CompareGrains(settled, truth.a.particles);
+  const dem::GrainsComparison c = dem::CompareGrains(again.particles, truth.a.particles);
+  std::printf(
+      "grains: the file's packing, grown back and settled, stands %.5f mm RMS (%.5f at most) from it when "
+      "consolidation begins, axes %.3f deg; consolidated again %.5f mm RMS (%.4f at most), void ratio %.4f "
+      "against %.4f, platen at %.4f mm against %.4f\n",
+      g.position_rms_mm, g.position_max_mm, g.axis_rms_deg, c.position_rms_mm, c.position_max_mm,
+      test.summary().void_ratio_consolidated, truth.summary.void_ratio_consolidated, platen_mm,
+      truth.a.platen_z_mm);
+  // 0.0074 mm RMS (0.048 at most) when consolidation begins, and 0.0052 mm (0.026) after it: the same
+  // packing, its density within 0.002 and its height within 0.005 mm (a four-hundredth of a grain).
+  EXPECT_EQ(g.matched, g.truth);
+  EXPECT_LT(g.position_rms_mm, 0.009);
+  EXPECT_EQ(c.matched, c.truth);
+  EXPECT_LT(c.position_rms_mm, 0.0065);
+  EXPECT_LT(c.position_max_mm, 0.035);
+  EXPECT_NEAR(test.summary().void_ratio_consolidated, truth.summary.void_ratio_consolidated, 0.002);
+  EXPECT_NEAR(platen_mm, truth.a.platen_z_mm, 0.005);
+}
+
 TEST(Grains, RefusesAScanThatDoesNotShowTheModelsBox) {
   const dem::SimulationConfig config = Box();
   dic::Volume air({40, 40, 40}, {0.1, 0.1, 0.1});
