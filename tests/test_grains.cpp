@@ -63,6 +63,54 @@ double IndexHeightCorrelation(const std::vector<dem::ParticleState>& clumps) {
   return siz / std::sqrt(sii * szz);
 }
 
+// The grains that touch the side walls along y (at 0 and the box's depth) or the floor (z = 0): the
+// mean of their found centres' errors along the way into the box, and of their radii's errors.
+struct AtTheWalls {
+  int count = 0;
+  double inward_mm = 0.0;
+  double radius_mm = 0.0;
+};
+AtTheWalls ErrorsAtTheWalls(const std::vector<dem::ParticleState>& found,
+                            const std::vector<dem::ParticleState>& truth, double depth_mm) {
+  AtTheWalls a;
+  for (const dem::ParticleState& t : truth) {
+    const dem::ParticleState* best = nullptr;
+    double best_d = 0.5 * t.radius_mm;
+    for (const dem::ParticleState& f : found) {
+      const double d = std::hypot(f.position_mm[0] - t.position_mm[0], f.position_mm[1] - t.position_mm[1],
+                                  f.position_mm[2] - t.position_mm[2]);
+      if (d < best_d) {
+        best_d = d;
+        best = &f;
+      }
+    }
+    if (!best) continue;
+    // How near the wall its farthest sphere comes: the reach of its axis along y or z, plus R.
+    const dem::Vec3 axis = dem::Rotate(t.orientation, dem::Vec3{1.0, 0.0, 0.0});
+    const double reach_y = std::abs(axis[1]) * t.half_length_mm + t.radius_mm;
+    const double reach_z = std::abs(axis[2]) * t.half_length_mm + t.radius_mm;
+    const double touch = 0.05;  // mm
+    double inward = 0.0;
+    if (t.position_mm[1] - reach_y < touch) {
+      inward = best->position_mm[1] - t.position_mm[1];
+    } else if (depth_mm - t.position_mm[1] - reach_y < touch) {
+      inward = t.position_mm[1] - best->position_mm[1];
+    } else if (t.position_mm[2] - reach_z < touch) {
+      inward = best->position_mm[2] - t.position_mm[2];
+    } else {
+      continue;
+    }
+    ++a.count;
+    a.inward_mm += inward;
+    a.radius_mm += best->radius_mm - t.radius_mm;
+  }
+  if (a.count > 0) {
+    a.inward_mm /= a.count;
+    a.radius_mm /= a.count;
+  }
+  return a;
+}
+
 Scanned Shear(const dem::SimulationConfig& c) {
   Scanned s;
   dem::ShearTest test(c);
@@ -87,8 +135,8 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
       static_cast<long long>(g.matched), static_cast<long long>(g.truth),
       static_cast<long long>(found.unpaired), g.position_rms_mm, g.position_max_mm, g.axis_rms_deg,
       g.radius_rms_mm, g.radius_mean_error_mm);
-  // Every clump, once, within a fifth of a voxel (the full-size case's 1,571 clumps: 0.011 mm RMS,
-  // 0.043 mm at most, axes 1.0 degree).
+  // Every clump, once, within a fifth of a voxel (the full-size case's 1,571 clumps: 0.0094 mm RMS,
+  // 0.033 mm at most, axes 1.0 degree).
   EXPECT_EQ(g.matched, g.truth);
   EXPECT_EQ(g.found, g.truth);
   EXPECT_EQ(found.unpaired, 0);
@@ -96,6 +144,14 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
   EXPECT_LT(g.position_max_mm, 0.08);
   EXPECT_LT(g.axis_rms_deg, 3.0);
   EXPECT_LT(std::abs(g.radius_mean_error_mm), 0.01);
+  // At the walls and the floor, where a grain lies partly outside the soil's space, as well placed as
+  // in the middle (-0.0007 mm): counted alone, the voxels left pulled its centre off the wall (+0.0052
+  // mm here on average, +0.017 mm at the full-size case's floor) and made it look small.
+  const AtTheWalls walls = ErrorsAtTheWalls(found.clumps, truth.a.particles, config.box.depth_mm);
+  std::printf("grains: %d touch the side walls or the floor: found %+.4f mm into the box, radius %+.4f mm\n",
+              walls.count, walls.inward_mm, walls.radius_mm);
+  EXPECT_GE(walls.count, 20);
+  EXPECT_LT(std::abs(walls.inward_mm), 0.0025);
   // The same clumps, to the bit, on one thread.
   const int threads = omp_get_max_threads();
   omp_set_num_threads(1);

@@ -450,7 +450,23 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
   }
   // A voxel counts for the clump whose surface is nearest (so a neighbour's grey at a contact is the
   // neighbour's), within two voxels outside it (the blur's tail).
+  // A grain at a wall, the floor or the platen lies partly outside the soil's space (a voxel clear of
+  // them): counted alone, what is left of it pulls the centroid away from the wall and makes the grain
+  // look small. A voxel counts only with its mirror through the centre in the soil's space too, so
+  // that the voxels counted lie symmetrically about it; the grey volume is scaled by the clump's share
+  // that is left so. (Without this, the full-size case's 289 grains within 0.6 mm of the side walls
+  // were found 0.0058 mm towards the box's middle on average and 0.0019 mm small in R; in the model
+  // they then stood clear of the walls that wall friction acts on.)
   const double shell = 2.0 * vmax;
+  const auto in_soil = [&](const Vec3& p) {
+    int64_t v[3];
+    for (int ax = 0; ax < 3; ++ax) {
+      const auto sa = static_cast<std::size_t>(ax);
+      v[ax] = static_cast<int64_t>(std::llround((p[sa] - origin_mm[sa]) / spacing_mm[sa]));
+    }
+    if (v[0] < 0 || v[1] < 0 || v[2] < 0 || v[0] >= nx || v[1] >= ny || v[2] >= nz) return false;
+    return soil[static_cast<std::size_t>(scan.index(v[0], v[1], v[2]))] != 0;
+  };
   for (int iteration = 0; iteration < 3; ++iteration) {
     Grid near(2.0 * r_max * 2.0);
     for (std::size_t n = 0; n < est.size(); ++n) near.Add(est[n].c, static_cast<int>(n));
@@ -502,17 +518,24 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
       const double level = core_n > 0.0 ? core / core_n : solid_grey;
       if (!(level > air)) continue;
       bound(r + shell);
-      double sw = 0.0;
+      double sw = 0.0, sw_all = 0.0;     // the grey volume counted with mirrors, and all of it
+      double body = 0.0, body_in = 0.0;  // the clump's sharp volume in voxels, and that in the soil's space
       Eigen::Vector3d m1 = Eigen::Vector3d::Zero();
       Eigen::Matrix3d m2 = Eigen::Matrix3d::Zero();
       for (int64_t k = box_lo[2]; k <= box_hi[2]; ++k) {
         for (int64_t j = box_lo[1]; j <= box_hi[1]; ++j) {
           for (int64_t i = box_lo[0]; i <= box_hi[0]; ++i) {
             const std::size_t idx = static_cast<std::size_t>(scan.index(i, j, k));
-            if (!soil[idx]) continue;
             const Vec3 p = at(i, j, k);
             const double own = SegmentDistance(p, c, u, h) - r;
             if (own > shell) continue;
+            // The share of the grain in the soil's space, were it sharp to a voxel: its partial volume
+            // ramps across its surface over one voxel.
+            const double ideal = std::clamp(0.5 - own / vmax, 0.0, 1.0);
+            body += ideal;
+            if (!soil[idx]) continue;
+            body_in += ideal;
+            const bool kept = in_soil({2.0 * c[0] - p[0], 2.0 * c[1] - p[1], 2.0 * c[2] - p[2]});
             bool nearest = true;
             for (const Other& o : others) {
               // Its surface is at least |p - o.c| - h - r away: far enough, it cannot be nearer.
@@ -527,15 +550,21 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
             if (!nearest) continue;
             const double w = std::clamp((scan.data()[idx] - air) / (level - air), 0.0, 1.0);
             const Eigen::Vector3d q(p[0] - c[0], p[1] - c[1], p[2] - c[2]);
+            sw_all += w;
+            m2 += w * q * q.transpose();
+            if (!kept) continue;
             sw += w;
             m1 += w * q;
-            m2 += w * q * q.transpose();
           }
         }
       }
-      if (!(sw > 0.0)) continue;
+      if (!(sw > 0.0) || !(body_in > 0.0)) continue;
+      // The centroid from the voxels counted with their mirrors; the axis from every voxel of the
+      // grain's in the soil's space, about that centroid (the mirrored set, cut on both sides of a wall
+      // it leans against, turns the axis towards the wall's plane: 2.1 degrees RMS at the boundaries
+      // of the full-size case, against 1.3 from all of them).
       const Eigen::Vector3d mean = m1 / sw;
-      const Eigen::Matrix3d cov = m2 / sw - mean * mean.transpose();
+      const Eigen::Matrix3d cov = m2 / sw_all - mean * mean.transpose();
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
       Eigen::Vector3d axis = eig.eigenvectors().col(2);
       if (axis.dot(Eigen::Vector3d(u[0], u[1], u[2])) < 0.0) axis = -axis;
@@ -543,7 +572,7 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
       e1.c = {c[0] + mean[0], c[1] + mean[1], c[2] + mean[2]};
       if (e0.angularity > 0.0) e1.u = {axis[0], axis[1], axis[2]};
       const double unit_volume = ClumpMassProperties(1.0, HalfLengthFor(1.0, e0.angularity), 1.0).volume;
-      e1.r = std::cbrt(sw * voxel_mm3 / unit_volume);
+      e1.r = std::cbrt(sw_all * (body / body_in) * voxel_mm3 / unit_volume);
     }
     est.swap(next);
   }

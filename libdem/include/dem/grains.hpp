@@ -20,7 +20,10 @@
 //      strongest neck first.
 //   5. Each clump is refined on the grey levels, all at once, three times: its centre is the centroid
 //      and its axis the principal axis of the voxels nearest its surface (within two voxels outside
-//      it), each weighted by its share of solid grey (partial volume).
+//      it), each weighted by its share of solid grey (partial volume). At a wall, the floor or the
+//      platen a grain lies partly outside the soil's space: its centroid is taken over the voxels
+//      whose mirror through the centre is inside it too, and its grey volume scaled by the share of
+//      it inside.
 //   6. Radii: the model's grading, in the order of the clumps' grey volumes (partial volume measures
 //      volumes some percent low); grains whose radii scatter far more widely than the grading allows
 //      are refused.
