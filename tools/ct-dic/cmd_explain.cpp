@@ -581,9 +581,10 @@ void RunExplain(ExplainArgs& args) {
   if (grains) {
     const fs::path file = fs::absolute(out / "grains.csv");
     dem::WriteStatesCsv(grains->clumps, file.string());
-    // The default is about what the centres are known to: 0.011 mm RMS in 3-D (0.0066 mm per axis) on
-    // the study's CT at 0.1 mm. A quarter voxel (0.025 mm) loosened the full-size wall-friction case's
-    // answer from a void ratio of 0.710 (unjittered) to 0.719, and it dilated 20 % less than the recording.
+    // The default is about what the centres are known to: 0.0094 mm RMS in 3-D (0.0054 mm per axis) on
+    // the study's CT at 0.1 mm (0.0115 mm before grains at the walls were refined on mirrored voxels). A
+    // quarter voxel (0.025 mm) loosened the full-size wall-friction case's answer from a void ratio of 0.710
+    // (unjittered) to 0.719, and it dilated 20 % less than the recording.
     jitter_mm = args.packing_jitter_mm >= 0.0
                     ? args.packing_jitter_mm
                     : 0.06 * (fov.voxel_mm[0] + fov.voxel_mm[1] + fov.voxel_mm[2]) / 3.0;
