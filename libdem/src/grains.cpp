@@ -452,11 +452,12 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
   // neighbour's), within two voxels outside it (the blur's tail).
   // A grain at a wall, the floor or the platen lies partly outside the soil's space (a voxel clear of
   // them): counted alone, what is left of it pulls the centroid away from the wall and makes the grain
-  // look small. A voxel counts only with its mirror through the centre in the soil's space too, so
-  // that the voxels counted lie symmetrically about it; the grey volume is scaled by the clump's share
-  // that is left so. (Without this, the full-size case's 289 grains within 0.6 mm of the side walls
-  // were found 0.0058 mm towards the box's middle on average and 0.0019 mm small in R; in the model
-  // they then stood clear of the walls that wall friction acts on.)
+  // look small. A voxel counts for the centroid only with its mirror through the centre in the soil's
+  // space too, so that the voxels counted lie symmetrically about it; the grey volume is all of it in
+  // the soil's space, scaled by the clump's share there. (Without this, on the full-size wall-friction
+  // recording's scan A, the 130 grains on the floor were found 0.0164 mm too high and the 289 at the
+  // side walls 0.0059 mm towards the box's middle, 0.0044 and 0.0027 mm small in R; in the model they
+  // then stood clear of the walls that wall friction acts on, and its fit ran 44 % high.)
   const double shell = 2.0 * vmax;
   const auto in_soil = [&](const Vec3& p) {
     int64_t v[3];
@@ -535,7 +536,6 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
             body += ideal;
             if (!soil[idx]) continue;
             body_in += ideal;
-            const bool kept = in_soil({2.0 * c[0] - p[0], 2.0 * c[1] - p[1], 2.0 * c[2] - p[2]});
             bool nearest = true;
             for (const Other& o : others) {
               // Its surface is at least |p - o.c| - h - r away: far enough, it cannot be nearer.
@@ -552,7 +552,7 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
             const Eigen::Vector3d q(p[0] - c[0], p[1] - c[1], p[2] - c[2]);
             sw_all += w;
             m2 += w * q * q.transpose();
-            if (!kept) continue;
+            if (!in_soil({2.0 * c[0] - p[0], 2.0 * c[1] - p[1], 2.0 * c[2] - p[2]})) continue;
             sw += w;
             m1 += w * q;
           }
