@@ -136,7 +136,7 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
       static_cast<long long>(found.unpaired), g.position_rms_mm, g.position_max_mm, g.axis_rms_deg,
       g.radius_rms_mm, g.radius_mean_error_mm);
   // Every clump, once, within a fifth of a voxel (the full-size case's 1,571 clumps: 0.0094 mm RMS,
-  // 0.033 mm at most, axes 1.0 degree).
+  // 0.044 mm at most, axes 1.0 degree).
   EXPECT_EQ(g.matched, g.truth);
   EXPECT_EQ(g.found, g.truth);
   EXPECT_EQ(found.unpaired, 0);
@@ -146,7 +146,7 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
   EXPECT_LT(std::abs(g.radius_mean_error_mm), 0.01);
   // At the walls and the floor, where a grain lies partly outside the soil's space, as well placed as
   // in the middle (-0.0007 mm): counted alone, the voxels left pulled its centre off the wall (+0.0052
-  // mm here on average, +0.017 mm at the full-size case's floor) and made it look small.
+  // mm here on average, +0.016 mm at the full-size case's floor) and made it look small.
   const AtTheWalls walls = ErrorsAtTheWalls(found.clumps, truth.a.particles, config.box.depth_mm);
   std::printf("grains: %d touch the side walls or the floor: found %+.4f mm into the box, radius %+.4f mm\n",
               walls.count, walls.inward_mm, walls.radius_mm);
@@ -209,20 +209,7 @@ TEST(Grains, AMeasuredPackingSettlesNoLongerThanItGrewAndConsolidatesBackToItsel
   std::vector<dem::ParticleState> settled;  // where they stand when consolidation begins
   double platen_mm = 0.0;
   test.on_progress = [&](const std::string& phase, double) {
-    if (phase != "consolidation" || !settled.empty()) return;
-    const dem::World& w = test.world();
-    for (std::size_t k = 0; k < w.clump_count(); ++k) {
-      const int i = static_cast<int>(k);
-      dem::ParticleState p;
-      p.clump = i;
-      p.material = w.material(i);
-      const dem::Vec3 x = w.position(i);
-      p.position_mm = {x[0] * 1e3, x[1] * 1e3, x[2] * 1e3};
-      p.orientation = w.orientation(i);
-      p.radius_mm = w.radius(i) * 1e3;
-      p.half_length_mm = w.half_length(i) * 1e3;
-      settled.push_back(p);
-    }
+    if (phase == "consolidation" && settled.empty()) settled = test.States();
   };
   dem::ScanState again;
   test.on_scan = [&again, &platen_mm](const dem::ScanState& scan) {

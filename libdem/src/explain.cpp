@@ -1555,20 +1555,18 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     r.unrefined_mean_run = r.mean_run_after;
     r.ordinary_mean_run = OrdinaryOnMeanRun(means, keys, ordinary);
     // 7. Refinement on the mean runs (for a module whose parameter spans decades, on the regression's
-    // slopes, below). The fit's parabolas go through single runs'
-    // misfits, which the runs' chaos biases: a stronger module that makes the packings differ more
-    // scores worse by that alone. The mean runs' residuals are not biased so. A Gauss-Newton step
-    // (GaussNewtonStep, on FirstJacobian) gives the refined value; the model is run there on every
-    // packing, and the refined value is kept if its mean run scores lower on the same sigma. From a
-    // kept step another is taken, up to `refinement_steps`, with the Jacobian updated to what the step
-    // did (BroydenUpdate): the first step's friction signature is the baseline's (scaled, below, by
-    // the gain recentring found), and where the module and the friction trade off it is wrong near
-    // the fitted model. On the full-size rolling-resistance
-    // case the first step went from 0.188 at 21.2 deg to 0.208 at 25.5 (mean run 5.96 to 4.05), the
-    // second to 0.259 at 21.0 (3.17; the truth, 0.2 at 21.9, scores 3.13), that second step with an
-    // update that was wrong (see detail::BroydenUpdate). The step's standard deviation takes the first
-    // secant's noise for the module's column in every step.
-    // The refinement's parameters x = [u, the ordinary steps] of the model it steps from, its mean
+    // slopes, below). The fit's parabolas go through single runs' misfits, which the runs' chaos biases: a
+    // stronger module that makes the packings differ more scores worse by that alone. The mean runs'
+    // residuals are not biased so. A Gauss-Newton step (GaussNewtonStep, on FirstJacobian) gives the refined
+    // value; the model is run there on every packing, and the refined value is kept if its mean run scores
+    // lower on the same sigma. From a kept step another is taken, up to `refinement_steps`, with the Jacobian
+    // updated to what the step did (BroydenUpdate): the first step's friction signature is the baseline's
+    // (scaled, below, by the gain recentring found), and where the module and the friction trade off it is
+    // wrong near the fitted model. On the full-size rolling-resistance case the first step went from 0.188
+    // at 21.2 deg to 0.208 at 25.5 (mean run 5.96 to 4.05), the second to 0.259 at 21.0 (3.17; the truth, 0.2
+    // at 21.9, scores 3.13), that second step with an update that was wrong (see detail::BroydenUpdate). The
+    // step's standard deviation takes the first column's noise (the secant's or the regression's) in every
+    // step. The refinement's parameters x = [u, the ordinary steps] of the model it steps from, its mean
     // residual, and the Jacobian.
     const auto parameters_of = [&](const ModelChange& change) {
       Vector v(1 + ordinary.size(), 0.0);

@@ -552,6 +552,8 @@ ShearTest::~ShearTest() = default;
 
 const World& ShearTest::world() const { return *impl_->world; }
 
+std::vector<ParticleState> ShearTest::States() const { return impl_->States(); }
+
 bool ShearTest::InSoilSpace(const Vec3& p_mm, double margin_mm, double lower_box_mm, double rise_mm) const {
   return impl_->InsideSpecimen({p_mm[0] * 1e-3, p_mm[1] * 1e-3, p_mm[2] * 1e-3}, margin_mm * 1e-3,
                                lower_box_mm * 1e-3, rise_mm * 1e-3);

@@ -148,6 +148,8 @@ class ShearTest {
   void Run();
   const ShearSummary& summary() const { return summary_; }
   const World& world() const;
+  // The clumps where they stand now (mm), as a scan point's states give them.
+  std::vector<ParticleState> States() const;
   // Whether a point (mm, the model's frame) lies in the soil's space: inside the boxes, above the floor
   // and below the closed box's top (raised by `rise_mm`), at least `margin_mm` from them, with the lower
   // box moved `lower_box_mm` along x from where it starts.
