@@ -73,18 +73,11 @@ struct AtTheWalls {
 AtTheWalls ErrorsAtTheWalls(const std::vector<dem::ParticleState>& found,
                             const std::vector<dem::ParticleState>& truth, double depth_mm) {
   AtTheWalls a;
-  for (const dem::ParticleState& t : truth) {
-    const dem::ParticleState* best = nullptr;
-    double best_d = 0.5 * t.radius_mm;
-    for (const dem::ParticleState& f : found) {
-      const double d = std::hypot(f.position_mm[0] - t.position_mm[0], f.position_mm[1] - t.position_mm[1],
-                                  f.position_mm[2] - t.position_mm[2]);
-      if (d < best_d) {
-        best_d = d;
-        best = &f;
-      }
-    }
-    if (!best) continue;
+  const std::vector<int> match = dem::MatchGrains(found, truth);
+  for (std::size_t k = 0; k < truth.size(); ++k) {
+    if (match[k] < 0) continue;
+    const dem::ParticleState& t = truth[k];
+    const dem::ParticleState* best = &found[static_cast<std::size_t>(match[k])];
     // How near the wall its farthest sphere comes: the reach of its axis along y or z, plus R.
     const dem::Vec3 axis = dem::Rotate(t.orientation, dem::Vec3{1.0, 0.0, 0.0});
     const double reach_y = std::abs(axis[1]) * t.half_length_mm + t.radius_mm;

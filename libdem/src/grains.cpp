@@ -640,31 +640,42 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
   return out;
 }
 
-GrainsComparison CompareGrains(const std::vector<ParticleState>& found,
-                               const std::vector<ParticleState>& truth) {
-  GrainsComparison g;
-  g.truth = static_cast<int64_t>(truth.size());
-  g.found = static_cast<int64_t>(found.size());
+std::vector<int> MatchGrains(const std::vector<ParticleState>& found,
+                             const std::vector<ParticleState>& truth) {
   double r_max = 0.0;
   for (const ParticleState& t : truth) r_max = std::max(r_max, t.radius_mm);
   Grid grid(std::max(r_max, 1e-3));
   for (std::size_t i = 0; i < found.size(); ++i) grid.Add(found[i].position_mm, static_cast<int>(i));
-  double sp = 0.0, sa = 0.0, sr = 0.0, mr = 0.0;
-  for (const ParticleState& t : truth) {
-    int best = -1;
+  std::vector<int> match(truth.size(), -1);
+  for (std::size_t k = 0; k < truth.size(); ++k) {
+    const ParticleState& t = truth[k];
     double best_d = 0.5 * t.radius_mm;
     grid.Near(t.position_mm, [&](int i) {
       const double d = Norm(Sub(found[static_cast<std::size_t>(i)].position_mm, t.position_mm));
       if (d < best_d) {
         best_d = d;
-        best = i;
+        match[k] = i;
       }
     });
-    if (best < 0) continue;
-    const ParticleState& f = found[static_cast<std::size_t>(best)];
+  }
+  return match;
+}
+
+GrainsComparison CompareGrains(const std::vector<ParticleState>& found,
+                               const std::vector<ParticleState>& truth) {
+  GrainsComparison g;
+  g.truth = static_cast<int64_t>(truth.size());
+  g.found = static_cast<int64_t>(found.size());
+  const std::vector<int> match = MatchGrains(found, truth);
+  double sp = 0.0, sa = 0.0, sr = 0.0, mr = 0.0;
+  for (std::size_t k = 0; k < truth.size(); ++k) {
+    if (match[k] < 0) continue;
+    const ParticleState& t = truth[k];
+    const ParticleState& f = found[static_cast<std::size_t>(match[k])];
+    const double d = Norm(Sub(f.position_mm, t.position_mm));
     ++g.matched;
-    sp += best_d * best_d;
-    g.position_max_mm = std::max(g.position_max_mm, best_d);
+    sp += d * d;
+    g.position_max_mm = std::max(g.position_max_mm, d);
     const double angle = AxisAngleDeg(t.orientation, f.orientation);
     sa += angle * angle;
     sr += (f.radius_mm - t.radius_mm) * (f.radius_mm - t.radius_mm);

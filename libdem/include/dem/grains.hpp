@@ -73,8 +73,13 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
                         const std::array<double, 3>& spacing_mm, const SimulationConfig& model,
                         const SoilSpaceAt& at = {});
 
-// How the found clumps compare with the true ones (a simulation's states): each true clump matched to
-// the nearest found centre within half a radius.
+// Each true clump's match among the found ones (a simulation's states): the index of the nearest
+// found centre within half the true clump's radius, or -1 where none is that near. One entry per true
+// clump, in its order.
+std::vector<int> MatchGrains(const std::vector<ParticleState>& found,
+                             const std::vector<ParticleState>& truth);
+
+// How the found clumps compare with the true ones, on MatchGrains's pairs.
 struct GrainsComparison {
   int64_t truth = 0, found = 0, matched = 0;
   double position_rms_mm = 0.0, position_max_mm = 0.0;
