@@ -923,3 +923,54 @@ TEST(Explain, BroydensUpdatePredictsTheStepItWasGivenWithTheLeastScaledChange) {
   dem::detail::BroydenUpdate(&same, {0.0, 0.0, 0.0}, dr);
   EXPECT_EQ(same, before);
 }
+
+TEST(Explain, TheChaosFloorIsWhatTheRecordingsOwnPhysicsScoresOnAverage) {
+  // Observables of two names, with the measurement's share of the yardstick from nothing to all: a
+  // recording and three packings drawn with the recording's own physics (the same mean; the packings'
+  // chaos s, the recording's own chaos s and its measurement m) score, as a mean run on sigma^2 = m^2 +
+  // 2 s^2, the floor on average: within 2 % over 4,000 draws (the mean's own standard error is about
+  // 0.5 %). A formula with 1/K left out (chaos alone 0.5, not 0.67) or with m counted twice is off by
+  // 10 % or more.
+  const int packings = 3;
+  std::vector<dem::Observable> measured, yardstick;
+  for (int k = 0; k < 24; ++k) {
+    dem::Observable o;
+    o.name = k < 8 ? "shear_stress" : "gamma_xz";
+    o.region = "bin " + std::to_string(k);
+    o.sigma = 0.02 * k;  // the measurement's
+    measured.push_back(o);
+    const double s = 0.1 + 0.01 * (k % 5);  // the packings' chaos
+    o.sigma = std::sqrt(o.sigma * o.sigma + 2.0 * s * s);
+    yardstick.push_back(o);
+  }
+  double sum = 0.0, floor = 0.0;
+  const int draws = 4000;
+  for (int d = 0; d < draws; ++d) {
+    const uint64_t seed = 1000 + 7 * static_cast<uint64_t>(d);
+    std::vector<dem::Observable> recording = yardstick;
+    std::vector<std::vector<dem::Observable>> runs(packings, yardstick);
+    for (std::size_t k = 0; k < yardstick.size(); ++k) {
+      const double m = measured[k].sigma;
+      const double s = std::sqrt(0.5 * (yardstick[k].sigma * yardstick[k].sigma - m * m));
+      const int i = static_cast<int>(k);
+      recording[k].value = s * Noise(seed, i) + m * Noise(seed + 1, i);
+      for (int p = 0; p < packings; ++p)
+        runs[static_cast<std::size_t>(p)][k].value = s * Noise(seed + 2 + p, i);
+    }
+    const dem::Misfit misfit = dem::CompareObservables(recording, dem::MeanRun(runs));
+    sum += misfit.chi2;
+    if (d == 0) floor = dem::detail::ChaosFloor(measured, yardstick, misfit, packings);
+  }
+  const double mean = sum / draws;
+  std::printf("chaos floor %.4f, the mean run of the recording's own physics %.4f over %d draws\n", floor,
+              mean, draws);
+  EXPECT_NEAR(mean / floor, 1.0, 0.02);
+  // Its limits: chaos alone (1 + 1/K) / 2, measurement alone 1.
+  std::vector<dem::Observable> quiet = measured, loud = measured;
+  for (auto& o : quiet) o.sigma = 0.0;
+  for (auto& o : loud) o.sigma = 1.0;
+  const dem::Misfit terms = dem::CompareObservables(yardstick, yardstick);
+  EXPECT_NEAR(dem::detail::ChaosFloor(quiet, yardstick, terms, packings), (1.0 + 1.0 / packings) / 2.0,
+              1e-12);
+  EXPECT_NEAR(dem::detail::ChaosFloor(loud, loud, dem::CompareObservables(loud, loud), packings), 1.0, 1e-12);
+}

@@ -93,6 +93,23 @@ void BroydenUpdate(std::vector<Vector>* columns, const Vector& dx, const Vector&
   }
 }
 
+double ChaosFloor(const std::vector<Observable>& recording_in, const std::vector<Observable>& recording,
+                  const Misfit& measured, int packings) {
+  std::map<std::string, std::pair<double, double>> sigma;  // key -> the measurement's, the yardstick's
+  for (const Observable& o : recording_in) sigma[Key(o)].first = o.sigma;
+  for (const Observable& o : recording) sigma[Key(o)].second = o.sigma;
+  const double k = std::max(packings, 1);
+  double floor = 0.0;
+  for (const MisfitTerm& t : measured.terms) {
+    const auto it = sigma.find(Key(t.recording));
+    if (it == sigma.end() || !(it->second.second > 0.0)) continue;
+    const double m2 = it->second.first * it->second.first, c2 = it->second.second * it->second.second;
+    const double s2 = std::max(0.5 * (c2 - m2), 0.0);
+    floor += t.weight * (m2 + s2 * (1.0 + 1.0 / k)) / c2;
+  }
+  return floor;
+}
+
 }  // namespace detail
 
 std::vector<Observable> MeanRun(const std::vector<std::vector<Observable>>& runs) {
@@ -656,6 +673,9 @@ RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_
 struct MeanRuns {
   std::vector<Observable> common;           // the recording on that sigma
   Misfit before, after;                     // the two mean runs against it
+  // What a model with the recording's own physics would score on it: each term's expected z^2 when
+  // the recording and the K packings' mean differ by measurement and chaos alone (ChaosFloor).
+  double floor = 0.0;
   std::map<std::string, double> noise;      // the variance of the fitted mean run's sqrt(w) z
   std::map<std::string, double> secant;     // and of the difference of the two mean runs'
 };
@@ -685,6 +705,7 @@ MeanRuns CompareMeanRuns(const std::vector<Observable>& recording_in,
   }
   m.before = CompareObservables(m.common, MeanRun(base_runs));
   m.after = CompareObservables(m.common, MeanRun(fitted_runs));
+  m.floor = detail::ChaosFloor(recording_in, recording, m.before, static_cast<int>(base_runs.size()));
   for (const MisfitTerm& term : m.after.terms) {  // as sqrt(w) z is
     m.noise[Key(term.recording)] *= term.weight;
     m.secant[Key(term.recording)] *= term.weight;
@@ -1554,6 +1575,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     r.mean_run_after = means.after.chi2;
     r.unrefined_mean_run = r.mean_run_after;
     r.ordinary_mean_run = OrdinaryOnMeanRun(means, keys, ordinary);
+    r.chaos_floor = means.floor;
     // 7. Refinement on the mean runs (for a module whose parameter spans decades, on the regression's
     // slopes, below). The fit's parabolas go through single runs' misfits, which the runs' chaos biases: a
     // stronger module that makes the packings differ more scores worse by that alone. The mean runs'
@@ -1702,6 +1724,12 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   const double before_v = on_mean_runs ? r.mean_run_before : r.misfit_before_mean;
   const double after_v = on_mean_runs ? r.mean_run_after : r.misfit_after_mean;
   r.explained_by_fit = 1.0 - after_v / before_v;
+  // What the fit removed of what the friction alone would leave above the chaos floor (the rule below).
+  const double floor = std::isfinite(r.chaos_floor) ? r.chaos_floor : 0.0;
+  if (on_mean_runs && std::isfinite(r.ordinary_mean_run)) {
+    const double above = r.ordinary_mean_run - floor;
+    r.beyond_ordinary = above > 0.0 ? (r.ordinary_mean_run - after_v) / above : 0.0;
+  }
   // A value still at the edge after the refinement (or put there by it) is the same as a fit there.
   if (at_edge(r.fitted_value)) return edge_verdict(r, r.refined ? "refined" : "fitted");
   if (r.explained_by_fit < options.min_explained) {
@@ -1713,18 +1741,28 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // The module must explain what the ordinary parameters alone would not: a module whose fit ends where
   // the friction alone would go (or short of it) is not needed for what it explains. It must halve
   // what the friction alone would leave, as the issue asks it to halve the misfit: the friction is not
-  // missing physics. On the baseline's sigma, at full size: on the stiffness control (the contacts half
-  // as stiff, 12 degrees more friction to hide it) rolling resistance fitted with the friction left
-  // 0.68 of what the friction alone would; on the wall-friction, contact-creep and rolling-resistance
-  // cases, 0.47, 0.05 and 0.46 (the truth itself 0.45 on the rolling case).
-  if (on_mean_runs && std::isfinite(r.ordinary_mean_run) &&
-      after_v > (1.0 - options.min_beyond_ordinary) * r.ordinary_mean_run) {
-    r.verdict = "not explained by the catalogue";
-    r.reason = "the grains' friction alone would lower the misfit from " + Number(before_v) + " to " +
-               Number(r.ordinary_mean_run) + " (its linear prediction), and fitting " + best.module +
-               " with it lowers it to " + Number(after_v) + over + ": less than " +
-               Percent(options.min_beyond_ordinary) + " of what the friction alone leaves";
-    return qualified(r);
+  // missing physics. What it must halve is what the friction leaves above the chaos floor, the misfit
+  // that even the recording's own physics would score (the measurement and the packings' chaos,
+  // detail::ChaosFloor): no module removes that part. (Counted from zero, on the full-size wall case,
+  // mu_w = 0.4 hidden and fitted at 0.365, the fit removed 47 % of what the friction left, 2.13 -> 1.13,
+  // and the truth itself 48 %.) On the baseline's sigma, at full size, from zero: on the stiffness
+  // control (the contacts half as stiff, 12 degrees more friction to hide it) rolling resistance
+  // fitted with the friction left 0.68 of what the friction alone would; on the wall-friction,
+  // contact-creep and rolling-resistance cases, 0.47, 0.05 and 0.46 (the truth itself 0.45 on the
+  // rolling case).
+  if (std::isfinite(r.beyond_ordinary)) {
+    if (r.beyond_ordinary < options.min_beyond_ordinary) {
+      r.verdict = "not explained by the catalogue";
+      r.reason = "the grains' friction alone would lower the misfit from " + Number(before_v) + " to " +
+                 Number(r.ordinary_mean_run) +
+                 " (its linear prediction; the measurement and the packings' chaos "
+                 "alone would leave " +
+                 Number(floor) + "), and fitting " + best.module + " with it lowers it to " +
+                 Number(after_v) + over + ": it removes " + Percent(std::max(r.beyond_ordinary, 0.0)) +
+                 " of what the friction alone leaves above that floor, " +
+                 Percent(options.min_beyond_ordinary) + " needed";
+      return qualified(r);
+    }
   }
   r.verdict = best.module;
   r.reason = best.module + " explains " + Percent(best.explained) + " of the residual at its probe; with " +

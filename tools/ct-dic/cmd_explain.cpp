@@ -882,7 +882,11 @@ void RunExplain(ExplainArgs& args) {
        std::isfinite(r.ordinary_measured) ? nlohmann::json(r.ordinary_measured) : nlohmann::json()},
       {"fitted_with_module", r.fitted_ordinary},
       {"mean_run_alone",
-       std::isfinite(r.ordinary_mean_run) ? nlohmann::json(r.ordinary_mean_run) : nlohmann::json()}};
+       std::isfinite(r.ordinary_mean_run) ? nlohmann::json(r.ordinary_mean_run) : nlohmann::json()},
+      {"mean_run_chaos_floor",
+       std::isfinite(r.chaos_floor) ? nlohmann::json(r.chaos_floor) : nlohmann::json()},
+      {"fit_removes_above_floor",
+       std::isfinite(r.beyond_ordinary) ? nlohmann::json(r.beyond_ordinary) : nlohmann::json()}};
   j["grain_rotations"] = {{"measured", rotations_left_out.empty()}, {"left_out_because", rotations_left_out}};
   j["platen_tilt"] = {{"measured", platen_tilts}, {"left_out_because", platen_left_out}};
   j["spread"] = nlohmann::json::array();
@@ -1288,6 +1292,15 @@ void RunExplain(ExplainArgs& args) {
                         ran ? ", but %s: it is not kept.\n" : ", %s, so the model was not run there.\n",
                         t.not_run.c_str());
         }
+        md += line;
+      }
+      if (std::isfinite(r.ordinary_mean_run) && std::isfinite(r.beyond_ordinary)) {
+        std::snprintf(line, sizeof line,
+                      "The grains' friction alone would take the model's mean run to %.3g (its linear "
+                      "prediction), and a model with the recording's own physics would be expected to score "
+                      "%.3g (the measurement and the packings' chaos alone): the fit removes %.0f %% of what "
+                      "the friction alone leaves above that floor.\n",
+                      r.ordinary_mean_run, r.chaos_floor, 100.0 * r.beyond_ordinary);
         md += line;
       }
     } else {

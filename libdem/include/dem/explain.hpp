@@ -96,10 +96,13 @@
 //    only to a factor of several); and a module that only widens the scatter moves its mean run no
 //    nearer the recording, and gives it more chaos on the same sigma.
 //    The module must also remove at least `min_beyond_ordinary` of what the ordinary parameters alone
-//    would leave of the baseline's mean run (their signatures' linear prediction on the same sigma):
-//    otherwise the friction explains what the module's fit gained, and the verdict is "not explained".
-//    The default is half, as the module's fit must halve the misfit: the friction is not missing
-//    physics, so the misfit a module must halve is the one the friction alone would leave too.
+//    would leave of the baseline's mean run (their signatures' linear prediction on the same sigma)
+//    above the chaos floor: otherwise the friction explains what the module's fit gained, and the
+//    verdict is "not explained". The default is half, as the module's fit must halve the misfit: the
+//    friction is not missing physics, so the misfit a module must halve is the one the friction alone
+//    would leave too. The floor is what a model with the recording's own physics would be expected to
+//    score as a mean run on that sigma, from the recording's measurement and the packings' chaos
+//    (detail::ChaosFloor); no module removes it.
 //    A poorly determined value is said in the reason, whatever the verdict.
 // Runs that do not depend on each other are measured together, as `schedule` says (MeasureRuns): the
 // baseline's packings; the friction's probes with the modules'; the concealed probes; the fitted
@@ -286,6 +289,11 @@ struct ExplainResult {
   double mean_run_after = std::numeric_limits<double>::quiet_NaN();
   // What the ordinary parameters alone would leave of the baseline's mean run (linear, on that sigma).
   double ordinary_mean_run = std::numeric_limits<double>::quiet_NaN();
+  // What a model with the recording's own physics would be expected to score as a mean run on that
+  // sigma (the measurement and the packings' chaos alone), and the share of what the ordinary
+  // parameters alone leave above it that the fit removed: (ordinary - after) / (ordinary - floor).
+  double chaos_floor = std::numeric_limits<double>::quiet_NaN();
+  double beyond_ordinary = std::numeric_limits<double>::quiet_NaN();
   // The refinement on the mean runs (a linear parameter off at zero), step by step: each step's
   // value, standard deviation and ordinary parameters, its mean run's misfit (NaN when it was not
   // run, and why not), and whether it was kept (it scored lower than the model it stepped from). The
