@@ -925,7 +925,7 @@ TEST(Explain, BroydensUpdatePredictsTheStepItWasGivenWithTheLeastScaledChange) {
 }
 
 TEST(Explain, TheChaosFloorIsWhatTheRecordingsOwnPhysicsScoresOnAverage) {
-  // Observables of two names, with the measurement's share of the yardstick from nothing to all: a
+  // Observables of two names, with the measurement's share of the yardstick from nothing to most: a
   // recording and three packings drawn with the recording's own physics (the same mean; the packings'
   // chaos s, the recording's own chaos s and its measurement m) score, as a mean run on sigma^2 = m^2 +
   // 2 s^2, the floor on average: within 2 % over 4,000 draws (the mean's own standard error is about

@@ -1743,13 +1743,11 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // what the friction alone would leave, as the issue asks it to halve the misfit: the friction is not
   // missing physics. What it must halve is what the friction leaves above the chaos floor, the misfit
   // that even the recording's own physics would score (the measurement and the packings' chaos,
-  // detail::ChaosFloor): no module removes that part. (Counted from zero, on the full-size wall case,
-  // mu_w = 0.4 hidden and fitted at 0.365, the fit removed 47 % of what the friction left, 2.13 -> 1.13,
-  // and the truth itself 48 %.) On the baseline's sigma, at full size, from zero: on the stiffness
-  // control (the contacts half as stiff, 12 degrees more friction to hide it) rolling resistance
-  // fitted with the friction left 0.68 of what the friction alone would; on the wall-friction,
-  // contact-creep and rolling-resistance cases, 0.47, 0.05 and 0.46 (the truth itself 0.45 on the
-  // rolling case).
+  // detail::ChaosFloor): no module removes that part. Counted from zero, on the full-size wall case
+  // (mu_w = 0.4 hidden, fitted at 0.365) the fit removed 47 % of what the friction left (2.13 -> 1.13)
+  // and the truth itself 48 %: the rule refused the module's own value. Above the floor (0.78) the fit
+  // removes 74 %; on the stiffness control (the contacts half as stiff, 12 degrees more friction to
+  // hide it) rolling resistance's fit removes 22 % (3.45 -> 2.85, the floor 0.77).
   if (std::isfinite(r.beyond_ordinary)) {
     if (r.beyond_ordinary < options.min_beyond_ordinary) {
       r.verdict = "not explained by the catalogue";
