@@ -673,9 +673,6 @@ RegressionEstimate EstimateByRegression(const std::vector<FitRun>& q, std::size_
 struct MeanRuns {
   std::vector<Observable> common;           // the recording on that sigma
   Misfit before, after;                     // the two mean runs against it
-  // What a model with the recording's own physics would score on it: each term's expected z^2 when
-  // the recording and the K packings' mean differ by measurement and chaos alone (ChaosFloor).
-  double floor = 0.0;
   std::map<std::string, double> noise;      // the variance of the fitted mean run's sqrt(w) z
   std::map<std::string, double> secant;     // and of the difference of the two mean runs'
 };
@@ -705,7 +702,6 @@ MeanRuns CompareMeanRuns(const std::vector<Observable>& recording_in,
   }
   m.before = CompareObservables(m.common, MeanRun(base_runs));
   m.after = CompareObservables(m.common, MeanRun(fitted_runs));
-  m.floor = detail::ChaosFloor(recording_in, recording, m.before, static_cast<int>(base_runs.size()));
   for (const MisfitTerm& term : m.after.terms) {  // as sqrt(w) z is
     m.noise[Key(term.recording)] *= term.weight;
     m.secant[Key(term.recording)] *= term.weight;
@@ -1575,7 +1571,9 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     r.mean_run_after = means.after.chi2;
     r.unrefined_mean_run = r.mean_run_after;
     r.ordinary_mean_run = OrdinaryOnMeanRun(means, keys, ordinary);
-    r.chaos_floor = means.floor;
+    // The baseline's alone: computed once, not again with each refinement step's mean runs.
+    r.chaos_floor =
+        detail::ChaosFloor(recording_in, recording, means.before, static_cast<int>(base_runs.size()));
     // 7. Refinement on the mean runs (for a module whose parameter spans decades, on the regression's
     // slopes, below). The fit's parabolas go through single runs' misfits, which the runs' chaos biases: a
     // stronger module that makes the packings differ more scores worse by that alone. The mean runs'
@@ -1748,19 +1746,16 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
   // and the truth itself 48 %: the rule refused the module's own value. Above the floor (0.78) the fit
   // removes 74 %; on the stiffness control (the contacts half as stiff, 12 degrees more friction to
   // hide it) rolling resistance's fit removes 22 % (3.45 -> 2.85, the floor 0.77).
-  if (std::isfinite(r.beyond_ordinary)) {
-    if (r.beyond_ordinary < options.min_beyond_ordinary) {
-      r.verdict = "not explained by the catalogue";
-      r.reason = "the grains' friction alone would lower the misfit from " + Number(before_v) + " to " +
-                 Number(r.ordinary_mean_run) +
-                 " (its linear prediction; the measurement and the packings' chaos "
-                 "alone would leave " +
-                 Number(floor) + "), and fitting " + best.module + " with it lowers it to " +
-                 Number(after_v) + over + ": it removes " + Percent(std::max(r.beyond_ordinary, 0.0)) +
-                 " of what the friction alone leaves above that floor, " +
-                 Percent(options.min_beyond_ordinary) + " needed";
-      return qualified(r);
-    }
+  if (std::isfinite(r.beyond_ordinary) && r.beyond_ordinary < options.min_beyond_ordinary) {
+    r.verdict = "not explained by the catalogue";
+    r.reason = "the grains' friction alone would lower the misfit from " + Number(before_v) + " to " +
+               Number(r.ordinary_mean_run) +
+               " (its linear prediction; the measurement and the packings' chaos alone would leave " +
+               Number(floor) + "), and fitting " + best.module + " with it lowers it to " + Number(after_v) +
+               over + ": it removes " + Percent(std::max(r.beyond_ordinary, 0.0)) +
+               " of what the friction alone leaves above that floor, " +
+               Percent(options.min_beyond_ordinary) + " needed";
+    return qualified(r);
   }
   r.verdict = best.module;
   r.reason = best.module + " explains " + Percent(best.explained) + " of the residual at its probe; with " +
