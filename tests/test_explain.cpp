@@ -138,9 +138,10 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
         100.0 * (r.ranked.empty() ? 0.0 : r.ranked.front().explained), r.before.chi2, r.after.chi2,
         r.measurements);
     for (const dem::RefinementTry& t : r.refinement) {
-      std::printf("  refinement step: %.4g (sd %.3g), mean run %.3g against %.3g unrefined%s%s\n", t.value,
-                  t.sd, t.mean_run, r.unrefined_mean_run, t.kept ? ", kept" : "",
-                  t.not_run.empty() ? "" : (", " + t.not_run).c_str());
+      std::printf(
+          "  refinement step (%s): %.4g (sd %.3g), mean run %.3g (margin %.2g) against %.3g unrefined%s%s\n",
+          t.how.c_str(), t.value, t.sd, t.mean_run, t.margin, r.unrefined_mean_run, t.kept ? ", kept" : "",
+          t.not_run.empty() ? "" : (", " + t.not_run).c_str());
     }
     EXPECT_EQ(r.verdict, catalogue[m].name) << r.reason;
     ASSERT_FALSE(r.ranked.empty());
@@ -162,9 +163,10 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
     EXPECT_DOUBLE_EQ(r.explained_by_fit, 1.0 - r.mean_run_after / r.mean_run_before);
     EXPECT_LT(r.mean_run_after, 0.5 * r.mean_run_before);
     // The baseline on 4 packings, the friction probed on each, 6 module probes, at most 5 fit runs, the
-    // fitted run, the fitted model on the 3 other packings, and the refined model on all 4 per step.
+    // fitted run, the fitted model on the 3 other packings, and the refined model on all 4 per step
+    // (Gauss-Newton's and the compass's).
     EXPECT_LE(r.measurements, 4 + 4 + static_cast<int>(catalogue.size()) + options.fit_evaluations + 1 + 3 +
-                                  4 * options.refinement_steps);
+                                  4 * (options.refinement_steps + options.compass_steps));
     EXPECT_EQ(r.realisations, 4);
   }
 }
@@ -517,17 +519,23 @@ TEST(Explain, SaysNotExplainedWhenTheResidualIsOutsideTheCatalogue) {
 
 TEST(Explain, AnEffectBeyondTheRangeIsNotExplained) {
   // Wall friction far beyond its plausible range (mu_w = 2.5 would be 3.6 times the top of 0.7): the
-  // fit stops at the range's end, which the verdict refuses. The refinement's step, taken from there,
-  // ends at the edge too and is not run.
+  // fit stops at the range's end, which the verdict refuses. The refinement's Gauss-Newton step, taken
+  // from there, ends at the edge too and is not run; the compass step into the range (0.4 of the value
+  // down, to 0.42) scores worse on the mean runs and is not kept.
   const dem::ExplainResult r =
       dem::Explain(Observe(With("wall_friction", "mu_w", 2.5, kFriction), 5, {}, 5), Model(), Options());
   EXPECT_EQ(r.ranked.front().module, "wall_friction");
   EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
   EXPECT_NE(r.reason.find("edge of its plausible range"), std::string::npos) << r.reason;
-  ASSERT_EQ(r.refinement.size(), 1u);
+  ASSERT_EQ(r.refinement.size(), 2u);
   EXPECT_DOUBLE_EQ(r.refinement[0].value, 0.7);
   EXPECT_EQ(r.refinement[0].not_run, "at the edge of the range");
   EXPECT_TRUE(std::isnan(r.refinement[0].mean_run));
+  EXPECT_EQ(r.refinement[1].how, "compass");
+  EXPECT_NEAR(r.refinement[1].value, 0.42, 1e-9);
+  EXPECT_TRUE(r.refinement[1].not_run.empty());
+  EXPECT_GT(r.refinement[1].mean_run, r.mean_run_after);
+  EXPECT_FALSE(r.refinement[1].kept);
   EXPECT_FALSE(r.refined);
 }
 
@@ -973,4 +981,84 @@ TEST(Explain, TheChaosFloorIsWhatTheRecordingsOwnPhysicsScoresOnAverage) {
   EXPECT_NEAR(dem::detail::ChaosFloor(quiet, yardstick, terms, packings), (1.0 + 1.0 / packings) / 2.0,
               1e-12);
   EXPECT_NEAR(dem::detail::ChaosFloor(loud, loud, dem::CompareObservables(loud, loud), packings), 1.0, 1e-12);
+}
+
+TEST(Explain, CompassStepsOnTheMeanRunsMoveAStalledModuleTowardsTheHiddenValue) {
+  // Each run's chaos as large as the packings' scatter. For a module whose parameter spans decades the
+  // refinement's column is the regression's slopes through single chaotic runs; its Gauss-Newton step
+  // is within its own standard deviation and the module is held, however far the fit is. The compass
+  // steps on the mean runs (a factor 1.4 each, kept if their mean run scores lower by one standard
+  // deviation of two mean runs' difference) move it. Every module hidden 60 % of the way to its strong
+  // end, on 6 recordings: contact creep's values (fitted at +150 % to +308 %, as the full-size case's
+  // fit stayed near its probe) come nearer, and no kept step moves a value away from the hidden one.
+  // With no margin, more are kept (14), creep's come nearer still (0.571 against 1.157 without the
+  // compass, 0.876 with one deviation's margin), and one moves Hertz compliance from +6 % to +48 % on a
+  // mean run 0.003 lower (0.556 against 0.559).
+  const dem::MeasureModel model = Model(kPacking, 0.0, kPacking);
+  double creep_before = 0.0, creep_after = 0.0;
+  int kept = 0, away = 0, reckless_away = 0, within_margin = 0;
+  const auto hidden_of = [](const dem::ModuleParameter& p) {
+    const auto u = [&p](double x) { return p.log_scale ? std::log(x) : x; };
+    const double strong = p.grows > 0 ? p.hi : p.lo;
+    const double hidden_u = u(p.value) + 0.6 * (u(strong) - u(p.value));
+    return p.log_scale ? std::exp(hidden_u) : hidden_u;
+  };
+  // The kept compass steps of `r` that end farther from the hidden value than they started.
+  const auto steps_away = [](const dem::ModuleParameter& p, const dem::ExplainResult& r, double hidden) {
+    const auto u = [&p](double x) { return p.log_scale ? std::log(x) : x; };
+    int n = 0;
+    for (const dem::RefinementTry& t : r.refinement) {
+      if (t.how != "compass" || !t.kept) continue;
+      EXPECT_GT(t.difference_sd, 0.0);
+      if (std::abs(u(t.value) - u(hidden)) > std::abs(u(t.from) - u(hidden))) {
+        std::printf("a kept compass step from %.4g to %.4g for %.4g (mean run %.3g)\n", t.from, t.value,
+                    hidden, t.mean_run);
+        ++n;
+      }
+    }
+    return n;
+  };
+  for (const dem::ModuleInfo& info : dem::PhysicsCatalogue()) {
+    const dem::ModuleParameter& p = info.parameters.front();
+    const double hidden = hidden_of(p);
+    for (uint64_t k = 0; k < 6; ++k) {
+      SCOPED_TRACE(info.name + " on recording " + std::to_string(k));
+      const auto recording = Observe(With(info.name, p.name, hidden, kFriction - 3.0), 700 + k, {}, 750 + k,
+                                     kPacking, 0.0, kPacking);
+      const dem::ExplainResult r = dem::Explain(recording, model, Options());
+      for (const dem::RefinementTry& t : r.refinement) {
+        if (t.how != "compass") continue;
+        kept += t.kept;
+        // One not kept that the mean runs cannot tell from the fitted model is inside the interval.
+        if (!t.kept && t.mean_run <= r.mean_run_after + t.margin) {
+          ++within_margin;
+          EXPECT_LE(r.fitted_lo, t.value);
+          EXPECT_GE(r.fitted_hi, t.value);
+        }
+      }
+      away += steps_away(p, r, hidden);
+      EXPECT_LE(r.mean_run_after, r.unrefined_mean_run);
+      if (info.name == "hertz_compliance") {
+        dem::ExplainOptions reckless = Options();
+        reckless.compass_margin = 0.0;
+        reckless_away += steps_away(p, dem::Explain(recording, model, reckless), hidden);
+      }
+      if (info.name != "pause_relaxation") continue;
+      dem::ExplainOptions without = Options();
+      without.compass_steps = 0;
+      const dem::ExplainResult w = dem::Explain(recording, model, without);
+      creep_before += std::abs(std::log(w.fitted_value / hidden)) / 6.0;
+      creep_after += std::abs(std::log(r.fitted_value / hidden)) / 6.0;
+    }
+  }
+  std::printf(
+      "compass steps kept: %d, %d of them away from the hidden value (%d of Hertz compliance's with no "
+      "margin); %d not kept within the margin; contact creep's mean |log error| %.3f without them, %.3f "
+      "with\n",
+      kept, away, reckless_away, within_margin, creep_before, creep_after);
+  EXPECT_GT(within_margin, 0);
+  EXPECT_GE(kept, 4);
+  EXPECT_EQ(away, 0);
+  EXPECT_EQ(reckless_away, 1);
+  EXPECT_LT(creep_after, 0.85 * creep_before);
 }

@@ -675,6 +675,7 @@ struct MeanRuns {
   Misfit before, after;                     // the two mean runs against it
   std::map<std::string, double> noise;      // the variance of the fitted mean run's sqrt(w) z
   std::map<std::string, double> secant;     // and of the difference of the two mean runs'
+  std::map<std::string, double> chaos;      // and of the fitted mean run's from its packings' chaos alone
 };
 
 // `recording_in` is the recording as measured, `recording` with the baseline's scatter in its sigma
@@ -699,14 +700,29 @@ MeanRuns CompareMeanRuns(const std::vector<Observable>& recording_in,
     const double s2 = 0.5 * (f * f - rec * rec);
     m.noise[key] = (rec * rec + s2 * (1.0 + 1.0 / runs)) / c2;
     m.secant[key] = (s2 + 0.5 * (b * b - rec * rec)) / runs / c2;
+    m.chaos[key] = s2 / runs / c2;
   }
   m.before = CompareObservables(m.common, MeanRun(base_runs));
   m.after = CompareObservables(m.common, MeanRun(fitted_runs));
   for (const MisfitTerm& term : m.after.terms) {  // as sqrt(w) z is
     m.noise[Key(term.recording)] *= term.weight;
     m.secant[Key(term.recording)] *= term.weight;
+    m.chaos[Key(term.recording)] *= term.weight;
   }
   return m;
+}
+
+// The standard deviation of the difference between the misfits of two mean runs near the fitted model of
+// `m` (its mean residual `r`), each with the fitted mean run's chaos c_k per key and the recording's noise
+// common to both: d = sum_k (r_k + e_k)^2 - (r_k + e'_k)^2, var d = sum_k 8 r_k^2 c_k + 8 c_k^2.
+double MeanRunDifferenceDeviation(const MeanRuns& m, const std::vector<std::string>& keys, const Vector& r) {
+  double v = 0.0;
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    const auto it = m.chaos.find(keys[k]);
+    if (it == m.chaos.end()) continue;
+    v += 8.0 * r[k] * r[k] * it->second + 8.0 * it->second * it->second;
+  }
+  return std::sqrt(v);
 }
 
 // The refinement's Gauss-Newton steps (step 7 in the header), in the parameters x = [u, the ordinary
@@ -1626,6 +1642,54 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       const std::vector<Vector> local = columns_near(x[0]);
       std::copy(local.begin(), local.end(), jacobian.begin() + 1);
     }
+    // Runs the model at `x_new` (the module's u and the ordinary steps) on every packing as try `t`; it
+    // becomes the fitted model if its mean run scores lower by more than `t.margin`, and the Jacobian is
+    // updated to what the step did. Returns whether it was kept.
+    const std::string failed_run = "a run on one of the packings failed";
+    const auto run_step = [&](RefinementTry& t, Vector x_new) {
+      ModelChange c;
+      c.modules[best.module][p.name] = std::stod(Number(t.value));
+      std::string label = "refined " + best.module + " " + p.name + "=" + Number(t.value);
+      for (const auto& [k, v] : ordinary_values(Vector(x_new.begin() + 1, x_new.end()))) {
+        c.settings[k] = t.ordinary[k] = std::stod(Number(v));
+        label += " " + k + "=" + Number(v);
+      }
+      const auto runs = on_packings(c, label, base_packings, "the refined model", nullptr);
+      if (runs.size() != base_packings.size()) {
+        t.not_run = failed_run;
+        return false;
+      }
+      t.mean_run = CompareObservables(means.common, MeanRun(runs)).chi2;
+      t.kept = t.mean_run < r.mean_run_after - t.margin;
+      if (!t.kept) return false;
+      r.refined = true;
+      r.mean_run_after = t.mean_run;
+      r.fitted_value = t.value;
+      r.fitted_ordinary = t.ordinary;
+      r.fitted_lo = from_u(std::clamp(x_new[0] - t.sd, u_lo, u_hi));
+      r.fitted_hi = from_u(std::clamp(x_new[0] + t.sd, u_lo, u_hi));
+      r.after = CompareObservables(recording, runs.front());
+      r.after_label = label;
+      r.fitted_misfits.clear();
+      for (const auto& run : runs) r.fitted_misfits.push_back(CompareObservables(recording, run).chi2);
+      r.misfit_after_mean = Mean(r.fitted_misfits);
+      fitted_runs = runs;
+      // The step as run (the values rounded as the labels are), and what it did.
+      x_new = parameters_of(c);
+      means = CompareMeanRuns(recording_in, recording, base_runs, fitted_runs);
+      const Vector residual_new = Residual(means.after, keys, nullptr);
+      Vector dx(x.size()), dr(residual.size());
+      for (std::size_t j = 0; j < x.size(); ++j) dx[j] = x_new[j] - x[j];
+      for (std::size_t k = 0; k < residual.size(); ++k) dr[k] = residual_new[k] - residual[k];
+      detail::BroydenUpdate(&jacobian, dx, dr);
+      x = x_new;
+      residual = residual_new;
+      return true;
+    };
+    // Whether the last Gauss-Newton step was not run because it would not move the module (within its
+    // standard deviation, too near, or beyond the range's edge), and which way it pointed.
+    bool stalled = false;
+    double last_du = 0.0;
     for (int s = 0; !jacobian.empty() && s < options.refinement_steps; ++s) {
       const RefinementStep step = GaussNewtonStep(means, keys, residual, jacobian, module_noise);
       // The regression's slopes are from single chaotic runs: a module's step within its own standard
@@ -1640,6 +1704,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       for (double d : step.ordinary) ordinary_move = std::max(ordinary_move, std::abs(d));
       const double u_new = held ? x[0] : std::clamp(x[0] + step.du, u_lo, u_hi);
       RefinementTry t;
+      t.from = from_u(x[0]);
       t.value = from_u(u_new);
       t.sd = step.sd;
       Vector x_new = x;
@@ -1647,6 +1712,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       for (std::size_t j = 0; j < ordinary.size(); ++j) x_new[1 + j] += step.ordinary[j];
       // A step that ends at the range's edge is not run (three runs saved): the step went beyond the
       // range, and a value there is "not explained" whatever its mean run; the model stands.
+      stalled = true;
       if (at_edge(t.value)) {
         t.not_run = "at the edge of the range";
       } else if (held && ordinary_move < 0.1) {
@@ -1654,47 +1720,75 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       } else if (!held && std::abs(u_new - x[0]) < tolerance) {
         t.not_run = "too near the fitted value";
       } else {
-        ModelChange c;
-        c.modules[best.module][p.name] = std::stod(Number(t.value));
-        std::string label = "refined " + best.module + " " + p.name + "=" + Number(t.value);
-        for (const auto& [k, v] : ordinary_values(Vector(x_new.begin() + 1, x_new.end()))) {
-          c.settings[k] = t.ordinary[k] = std::stod(Number(v));
-          label += " " + k + "=" + Number(v);
-        }
-        const auto runs = on_packings(c, label, base_packings, "the refined model", nullptr);
-        if (runs.size() == base_packings.size()) {
-          t.mean_run = CompareObservables(means.common, MeanRun(runs)).chi2;
-          t.kept = t.mean_run < r.mean_run_after;
-          if (t.kept) {
-            r.refined = true;
-            r.mean_run_after = t.mean_run;
-            r.fitted_value = t.value;
-            r.fitted_ordinary = t.ordinary;
-            r.fitted_lo = from_u(std::clamp(u_new - t.sd, u_lo, u_hi));
-            r.fitted_hi = from_u(std::clamp(u_new + t.sd, u_lo, u_hi));
-            r.after = CompareObservables(recording, runs.front());
-            r.after_label = label;
-            r.fitted_misfits.clear();
-            for (const auto& run : runs) r.fitted_misfits.push_back(CompareObservables(recording, run).chi2);
-            r.misfit_after_mean = Mean(r.fitted_misfits);
-            fitted_runs = runs;
-            // The step as run (the values rounded as the labels are), and what it did.
-            x_new = parameters_of(c);
-            means = CompareMeanRuns(recording_in, recording, base_runs, fitted_runs);
-            const Vector residual_new = Residual(means.after, keys, nullptr);
-            Vector dx(x.size()), dr(residual.size());
-            for (std::size_t j = 0; j < x.size(); ++j) dx[j] = x_new[j] - x[j];
-            for (std::size_t k = 0; k < residual.size(); ++k) dr[k] = residual_new[k] - residual[k];
-            detail::BroydenUpdate(&jacobian, dx, dr);
-            x = x_new;
-            residual = residual_new;
-          }
-        } else {
-          t.not_run = "a run on one of the packings failed";
-        }
+        stalled = false;
+        run_step(t, x_new);
       }
+      last_du = step.du;
       r.refinement.push_back(t);
       if (!t.kept) break;
+    }
+    // 7b. Where the Gauss-Newton step would not move the module, its column (the regression's slopes
+    // through single chaotic runs, or a secant) cannot say where the mean runs are best: the module is
+    // stepped by `compass_step` of its value (a factor 1 + compass_step for a parameter that spans
+    // decades) on the mean runs themselves, first the way the step pointed, with the ordinary
+    // parameters where the Jacobian puts them for that step. A kept step is followed by another the same
+    // way; a first step not kept, by one the other way; `compass_steps` at most. A compass step follows
+    // no gradient, and where the mean runs hardly tell its two ends apart their chaos alone would move
+    // the module by 40 % a step: it is kept if its mean run scores lower by `compass_margin` (one)
+    // standard deviations of two mean runs' difference there (MeanRunDifferenceDeviation), reported
+    // with it. (On manufactured observables where each run is as chaotic as two packings differ, 36
+    // recordings, no margin moved Hertz compliance from +6 % to +48 % on a mean run 0.003 lower. On the
+    // full-size contact-creep case the step from 0.855 to 0.611 ms gained 0.024, 0.17 of the deviation;
+    // kept, it would have put the value at +22 % for 0.5, but on a gain no larger than the chaos. On the
+    // CI-sized platen-tilt case the step from 5.94 to 8.32 N m/rad, for 5, gained 0.88 of it.)
+    if (stalled && options.compass_steps > 0) {
+      const double h =
+          p.log_scale ? std::log1p(options.compass_step) : options.compass_step * std::abs(from_u(x[0]));
+      double direction = last_du < 0.0 ? -1.0 : 1.0;
+      bool turned = false, went = false;
+      for (int s = 0; s < options.compass_steps && h > 0.0;) {
+        RefinementTry t;
+        t.how = "compass";
+        t.from = from_u(x[0]);
+        const double u_new = x[0] + direction * h;
+        t.value = from_u(u_new);
+        t.sd = h;
+        t.difference_sd = MeanRunDifferenceDeviation(means, keys, residual);
+        t.margin = options.compass_margin * t.difference_sd;
+        // A step beyond the range's edge is not taken (a value there is "not explained"): the other way.
+        const bool beyond = u_new <= u_lo || u_new >= u_hi || at_edge(t.value);
+        if (!beyond) {
+          // The ordinary steps that best meet the module's step, on the Jacobian's columns.
+          Vector target = residual;
+          for (std::size_t k = 0; k < target.size(); ++k) target[k] += direction * h * jacobian[0][k];
+          const Vector steps =
+              LeastSquares(target, std::vector<Vector>(jacobian.begin() + 1, jacobian.end()), false, nullptr);
+          Vector x_new = x;
+          x_new[0] = u_new;
+          for (std::size_t j = 0; j < steps.size(); ++j) x_new[1 + j] += steps[j];
+          run_step(t, x_new);
+          r.refinement.push_back(t);
+          ++s;
+        }
+        if (t.kept) {
+          went = true;
+          continue;
+        }
+        if (went || turned || t.not_run == failed_run) break;
+        turned = true;
+        direction = -direction;
+      }
+      // A compass step not kept whose mean run scores within its margin of the fitted model's is as
+      // good as the fitted value, as far as the mean runs can tell: the interval reaches it. (On the
+      // full-size contact-creep case, 0.611 ms scored 0.581 against the fitted 0.855's 0.605.)
+      for (const RefinementTry& t : r.refinement) {
+        if (t.how != "compass" || t.kept || !std::isfinite(t.mean_run)) continue;
+        if (t.mean_run > r.mean_run_after + t.margin) continue;
+        r.fitted_lo =
+            std::isfinite(r.fitted_lo) ? std::min(r.fitted_lo, t.value) : std::min(t.value, r.fitted_value);
+        r.fitted_hi =
+            std::isfinite(r.fitted_hi) ? std::max(r.fitted_hi, t.value) : std::max(t.value, r.fitted_value);
+      }
     }
   }
   // Near the recording a single run's misfit can scatter far more than the baseline's (the full-size

@@ -53,6 +53,7 @@ struct ExplainArgs {
   std::string modules;
   std::vector<std::string> probes;  // MODULE=VALUE: a module's first parameter at its probe
   int fit_evaluations = 5;
+  int compass_steps = 3;
   int realisations = 3;
   int runs_at_once = 1;  // runs measured at once where they do not depend on each other
   bool ordinary = true;
@@ -791,6 +792,7 @@ void RunExplain(ExplainArgs& args) {
   for (const auto& [name, value] : kStrongProbes) options.probes[name] = value;
   for (const auto& [name, value] : probes) options.probes[name] = value;
   options.fit_evaluations = args.fit_evaluations;
+  options.compass_steps = args.compass_steps;
   options.realisations = args.realisations;
   // Runs that do not depend on each other, `--runs-at-once` at a time, the threads shared between them.
   // One by one unless asked: on two cores, two at once on one thread each gained nothing at full size
@@ -918,16 +920,20 @@ void RunExplain(ExplainArgs& args) {
     }
     if (!r.refinement.empty()) {
       // The last step kept (else the one tried), as before, and every step.
-      const dem::RefinementTry& last = r.refined && !r.refinement.back().kept
-                                           ? r.refinement[r.refinement.size() - 2]
-                                           : r.refinement.back();
-      j["refinement"] = {{"value", last.value}, {"sd", last.sd}, {"kept", r.refined}};
-      if (std::isfinite(last.mean_run)) j["refinement"]["mean_run_misfit"] = last.mean_run;
+      const dem::RefinementTry* last = &r.refinement.back();
+      for (const dem::RefinementTry& t : r.refinement) {
+        if (t.kept) last = &t;
+      }
+      j["refinement"] = {{"value", last->value}, {"sd", last->sd}, {"kept", r.refined}};
+      if (std::isfinite(last->mean_run)) j["refinement"]["mean_run_misfit"] = last->mean_run;
       j["refinement"]["fitted_mean_run_misfit"] = r.unrefined_mean_run;  // before any step
-      if (!last.not_run.empty()) j["refinement"]["not_run"] = last.not_run;
+      if (!last->not_run.empty()) j["refinement"]["not_run"] = last->not_run;
       nlohmann::json steps = nlohmann::json::array();
       for (const dem::RefinementTry& t : r.refinement) {
-        nlohmann::json x = {{"value", t.value}, {"sd", t.sd}, {"run_with", t.ordinary}, {"kept", t.kept}};
+        nlohmann::json x = {{"how", t.how}, {"from", t.from},         {"value", t.value},
+                            {"sd", t.sd},   {"run_with", t.ordinary}, {"kept", t.kept}};
+        if (std::isfinite(t.difference_sd)) x["difference_sd"] = t.difference_sd;
+        if (t.margin > 0.0) x["margin"] = t.margin;
         x["mean_run_misfit"] = std::isfinite(t.mean_run) ? nlohmann::json(t.mean_run) : nlohmann::json();
         if (!t.not_run.empty()) x["not_run"] = t.not_run;
         steps.push_back(x);
@@ -1270,22 +1276,37 @@ void RunExplain(ExplainArgs& args) {
       double compared = r.unrefined_mean_run;  // the model each step stepped from
       for (std::size_t s = 0; s < r.refinement.size(); ++s) {
         const dem::RefinementTry& t = r.refinement[s];
-        std::snprintf(line, sizeof line,
-                      "%s Gauss-Newton step on the mean runs' residuals put %s at %.4g (standard deviation "
-                      "%.2g)",
-                      s == 0 ? "A" : "A further", r.fitted_parameter.c_str(), t.value, t.sd);
+        if (t.how == "compass") {
+          std::snprintf(line, sizeof line,
+                        "A compass step on the mean runs (a step of %.2g in the fit's space) put %s at %.4g",
+                        t.sd, r.fitted_parameter.c_str(), t.value);
+        } else {
+          std::snprintf(line, sizeof line,
+                        "%s Gauss-Newton step on the mean runs' residuals put %s at %.4g (standard deviation "
+                        "%.2g)",
+                        s == 0 ? "A" : "A further", r.fitted_parameter.c_str(), t.value, t.sd);
+        }
         md += line;
         for (const auto& [key, value] : t.ordinary) {
           std::snprintf(line, sizeof line, ", %s at %.4g", key.c_str(), value);
           md += line;
         }
         if (std::isfinite(t.mean_run)) {
-          std::snprintf(line, sizeof line,
-                        "; the model run there scored %.3g as a mean run, against %.3g for the model it "
-                        "stepped from: %s.\n",
-                        t.mean_run, compared,
-                        t.kept ? "lower, so it is kept" : "not lower, so it is not kept");
-          compared = t.mean_run;
+          if (t.margin > 0.0) {
+            std::snprintf(line, sizeof line,
+                          "; the model run there scored %.3g as a mean run, against %.3g for the model it "
+                          "stepped from (%.2g lower needed, the standard deviation of two mean runs' "
+                          "difference): %s.\n",
+                          t.mean_run, compared, t.margin,
+                          t.kept ? "lower by more, so it is kept" : "not so much lower, so it is not kept");
+          } else {
+            std::snprintf(line, sizeof line,
+                          "; the model run there scored %.3g as a mean run, against %.3g for the model it "
+                          "stepped from: %s.\n",
+                          t.mean_run, compared,
+                          t.kept ? "lower, so it is kept" : "not lower, so it is not kept");
+          }
+          if (t.kept) compared = t.mean_run;
         } else {
           const bool ran = t.not_run.rfind("a run", 0) == 0;  // ran, but not on every packing
           std::snprintf(line, sizeof line,
@@ -1368,6 +1389,11 @@ Command AddExplain(CLI::App& app) {
       ->check(CLI::Range(0.0, 0.5));
   cmd->add_option("--fit-evaluations", args->fit_evaluations, "runs of the fit")
       ->check(CLI::Range(3, 40))
+      ->capture_default_str();
+  cmd->add_option("--compass-steps", args->compass_steps,
+                  "where the refinement's Gauss-Newton step would not move the module: compass steps on the "
+                  "mean runs at most (each runs every packing; 0: none)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd->add_option("--runs-at-once", args->runs_at_once,
                   "model runs measured at once where they do not depend on each other, sharing the threads "

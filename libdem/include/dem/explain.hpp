@@ -87,6 +87,16 @@
 //    is wrong near the fitted model. A step that ends at the range's edge is not run
 //    (the model it stepped from stands); a fitted value at the top edge, let through to this step,
 //    and still there after it is "not explained".
+//    Where the last Gauss-Newton step was not run because it would not move the module (within its
+//    standard deviation, too near, or at the edge), its column cannot say where the mean runs are
+//    best: compass steps search the mean runs themselves. The module moves by `compass_step` of its
+//    value (a factor 1 + `compass_step` in log), first the way the Gauss-Newton step pointed (the
+//    other way if that is beyond the range), the ordinary parameters where the Jacobian puts them for
+//    it; the model is run on every packing, and the step is kept if its mean run scores lower by more
+//    than `compass_margin` standard deviations of two mean runs' difference. A kept step is followed
+//    by another the same way, a first one not kept by one the other way, `compass_steps` at most. One
+//    not kept whose mean run scores within its margin of the fitted model's is as good as far as the
+//    mean runs can tell: the interval reaches it.
 // 8. Verdict: the module, if the fitted model's mean run (each observable's mean over the baseline's
 //    packings) has a misfit at most 1 - `min_explained` of the baseline's mean run, and its fitted
 //    value is not at the edge of the range; otherwise "not explained by the catalogue". Both mean
@@ -196,6 +206,10 @@ struct ExplainOptions {
                             // more steps than this from where it ran is measured again there, once
   int regression_runs = 5;  // the fit's runs nearest its best its estimate is from (< 3: the vertex)
   int refinement_steps = 2;  // Gauss-Newton steps on the mean runs at most (each runs every packing)
+  int compass_steps = 3;     // compass steps on the mean runs at most, where Gauss-Newton would not move
+  double compass_step = 0.4;    // their size: this share of the value (a factor 1 + it, in log)
+  double compass_margin = 1.0;  // a compass step is kept if it gains this many standard deviations of
+                                // two mean runs' difference (MeanRunDifferenceDeviation)
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
   RunSchedule schedule;                       // how runs that do not depend on each other are measured
 };
@@ -216,11 +230,17 @@ struct Attribution {
 };
 
 struct RefinementTry {
+  double from = 0.0;  // the value of the model it stepped from
   double value = 0.0;
   double sd = 0.0;
   std::map<std::string, double> ordinary;  // the ordinary parameters it was run with
   double mean_run = std::numeric_limits<double>::quiet_NaN();
   std::string not_run;  // "too near the fitted value", "at the edge of the range", a failed run, or empty
+  std::string how = "gauss-newton";  // or "compass" (step 7 in the header)
+  double margin = 0.0;  // how much lower than the model it stepped from its mean run must score to be kept
+  // A compass step's: the standard deviation of the difference between two mean runs' misfits there
+  // (MeanRunDifferenceDeviation), what a gain is to be read against; NaN for a Gauss-Newton step.
+  double difference_sd = std::numeric_limits<double>::quiet_NaN();
   bool kept = false;
 };
 
@@ -297,7 +317,7 @@ struct ExplainResult {
   // The refinement on the mean runs (a linear parameter off at zero), step by step: each step's
   // value, standard deviation and ordinary parameters, its mean run's misfit (NaN when it was not
   // run, and why not), and whether it was kept (it scored lower than the model it stepped from). The
-  // steps stop at the first that is not kept.
+  // Gauss-Newton steps stop at the first that is not kept; compass steps follow one not run (step 7).
   std::vector<RefinementTry> refinement;
   // The fitted model's mean run's misfit, before any refinement.
   double unrefined_mean_run = std::numeric_limits<double>::quiet_NaN();
