@@ -1660,6 +1660,19 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         return false;
       }
       t.mean_run = CompareObservables(means.common, MeanRun(runs)).chi2;
+      // Its profile: the ordinary parameters refitted about where it ran on the Jacobian's columns
+      // (their linear prediction), for the report: what the step's mean run would score there.
+      if (jacobian.size() > 1) {
+        const MeanRuns at_step = CompareMeanRuns(recording_in, recording, base_runs, runs);
+        double left = 0.0;
+        const Vector shift =
+            LeastSquares(Residual(at_step.after, keys, nullptr),
+                         std::vector<Vector>(jacobian.begin() + 1, jacobian.end()), false, &left);
+        t.profiled = left;
+        Vector steps(x_new.begin() + 1, x_new.end());
+        for (std::size_t j = 0; j < steps.size(); ++j) steps[j] += shift[j];
+        t.refitted = ordinary_values(steps);
+      }
       t.kept = t.mean_run < r.mean_run_after - t.margin;
       if (!t.kept) return false;
       r.refined = true;

@@ -933,6 +933,10 @@ void RunExplain(ExplainArgs& args) {
         nlohmann::json x = {{"how", t.how}, {"from", t.from},         {"value", t.value},
                             {"sd", t.sd},   {"run_with", t.ordinary}, {"kept", t.kept}};
         if (std::isfinite(t.difference_sd)) x["difference_sd"] = t.difference_sd;
+        if (std::isfinite(t.profiled)) {
+          x["mean_run_misfit_refitted"] = t.profiled;
+          x["refitted_at"] = t.refitted;
+        }
         if (t.margin > 0.0) x["margin"] = t.margin;
         x["mean_run_misfit"] = std::isfinite(t.mean_run) ? nlohmann::json(t.mean_run) : nlohmann::json();
         if (!t.not_run.empty()) x["not_run"] = t.not_run;
@@ -1295,9 +1299,9 @@ void RunExplain(ExplainArgs& args) {
           if (t.margin > 0.0) {
             std::snprintf(line, sizeof line,
                           "; the model run there scored %.3g as a mean run, against %.3g for the model it "
-                          "stepped from (%.2g lower needed, the standard deviation of two mean runs' "
-                          "difference): %s.\n",
-                          t.mean_run, compared, t.margin,
+                          "stepped from (%.2g lower needed; two mean runs' difference has a standard "
+                          "deviation of %.2g there): %s.\n",
+                          t.mean_run, compared, t.margin, t.difference_sd,
                           t.kept ? "lower by more, so it is kept" : "not so much lower, so it is not kept");
           } else {
             std::snprintf(line, sizeof line,
@@ -1307,6 +1311,19 @@ void RunExplain(ExplainArgs& args) {
                           t.kept ? "lower, so it is kept" : "not lower, so it is not kept");
           }
           if (t.kept) compared = t.mean_run;
+          std::string sentence = line;
+          if (std::isfinite(t.profiled)) {
+            sentence.erase(sentence.size() - 2);  // ".\n": the sentence goes on
+            sentence += "; with the ordinary parameters refitted about it (linearly), at";
+            for (const auto& [key, value] : t.refitted) {
+              std::snprintf(line, sizeof line, " %s %.4g", key.c_str(), value);
+              sentence += line;
+            }
+            std::snprintf(line, sizeof line, ", its mean run would score %.3g.\n", t.profiled);
+            sentence += line;
+          }
+          md += sentence;
+          continue;
         } else {
           const bool ran = t.not_run.rfind("a run", 0) == 0;  // ran, but not on every packing
           std::snprintf(line, sizeof line,

@@ -232,9 +232,13 @@ struct Attribution {
 struct RefinementTry {
   double from = 0.0;  // the value of the model it stepped from
   double value = 0.0;
-  double sd = 0.0;
+  double sd = 0.0;  // the step's standard deviation in the fit's space (a compass step's: its size)
   std::map<std::string, double> ordinary;  // the ordinary parameters it was run with
   double mean_run = std::numeric_limits<double>::quiet_NaN();
+  // Its mean run with the ordinary parameters refitted about where it ran (the Jacobian's linear
+  // prediction), and where that puts them: what the step might score with them there.
+  double profiled = std::numeric_limits<double>::quiet_NaN();
+  std::map<std::string, double> refitted;
   std::string not_run;  // "too near the fitted value", "at the edge of the range", a failed run, or empty
   std::string how = "gauss-newton";  // or "compass" (step 7 in the header)
   double margin = 0.0;  // how much lower than the model it stepped from its mean run must score to be kept
