@@ -1659,15 +1659,16 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         t.not_run = failed_run;
         return false;
       }
-      t.mean_run = CompareObservables(means.common, MeanRun(runs)).chi2;
+      // Its mean runs on the same sigma (kept, they become `means`).
+      MeanRuns at_step = CompareMeanRuns(recording_in, recording, base_runs, runs);
+      const Vector residual_new = Residual(at_step.after, keys, nullptr);
+      t.mean_run = at_step.after.chi2;
       // Its profile: the ordinary parameters refitted about where it ran on the Jacobian's columns
       // (their linear prediction), for the report: what the step's mean run would score there.
       if (jacobian.size() > 1) {
-        const MeanRuns at_step = CompareMeanRuns(recording_in, recording, base_runs, runs);
         double left = 0.0;
-        const Vector shift =
-            LeastSquares(Residual(at_step.after, keys, nullptr),
-                         std::vector<Vector>(jacobian.begin() + 1, jacobian.end()), false, &left);
+        const Vector shift = LeastSquares(
+            residual_new, std::vector<Vector>(jacobian.begin() + 1, jacobian.end()), false, &left);
         t.profiled = left;
         Vector steps(x_new.begin() + 1, x_new.end());
         for (std::size_t j = 0; j < steps.size(); ++j) steps[j] += shift[j];
@@ -1689,8 +1690,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       fitted_runs = runs;
       // The step as run (the values rounded as the labels are), and what it did.
       x_new = parameters_of(c);
-      means = CompareMeanRuns(recording_in, recording, base_runs, fitted_runs);
-      const Vector residual_new = Residual(means.after, keys, nullptr);
+      means = std::move(at_step);
       Vector dx(x.size()), dr(residual.size());
       for (std::size_t j = 0; j < x.size(); ++j) dx[j] = x_new[j] - x[j];
       for (std::size_t k = 0; k < residual.size(); ++k) dr[k] = residual_new[k] - residual[k];

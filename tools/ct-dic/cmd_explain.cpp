@@ -1323,14 +1323,13 @@ void RunExplain(ExplainArgs& args) {
             sentence += line;
           }
           md += sentence;
-          continue;
         } else {
           const bool ran = t.not_run.rfind("a run", 0) == 0;  // ran, but not on every packing
           std::snprintf(line, sizeof line,
                         ran ? ", but %s: it is not kept.\n" : ", %s, so the model was not run there.\n",
                         t.not_run.c_str());
+          md += line;
         }
-        md += line;
       }
       if (std::isfinite(r.ordinary_mean_run) && std::isfinite(r.beyond_ordinary)) {
         std::snprintf(line, sizeof line,
