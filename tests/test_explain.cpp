@@ -527,7 +527,7 @@ TEST(Explain, AnEffectBeyondTheRangeIsNotExplained) {
   EXPECT_EQ(r.ranked.front().module, "wall_friction");
   EXPECT_EQ(r.verdict, "not explained by the catalogue") << r.reason;
   EXPECT_NE(r.reason.find("edge of its plausible range"), std::string::npos) << r.reason;
-  ASSERT_EQ(r.refinement.size(), 2u);
+  ASSERT_EQ(r.refinement.size(), 4u);
   EXPECT_DOUBLE_EQ(r.refinement[0].value, 0.7);
   EXPECT_EQ(r.refinement[0].not_run, "at the edge of the range");
   EXPECT_TRUE(std::isnan(r.refinement[0].mean_run));
@@ -536,6 +536,12 @@ TEST(Explain, AnEffectBeyondTheRangeIsNotExplained) {
   EXPECT_TRUE(r.refinement[1].not_run.empty());
   EXPECT_GT(r.refinement[1].mean_run, r.mean_run_after);
   EXPECT_FALSE(r.refinement[1].kept);
+  // The friction stepped at the edge's value, then the step through the mean runs, beyond the range.
+  EXPECT_EQ(r.refinement[2].how, "ordinary compass");
+  EXPECT_DOUBLE_EQ(r.refinement[2].value, 0.7);
+  EXPECT_TRUE(std::isfinite(r.refinement[2].mean_run));
+  EXPECT_EQ(r.refinement[3].how, "through the mean runs");
+  EXPECT_EQ(r.refinement[3].not_run, "at the edge of the range");
   EXPECT_FALSE(r.refined);
 }
 
@@ -993,10 +999,12 @@ TEST(Explain, CompassStepsOnTheMeanRunsMoveAStalledModuleTowardsTheHiddenValue) 
   // fit stayed near its probe) come nearer, and no kept step moves a value away from the hidden one.
   // With no margin, more are kept (14), creep's come nearer still (0.571 against 1.157 without the
   // compass, 0.876 with one deviation's margin), and one moves Hertz compliance from +6 % to +48 % on a
-  // mean run 0.003 lower (0.556 against 0.559).
+  // mean run 0.003 lower (0.556 against 0.559). After the compass, the friction's compass step and the
+  // Gauss-Newton step through the mean runs (step 7c): 5 of the latter kept, none away, and contact
+  // creep's mean |log error| falls from 0.876 (the module's compass alone) to 0.701.
   const dem::MeasureModel model = Model(kPacking, 0.0, kPacking);
-  double creep_before = 0.0, creep_after = 0.0;
-  int kept = 0, away = 0, reckless_away = 0, within_margin = 0;
+  double creep_before = 0.0, creep_compass = 0.0, creep_after = 0.0;
+  int kept = 0, planes = 0, away = 0, reckless_away = 0, within_margin = 0;
   const auto hidden_of = [](const dem::ModuleParameter& p) {
     const auto u = [&p](double x) { return p.log_scale ? std::log(x) : x; };
     const double strong = p.grows > 0 ? p.hi : p.lo;
@@ -1008,8 +1016,10 @@ TEST(Explain, CompassStepsOnTheMeanRunsMoveAStalledModuleTowardsTheHiddenValue) 
     const auto u = [&p](double x) { return p.log_scale ? std::log(x) : x; };
     int n = 0;
     for (const dem::RefinementTry& t : r.refinement) {
-      if (t.how != "compass" || !t.kept) continue;
-      EXPECT_GT(t.difference_sd, 0.0);
+      if (t.how == "gauss-newton" || !t.kept) continue;
+      if (t.how != "through the mean runs") {
+        EXPECT_GT(t.difference_sd, 0.0);
+      }
       if (std::abs(u(t.value) - u(hidden)) > std::abs(u(t.from) - u(hidden))) {
         std::printf("a kept compass step from %.4g to %.4g for %.4g (mean run %.3g)\n", t.from, t.value,
                     hidden, t.mean_run);
@@ -1027,6 +1037,7 @@ TEST(Explain, CompassStepsOnTheMeanRunsMoveAStalledModuleTowardsTheHiddenValue) 
                                      kPacking, 0.0, kPacking);
       const dem::ExplainResult r = dem::Explain(recording, model, Options());
       for (const dem::RefinementTry& t : r.refinement) {
+        planes += t.how == "through the mean runs" && t.kept;
         if (t.how != "compass") continue;
         kept += t.kept;
         // One not kept that the mean runs cannot tell from the fitted model is inside the interval.
@@ -1047,18 +1058,24 @@ TEST(Explain, CompassStepsOnTheMeanRunsMoveAStalledModuleTowardsTheHiddenValue) 
       dem::ExplainOptions without = Options();
       without.compass_steps = 0;
       const dem::ExplainResult w = dem::Explain(recording, model, without);
+      dem::ExplainOptions along = Options();  // the module's compass alone
+      along.compass_ordinary = 0.0;
+      const dem::ExplainResult a = dem::Explain(recording, model, along);
       creep_before += std::abs(std::log(w.fitted_value / hidden)) / 6.0;
+      creep_compass += std::abs(std::log(a.fitted_value / hidden)) / 6.0;
       creep_after += std::abs(std::log(r.fitted_value / hidden)) / 6.0;
     }
   }
   std::printf(
-      "compass steps kept: %d, %d of them away from the hidden value (%d of Hertz compliance's with no "
-      "margin); %d not kept within the margin; contact creep's mean |log error| %.3f without them, %.3f "
-      "with\n",
-      kept, away, reckless_away, within_margin, creep_before, creep_after);
+      "compass steps kept: %d, steps through the mean runs kept: %d, %d of them away from the hidden value "
+      "(%d of Hertz compliance's with no margin); %d not kept within the margin; contact creep's mean |log "
+      "error| %.3f without them, %.3f with the module's compass alone, %.3f with both\n",
+      kept, planes, away, reckless_away, within_margin, creep_before, creep_compass, creep_after);
   EXPECT_GT(within_margin, 0);
   EXPECT_GE(kept, 4);
   EXPECT_EQ(away, 0);
   EXPECT_EQ(reckless_away, 1);
-  EXPECT_LT(creep_after, 0.85 * creep_before);
+  EXPECT_GE(planes, 3);
+  EXPECT_LT(creep_compass, 0.85 * creep_before);
+  EXPECT_LT(creep_after, 0.85 * creep_compass);
 }

@@ -776,6 +776,71 @@ RefinementStep GaussNewtonStep(const MeanRuns& m, const std::vector<std::string>
   return step;
 }
 
+// The Jacobian fitted through the refinement's mean runs (step 7 in the header): each key's residual a
+// plane in the parameters, r_k(x) = a_k + sum_j J_jk (x_j - x0_j), by least squares over `points` (the
+// parameters each mean run was run with, and its residual) about `x0`. Every key's fit has the same
+// design D (a row [1, x_i - x0] per point), so (D'D)^-1 is taken once; `variance` gets its diagonal's
+// parameter part, what a point's residual variance becomes in each column's. Returns false when the
+// points do not determine the plane (fewer than the parameters and one, or not spanning them).
+struct MeanRunPlane {
+  Vector intercept;
+  std::vector<Vector> columns;
+  Vector variance;
+};
+
+bool FitMeanRunPlane(const std::vector<std::pair<Vector, Vector>>& points, const Vector& x0,
+                     MeanRunPlane* out) {
+  const std::size_t n = x0.size() + 1, keys = points.empty() ? 0 : points.front().second.size();
+  if (points.size() < n || keys == 0) return false;
+  std::vector<Vector> rows;
+  for (const auto& [x, residual] : points) {
+    Vector d(n, 1.0);
+    for (std::size_t j = 0; j + 1 < n; ++j) d[j + 1] = x[j] - x0[j];
+    rows.push_back(d);
+  }
+  // (D'D)^-1 by Gauss-Jordan; a pivot below 1e-9 of its diagonal's is a direction the points do not span.
+  std::vector<Vector> a(n, Vector(2 * n, 0.0));
+  for (std::size_t i = 0; i < n; ++i) {
+    for (const Vector& d : rows) {
+      for (std::size_t j = 0; j < n; ++j) a[i][j] += d[i] * d[j];
+    }
+    a[i][n + i] = 1.0;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    std::size_t pivot = i;
+    for (std::size_t q = i + 1; q < n; ++q) {
+      if (std::abs(a[q][i]) > std::abs(a[pivot][i])) pivot = q;
+    }
+    const double diagonal = a[i][i];
+    std::swap(a[i], a[pivot]);
+    if (!(std::abs(a[i][i]) > 1e-9 * std::max(diagonal, 1e-300))) return false;
+    const double inv = 1.0 / a[i][i];
+    for (double& v : a[i]) v *= inv;
+    for (std::size_t q = 0; q < n; ++q) {
+      if (q == i) continue;
+      const double f = a[q][i];
+      for (std::size_t c = 0; c < 2 * n; ++c) a[q][c] -= f * a[i][c];
+    }
+  }
+  out->intercept.assign(keys, 0.0);
+  out->columns.assign(n - 1, Vector(keys, 0.0));
+  out->variance.assign(n - 1, 0.0);
+  for (std::size_t j = 0; j + 1 < n; ++j) out->variance[j] = a[j + 1][n + j + 1];
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    // Point i's weight in each coefficient: (D'D)^-1 d_i.
+    Vector w(n, 0.0);
+    for (std::size_t b = 0; b < n; ++b) {
+      for (std::size_t c = 0; c < n; ++c) w[b] += a[b][n + c] * rows[i][c];
+    }
+    const Vector& residual = points[i].second;
+    for (std::size_t k = 0; k < keys; ++k) {
+      out->intercept[k] += w[0] * residual[k];
+      for (std::size_t j = 0; j + 1 < n; ++j) out->columns[j][k] += w[j + 1] * residual[k];
+    }
+  }
+  return true;
+}
+
 // What the ordinary parameters alone would leave of the baseline's mean run (their signatures `ordinary`,
 // per step on the baseline's sigma, fitted to its mean residual by least squares): their linear
 // prediction.
@@ -1646,6 +1711,9 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     // becomes the fitted model if its mean run scores lower by more than `t.margin`, and the Jacobian is
     // updated to what the step did. Returns whether it was kept.
     const std::string failed_run = "a run on one of the packings failed";
+    // Every mean run of the refinement (the fitted model's first), its parameters as run and its
+    // residual: what the Jacobian through the mean runs is fitted on (step 7c, below).
+    std::vector<std::pair<Vector, Vector>> around = {{x, residual}};
     const auto run_step = [&](RefinementTry& t, Vector x_new) {
       ModelChange c;
       c.modules[best.module][p.name] = std::stod(Number(t.value));
@@ -1663,6 +1731,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       MeanRuns at_step = CompareMeanRuns(recording_in, recording, base_runs, runs);
       const Vector residual_new = Residual(at_step.after, keys, nullptr);
       t.mean_run = at_step.after.chi2;
+      around.emplace_back(parameters_of(c), residual_new);
       // Its profile: the ordinary parameters refitted about where it ran on the Jacobian's columns
       // (their linear prediction), for the report: what the step's mean run would score there.
       if (jacobian.size() > 1) {
@@ -1680,8 +1749,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       r.mean_run_after = t.mean_run;
       r.fitted_value = t.value;
       r.fitted_ordinary = t.ordinary;
-      r.fitted_lo = from_u(std::clamp(x_new[0] - t.sd, u_lo, u_hi));
-      r.fitted_hi = from_u(std::clamp(x_new[0] + t.sd, u_lo, u_hi));
+      if (t.how != "ordinary compass") {  // that one leaves the module, and its interval, where they were
+        r.fitted_lo = from_u(std::clamp(x_new[0] - t.sd, u_lo, u_hi));
+        r.fitted_hi = from_u(std::clamp(x_new[0] + t.sd, u_lo, u_hi));
+      }
       r.after = CompareObservables(recording, runs.front());
       r.after_label = label;
       r.fitted_misfits.clear();
@@ -1703,8 +1774,10 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
     // standard deviation, too near, or beyond the range's edge), and which way it pointed.
     bool stalled = false;
     double last_du = 0.0;
-    for (int s = 0; !jacobian.empty() && s < options.refinement_steps; ++s) {
-      const RefinementStep step = GaussNewtonStep(means, keys, residual, jacobian, module_noise);
+    // One Gauss-Newton step from the fitted model, as try `how`, run unless it would not move the model
+    // (then `stalled`; `may_hold`: a module's step within its standard deviation is its column's noise).
+    // Returns whether it was kept.
+    const auto gauss_newton_try = [&](const RefinementStep& step, bool may_hold, const std::string& how) {
       // The regression's slopes are from single chaotic runs: a module's step within its own standard
       // deviation is their noise, and the module is held where it is; the ordinary parameters' steps,
       // on their measured signatures, are still run when they move by a tenth of a step. (On
@@ -1712,11 +1785,12 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       // log, was kept on a mean run 3.5 % lower and ended at -32 %. On the full-size Hertz case,
       // overlap_ref = 0.1 hidden, the step from 0.065 to 0.071, sd 0.115, moved the friction from 36.7
       // to 38.2 degrees, and its mean run scored 42 % lower.)
-      const bool held = !by_secant && std::abs(step.du) < step.sd;
+      const bool held = may_hold && std::abs(step.du) < step.sd;
       double ordinary_move = 0.0;
       for (double d : step.ordinary) ordinary_move = std::max(ordinary_move, std::abs(d));
       const double u_new = held ? x[0] : std::clamp(x[0] + step.du, u_lo, u_hi);
       RefinementTry t;
+      t.how = how;
       t.from = from_u(x[0]);
       t.value = from_u(u_new);
       t.sd = step.sd;
@@ -1738,7 +1812,11 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       }
       last_du = step.du;
       r.refinement.push_back(t);
-      if (!t.kept) break;
+      return t.kept;
+    };
+    for (int s = 0; !jacobian.empty() && s < options.refinement_steps; ++s) {
+      const RefinementStep step = GaussNewtonStep(means, keys, residual, jacobian, module_noise);
+      if (!gauss_newton_try(step, !by_secant, "gauss-newton")) break;
     }
     // 7b. Where the Gauss-Newton step would not move the module, its column (the regression's slopes
     // through single chaotic runs, or a secant) cannot say where the mean runs are best: the module is
@@ -1790,6 +1868,58 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         if (went || turned || t.not_run == failed_run) break;
         turned = true;
         direction = -direction;
+      }
+      // 7c. The compass's friction is where the Jacobian puts it, on the baseline's friction column;
+      // where the module and the friction trade off along a valley that column does not see, a step
+      // along the module alone scores no better at either end. (On the full-size contact-creep case,
+      // tau = 0.5 ms hidden at the model's 35 degrees, the fitted 0.855 ms at 33.2 scored 0.605 as a
+      // mean run, the compass's 0.611 at 33.5 0.581; at 35, 0.855 scored 0.859 and 0.611 0.502, and the
+      // truth 0.302.) Each ordinary parameter is stepped on the mean runs too, `compass_ordinary` of its
+      // step the way the fitted model's profile moves it (the other way beyond its range), kept on the
+      // compass's margin; then one Gauss-Newton step on the Jacobian fitted through every mean run of
+      // the refinement (FitMeanRunPlane about the fitted model), held where the module's step is within
+      // its standard deviation (the plane's column from the mean runs' chaos).
+      bool ordinary_ran = options.compass_ordinary > 0.0 && !ordinary.empty() && jacobian.size() > 1;
+      if (ordinary_ran) {
+        const Vector shift =
+            LeastSquares(residual, std::vector<Vector>(jacobian.begin() + 1, jacobian.end()), false, nullptr);
+        for (std::size_t j = 0; j < ordinary.size() && ordinary_ran; ++j) {
+          const OrdinaryParameter& o = options.ordinary[j];
+          const double size = options.compass_ordinary;
+          const auto inside = [&](double steps) {
+            const double v = o.value + steps * o.step;
+            return v >= o.lo && v <= o.hi;
+          };
+          double d = shift[j] < 0.0 ? -1.0 : 1.0;
+          if (!inside(x[1 + j] + d * size)) d = -d;
+          if (!inside(x[1 + j] + d * size)) {
+            ordinary_ran = false;
+            break;
+          }
+          RefinementTry t;
+          t.how = "ordinary compass";
+          t.from = t.value = from_u(x[0]);
+          t.sd = size;
+          t.difference_sd = MeanRunDifferenceDeviation(means, keys, residual);
+          t.margin = options.compass_margin * t.difference_sd;
+          Vector x_new = x;
+          x_new[1 + j] += d * size;
+          run_step(t, x_new);
+          ordinary_ran = std::isfinite(t.mean_run);
+          r.refinement.push_back(t);
+        }
+      }
+      MeanRunPlane plane;
+      if (ordinary_ran && FitMeanRunPlane(around, x, &plane)) {
+        std::map<std::string, double> noise;  // the plane's module column's variance, per key
+        for (std::size_t k = 0; k < keys.size(); ++k) {
+          const auto it = means.chaos.find(keys[k]);
+          noise[keys[k]] = it != means.chaos.end() ? it->second * plane.variance[0] : 0.0;
+        }
+        const RefinementStep step = GaussNewtonStep(means, keys, plane.intercept, plane.columns, noise);
+        jacobian = plane.columns;  // a step kept updates it (Broyden) from there
+        module_noise = noise;
+        gauss_newton_try(step, true, "through the mean runs");
       }
       // A compass step not kept whose mean run scores within its margin of the fitted model's is as
       // good as the fitted value, as far as the mean runs can tell: the interval reaches it. (On the

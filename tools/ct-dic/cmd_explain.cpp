@@ -54,6 +54,7 @@ struct ExplainArgs {
   std::vector<std::string> probes;  // MODULE=VALUE: a module's first parameter at its probe
   int fit_evaluations = 5;
   int compass_steps = 3;
+  double compass_ordinary = 0.5;  // the ordinary parameters' compass step, in their steps (0: none)
   int realisations = 3;
   int runs_at_once = 1;  // runs measured at once where they do not depend on each other
   bool ordinary = true;
@@ -793,6 +794,7 @@ void RunExplain(ExplainArgs& args) {
   for (const auto& [name, value] : probes) options.probes[name] = value;
   options.fit_evaluations = args.fit_evaluations;
   options.compass_steps = args.compass_steps;
+  options.compass_ordinary = args.compass_ordinary;
   options.realisations = args.realisations;
   // Runs that do not depend on each other, `--runs-at-once` at a time, the threads shared between them.
   // One by one unless asked: on two cores, two at once on one thread each gained nothing at full size
@@ -1284,6 +1286,17 @@ void RunExplain(ExplainArgs& args) {
           std::snprintf(line, sizeof line,
                         "A compass step on the mean runs (a step of %.2g in the fit's space) put %s at %.4g",
                         t.sd, r.fitted_parameter.c_str(), t.value);
+        } else if (t.how == "ordinary compass") {
+          std::snprintf(line, sizeof line,
+                        "A compass step of the ordinary parameters on the mean runs (%.2g of a step) left %s "
+                        "at %.4g",
+                        t.sd, r.fitted_parameter.c_str(), t.value);
+        } else if (t.how == "through the mean runs") {
+          std::snprintf(
+              line, sizeof line,
+              "A Gauss-Newton step on the Jacobian fitted through the refinement's mean runs put %s "
+              "at %.4g (standard deviation %.2g)",
+              r.fitted_parameter.c_str(), t.value, t.sd);
         } else {
           std::snprintf(line, sizeof line,
                         "%s Gauss-Newton step on the mean runs' residuals put %s at %.4g (standard deviation "
@@ -1410,6 +1423,12 @@ Command AddExplain(CLI::App& app) {
                   "where the refinement's Gauss-Newton step would not move the module: compass steps on the "
                   "mean runs at most (each runs every packing; 0: none)")
       ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option(
+         "--compass-ordinary", args->compass_ordinary,
+         "after the compass: the ordinary parameters' compass step on the mean runs, in their steps, "
+         "then a Gauss-Newton step on the Jacobian fitted through the mean runs (0: neither)")
+      ->check(CLI::Range(0.0, 2.0))
       ->capture_default_str();
   cmd->add_option("--runs-at-once", args->runs_at_once,
                   "model runs measured at once where they do not depend on each other, sharing the threads "

@@ -97,6 +97,16 @@
 //    by another the same way, a first one not kept by one the other way, `compass_steps` at most. One
 //    not kept whose mean run scores within its margin of the fitted model's is as good as far as the
 //    mean runs can tell: the interval reaches it.
+//    The compass's friction is where the Jacobian puts it, and its friction column is the baseline's
+//    (scaled by recentring's gain): where the module and the friction trade off along a valley that
+//    column does not see, a step along the module alone scores no better at either end. So after the
+//    compass each ordinary parameter is stepped too, by `compass_ordinary` of its step on the mean
+//    runs (kept on the compass's margin), the way the fitted model's profile moves it; and one
+//    Gauss-Newton step is taken on the Jacobian fitted through the refinement's mean runs (each
+//    observable's residual a plane in the parameters, by least squares about the fitted model), which
+//    carries the friction's response with the module on. It is held as the regression's is, where the
+//    module's step is within its standard deviation (from the mean runs' chaos), and kept if its mean
+//    run scores lower.
 // 8. Verdict: the module, if the fitted model's mean run (each observable's mean over the baseline's
 //    packings) has a misfit at most 1 - `min_explained` of the baseline's mean run, and its fitted
 //    value is not at the edge of the range; otherwise "not explained by the catalogue". Both mean
@@ -210,6 +220,9 @@ struct ExplainOptions {
   double compass_step = 0.4;    // their size: this share of the value (a factor 1 + it, in log)
   double compass_margin = 1.0;  // a compass step is kept if it gains this many standard deviations of
                                 // two mean runs' difference (MeanRunDifferenceDeviation)
+  // After the compass: each ordinary parameter stepped by this many of its steps on the mean runs, then
+  // a Gauss-Newton step on the Jacobian fitted through the refinement's mean runs (0: neither).
+  double compass_ordinary = 0.5;
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
   RunSchedule schedule;                       // how runs that do not depend on each other are measured
 };
@@ -240,7 +253,9 @@ struct RefinementTry {
   double profiled = std::numeric_limits<double>::quiet_NaN();
   std::map<std::string, double> refitted;
   std::string not_run;  // "too near the fitted value", "at the edge of the range", a failed run, or empty
-  std::string how = "gauss-newton";  // or "compass" (step 7 in the header)
+  // "gauss-newton", "compass" (the module's), "ordinary compass" (an ordinary parameter's) or "through
+  // the mean runs" (a Gauss-Newton step on the Jacobian fitted through them; step 7 in the header)
+  std::string how = "gauss-newton";
   double margin = 0.0;  // how much lower than the model it stepped from its mean run must score to be kept
   // A compass step's: the standard deviation of the difference between two mean runs' misfits there
   // (MeanRunDifferenceDeviation), what a gain is to be read against; NaN for a Gauss-Newton step.
