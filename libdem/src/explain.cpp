@@ -1883,7 +1883,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       if (ordinary_ran) {
         const Vector shift =
             LeastSquares(residual, std::vector<Vector>(jacobian.begin() + 1, jacobian.end()), false, nullptr);
-        for (std::size_t j = 0; j < ordinary.size() && ordinary_ran; ++j) {
+        for (std::size_t j = 0; j < ordinary.size(); ++j) {
           const OrdinaryParameter& o = options.ordinary[j];
           const double size = options.compass_ordinary;
           const auto inside = [&](double steps) {
@@ -1907,6 +1907,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
           run_step(t, x_new);
           ordinary_ran = std::isfinite(t.mean_run);
           r.refinement.push_back(t);
+          if (!ordinary_ran) break;
         }
       }
       MeanRunPlane plane;
@@ -1918,7 +1919,6 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         }
         const RefinementStep step = GaussNewtonStep(means, keys, plane.intercept, plane.columns, noise);
         jacobian = plane.columns;  // a step kept updates it (Broyden) from there
-        module_noise = noise;
         gauss_newton_try(step, true, "through the mean runs");
       }
       // A compass step not kept whose mean run scores within its margin of the fitted model's is as
