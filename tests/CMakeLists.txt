@@ -45,10 +45,13 @@ target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal 
   GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen opencv_core opencv_imgcodecs
   nlohmann_json::nlohmann_json ctdic_build_flags)
 add_dependencies(ctdic_tests ct-dic)
-set(ctdic_test_environment "")
+# CTest runs tests side by side (-j, one per core), each with a thread per core: OpenMP's waiting
+# threads must sleep, not spin, or each test takes the cores from the other (README: two full-size
+# simulations side by side took 198 s each by default, 65 s each passive, 36 s alone).
+set(ctdic_test_environment "OMP_WAIT_POLICY=PASSIVE")
 if(CTDIC_SANITIZE)
-  set(ctdic_test_environment
-    "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer/lsan.supp;UBSAN_OPTIONS=print_stacktrace=1")
+  list(APPEND ctdic_test_environment
+    "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer/lsan.supp" "UBSAN_OPTIONS=print_stacktrace=1")
 endif()
 gtest_discover_tests(ctdic_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 ENVIRONMENT "${ctdic_test_environment}")
 

@@ -1,13 +1,17 @@
-// The internal building blocks of the DVC: cubic B-spline interpolation, the FFT integer search and
-// the IC-GN refinement.
+// The internal building blocks of the DVC: cubic B-spline interpolation, the FFT integer search, the
+// IC-GN refinement and Gaussian smoothing.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <vector>
 
 #include "dem/phantom.hpp"
 #include "detail/bspline.hpp"
 #include "detail/fft_search.hpp"
+#include "detail/gaussian.hpp"
 #include "detail/icgn.hpp"
 
 namespace {
@@ -149,6 +153,60 @@ TEST(IcGn, StopsARefinementThatCannotConvergeLongBeforeTheCap) {
   EXPECT_LE(slowest_converged, 10);
   EXPECT_GE(stopped, 5);
   EXPECT_LE(latest_end, 30);
+}
+
+// Gaussian smoothing gives each voxel the kernel's sum along each axis in turn, in the kernel's order
+// in double, the line clamped at its ends: the same bits as that sum written out plainly, on a volume
+// whose rows are not a whole number of the runs it works in and whose z is shorter than the kernel; a
+// non-finite voxel counts as the fill; and a constant stays constant.
+TEST(GaussianSmooth, IsThePlainSeparableSumToTheBit) {
+  dic::Volume v({70, 23, 5});
+  uint64_t state = 12345;
+  for (int64_t k = 0; k < v.voxel_count(); ++k) {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    v.data()[k] = static_cast<float>(state >> 40) / 1024.0f;
+  }
+  v(3, 4, 2) = std::nanf("");
+  const double sigma = 1.7;
+  const float fill = 7.0f;
+  const dic::Volume smoothed = dic::detail::GaussianSmooth(v, sigma, fill);
+
+  const int radius = static_cast<int>(std::ceil(3.0 * sigma));
+  std::vector<double> kernel;
+  double total = 0.0;
+  for (int i = -radius; i <= radius; ++i) {
+    kernel.push_back(std::exp(-0.5 * i * i / (sigma * sigma)));
+    total += kernel.back();
+  }
+  for (double& k : kernel) k /= total;
+  dic::Volume expected = v;
+  expected(3, 4, 2) = fill;
+  const int64_t n[3] = {v.nx(), v.ny(), v.nz()};
+  for (int axis = 0; axis < 3; ++axis) {
+    const dic::Volume before = expected;
+    for (int64_t z = 0; z < n[2]; ++z) {
+      for (int64_t y = 0; y < n[1]; ++y) {
+        for (int64_t x = 0; x < n[0]; ++x) {
+          double acc = 0.0;
+          for (int t = -radius; t <= radius; ++t) {
+            int64_t at[3] = {x, y, z};
+            at[axis] = std::clamp<int64_t>(at[axis] + t, 0, n[axis] - 1);
+            acc += kernel[static_cast<std::size_t>(t + radius)] *
+                   static_cast<double>(before(at[0], at[1], at[2]));
+          }
+          expected(x, y, z) = static_cast<float>(acc);
+        }
+      }
+    }
+  }
+  int64_t differ = 0;
+  for (int64_t k = 0; k < v.voxel_count(); ++k) differ += smoothed.data()[k] != expected.data()[k];
+  EXPECT_EQ(differ, 0);
+
+  dic::Volume flat({9, 8, 7});
+  std::fill(flat.data(), flat.data() + flat.voxel_count(), 3.25f);
+  const dic::Volume flat_smoothed = dic::detail::GaussianSmooth(flat, 2.0, 0.0f);
+  for (int64_t k = 0; k < flat.voxel_count(); ++k) ASSERT_NEAR(flat_smoothed.data()[k], 3.25f, 1e-6f);
 }
 
 }  // namespace

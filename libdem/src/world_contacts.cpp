@@ -123,10 +123,16 @@ void World::Impl::PairForces(double dt) {
       const Vec3& pi = sx[static_cast<std::size_t>(p.i)];
       const Vec3& pj = sx[static_cast<std::size_t>(p.j)];
       const Vec3 d = {pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]};
-      const double dist = std::sqrt(Dot(d, d));
+      const double d2 = Dot(d, d);
       const double ri = rad[static_cast<std::size_t>(ci)];
       const double rj = rad[static_cast<std::size_t>(cj)];
-      const double overlap = ri + rj - dist;
+      const double reach = ri + rj;
+      // A pair out of touch last step and still out of reach keeps its zeros (its springs and shares
+      // were cleared when it parted, or never set): no root, no stores. The margin covers the root's
+      // rounding, so exactly the pairs the test below would find apart are passed over.
+      if (!p.touching && d2 > reach * reach * (1.0 + 1e-12)) continue;
+      const double dist = std::sqrt(d2);
+      const double overlap = reach - dist;
       if (overlap <= 0.0 || dist <= 0.0) {
         p.touching = false;
         p.ft = {0, 0, 0};
