@@ -3,9 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <vector>
 
 #include "dem/phantom.hpp"
@@ -51,6 +53,60 @@ TEST(BSplineVolume, InterpolatesASmoothFieldBetweenVoxels) {
   }
   // Wavelengths of 20-27 voxels: the interpolation error is a small fraction of the 40 grey-level amplitude.
   EXPECT_LT(worst, 0.02);
+}
+
+// The plain sum Value() stands for: rows along x, then along y, then slabs along z, each from 0.
+float PlainValue(const dic::detail::BSplineVolume& spline, double x, double y, double z) {
+  const dic::Volume& c = spline.coefficients();
+  const auto ix = static_cast<int64_t>(x), iy = static_cast<int64_t>(y), iz = static_cast<int64_t>(z);
+  float wx[4], wy[4], wz[4];
+  dic::detail::BSplineVolume::Weights(static_cast<float>(x - static_cast<double>(ix)), wx);
+  dic::detail::BSplineVolume::Weights(static_cast<float>(y - static_cast<double>(iy)), wy);
+  dic::detail::BSplineVolume::Weights(static_cast<float>(z - static_cast<double>(iz)), wz);
+  float sum = 0.0f;
+  for (int k = 0; k < 4; ++k) {
+    float sy = 0.0f;
+    for (int j = 0; j < 4; ++j) {
+      float row = wx[0] * c(ix - 1, iy - 1 + j, iz - 1 + k);
+      for (int i = 1; i < 4; ++i) row += wx[i] * c(ix - 1 + i, iy - 1 + j, iz - 1 + k);
+      sy += wy[j] * row;
+    }
+    sum += wz[k] * sy;
+  }
+  return sum;
+}
+
+TEST(BSplineVolume, IsThePlainSumToTheBit) {
+  // A rough volume (noise with large and small values) sampled at random points, on the voxels and
+  // at the last positions Inside() allows.
+  dic::Volume v({23, 19, 17});
+  uint64_t state = 12345;
+  for (int64_t i = 0; i < v.voxel_count(); ++i) {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    v.data()[i] = static_cast<float>(static_cast<double>(state >> 40) / 1e3 - 4000.0);
+  }
+  const dic::detail::BSplineVolume spline(v, 0.0f);
+  std::vector<std::array<double, 3>> points = {
+      {1.0, 1.0, 1.0}, {5.0, 7.0, 3.0}, {20.999999, 16.999, 14.9999999}};
+  for (int n = 0; n < 20000; ++n) {
+    std::array<double, 3> p{};
+    const int64_t size[3] = {v.nx(), v.ny(), v.nz()};
+    for (int a = 0; a < 3; ++a) {
+      state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+      p[a] = 1.0 + static_cast<double>(state >> 11) / 9007199254740992.0 * static_cast<double>(size[a] - 3);
+    }
+    points.push_back(p);
+  }
+  int64_t checked = 0;
+  for (const auto& p : points) {
+    if (!spline.Inside(p[0], p[1], p[2])) continue;
+    const float value = spline.Value(p[0], p[1], p[2]);
+    const float plain = PlainValue(spline, p[0], p[1], p[2]);
+    ASSERT_EQ(std::memcmp(&value, &plain, sizeof value), 0)
+        << p[0] << "," << p[1] << "," << p[2] << ": " << value << " against " << plain;
+    ++checked;
+  }
+  EXPECT_GT(checked, 19990);
 }
 
 TEST(BSplineVolume, TreatsNonFiniteVoxelsAsTheFillValue) {

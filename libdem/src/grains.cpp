@@ -136,11 +136,22 @@ class Grid {
   std::unordered_map<int64_t, std::vector<int>> cells_;
 };
 
-// Distance from p to the segment c +- h u.
-double SegmentDistance(const Vec3& p, const Vec3& c, const Vec3& u, double h) {
+// Squared distance from p to the segment c +- h u, and the distance (its root, to the bit).
+double SegmentDistance2(const Vec3& p, const Vec3& c, const Vec3& u, double h) {
   const Vec3 d = Sub(p, c);
   const double t = std::clamp(d[0] * u[0] + d[1] * u[1] + d[2] * u[2], -h, h);
-  return Norm({d[0] - t * u[0], d[1] - t * u[1], d[2] - t * u[2]});
+  const Vec3 e = {d[0] - t * u[0], d[1] - t * u[1], d[2] - t * u[2]};
+  return e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+}
+double SegmentDistance(const Vec3& p, const Vec3& c, const Vec3& u, double h) {
+  return std::sqrt(SegmentDistance2(p, c, u, h));
+}
+// Whether sqrt(d2) > limit, the root taken only where the squares are within rounding of each other.
+bool Beyond(double d2, double limit) {
+  const double l2 = limit * limit;
+  if (d2 > l2 * (1.0 + 1e-12)) return true;
+  if (d2 < l2 * (1.0 - 1e-12)) return false;
+  return std::sqrt(d2) > limit;
 }
 
 // The angle between two clumps' axes (body x in each orientation), undirected, in degrees.
@@ -463,7 +474,13 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
     int64_t v[3];
     for (int ax = 0; ax < 3; ++ax) {
       const auto sa = static_cast<std::size_t>(ax);
-      v[ax] = static_cast<int64_t>(std::llround((p[sa] - origin_mm[sa]) / spacing_mm[sa]));
+      // std::llround's value (halves away from zero) without its call: the truncation's remainder is
+      // exact.
+      const double x = (p[sa] - origin_mm[sa]) / spacing_mm[sa];
+      if (!(std::abs(x) < 1e15)) return false;
+      const auto t = static_cast<int64_t>(x);
+      const double rest = x - static_cast<double>(t);
+      v[ax] = t + (rest >= 0.5 ? 1 : 0) - (rest <= -0.5 ? 1 : 0);
     }
     if (v[0] < 0 || v[1] < 0 || v[2] < 0 || v[0] >= nx || v[1] >= ny || v[2] >= nz) return false;
     return soil[static_cast<std::size_t>(scan.index(v[0], v[1], v[2]))] != 0;
@@ -510,7 +527,7 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
       for (int64_t k = box_lo[2]; k <= box_hi[2]; ++k) {
         for (int64_t j = box_lo[1]; j <= box_hi[1]; ++j) {
           for (int64_t i = box_lo[0]; i <= box_hi[0]; ++i) {
-            if (SegmentDistance(at(i, j, k), c, u, h) > 0.7 * r) continue;
+            if (Beyond(SegmentDistance2(at(i, j, k), c, u, h), 0.7 * r)) continue;
             core += scan(i, j, k);
             core_n += 1.0;
           }
@@ -523,12 +540,27 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
       double body = 0.0, body_in = 0.0;  // the clump's sharp volume in voxels, and that in the soil's space
       Eigen::Vector3d m1 = Eigen::Vector3d::Zero();
       Eigen::Matrix3d m2 = Eigen::Matrix3d::Zero();
+      std::vector<const Other*> row_others;  // those a voxel of the row may be nearer to
+      row_others.reserve(others.size());
       for (int64_t k = box_lo[2]; k <= box_hi[2]; ++k) {
         for (int64_t j = box_lo[1]; j <= box_hi[1]; ++j) {
+          // A voxel counted is within the shell (own <= shell), so another whose centre is further from
+          // the row than shell + its r + h fails the test below at every voxel of it: the distance
+          // across the row bounds |p - o.c|, in the same roundings.
+          const Vec3 row = at(box_lo[0], j, k);
+          row_others.clear();
+          for (const Other& o : others) {
+            const double dy = row[1] - o.c[1], dz = row[2] - o.c[2];
+            const double most = shell + o.r + o.h;
+            if (dy * dy + dz * dz <= most * most) row_others.push_back(&o);
+          }
           for (int64_t i = box_lo[0]; i <= box_hi[0]; ++i) {
             const std::size_t idx = static_cast<std::size_t>(scan.index(i, j, k));
             const Vec3 p = at(i, j, k);
-            const double own = SegmentDistance(p, c, u, h) - r;
+            const double own2 = SegmentDistance2(p, c, u, h);
+            // Beyond the shell by a margin over the root's rounding: no root.
+            if (own2 > (r + shell) * (r + shell) * (1.0 + 1e-12)) continue;
+            const double own = std::sqrt(own2) - r;
             if (own > shell) continue;
             // The share of the grain in the soil's space, were it sharp to a voxel: its partial volume
             // ramps across its surface over one voxel.
@@ -537,7 +569,8 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
             if (!soil[idx]) continue;
             body_in += ideal;
             bool nearest = true;
-            for (const Other& o : others) {
+            for (const Other* other : row_others) {
+              const Other& o = *other;
               // Its surface is at least |p - o.c| - h - r away: far enough, it cannot be nearer.
               const double clear = own + o.r + o.h;
               const Vec3 d = Sub(p, o.c);

@@ -5,6 +5,9 @@
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 #include <exception>
 #include <new>
 #include <vector>
@@ -20,9 +23,21 @@ int Fail(const std::string& message) {
   return kExitFailure;
 }
 
+// Working volumes up to glibc's largest threshold (32 MiB: crops, splines of crops, subsets' buffers) are
+// taken from the heap and kept there when freed, instead of being mapped afresh, and faulted in page by
+// page, each time: an explain makes dozens of them per run. On correlating the full-size concealed
+// case's A-B this took 3.0 -> 2.7 s, the peak memory 270 -> 295 MB.
+void KeepWorkingMemory() {
+#if defined(__GLIBC__)
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+#endif
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  KeepWorkingMemory();
   CLI::App app{"ct-dic: X-ray CT direct shear experiments on granular soils (volume I/O, DVC, strain, DEM)"};
   app.set_version_flag("--version", std::string("ct-dic ") + CTDIC_VERSION);
   app.require_subcommand(1);
