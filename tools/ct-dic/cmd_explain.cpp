@@ -56,7 +56,7 @@ struct ExplainArgs {
   int compass_steps = 3;
   double compass_ordinary = 0.5;  // the ordinary parameters' compass step, in their steps (0: none)
   int realisations = 3;
-  int runs_at_once = 1;  // runs measured at once where they do not depend on each other
+  int runs_at_once = 2;  // runs measured at once where they do not depend on each other
   bool ordinary = true;
   bool rotations = true;            // the grains' rotations among the observables
   bool packing_from_scan = false;   // the model starts from the grains of the recording's first scan
@@ -796,11 +796,13 @@ void RunExplain(ExplainArgs& args) {
   options.compass_steps = args.compass_steps;
   options.compass_ordinary = args.compass_ordinary;
   options.realisations = args.realisations;
-  // Runs that do not depend on each other, `--runs-at-once` at a time, the threads shared between them.
-  // One by one unless asked: on two cores, two at once on one thread each gained nothing at full size
-  // (in one explain of the platen-tilt case, two runs at once took 178-181 s, one alone on both threads
-  // 89-102 s). The correlation's points nearly halve on two threads (4.15 s a pair, 8.08 s on one),
-  // and the rest of a run's correlation took nearly 3 times as long two at once as alone.
+  // Runs that do not depend on each other, `--runs-at-once` at a time, the threads shared between them
+  // (at most one run a thread). Two by default: the simulation uses two cores least well (1.58 times one
+  // thread's speed on two). Two at once had gained nothing while freed working volumes went back to the
+  // system and were faulted in afresh, page by page, each time (see main.cpp's KeepWorkingMemory): in
+  // one process the runs' faults slowed each other (a run's correlation outside its points took nearly
+  // three times as long two at once). Since, the full-size rolling-resistance case took 1,126 s two at
+  // once against 1,276 s one by one (31 runs, the same explanation to the bit).
   const int threads = omp_get_max_threads();
   options.schedule.threads = threads;
   options.schedule.at_once = std::min(args.runs_at_once, threads);
@@ -1432,8 +1434,7 @@ Command AddExplain(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--runs-at-once", args->runs_at_once,
                   "model runs measured at once where they do not depend on each other, sharing the threads "
-                  "(for more cores than one run uses well; on two cores it gains nothing); results do not "
-                  "depend on it")
+                  "(at most one a thread); results do not depend on it")
       ->check(CLI::Range(1, 64))
       ->capture_default_str();
   AddCorrelateOptions(cmd, &args->settings);
