@@ -474,13 +474,7 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
     int64_t v[3];
     for (int ax = 0; ax < 3; ++ax) {
       const auto sa = static_cast<std::size_t>(ax);
-      // std::llround's value (halves away from zero) without its call: the truncation's remainder is
-      // exact.
-      const double x = (p[sa] - origin_mm[sa]) / spacing_mm[sa];
-      if (!(std::abs(x) < 1e15)) return false;
-      const auto t = static_cast<int64_t>(x);
-      const double rest = x - static_cast<double>(t);
-      v[ax] = t + (rest >= 0.5 ? 1 : 0) - (rest <= -0.5 ? 1 : 0);
+      v[ax] = static_cast<int64_t>(std::llround((p[sa] - origin_mm[sa]) / spacing_mm[sa]));
     }
     if (v[0] < 0 || v[1] < 0 || v[2] < 0 || v[0] >= nx || v[1] >= ny || v[2] >= nz) return false;
     return soil[static_cast<std::size_t>(scan.index(v[0], v[1], v[2]))] != 0;
