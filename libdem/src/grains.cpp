@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -320,6 +321,26 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
     r_min = std::min(r_min, 0.5 * mc.diameter_mm * (1.0 - mc.grading));
     r_max = std::max(r_max, 0.5 * mc.diameter_mm * (1.0 + mc.grading));
   }
+  // Each material's solid level: the mean grey of its voxels half the smallest radius or more inside
+  // the solid, clear of the partial volume at the surfaces. The grey volumes that give the radii take
+  // it, not each grain's own core level: a core spans a few cells of the grains' texture, and its mean
+  // moved the grain's whole volume with it. (On scan A of three full-size recordings the radii were
+  // found within 0.0037-0.0039 mm RMS with the grains' own levels, 0.0022-0.0025 with the materials'.)
+  std::array<double, 2> material_level = {solid_grey, solid_grey};
+  {
+    std::array<double, 2> deep_sum{}, deep_n{};
+    const double deep2 = (0.5 * r_min) * (0.5 * r_min);
+    for (std::size_t i = 0; i < solid.size(); ++i) {
+      if (!solid[i] || d2[i] < deep2) continue;
+      const double g = scan.data()[i];
+      const auto m = static_cast<std::size_t>(material_of(g));
+      deep_sum[m] += g;
+      deep_n[m] += 1.0;
+    }
+    for (std::size_t m = 0; m < 2; ++m) {
+      if (deep_n[m] >= 100.0) material_level[m] = deep_sum[m] / deep_n[m];
+    }
+  }
   // A sphere's centre is at least 0.86 of the smallest radius from the background (the voxels bias the
   // distance half a voxel low); a neck or a contact between grains makes maxima of 0.6-0.65.
   const double floor2 = (0.75 * r_min) * (0.75 * r_min);
@@ -528,9 +549,11 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
         }
       }
       const double level = core_n > 0.0 ? core / core_n : solid_grey;
-      if (!(level > air)) continue;
+      const double solid_level = material_level[static_cast<std::size_t>(e0.material)];
+      if (!(level > air) || !(solid_level > air)) continue;
       bound(r + shell);
-      double sw = 0.0, sw_all = 0.0;     // the grey volume counted with mirrors, and all of it
+      double sw = 0.0, sw_all = 0.0;     // the grey counted with mirrors, and all of it (the weights)
+      double grey_volume = 0.0;          // the grey volume, on the material's level
       double body = 0.0, body_in = 0.0;  // the clump's sharp volume in voxels, and that in the soil's space
       Eigen::Vector3d m1 = Eigen::Vector3d::Zero();
       Eigen::Matrix3d m2 = Eigen::Matrix3d::Zero();
@@ -576,6 +599,9 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
             }
             if (!nearest) continue;
             const double w = std::clamp((scan.data()[idx] - air) / (level - air), 0.0, 1.0);
+            // The texture brighter than the material's mean counts too (at most twice a voxel, against
+            // an artefact), so that it averages out over the grain.
+            grey_volume += std::clamp((scan.data()[idx] - air) / (solid_level - air), 0.0, 2.0);
             const Eigen::Vector3d q(p[0] - c[0], p[1] - c[1], p[2] - c[2]);
             sw_all += w;
             m2 += w * q * q.transpose();
@@ -599,7 +625,7 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
       e1.c = {c[0] + mean[0], c[1] + mean[1], c[2] + mean[2]};
       if (e0.angularity > 0.0) e1.u = {axis[0], axis[1], axis[2]};
       const double unit_volume = ClumpMassProperties(1.0, HalfLengthFor(1.0, e0.angularity), 1.0).volume;
-      e1.r = std::cbrt(sw_all * (body / body_in) * voxel_mm3 / unit_volume);
+      e1.r = std::cbrt(grey_volume * (body / body_in) * voxel_mm3 / unit_volume);
     }
     est.swap(next);
   }

@@ -25,8 +25,9 @@
 //      whose mirror through the centre is inside it too, and its grey volume scaled by the share of
 //      it inside.
 //   6. Radii: the model's grading, in the order of the clumps' grey volumes (partial volume measures
-//      volumes some percent low); grains whose radii scatter far more widely than the grading allows
-//      are refused.
+//      volumes some percent low), each voxel's grey taken against its material's mean level deep in
+//      the solid, not the grain's own core; grains whose radii scatter far more widely than the
+//      grading allows are refused.
 // A sphere left without a partner is reported (unpaired) and left out. The result is in the model's
 // frame, with the lower box where the scan has it (the scan taken before shearing, scan A; for a later
 // scan, SoilSpaceAt says where its lower box and its top are).
