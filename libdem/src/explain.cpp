@@ -1910,8 +1910,13 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
           if (!ordinary_ran) break;
         }
       }
+      // A step through the mean runs that is kept is followed by another through them all, the new one
+      // among them, up to `refinement_steps`. (On the full-size rolling-resistance case with the grains'
+      // sizes against their materials' levels, mu_r = 0.2 hidden, one step took the fit from 0.074 to
+      // 0.138 and its mean run from 0.970 to 0.692; the truth's scored 0.462.)
       MeanRunPlane plane;
-      if (ordinary_ran && FitMeanRunPlane(around, x, &plane)) {
+      for (int s = 0; ordinary_ran && s < options.refinement_steps && FitMeanRunPlane(around, x, &plane);
+           ++s) {
         std::map<std::string, double> noise;  // the plane's module column's variance, per key
         for (std::size_t k = 0; k < keys.size(); ++k) {
           const auto it = means.chaos.find(keys[k]);
@@ -1919,7 +1924,7 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
         }
         const RefinementStep step = GaussNewtonStep(means, keys, plane.intercept, plane.columns, noise);
         jacobian = plane.columns;  // a step kept updates it (Broyden) from there
-        gauss_newton_try(step, true, "through the mean runs");
+        if (!gauss_newton_try(step, true, "through the mean runs")) break;
       }
       // A compass step not kept whose mean run scores within its margin of the fitted model's is as
       // good as the fitted value, as far as the mean runs can tell: the interval reaches it. (On the

@@ -325,7 +325,7 @@ GrainsResult FindGrains(const dic::Volume& scan, const std::array<double, 3>& or
   // the solid, clear of the partial volume at the surfaces. The grey volumes that give the radii take
   // it, not each grain's own core level: a core spans a few cells of the grains' texture, and its mean
   // moved the grain's whole volume with it. (On scan A of three full-size recordings the radii were
-  // found within 0.0037-0.0039 mm RMS with the grains' own levels, 0.0022-0.0025 with the materials'.)
+  // found within 0.0037-0.0039 mm RMS with the grains' own levels, 0.0023-0.0027 with the materials'.)
   std::array<double, 2> material_level = {solid_grey, solid_grey};
   {
     std::array<double, 2> deep_sum{}, deep_n{};
