@@ -106,7 +106,8 @@
 //    observable's residual a plane in the parameters, by least squares about the fitted model), which
 //    carries the friction's response with the module on. It is held as the regression's is, where the
 //    module's step is within its standard deviation (from the mean runs' chaos), and kept if its mean
-//    run scores lower.
+//    run scores lower; a kept one is followed by another through every mean run, `refinement_steps`
+//    at most.
 // 8. Verdict: the module, if the fitted model's mean run (each observable's mean over the baseline's
 //    packings) has a misfit at most 1 - `min_explained` of the baseline's mean run, and its fitted
 //    value is not at the edge of the range; otherwise "not explained by the catalogue". Both mean
@@ -215,7 +216,8 @@ struct ExplainOptions {
   double recentre = 0.5;    // a fit point with the module on whose profile moves an ordinary parameter by
                             // more steps than this from where it ran is measured again there, once
   int regression_runs = 5;  // the fit's runs nearest its best its estimate is from (< 3: the vertex)
-  int refinement_steps = 2;  // Gauss-Newton steps on the mean runs at most (each runs every packing)
+  int refinement_steps = 2;  // Gauss-Newton steps on the mean runs at most, and as many through them (each
+                             // runs every packing)
   int compass_steps = 3;     // compass steps on the mean runs at most, where Gauss-Newton would not move
   double compass_step = 0.4;    // their size: this share of the value (a factor 1 + it, in log)
   double compass_margin = 1.0;  // a compass step is kept if it gains this many standard deviations of
