@@ -117,7 +117,7 @@ Scanned Shear(const dem::SimulationConfig& c) {
 // clumps): within a few thousandths of a millimetre, the contacts' overlap being about 0.001 mm. With
 // each grain's grey taken against its own core's level, three such scans gave 0.0037-0.0039 mm RMS, and
 // the model on them dilated 5.5-10 % less than the recording with its own physics; against the
-// material's level, 0.0022-0.0027 mm.
+// material's level, 0.0023-0.0027 mm.
 TEST(Grains, SizesTheGrainsOfAFullSizeBoxAgainstTheirMaterialsLevel) {
   const dem::SimulationConfig config = dem::ParseConfig(R"(
 seed = 11

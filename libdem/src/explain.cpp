@@ -1913,7 +1913,8 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
       // A step through the mean runs that is kept is followed by another through them all, the new one
       // among them, up to `refinement_steps`. (On the full-size rolling-resistance case with the grains'
       // sizes against their materials' levels, mu_r = 0.2 hidden, one step took the fit from 0.074 to
-      // 0.138 and its mean run from 0.970 to 0.692; the truth's scored 0.462.)
+      // 0.138 and its mean run from 1.087 to 0.692, where the truth's scored 0.462; the second took it
+      // to 0.191 and 0.359.)
       MeanRunPlane plane;
       for (int s = 0; ordinary_ran && s < options.refinement_steps && FitMeanRunPlane(around, x, &plane);
            ++s) {
