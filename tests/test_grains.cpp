@@ -113,34 +113,16 @@ Scanned Shear(const dem::SimulationConfig& c) {
   return s;
 }
 
-// The grains' sizes at full size (the concealed cases' 20 x 15 mm box of 1.2 mm sand, about 1,575
+// The grains' sizes at full size (the concealed cases' model, data_synthetic/concealed/full.toml: 1,535
 // clumps): within a few thousandths of a millimetre, the contacts' overlap being about 0.001 mm. With
 // each grain's grey taken against its own core's level, three such scans gave 0.0037-0.0039 mm RMS, and
 // the model on them dilated 5.5-10 % less than the recording with its own physics; against the
-// material's level, 0.0023-0.0027 mm.
+// material's level, 0.0023-0.0027 mm (this box: 0.0036 and 0.0023).
 TEST(Grains, SizesTheGrainsOfAFullSizeBoxAgainstTheirMaterialsLevel) {
-  const dem::SimulationConfig config = dem::ParseConfig(R"(
-seed = 11
-[sand]
-diameter_mm = 1.2
-stiffness_modulus_pa = 2.24e8
-[box]
-kind = "square"
-width_mm = 20.0
-depth_mm = 15.0
-lower_height_mm = 7.0
-upper_height_mm = 7.0
-gap_mm = 0.2
-[shear]
-normal_stress_kpa = 100.0
-distance_mm = 0.02
-scan_points_mm = [0.0]
-pause_s = 0.0
-[packing]
-void_ratio = 0.72
-friction_deg = 0.0
-)",
-                                                        "full.toml");
+  // The concealed cases' own model, consolidated and scanned at A only.
+  const dem::SimulationConfig config =
+      dem::LoadConfig(std::string(CTDIC_SOURCE_DIR) + "/data_synthetic/concealed/full.toml",
+                      {"shear.distance_mm=0.02", "shear.scan_points_mm=[0.0]", "shear.pause_s=0"});
   const Scanned truth = Shear(config);
   ASSERT_TRUE(truth.summary.complete);
   const dem::ImagingModel imaging;
