@@ -284,6 +284,9 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   EXPECT_NE(j.find("\"verdict\": \"no significant mismatch\""), std::string::npos) << j.substr(0, 400);
   EXPECT_EQ(Number(j, "realisations"), 3.0);
   EXPECT_LT(Number(j, "misfit_before"), 2.0);
+  // Three runs are too few to say what none of them reached.
+  EXPECT_EQ(Number(j, "runs_made"), 3.0);
+  EXPECT_NE(j.find("\"unreached\": []"), std::string::npos);
   // Where the time went: the three baselines simulated, none reused.
   EXPECT_EQ(Number(j, "runs_simulated"), 3.0);
   EXPECT_EQ(Number(j, "runs_reused"), 0.0);

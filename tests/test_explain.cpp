@@ -517,6 +517,54 @@ TEST(Explain, SaysNotExplainedWhenTheResidualIsOutsideTheCatalogue) {
   EXPECT_GT(r.after.chi2, 0.5 * r.before.chi2);  // whatever was fitted removed little
 }
 
+TEST(Explain, SaysWhichObservablesNoRunReached) {
+  // Six runs about zero: a recording far beyond them all is reported, with its distance in SDs of the
+  // runs and the measurement together; one just beyond their range by less than its sigma is not, nor
+  // is one that fewer than five runs have.
+  const auto observable = [](const std::string& region, double value) {
+    return dem::Observable{"oa", region, "", "", 0.0, value, 0.05};
+  };
+  const std::vector<double> values = {0.0, 0.1, -0.1, 0.05, -0.05, 0.02};
+  std::vector<std::vector<dem::Observable>> runs;
+  for (std::size_t k = 0; k < values.size(); ++k) {
+    runs.push_back({observable("far", values[k]), observable("near", values[k])});
+    if (k < 4) runs.back().push_back(observable("few", values[k]));
+  }
+  const std::vector<dem::Unreached> u = dem::UnreachedObservables(
+      {observable("far", 1.0), observable("near", 0.14), observable("few", 5.0)}, runs, 4.0);
+  ASSERT_EQ(u.size(), 1u);
+  EXPECT_EQ(u[0].recording.region, "far");
+  EXPECT_EQ(u[0].runs, 6);
+  EXPECT_DOUBLE_EQ(u[0].runs_lo, -0.1);
+  EXPECT_DOUBLE_EQ(u[0].runs_hi, 0.1);
+  const double mean = 0.02 / 6.0;
+  double ss = 0.0;
+  for (double v : values) ss += (v - mean) * (v - mean);
+  EXPECT_NEAR(u[0].distance, (1.0 - mean) / std::sqrt(ss / 5.0 + 0.05 * 0.05), 1e-12);
+  // In the loop: wall friction hidden, and one observable moved by twelve times the packings' scatter,
+  // where no module and no friction moves it: that one, and only that one, is beyond every run.
+  std::vector<double> extra(kObservables, 0.0);
+  extra[13] = 12.0 * kPacking;
+  const dem::ExplainResult r = dem::Explain(
+      Observe(With("wall_friction", "mu_w", 0.35, kFriction - 3.0), 61, extra, 62), Model(), Options());
+  std::printf("verdict %s; %d runs; beyond them all:", r.verdict.c_str(), r.runs_made);
+  for (const dem::Unreached& x : r.unreached)
+    std::printf(" %s (%+.1f)", x.recording.region.c_str(), x.distance);
+  std::printf("\n");
+  EXPECT_GE(r.runs_made, r.measurements - 1);
+  ASSERT_EQ(r.unreached.size(), 1u);
+  EXPECT_EQ(r.unreached[0].recording.region, "r13");
+  EXPECT_GT(r.unreached[0].distance, 4.0);
+  EXPECT_NE(r.reason.find("beyond every one of the " + std::to_string(r.runs_made) + " runs: ob r13 ("),
+            std::string::npos)
+      << r.reason;
+  // Without it, nothing is.
+  const dem::ExplainResult plain = dem::Explain(
+      Observe(With("wall_friction", "mu_w", 0.35, kFriction - 3.0), 61, {}, 62), Model(), Options());
+  EXPECT_EQ(plain.verdict, "wall_friction") << plain.reason;
+  EXPECT_TRUE(plain.unreached.empty()) << plain.unreached.front().recording.region;
+}
+
 TEST(Explain, AnEffectBeyondTheRangeIsNotExplained) {
   // Wall friction far beyond its plausible range (mu_w = 2.5 would be 3.6 times the top of 0.7): the
   // fit stops at the range's end, which the verdict refuses. The refinement's Gauss-Newton step, taken

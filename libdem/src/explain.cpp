@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <map>
+#include <mutex>
 #include <set>
 #include <tuple>
 
@@ -854,8 +856,39 @@ double OrdinaryOnMeanRun(const MeanRuns& m, const std::vector<std::string>& keys
 
 }  // namespace
 
-ExplainResult Explain(const std::vector<Observable>& recording_in, const MeasureModel& measure,
-                      const ExplainOptions& options) {
+std::vector<Unreached> UnreachedObservables(const std::vector<Observable>& recording,
+                                            const std::vector<std::vector<Observable>>& runs,
+                                            double min_distance) {
+  std::map<std::string, std::vector<double>> values;
+  for (const auto& run : runs) {
+    for (const Observable& o : run) values[Key(o)].push_back(o.value);
+  }
+  std::vector<Unreached> out;
+  for (const Observable& o : recording) {
+    const auto it = values.find(Key(o));
+    if (it == values.end() || it->second.size() < 5) continue;
+    const std::vector<double>& v = it->second;
+    Unreached u;
+    u.recording = o;
+    u.runs = static_cast<int>(v.size());
+    u.runs_lo = *std::min_element(v.begin(), v.end());
+    u.runs_hi = *std::max_element(v.begin(), v.end());
+    u.runs_mean = Mean(v);
+    u.runs_sd = StandardDeviation(v);
+    u.distance = (o.value - u.runs_mean) / std::sqrt(u.runs_sd * u.runs_sd + o.sigma * o.sigma);
+    const bool beyond = o.value < u.runs_lo - o.sigma || o.value > u.runs_hi + o.sigma;
+    if (beyond && std::abs(u.distance) >= min_distance) out.push_back(u);
+  }
+  std::stable_sort(out.begin(), out.end(), [](const Unreached& a, const Unreached& b) {
+    return std::abs(a.distance) > std::abs(b.distance);
+  });
+  return out;
+}
+
+namespace {
+
+ExplainResult ExplainOn(const std::vector<Observable>& recording_in, const MeasureModel& measure,
+                        const ExplainOptions& options) {
   ExplainResult r;
   // The outcomes of runs on `packings` (OnPackings's requests, measured together). A run that fails is
   // reported as `what`'s and left out: the result holds the runs that ran, and `ran` (if given) gets
@@ -2005,6 +2038,38 @@ ExplainResult Explain(const std::vector<Observable>& recording_in, const Measure
              p.name + " = " + Number(r.fitted_value) + " the misfit falls from " + Number(before_v) + " to " +
              Number(after_v) + over;
   return qualified(r);
+}
+
+}  // namespace
+
+ExplainResult Explain(const std::vector<Observable>& recording_in, const MeasureModel& measure,
+                      const ExplainOptions& options) {
+  // Every run the loop makes, by its label (one run measured twice counts once), for the observables
+  // that none of them reached.
+  std::map<std::string, std::vector<Observable>> runs;
+  std::mutex mutex;
+  const MeasureModel kept = [&](const ModelChange& change, const std::string& label) {
+    std::vector<Observable> o = measure(change, label);
+    const std::lock_guard<std::mutex> lock(mutex);
+    runs[label + "|" + std::to_string(change.realisation)] = o;
+    return o;
+  };
+  ExplainResult r = ExplainOn(recording_in, kept, options);
+  std::vector<std::vector<Observable>> made;
+  for (auto& [label, o] : runs) made.push_back(std::move(o));
+  r.runs_made = static_cast<int>(made.size());
+  r.unreached = UnreachedObservables(recording_in, made, options.unreached_distance);
+  if (!r.unreached.empty()) {
+    r.reason += "; beyond every one of the " + std::to_string(r.runs_made) + " runs:";
+    for (std::size_t k = 0; k < std::min<std::size_t>(r.unreached.size(), 3); ++k) {
+      const Unreached& u = r.unreached[k];
+      r.reason += std::string(k ? ";" : "") + " " + u.recording.name + " " + u.recording.region +
+                  (u.recording.increment.empty() ? "" : " " + u.recording.increment) + " (" +
+                  Number(u.distance) + " SD from their mean)";
+    }
+    if (r.unreached.size() > 3) r.reason += " and " + std::to_string(r.unreached.size() - 3) + " more";
+  }
+  return r;
 }
 
 }  // namespace dem

@@ -857,6 +857,21 @@ void RunExplain(ExplainArgs& args) {
                             {"share", s.share},
                             {"worst_z", s.worst_z}});
   }
+  // The recording's observables beyond every run the loop made (dem::Unreached).
+  j["unreached"] = nlohmann::json::array();
+  for (const dem::Unreached& u : r.unreached) {
+    j["unreached"].push_back({{"observable", u.recording.name},
+                              {"region", u.recording.region},
+                              {"increment", u.recording.increment},
+                              {"value", u.recording.value},
+                              {"sigma", u.recording.sigma},
+                              {"runs", u.runs},
+                              {"runs_range", {u.runs_lo, u.runs_hi}},
+                              {"runs_mean", u.runs_mean},
+                              {"runs_sd", u.runs_sd},
+                              {"distance", u.distance}});
+  }
+  j["runs_made"] = r.runs_made;
   if (!r.fitted_module.empty()) {
     j["fit"] = {{"module", r.fitted_module}, {"parameter", r.fitted_parameter}, {"value", r.fitted_value}};
     // One standard deviation of the minimum either side, from the model's scatter between packings
@@ -1109,6 +1124,28 @@ void RunExplain(ExplainArgs& args) {
     std::snprintf(line, sizeof line, "| %s | %s | %s | %.0f %% | %+.1f |\n", s.name.c_str(), s.region.c_str(),
                   s.increment.empty() ? "-" : s.increment.c_str(), 100.0 * s.share, s.worst_z);
     md += line;
+  }
+  if (!r.unreached.empty()) {
+    std::snprintf(
+        line, sizeof line,
+        "\nBeyond every run: of the %d runs this explain made (the baseline's packings, the probes, "
+        "the fit and the refinement), none came within the measurement's sigma of these, at least "
+        "%.3g SD (of the runs and the measurement together) from the runs' mean. ",
+        r.runs_made, options.unreached_distance);
+    md += line;
+    md +=
+        "What no module tried, no friction and no packing reached is either physics beyond what was tried "
+        "or the recording's own chaos beyond the model's packings' scatter.\n\n"
+        "| observable | region | increment | recording | the runs | their mean (SD) | distance |\n"
+        "|---|---|---|---|---|---|---|\n";
+    for (const dem::Unreached& u : r.unreached) {
+      std::snprintf(line, sizeof line,
+                    "| %s | %s | %s | %.4g ± %.2g | %.4g to %.4g | %.4g (%.2g) | %+.1f |\n",
+                    u.recording.name.c_str(), u.recording.region.c_str(),
+                    u.recording.increment.empty() ? "-" : u.recording.increment.c_str(), u.recording.value,
+                    u.recording.sigma, u.runs_lo, u.runs_hi, u.runs_mean, u.runs_sd, u.distance);
+      md += line;
+    }
   }
   md += "\n## Which physics\n\n| module | explains | parameter at the probe | misfit at the probe |\n|---|---|---|---|\n";
   for (const auto& a : r.ranked) {
@@ -1372,6 +1409,13 @@ void RunExplain(ExplainArgs& args) {
   WriteTextFile((out / "report.md").string(), md);
   std::fprintf(stderr, "explain: %s (misfit %.3g -> %.3g) -> %s (report.md, explain.json)\n", r.verdict.c_str(),
                r.before.chi2, r.after.chi2, args.output.c_str());
+  for (const dem::Unreached& u : r.unreached) {
+    std::fprintf(stderr,
+                 "explain: beyond every one of the %d runs: %s, %s%s%s (%.4g; the runs %.4g to %.4g)\n",
+                 r.runs_made, u.recording.name.c_str(), u.recording.region.c_str(),
+                 u.recording.increment.empty() ? "" : ", ", u.recording.increment.c_str(), u.recording.value,
+                 u.runs_lo, u.runs_hi);
+  }
   if (j.contains("answer")) std::fprintf(stderr, "explain: against the answer: %s\n", j["answer"].dump().c_str());
 }
 

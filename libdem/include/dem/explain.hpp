@@ -14,7 +14,9 @@
 //    beyond its quantile at 1 % over the number of names: "no significant mismatch". That quantile is
 //    drawn, not chi^2's: the scatter in sigma comes from a few packings, so z's tails are far heavier
 //    than a normal's where that scatter dominates.
-// 3. Locate: the misfit's shares by observable x region x increment (RankMisfit).
+// 3. Locate: the misfit's shares by observable x region x increment (RankMisfit). At the end, the
+//    recording's observables beyond every run the loop made (UnreachedObservables): no module tried,
+//    no ordinary parameter and no packing reached them.
 // 4. Ordinary parameters (friction, ...), that the model may simply have wrong: each is probed by one
 //    step on every baseline packing, its signature the mean of the pairs' differences (one pair carries
 //    two runs' chaos, and every fit profiles the friction out along it); their signatures are fitted
@@ -226,8 +228,31 @@ struct ExplainOptions {
   // a Gauss-Newton step on the Jacobian fitted through the refinement's mean runs (0: neither).
   double compass_ordinary = 0.5;
   double edge = 0.03;                         // a fit this close to a range's end (share of the range) is at its edge
+  double unreached_distance = 4.0;            // UnreachedObservables's min_distance
   RunSchedule schedule;                       // how runs that do not depend on each other are measured
 };
+
+// An observable of the recording beyond every run of the model the loop made (the baseline's packings,
+// the probes, the fit's and the refinement's runs): no module of the catalogue tried, no ordinary
+// parameter's value and no packing brought the model there. It is either physics beyond what was tried,
+// or the recording's own chaos beyond the scatter of the model's packings. (On the full-size cases: the
+// stiffness control, the contacts half as stiff, had three volumetric-strain bins beyond its 20 runs,
+// at +4.4 to +5.9 SD; asperity wear at softening 0.7 its wall contrast in C-D, -0.55 where the 25 runs
+// lay between -0.16 and 0.15, SD 0.091; wall friction, contact creep and platen tilt none.)
+struct Unreached {
+  Observable recording;  // its value and measurement uncertainty (sigma, without the model's spread)
+  int runs = 0;          // the runs compared
+  double runs_lo = 0.0, runs_hi = 0.0;  // the least and greatest of their values
+  double runs_mean = 0.0, runs_sd = 0.0;
+  double distance = 0.0;  // (value - runs_mean) / sqrt(runs_sd^2 + sigma^2)
+};
+
+// The observables of `recording` beyond every one of `runs` (at least 5 that have it) by more than
+// their measurement's sigma, and at least `min_distance` from the runs' mean (Unreached::distance),
+// farthest first.
+std::vector<Unreached> UnreachedObservables(const std::vector<Observable>& recording,
+                                            const std::vector<std::vector<Observable>>& runs,
+                                            double min_distance);
 
 struct Attribution {
   std::string module;
@@ -291,6 +316,8 @@ struct ExplainResult {
   Misfit after;          // the fitted model's (equal to before when nothing was fitted)
   std::string after_label;  // the run `after` is from ("baseline" when nothing was fitted)
   std::vector<MisfitShare> located;
+  std::vector<Unreached> unreached;  // the recording's observables beyond every run the loop made
+  int runs_made = 0;                 // the distinct runs those were compared with
   std::vector<Attribution> ranked;
   double ordinary_explained = 0.0;              // share of the residual the ordinary parameters alone explain
   std::map<std::string, double> ordinary_fit;   // their values alone (linear), key -> value
