@@ -551,7 +551,9 @@ TEST(Explain, SaysWhichObservablesNoRunReached) {
   for (const dem::Unreached& x : r.unreached)
     std::printf(" %s (%+.1f)", x.recording.region.c_str(), x.distance);
   std::printf("\n");
-  EXPECT_GE(r.runs_made, r.measurements - 1);
+  // Every run counted once: at most the measurements (a run asked for again is measured again).
+  EXPECT_LE(r.runs_made, r.measurements);
+  EXPECT_GE(r.runs_made, 20);
   ASSERT_EQ(r.unreached.size(), 1u);
   EXPECT_EQ(r.unreached[0].recording.region, "r13");
   EXPECT_GT(r.unreached[0].distance, 4.0);
