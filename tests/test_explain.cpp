@@ -1129,3 +1129,38 @@ TEST(Explain, CompassStepsOnTheMeanRunsMoveAStalledModuleTowardsTheHiddenValue) 
   EXPECT_LT(creep_compass, 0.85 * creep_before);
   EXPECT_LT(creep_after, 0.85 * creep_compass);
 }
+
+TEST(Explain, ACompassStepThatWouldCrossTheRangesEdgeIsShortenedInsideIt) {
+  // Asperity wear hidden at 0.6 in its range of 0-0.8, each run as chaotic as the packings differ. The
+  // fits end at 0.55-0.61 and their Gauss-Newton steps stall (too near); the compass's 40 % step up
+  // would cross the range's top. It is shortened to twice the edge's width inside (0.752), not turned
+  // the other way, and no compass step ends at an edge. Measured: 14 compass steps, 7 of them shortened,
+  // none kept (the hidden value is below them).
+  const dem::MeasureModel model = Model(kPacking, 0.0, kPacking);
+  const dem::ModuleParameter& p = dem::FindModule("asperity_wear")->parameters.front();
+  const dem::ExplainOptions options = Options();
+  const double inside = 2.0 * options.edge * (p.hi - p.lo);
+  int compass = 0, shortened = 0;
+  for (uint64_t k = 0; k < 8; ++k) {
+    SCOPED_TRACE("recording " + std::to_string(k));
+    const auto recording = Observe(With("asperity_wear", p.name, 0.6, kFriction - 3.0), 900 + k, {}, 950 + k,
+                                   kPacking, 0.0, kPacking);
+    const dem::ExplainResult r = dem::Explain(recording, model, options);
+    for (const dem::RefinementTry& t : r.refinement) {
+      if (t.how != "compass" || !t.not_run.empty()) continue;
+      ++compass;
+      EXPECT_GE(t.value, p.lo + inside - 1e-12);
+      EXPECT_LE(t.value, p.hi - inside + 1e-12);
+      const double full = options.compass_step * t.from;
+      if (t.sd < full - 1e-12) {
+        ++shortened;
+        EXPECT_NEAR(t.value, p.hi - inside, 1e-12);
+        EXPECT_GE(t.sd, 0.5 * full);
+        EXPECT_GT(t.value, t.from);
+        EXPECT_FALSE(t.kept);
+      }
+    }
+  }
+  std::printf("compass steps run: %d, shortened at the range's top: %d\n", compass, shortened);
+  EXPECT_GT(shortened, 0);
+}

@@ -1874,17 +1874,28 @@ ExplainResult ExplainOn(const std::vector<Observable>& recording_in, const Measu
         RefinementTry t;
         t.how = "compass";
         t.from = from_u(x[0]);
-        const double u_new = x[0] + direction * h;
+        // A step that would cross the range's edge (a value there is "not explained") is shortened to
+        // twice the edge's width inside the range, where a kept value is not at the edge, if it still
+        // moves the module by half a step; otherwise it is not taken, and the compass goes the other
+        // way. (On the full-size asperity-wear case at softening 0.7 on seed 12, the Gauss-Newton step
+        // from 0.619 reached the range's top, 0.8, and the compass's 40 % step up, to 0.867, was beyond
+        // it: the compass went down to 0.372 only, 1.62 against the fitted model's 1.82. Shortened to
+        // 0.752 at 40 degrees, the step up scored 1.23, a gain just within the margin of 0.63: not kept,
+        // but the interval reaches it.)
+        const double inside = direction > 0.0 ? u_hi - 2.0 * options.edge * (u_hi - u_lo)
+                                              : u_lo + 2.0 * options.edge * (u_hi - u_lo);
+        double length = h;
+        if (direction * (x[0] + direction * h - inside) > 0.0) length = direction * (inside - x[0]);
+        const double u_new = x[0] + direction * length;
         t.value = from_u(u_new);
-        t.sd = h;
+        t.sd = length;
         t.difference_sd = MeanRunDifferenceDeviation(means, keys, residual);
         t.margin = options.compass_margin * t.difference_sd;
-        // A step beyond the range's edge is not taken (a value there is "not explained"): the other way.
-        const bool beyond = u_new <= u_lo || u_new >= u_hi || at_edge(t.value);
+        const bool beyond = length < 0.5 * h || at_edge(t.value);
         if (!beyond) {
           // The ordinary steps that best meet the module's step, on the Jacobian's columns.
           Vector target = residual;
-          for (std::size_t k = 0; k < target.size(); ++k) target[k] += direction * h * jacobian[0][k];
+          for (std::size_t k = 0; k < target.size(); ++k) target[k] += direction * length * jacobian[0][k];
           const Vector steps =
               LeastSquares(target, std::vector<Vector>(jacobian.begin() + 1, jacobian.end()), false, nullptr);
           Vector x_new = x;

@@ -40,7 +40,12 @@
 //    share it explains there counts when it is the larger, and the fit starts from that run. Each is a
 //    run more, so at most `conceal_probes` modules are, those that pull farthest. (On the full-size
 //    rolling case three pulled beyond a step: rolling resistance by 2.6 steps, asperity wear by 1.2
-//    and wall friction by 1.1; asperity wear's concealed probe explained 9 %, its first 10 %.)
+//    and wall friction by 1.1; asperity wear's concealed probe explained 9 %, its first 10 %.) The
+//    pull is itself a linear prediction, made far from where such a recording sits, and it falls short:
+//    on the full-size asperity-wear case at softening 0.7 on seed 12, hidden by the friction 7.05
+//    degrees (1.4 steps) higher, asperity wear's probe pulled 0.67 steps. So half a step is enough,
+//    and every module that pulls so far is probed again. (There, concealed at 37.0 degrees, asperity
+//    wear explained 54 %, at the model's friction 10 %, and was named first instead of contact creep.)
 // 6. Model: the best module's first parameter is fitted on the measured misfit (in log space where
 //    the range spans decades), the ordinary parameters profiled out linearly at each point. Each
 //    fit run is made with the ordinary parameters where the points so far put them, so the profile
@@ -92,13 +97,14 @@
 //    Where the last Gauss-Newton step was not run because it would not move the module (within its
 //    standard deviation, too near, or at the edge), its column cannot say where the mean runs are
 //    best: compass steps search the mean runs themselves. The module moves by `compass_step` of its
-//    value (a factor 1 + `compass_step` in log), first the way the Gauss-Newton step pointed (the
-//    other way if that is beyond the range), the ordinary parameters where the Jacobian puts them for
-//    it; the model is run on every packing, and the step is kept if its mean run scores lower by more
-//    than `compass_margin` standard deviations of two mean runs' difference. A kept step is followed
-//    by another the same way, a first one not kept by one the other way, `compass_steps` at most. One
-//    not kept whose mean run scores within its margin of the fitted model's is as good as far as the
-//    mean runs can tell: the interval reaches it.
+//    value (a factor 1 + `compass_step` in log), first the way the Gauss-Newton step pointed (a
+//    step that would cross the range's edge is shortened to twice the edge's width inside it, if it
+//    still moves the module by half a step; else it goes the other way), the ordinary parameters
+//    where the Jacobian puts them for it; the model is run on every packing, and the step is kept if
+//    its mean run scores lower by more than `compass_margin` standard deviations of two mean runs'
+//    difference. A kept step is followed by another the same way, a first one not kept by one the
+//    other way, `compass_steps` at most. One not kept whose mean run scores within its margin of the
+//    fitted model's is as good as far as the mean runs can tell: the interval reaches it.
 //    The compass's friction is where the Jacobian puts it, and its friction column is the baseline's
 //    (scaled by recentring's gain): where the module and the friction trade off along a valley that
 //    column does not see, a step along the module alone scores no better at either end. So after the
@@ -210,8 +216,8 @@ struct ExplainOptions {
   int realisations = 3;                       // packings of the baseline (1: no model spread)
   double significant_chi2 = 2.0;              // below: no significant mismatch
   double min_attributed = 0.1;                // the least share at the probe for the best module to be fitted
-  double conceal_pull = 1.0;  // a probe pulling an ordinary parameter by more steps is run concealed
-  int conceal_probes = 2;     // at most this many concealed probes (the farthest pulls)
+  double conceal_pull = 0.5;  // a probe pulling an ordinary parameter by more steps is run concealed
+  int conceal_probes = 6;     // at most this many concealed probes (the farthest pulls; 6: every module)
   double min_explained = 0.5;                 // the least share of the mean misfit the fit must remove
   double min_beyond_ordinary = 0.5;           // and of what the ordinary parameters alone would leave
   int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
