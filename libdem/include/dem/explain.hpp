@@ -217,7 +217,8 @@ struct ExplainOptions {
   double significant_chi2 = 2.0;              // below: no significant mismatch
   double min_attributed = 0.1;                // the least share at the probe for the best module to be fitted
   double conceal_pull = 0.5;  // a probe pulling an ordinary parameter by more steps is run concealed
-  int conceal_probes = 6;     // at most this many concealed probes (the farthest pulls; 6: every module)
+  // at most this many concealed probes (the farthest pulls); by default every module that pulls so far
+  int conceal_probes = std::numeric_limits<int>::max();
   double min_explained = 0.5;                 // the least share of the mean misfit the fit must remove
   double min_beyond_ordinary = 0.5;           // and of what the ordinary parameters alone would leave
   int fit_evaluations = 5;                    // measurements of the fit (the probe counts as a start)
