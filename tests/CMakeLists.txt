@@ -26,6 +26,7 @@ add_executable(ctdic_tests
   test_conceal.cpp
   test_grains.cpp
   test_bundled_data.cpp
+  test_bundled_configs.cpp
   test_correlation.cpp
   test_cli_correlate.cpp
   test_bspline.cpp

@@ -66,6 +66,10 @@ struct ShearTest::Impl {
   double d_mean = 0.0;
   double dt = 0.0;
   int64_t steps = 0;
+  // The energy balance of Check: the phase it is for and the energy and platen work at its start.
+  std::string energy_phase;
+  Energy energy_start;
+  double tilt_work_start = 0.0;
 
   double Top() const { return world->wall(platen).position; }
   double LidZ() const { return world->wall(lid).position; }
@@ -440,14 +444,26 @@ struct ShearTest::Impl {
                     phase.c_str(), static_cast<long>(steps), world->time(), overlap, config.numerics.max_overlap, dt);
       throw SimulationUnstable(text);
     }
-    if (energy && (steps & 255) == 0) {
+    if (!energy) return;
+    if (phase != energy_phase) {  // the balance starts again with each phase: what its grains already had
+      energy_phase = phase;
+      energy_start = world->energy();
+      tilt_work_start = tilt_work;
+    }
+    if ((steps & 255) == 0) {
+      // Energy can only come from what the grains held when the phase began and the work done on them
+      // since; kinetic energy far past that sum is an integration that feeds itself.
       const Energy e = world->energy();
-      if (!std::isfinite(e.kinetic) || e.kinetic > 10.0 * (std::abs(e.boundary_work) + e.elastic + std::abs(e.gravity_work)) + 1e-9) {
+      const double available = energy_start.kinetic + energy_start.elastic + e.elastic +
+                               std::abs(e.boundary_work - energy_start.boundary_work + tilt_work - tilt_work_start) +
+                               std::abs(e.gravity_work - energy_start.gravity_work);
+      if (!std::isfinite(e.kinetic) || e.kinetic > 10.0 * available + 1e-9) {
         char text[320];
         std::snprintf(text, sizeof text,
-                      "%s: step %ld (t = %.6g s): the kinetic energy (%.3g J) is growing past the work done on the "
-                      "particles; likely cause: the time step (%.3g s) is too large, lower numerics.time_step_safety",
-                      phase.c_str(), static_cast<long>(steps), world->time(), e.kinetic, dt);
+                      "%s: step %ld (t = %.6g s): the kinetic energy (%.3g J) is growing past the energy the "
+                      "grains had and the work done on them (%.3g J); likely cause: the time step (%.3g s) is too "
+                      "large, lower numerics.time_step_safety",
+                      phase.c_str(), static_cast<long>(steps), world->time(), e.kinetic, available, dt);
         throw SimulationUnstable(text);
       }
     }
