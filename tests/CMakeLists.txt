@@ -1,9 +1,9 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_library(ctdic_test_support STATIC support/test_support.cpp)
+add_library(ctdic_test_support STATIC support/test_support.cpp support/foreign_scenes.cpp)
 target_include_directories(ctdic_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
-target_link_libraries(ctdic_test_support PUBLIC ctdic::dic TIFF::TIFF ctdic_build_flags)
+target_link_libraries(ctdic_test_support PUBLIC ctdic::dic TIFF::TIFF ctdic_build_flags PRIVATE OpenMP::OpenMP_CXX)
 target_compile_definitions(ctdic_test_support PUBLIC
   CTDIC_BINARY="$<TARGET_FILE:ct-dic>"
   CTDIC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -1,6 +1,6 @@
 // Box motion on a manufactured shear-box scene: the aluminium walls of two halves, the lower half
-// (walls and soil) moved and slightly rotated, the upper half drifting, a shear band between them in
-// which the grains turn with the shear, and a brightness drift.
+// (walls and soil) moved and slightly rotated, the upper half drifting sideways, a shear band between
+// them that dilates and in which the grains turn with the shear, and a brightness drift.
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -9,6 +9,8 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "dem/phantom.hpp"
@@ -17,6 +19,7 @@
 #include "dic/field_io.hpp"
 #include "dic/strain.hpp"
 #include "dic/volume_io.hpp"
+#include "foreign_scenes.hpp"
 #include "test_support.hpp"
 
 namespace {
@@ -31,19 +34,30 @@ dic::RigidMotion LowerTruth() {
   m.centre = {55.5, 47.5, 63.5};
   return m;
 }
+// The upper box drifts sideways, and vertically with the lower box: the halves of a shear box do not
+// move apart.
 dic::RigidMotion UpperTruth() {
   dic::RigidMotion m;
-  m.translation = {-0.3, 0.15, 0.05};
+  m.translation = {-0.3, 0.15, -0.4};
   m.centre = {55.5, 47.5, 63.5};
   return m;
 }
 
-// Lower box motion below the band, upper above, linear across it.
+// The band dilates: the soil above it rises this far in its box (voxels).
+constexpr double kDilation = 0.45;
+
+// Lower box motion below the band, upper above, linear across it, and the band's dilation lifting the
+// soil above it.
 std::array<double, 3> Truth(const std::array<double, 3>& x) {
   const std::array<double, 3> lo = LowerTruth().At(x);
   const std::array<double, 3> up = UpperTruth().At(x);
   const double f = std::clamp((x[2] - (kPlane - kBandHalf)) / (2 * kBandHalf), 0.0, 1.0);
-  return {lo[0] + f * (up[0] - lo[0]), lo[1] + f * (up[1] - lo[1]), lo[2] + f * (up[2] - lo[2])};
+  return {lo[0] + f * (up[0] - lo[0]), lo[1] + f * (up[1] - lo[1]), lo[2] + f * (up[2] - lo[2] + kDilation)};
+}
+
+// The soil's motion relative to its box, far from the band.
+std::array<double, 3> RelativeTruth(const std::array<double, 3>& x) {
+  return {0.0, 0.0, x[2] > kPlane ? kDilation : 0.0};
 }
 
 // Grains turn with the material: the lower box's rotation below the band, the shear's spin
@@ -123,12 +137,14 @@ TEST(BoxMotion, RegistersTheWallsAndRecoversTheRelativeFieldAndTheBand) {
   const dic::DisplacementField field = dic::Correlate(ref, def, options);
   const dic::BoxMotion boxes = dic::FitBoxMotion(field, coarse, 2.0 * 15, walls);
   EXPECT_EQ(boxes.method, "box walls (masked rigid registration)");
-  // The soil's own fit agrees with the walls' (the soil moves with its box away from the band).
+  // The soil's own fit agrees with the walls' (the soil moves with its box away from the band), but for
+  // the dilation that lifts the soil above the band.
   for (int a = 0; a < 3; ++a) {
+    const std::array<double, 3>& c = boxes.soil_upper.centre;
     EXPECT_NEAR(boxes.soil_lower.At(boxes.soil_lower.centre)[a], LowerTruth().At(boxes.soil_lower.centre)[a], 0.05) << a;
-    EXPECT_NEAR(boxes.soil_upper.At(boxes.soil_upper.centre)[a], UpperTruth().At(boxes.soil_upper.centre)[a], 0.05) << a;
+    EXPECT_NEAR(boxes.soil_upper.At(c)[a], UpperTruth().At(c)[a] + RelativeTruth(c)[a], 0.05) << a;
   }
-  // The relative field away from the band: near zero.
+  // The relative field away from the band: the dilation above it, nothing below.
   double sum2 = 0;
   int64_t n = 0;
   int64_t converged = 0;
@@ -142,7 +158,8 @@ TEST(BoxMotion, RegistersTheWallsAndRecoversTheRelativeFieldAndTheBand) {
     if (std::abs(p.position[2] - kPlane) < kBandHalf + 7 + o.radius_max) continue;
     EXPECT_NE(dic::BoxOf(p, boxes.shear_plane_z), dic::Box::kNone);
     const std::array<double, 3> rel = dic::RelativeDisplacement(p, boxes);
-    for (double r : rel) sum2 += r * r;
+    const std::array<double, 3> truth = RelativeTruth(p.position);
+    for (int a = 0; a < 3; ++a) sum2 += (rel[a] - truth[a]) * (rel[a] - truth[a]);
     ++n;
 
   }
@@ -190,7 +207,7 @@ TEST(BoxMotion, RegistersTheWallsAndRecoversTheRelativeFieldAndTheBand) {
     dilation += 0.5 * (vol_profile[k] + vol_profile[k + 1]) * field.step;
   }
   const double true_slip = UpperTruth().translation[0] - LowerTruth().translation[0];      // -6.6 voxels
-  const double true_dilation = UpperTruth().translation[2] - LowerTruth().translation[2];  // +0.45 voxel
+  const double true_dilation = kDilation;
   EXPECT_NEAR(slip / true_slip, 1.0, 0.05);
   EXPECT_NEAR(dilation / true_dilation, 1.0, 0.15);
   // The band centre: where the integrated shear strain reaches half the slip (the median of the
@@ -296,6 +313,171 @@ TEST(BoxMotion, SaysSoWhenThereIsNoShear) {
   dic::BoxMotionOptions given;
   given.shear_plane_z = 500.0;
   EXPECT_THROW(dic::EstimateCoarseBoxMotion(ref, ref, given), std::invalid_argument);
+}
+
+// Box motion on shear boxes made another way than the phantoms (tests/support/foreign_scenes.hpp):
+// plates with machining marks and bolts, soil packed against them, the lower box sliding 14.2 voxels,
+// a band that dilates by 1.2 voxels, a brightness drift.
+
+// The correlation of a scene with the box motion found as `ct-dic correlate` finds it.
+struct BoxCorrelation {
+  dic::CoarseBoxMotion coarse;
+  std::optional<dic::WallMotion> walls;
+  std::string walls_missing;
+  dic::DisplacementField field;
+  dic::BoxMotion boxes;
+};
+
+BoxCorrelation CorrelateBoxes(const ctdic_test::ShearBoxWallsScene& scene) {
+  BoxCorrelation c;
+  c.coarse = dic::EstimateCoarseBoxMotion(scene.reference, scene.deformed, {});
+  c.walls = dic::RegisterBoxWalls(scene.reference, scene.deformed, c.coarse, &c.walls_missing);
+  if (c.walls && c.walls->gap_z) c.coarse.shear_plane_z = *c.walls->gap_z;
+  dic::CorrelationOptions options;
+  options.step = 8;
+  options.two_box_guess = dic::CorrelationOptions::TwoBoxGuess{
+      c.coarse.shear_plane_z, c.walls ? c.walls->lower.translation : c.coarse.lower,
+      c.walls ? c.walls->upper.translation : c.coarse.upper};
+  if (c.walls) options.excluded_columns = &c.walls->wall_columns;
+  c.field = dic::Correlate(scene.reference, scene.deformed, options);
+  c.boxes = dic::FitBoxMotion(c.field, c.coarse, 2.0 * options.subset, c.walls, c.walls_missing);
+  return c;
+}
+
+// RMS error of the relative displacement over the converged points whose subset (half 7) keeps clear of
+// the band and of the grains it turns (8 voxels), and how many there were.
+double RelativeRmsFarFromTheBand(const BoxCorrelation& c, const ctdic_test::ShearBoxWallsScene& scene, int64_t* points) {
+  double sum2 = 0.0;
+  *points = 0;
+  for (const dic::PointResult& p : c.field.points) {
+    if (p.status != dic::PointStatus::kConverged) continue;
+    if (std::abs(p.position[2] - scene.options.plane_z) < 0.5 * scene.options.band + 7 + 8) continue;
+    const std::array<double, 3> rel = dic::RelativeDisplacement(p, c.boxes);
+    const std::array<double, 3> truth = scene.RelativeTruth(p.position[2]);
+    for (int a = 0; a < 3; ++a) sum2 += (rel[a] - truth[a]) * (rel[a] - truth[a]);
+    ++*points;
+  }
+  return std::sqrt(sum2 / static_cast<double>(std::max<int64_t>(1, *points)));
+}
+
+TEST(BoxWalls, FindsPlatesWithMachiningMarksBoltsAndSoilAgainstThem) {
+  // The marks (5 grey levels) stand well above the sensor's noise in the quieter scan: a plate must be
+  // told from the soil by the soil's spread, not by the air's.
+  for (const double noise : {2.0, 0.6}) {
+    SCOPED_TRACE(noise);
+    ctdic_test::ShearBoxWallsOptions o;
+    o.noise_sigma = noise;
+    const ctdic_test::ShearBoxWallsScene scene = ctdic_test::MakeShearBoxWalls(o);
+    const BoxCorrelation c = CorrelateBoxes(scene);
+    ASSERT_TRUE(c.walls) << c.walls_missing;
+    EXPECT_EQ(c.boxes.method, "box walls (masked rigid registration)");
+    ASSERT_TRUE(c.walls->gap_z);
+    EXPECT_NEAR(*c.walls->gap_z, o.plane_z, 0.5);
+    for (int a = 0; a < 3; ++a) {
+      EXPECT_NEAR(c.walls->lower.At(c.walls->lower.centre)[a], a == 0 ? o.shear : 0.0, 0.05) << a;
+      EXPECT_NEAR(c.walls->upper.At(c.walls->upper.centre)[a], 0.0, 0.05) << a;
+      EXPECT_NEAR(c.walls->lower.rotation[a], 0.0, 5e-4) << a;
+    }
+    EXPECT_EQ(c.boxes.upper_sources[2], dic::MotionSource::kWalls);
+    int64_t points = 0;
+    const double rms = RelativeRmsFarFromTheBand(c, scene, &points);
+    EXPECT_GT(points, 300);
+    EXPECT_LT(rms, 0.05);
+    std::printf("walls (noise %.1f): lower %.3f %.3f %.3f, upper %.3f %.3f %.3f voxels; relative RMS far from the band "
+                "%.4f over %ld points\n",
+                noise, c.walls->lower.translation[0], c.walls->lower.translation[1], c.walls->lower.translation[2],
+                c.walls->upper.translation[0], c.walls->upper.translation[1], c.walls->upper.translation[2], rms,
+                static_cast<long>(points));
+  }
+}
+
+TEST(BoxWalls, SaysWhichTestRuledAHalfOut) {
+  ctdic_test::ShearBoxWallsOptions o;
+  o.walls = false;  // the soil in its cavity, air around it, no plates
+  const ctdic_test::ShearBoxWallsScene scene = ctdic_test::MakeShearBoxWalls(o);
+  const dic::CoarseBoxMotion coarse = dic::EstimateCoarseBoxMotion(scene.reference, scene.deformed, {});
+  std::string why;
+  EXPECT_FALSE(dic::RegisterBoxWalls(scene.reference, scene.deformed, coarse, &why));
+  EXPECT_EQ(why.rfind("lower box: no walls found: ", 0), 0u) << why;
+  // The counts behind each test: columns above air, the steady ones, those in plate-like bands.
+  for (const char* part : {"columns above air", "steady along z", "in bands that run across", "need at least"}) {
+    EXPECT_NE(why.find(part), std::string::npos) << part << ": " << why;
+  }
+}
+
+TEST(BoxMotion, WithoutWallsInViewTheDilationStaysInTheSoil) {
+  // Seen from inside the box: no walls, and the soil above the band rises as it dilates. The upper box
+  // neither rises nor tilts off the lower one; only its sideways motion comes from its soil.
+  ctdic_test::ShearBoxWallsOptions o;
+  o.window = std::array<int64_t, 4>{40, 108, 22, 78};
+  const ctdic_test::ShearBoxWallsScene scene = ctdic_test::MakeShearBoxWalls(o);
+  const BoxCorrelation c = CorrelateBoxes(scene);
+  EXPECT_FALSE(c.walls);
+  EXPECT_EQ(c.boxes.method, "soil far from the shear plane (" + c.walls_missing + ")");
+  for (int k = 0; k < dic::kMotionComponents; ++k) {
+    EXPECT_EQ(c.boxes.lower_sources[static_cast<std::size_t>(k)], dic::MotionSource::kSoil) << k;
+    const bool lateral = k == 0 || k == 1 || k == 5;
+    EXPECT_EQ(c.boxes.upper_sources[static_cast<std::size_t>(k)],
+              lateral ? dic::MotionSource::kSoil : dic::MotionSource::kLowerBox)
+        << k;
+  }
+  // The soil's own fit above the plane shows the rise; the box does not take it.
+  EXPECT_NEAR(c.boxes.soil_upper.translation[2], o.dilation, 0.1);
+  EXPECT_NEAR(c.boxes.upper.At(c.boxes.upper.centre)[2], 0.0, 0.05);
+  int64_t points = 0;
+  const double rms = RelativeRmsFarFromTheBand(c, scene, &points);
+  EXPECT_GT(points, 100);
+  EXPECT_LT(rms, 0.15);
+  // The dilation integral across the band: the volumetric strain of each layer of points (its mean),
+  // integrated over z.
+  const dic::StrainField strain = dic::ComputeStrain(c.field, {1, 1, 1});
+  double dilation = 0.0;
+  double previous = std::nan("");
+  for (int64_t k = 0; k < c.field.grid[2]; ++k) {
+    double sum = 0.0;
+    int64_t n = 0;
+    for (int64_t j = 0; j < c.field.grid[1]; ++j) {
+      for (int64_t i = 0; i < c.field.grid[0]; ++i) {
+        const dic::StrainPoint& sp = strain.at(i, j, k);
+        if (!sp.valid) continue;
+        sum += sp.volumetric;
+        ++n;
+      }
+    }
+    ASSERT_GT(n, 5) << k;
+    const double layer = sum / static_cast<double>(n);
+    if (!std::isnan(previous)) dilation += 0.5 * (previous + layer) * c.field.step;
+    previous = layer;
+  }
+  EXPECT_NEAR(dilation / o.dilation, 1.0, 0.3);
+  std::printf("no walls in view: upper box %.3f %.3f %.3f (soil above the plane %.3f %.3f %.3f) voxels; relative RMS "
+              "far from the band %.4f over %ld points; dilation %.3f (true %.1f)\n",
+              c.boxes.upper.translation[0], c.boxes.upper.translation[1], c.boxes.upper.translation[2],
+              c.boxes.soil_upper.translation[0], c.boxes.soil_upper.translation[1], c.boxes.soil_upper.translation[2],
+              rms, static_cast<long>(points), dilation, o.dilation);
+}
+
+TEST(BoxMotion, CorrelateSaysWhatEachBoxComponentCameFrom) {
+  ctdic_test::TempDir tmp;
+  ctdic_test::ShearBoxWallsOptions o;
+  o.window = std::array<int64_t, 4>{40, 108, 22, 78};
+  const ctdic_test::ShearBoxWallsScene scene = ctdic_test::MakeShearBoxWalls(o);
+  dic::SaveOptions save;
+  save.sample_type = dic::SampleType::kFloat32;
+  dic::SaveVolume(scene.reference, tmp.file("a.mha"), save);
+  dic::SaveVolume(scene.deformed, tmp.file("b.mha"), save);
+  const auto r = ctdic_test::RunCtDic("correlate '" + tmp.file("a.mha") + "' '" + tmp.file("b.mha") + "' -o '" +
+                                      tmp.file("out") + "' --step 8");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("the upper box's z and tilt are taken as the lower box's"), std::string::npos) << r.err;
+  std::ifstream in(tmp.file("out/summary.json"));
+  const nlohmann::json j = nlohmann::json::parse(in);
+  const auto& from = j.at("box_motion").at("from");
+  EXPECT_EQ(from.at("lower").at("translation_z"), "soil");
+  EXPECT_EQ(from.at("upper").at("translation_x"), "soil");
+  EXPECT_EQ(from.at("upper").at("translation_z"), "lower_box");
+  EXPECT_EQ(from.at("upper").at("rotation_y"), "lower_box");
+  EXPECT_EQ(from.at("upper").at("rotation_z"), "soil");
 }
 
 }  // namespace

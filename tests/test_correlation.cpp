@@ -11,6 +11,7 @@
 #include "dem/phantom.hpp"
 #include "dic/correlation.hpp"
 #include "dic/strain.hpp"
+#include "foreign_scenes.hpp"
 
 namespace {
 
@@ -351,6 +352,141 @@ TEST(Correlation, NonFiniteVoxelsAreMaskedNotPropagated) {
     }
   }
   EXPECT_GT(converged, 20);
+}
+
+// A soil of ellipsoidal grains, made another way than the phantoms, translated by `shift`; with
+// `margin`, no grain reaches within a few voxels of the faces (air there, as where a specimen ends
+// inside the field of view).
+struct TranslatedSoil {
+  dic::Volume reference;
+  dic::Volume deformed;
+};
+TranslatedSoil TranslateSoil(dic::Dims dims, const std::array<double, 3>& shift, bool margin, uint64_t noise_seed,
+                             uint64_t seed = 3) {
+  ctdic_test::EllipsoidSoilOptions o;
+  o.seed = seed;
+  const double n[3] = {static_cast<double>(dims.nx), static_cast<double>(dims.ny), static_cast<double>(dims.nz)};
+  for (int a = 0; a < 3; ++a) {
+    o.lo[a] = margin ? 12.0 : -10.0;
+    o.hi[a] = margin ? n[a] - 12.0 : n[a] + 10.0;
+  }
+  const ctdic_test::EllipsoidSoil soil(o);
+  TranslatedSoil t;
+  t.reference = ctdic_test::SampleScene(dims, [&](double x, double y, double z) { return soil(x, y, z); }, 3.0,
+                                        2 * noise_seed);
+  t.deformed = ctdic_test::SampleScene(
+      dims, [&](double x, double y, double z) { return soil(x - shift[0], y - shift[1], z - shift[2]); }, 3.0,
+      2 * noise_seed + 1);
+  return t;
+}
+
+TEST(Correlation, PointsUpToTheFacesAreRightOrFlagged) {
+  // The default grid: subsets to within 2 voxels of every face. Near a face where the grains stop, a
+  // subset is textured on one side only; its answer then moves with noise far more than its Hessian
+  // says, and either its sigma_u says so or it is refused.
+  const std::array<double, 3> shift{0.37, -0.23, 0.41};
+  for (const bool margin : {false, true}) {
+    SCOPED_TRACE(margin ? "grains kept off the faces" : "grains through the faces");
+    const TranslatedSoil scene = TranslateSoil({112, 112, 112}, shift, margin, 1);
+    dic::CorrelationOptions options;
+    options.step = 8;
+    options.estimate_rigid_offset = false;
+    dic::CorrelationSummary summary;
+    const dic::DisplacementField field = dic::Correlate(scene.reference, scene.deformed, options, &summary);
+    double sum2 = 0.0;
+    double normalised2 = 0.0;
+    double worst = 0.0;
+    int64_t ok = 0;
+    int64_t at_faces = 0;
+    int64_t ok_at_faces = 0;
+    for (const dic::PointResult& p : field.points) {
+      double to_face = 1e9;
+      for (int a = 0; a < 3; ++a) to_face = std::min({to_face, p.position[a] - 7, 111 - p.position[a] - 7});
+      const bool face = to_face < 3;
+      at_faces += face;
+      if (p.status != dic::PointStatus::kConverged) continue;
+      ok_at_faces += face;
+      double e2 = 0.0;
+      for (int a = 0; a < 3; ++a) e2 += (p.displacement[a] - shift[a]) * (p.displacement[a] - shift[a]);
+      sum2 += e2;
+      normalised2 += e2 / (3.0 * p.predicted_error * p.predicted_error);
+      worst = std::max(worst, std::sqrt(e2));
+      ++ok;
+    }
+    ASSERT_GT(ok, 1000);
+    const double rms = std::sqrt(sum2 / static_cast<double>(ok));
+    const double z = std::sqrt(normalised2 / static_cast<double>(ok));
+    EXPECT_LT(worst, 0.1);
+    EXPECT_LT(rms, 0.02);
+    // sigma_u is the largest component's deviation: the errors, component by component, stay within it.
+    EXPECT_LT(z, 1.0);
+    // Most points at the faces are measured: only those the texture does not determine are refused.
+    EXPECT_GT(static_cast<double>(ok_at_faces) / static_cast<double>(at_faces), 0.6);
+    // A point that converges only after many times the usual iterations has a criterion that curves
+    // less than its texture says: such points are the refused ones, not the ok ones.
+    EXPECT_LE(summary.slow_converged, 2);
+    std::printf("%s: %ld ok points, RMS %.4f voxel, worst %.3f, RMS error / sigma_u %.2f; %ld of %ld points at the "
+                "faces ok; %ld converged slowly\n",
+                margin ? "grains off the faces" : "grains through the faces", static_cast<long>(ok), rms, worst, z,
+                static_cast<long>(ok_at_faces), static_cast<long>(at_faces), static_cast<long>(summary.slow_converged));
+  }
+}
+
+TEST(Correlation, PredictedErrorMatchesTheScatterOverNoiseEvenForASubsetPartlyInAir) {
+  // Subsets inside the soil, partly and mostly in the air above it (grain centres end at z = 22), each
+  // correlated on 30 noise realisations of the same scenes: the spread of the answers against sigma_u.
+  // sigma_u must never understate the spread; where a subset is measurable it must be close to it, and
+  // where it is not, it must say so (above max_predicted_error, so that the point is refused).
+  const std::array<double, 3> shift{0.3, -0.2, 0.25};
+  ctdic_test::EllipsoidSoilOptions o;
+  o.lo = {-10, -10, -10};
+  o.hi = {58, 58, 22};
+  o.seed = 8;
+  const ctdic_test::EllipsoidSoil soil(o);
+  const dic::Dims dims{48, 48, 48};
+  const dic::CorrelationOptions defaults;
+  for (const int64_t z : {14, 26, 30}) {
+    SCOPED_TRACE(z);
+    const std::array<int64_t, 3> point{24, 24, z};
+    std::array<double, 3> sum{}, sum2{};
+    std::vector<double> predicted;
+    for (uint64_t realisation = 0; realisation < 30; ++realisation) {
+      const dic::Volume ref = ctdic_test::SampleScene(
+          dims, [&](double x, double y, double zz) { return soil(x, y, zz); }, 3.0, 100 + 2 * realisation);
+      const dic::Volume def = ctdic_test::SampleScene(
+          dims, [&](double x, double y, double zz) { return soil(x - shift[0], y - shift[1], zz - shift[2]); }, 3.0,
+          101 + 2 * realisation);
+      dic::CorrelationOptions options;
+      options.roi = dic::GridRegion{point, point};
+      options.estimate_rigid_offset = false;
+      options.max_predicted_error = std::numeric_limits<double>::infinity();  // measure it, however poorly determined
+      options.min_specimen_fraction = 0.0;
+      const dic::PointResult r = dic::Correlate(ref, def, options).points.at(0);
+      if (r.status != dic::PointStatus::kConverged) continue;
+      for (int a = 0; a < 3; ++a) {
+        sum[a] += r.displacement[a];
+        sum2[a] += r.displacement[a] * r.displacement[a];
+      }
+      predicted.push_back(r.predicted_error);
+    }
+    const auto n = static_cast<double>(predicted.size());
+    ASSERT_GE(n, 25);
+    double spread = 0.0;  // the largest component's standard deviation over the realisations
+    for (int a = 0; a < 3; ++a) spread = std::max(spread, std::sqrt(sum2[a] / n - (sum[a] / n) * (sum[a] / n)));
+    std::sort(predicted.begin(), predicted.end());
+    const double median = predicted[predicted.size() / 2];
+    const auto refused = std::count_if(predicted.begin(), predicted.end(),
+                                       [&](double e) { return e > defaults.max_predicted_error; });
+    std::printf("subset at z = %ld: sigma_u %.4f (median), scatter %.4f voxel; %ld of %zu above %.2f\n",
+                static_cast<long>(z), median, spread, static_cast<long>(refused), predicted.size(),
+                defaults.max_predicted_error);
+    EXPECT_GT(median, 0.75 * spread);
+    if (spread < defaults.max_predicted_error) {
+      EXPECT_LT(median, 1.6 * spread);
+    } else {
+      EXPECT_GE(static_cast<double>(refused), 0.8 * n);
+    }
+  }
 }
 
 TEST(CorrelationOptions, RejectOutOfRangeValuesWithTheOptionName) {

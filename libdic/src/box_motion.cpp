@@ -133,6 +133,105 @@ CoarseBoxMotion EstimateCoarseBoxMotion(const Volume& reference, const Volume& d
   return out;
 }
 
+namespace {
+
+// The converged points farther than `exclusion` from the plane on the half's side (every converged point
+// for one body), the exclusion halved until at least 4 are found.
+std::vector<const PointResult*> FarPoints(const DisplacementField& field, double plane, double exclusion, int half,
+                                          bool one_body) {
+  std::vector<const PointResult*> used;
+  for (double keep_out = exclusion; used.size() < 4 && keep_out >= 0.0; keep_out = keep_out > 1.0 ? keep_out / 2 : -1) {
+    used.clear();
+    for (const PointResult& p : field.points) {
+      if (p.status != PointStatus::kConverged) continue;
+      const double dz = p.position[2] - plane;
+      if (one_body || (half == 0 ? -dz : dz) > keep_out) used.push_back(&p);
+    }
+  }
+  return used;
+}
+
+std::array<double, 3> Centroid(const std::vector<const PointResult*>& points) {
+  std::array<double, 3> c{};
+  for (const PointResult* p : points) {
+    for (int a = 0; a < 3; ++a) c[a] += p->position[a] / static_cast<double>(points.size());
+  }
+  return c;
+}
+
+// Least-squares fit of u = t + w x (x - c) to the points' displacements, about m's centre c. Components
+// (t_x, t_y, t_z, w_x, w_y, w_z) marked free are fitted; the others keep their value in `m`. The residual
+// is over the rows that hold a free component.
+void FitRigid(const std::vector<const PointResult*>& used, const std::array<bool, kMotionComponents>& free,
+              RigidMotion* m) {
+  // u = t + w x d: for each point three rows in the six unknowns (t, w).
+  const auto rows = static_cast<Eigen::Index>(3 * used.size());
+  Eigen::MatrixXd a(rows, kMotionComponents);
+  Eigen::VectorXd b(rows);
+  for (std::size_t i = 0; i < used.size(); ++i) {
+    const auto& x = used[i]->position;
+    const double d[3] = {x[0] - m->centre[0], x[1] - m->centre[1], x[2] - m->centre[2]};
+    const auto r = static_cast<Eigen::Index>(3 * i);
+    a.row(r) << 1, 0, 0, 0, d[2], -d[1];
+    a.row(r + 1) << 0, 1, 0, -d[2], 0, d[0];
+    a.row(r + 2) << 0, 0, 1, d[1], -d[0], 0;
+    for (int k = 0; k < 3; ++k) b(r + k) = used[i]->displacement[static_cast<std::size_t>(k)];
+  }
+  Eigen::VectorXd given(kMotionComponents);
+  for (int k = 0; k < 3; ++k) {
+    given(k) = m->translation[static_cast<std::size_t>(k)];
+    given(3 + k) = m->rotation[static_cast<std::size_t>(k)];
+  }
+  std::vector<Eigen::Index> fitted;
+  for (int k = 0; k < kMotionComponents; ++k) {
+    if (free[static_cast<std::size_t>(k)]) {
+      fitted.push_back(k);
+    } else {
+      b -= a.col(k) * given(k);
+    }
+  }
+  std::vector<Eigen::Index> informative;  // rows in which a fitted component appears
+  for (Eigen::Index r = 0; r < rows; ++r) {
+    bool any = false;
+    for (Eigen::Index k : fitted) any = any || a(r, k) != 0.0;
+    if (any) informative.push_back(r);
+  }
+  Eigen::MatrixXd af(static_cast<Eigen::Index>(informative.size()), static_cast<Eigen::Index>(fitted.size()));
+  Eigen::VectorXd bf(static_cast<Eigen::Index>(informative.size()));
+  for (std::size_t i = 0; i < informative.size(); ++i) {
+    for (std::size_t k = 0; k < fitted.size(); ++k) {
+      af(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)) = a(informative[i], fitted[k]);
+    }
+    bf(static_cast<Eigen::Index>(i)) = b(informative[i]);
+  }
+  const Eigen::VectorXd x = af.colPivHouseholderQr().solve(bf);
+  for (std::size_t k = 0; k < fitted.size(); ++k) given(fitted[k]) = x(static_cast<Eigen::Index>(k));
+  for (int k = 0; k < 3; ++k) {
+    m->translation[static_cast<std::size_t>(k)] = given(k);
+    m->rotation[static_cast<std::size_t>(k)] = given(3 + k);
+  }
+  m->points = static_cast<int64_t>(used.size());
+  m->rms_residual = std::sqrt((af * x - bf).squaredNorm() / static_cast<double>(used.size()));
+}
+
+}  // namespace
+
+const char* ToString(MotionSource source) {
+  switch (source) {
+    case MotionSource::kWalls: return "walls";
+    case MotionSource::kSoil: return "soil";
+    case MotionSource::kLowerBox: return "lower_box";
+    case MotionSource::kCoarse: return "coarse";
+  }
+  return "coarse";
+}
+
+const char* MotionComponentName(int component) {
+  static const char* names[kMotionComponents] = {"translation_x", "translation_y", "translation_z",
+                                                 "rotation_x",    "rotation_y",    "rotation_z"};
+  return names[component];
+}
+
 BoxMotion FitBoxMotion(const DisplacementField& field, const CoarseBoxMotion& coarse, double exclusion,
                        const std::optional<WallMotion>& walls, const std::string& walls_missing) {
   BoxMotion out;
@@ -140,53 +239,47 @@ BoxMotion FitBoxMotion(const DisplacementField& field, const CoarseBoxMotion& co
   out.plane_source = coarse.plane_source;
   // Without a detected shear the two halves move together: one fit over every converged point.
   const bool one_body = coarse.plane_source.rfind("none", 0) == 0;
+  constexpr std::array<bool, kMotionComponents> kAll = {true, true, true, true, true, true};
+  std::array<std::vector<const PointResult*>, 2> used;
   for (int half = 0; half < 2; ++half) {
-    // Points farther than the exclusion from the plane; halved until a fit has enough of them.
-    std::vector<const PointResult*> used;
-    for (double keep_out = exclusion; used.size() < 4 && keep_out >= 0.0; keep_out = keep_out > 1.0 ? keep_out / 2 : -1) {
-      used.clear();
-      for (const PointResult& p : field.points) {
-        if (p.status != PointStatus::kConverged) continue;
-        const double dz = p.position[2] - coarse.shear_plane_z;
-        if (one_body || (half == 0 ? -dz : dz) > keep_out) used.push_back(&p);
-      }
-    }
-    RigidMotion& m = half == 0 ? out.lower : out.upper;
+    used[half] = FarPoints(field, coarse.shear_plane_z, exclusion, half, one_body);
+    RigidMotion& m = half == 0 ? out.soil_lower : out.soil_upper;
     m.translation = half == 0 ? coarse.lower : coarse.upper;
-    if (used.size() < 4) continue;
-    for (const PointResult* p : used) {
-      for (int a = 0; a < 3; ++a) m.centre[a] += p->position[a] / static_cast<double>(used.size());
-    }
-    // u = t + w x d: for each point three rows in the six unknowns (t, w).
-    Eigen::MatrixXd a(3 * static_cast<Eigen::Index>(used.size()), 6);
-    Eigen::VectorXd b(3 * static_cast<Eigen::Index>(used.size()));
-    for (std::size_t i = 0; i < used.size(); ++i) {
-      const auto& x = used[i]->position;
-      const double d[3] = {x[0] - m.centre[0], x[1] - m.centre[1], x[2] - m.centre[2]};
-      const auto r = static_cast<Eigen::Index>(3 * i);
-      a.row(r) << 1, 0, 0, 0, d[2], -d[1];
-      a.row(r + 1) << 0, 1, 0, -d[2], 0, d[0];
-      a.row(r + 2) << 0, 0, 1, d[1], -d[0], 0;
-      for (int k = 0; k < 3; ++k) b(r + k) = used[i]->displacement[k];
-    }
-    const Eigen::VectorXd x = a.colPivHouseholderQr().solve(b);
-    for (int k = 0; k < 3; ++k) {
-      m.translation[k] = x(k);
-      m.rotation[k] = x(3 + k);
-    }
-    m.points = static_cast<int64_t>(used.size());
-    m.rms_residual = std::sqrt((a * x - b).squaredNorm() / static_cast<double>(used.size()));
+    if (used[half].size() < 4) continue;
+    m.centre = Centroid(used[half]);
+    FitRigid(used[half], kAll, &m);
   }
-  out.soil_lower = out.lower;
-  out.soil_upper = out.upper;
   if (walls) {
     out.walls = walls;
     out.lower = walls->lower;
     out.upper = walls->upper;
+    out.lower_sources.fill(MotionSource::kWalls);
+    out.upper_sources.fill(MotionSource::kWalls);
     out.method = "box walls (masked rigid registration)";
-  } else {
-    out.method = "soil far from the shear plane (" + walls_missing + ")";
+    return out;
   }
+  out.method = "soil far from the shear plane (" + walls_missing + ")";
+  out.lower = out.soil_lower;
+  out.lower_sources.fill(used[0].size() >= 4 ? MotionSource::kSoil : MotionSource::kCoarse);
+  if (one_body) {
+    out.upper = out.soil_upper;
+    out.upper_sources = out.lower_sources;
+    return out;
+  }
+  // The upper box: its lateral motion from its soil, the rest as the lower box moves.
+  constexpr std::array<bool, kMotionComponents> kLateral = {true, true, false, false, false, true};
+  RigidMotion& up = out.upper;
+  up.translation = coarse.upper;
+  up.centre = used[1].size() >= 4 ? Centroid(used[1]) : out.lower.centre;
+  up.translation[2] = out.lower.At(up.centre)[2];
+  up.rotation[0] = out.lower.rotation[0];
+  up.rotation[1] = out.lower.rotation[1];
+  for (int k = 0; k < kMotionComponents; ++k) {
+    out.upper_sources[static_cast<std::size_t>(k)] =
+        !kLateral[static_cast<std::size_t>(k)] ? MotionSource::kLowerBox
+                                               : used[1].size() >= 4 ? MotionSource::kSoil : MotionSource::kCoarse;
+  }
+  if (used[1].size() >= 4) FitRigid(used[1], kLateral, &up);
   return out;
 }
 

@@ -11,7 +11,6 @@
 
 #include "detail/bspline.hpp"
 #include "detail/gaussian.hpp"
-#include "detail/grey_levels.hpp"
 #include "dic/box_motion.hpp"
 
 namespace dic {
@@ -24,6 +23,10 @@ constexpr std::size_t kMaxBlocks = 96;  // and on at most this many of them per 
 constexpr int64_t kCoarseLattice = 4;
 constexpr int kDilation = 2;        // the rim around the wall columns that carries their edges
 constexpr double kMinCorrelation = 0.9;
+// A wall column's grey level spreads along z by less than this share of the soil columns' median spread.
+constexpr double kSteadyShare = 0.35;
+// A wall's columns join into a band spanning at least this share of the field of view along x or y.
+constexpr double kPlateReach = 0.3;
 
 double Percentile(std::vector<double> values, double q) {
   if (values.empty()) return std::nan("");
@@ -32,11 +35,63 @@ double Percentile(std::vector<double> values, double q) {
   return values[k];
 }
 
-// Wall columns of the slices [z0, z1) with their rim: a (x, y) mask, empty with `why` when there are
-// none; `plates` gets the wall columns alone and `air_level` the grey of air (2nd percentile of the
-// columns' means).
-std::vector<uint8_t> DetectWallColumns(const Volume& v, int64_t z0, int64_t z1, std::string* why,
-                                       std::vector<uint8_t>* plates, double* air_level) {
+// The candidate columns that join (8-connected in x, y) into groups spanning at least kPlateReach of the
+// field of view along x or y; `longest` gets the largest span of any group (voxels).
+std::vector<uint8_t> PlateColumns(const std::vector<uint8_t>& candidate, int64_t nx, int64_t ny, int64_t* longest) {
+  std::vector<uint8_t> plate(candidate.size(), 0);
+  std::vector<uint8_t> seen(candidate.size(), 0);
+  std::vector<int64_t> members;
+  std::vector<int64_t> stack;
+  *longest = 0;
+  for (int64_t start = 0; start < nx * ny; ++start) {
+    if (!candidate[static_cast<std::size_t>(start)] || seen[static_cast<std::size_t>(start)]) continue;
+    members.clear();
+    stack.assign(1, start);
+    seen[static_cast<std::size_t>(start)] = 1;
+    int64_t lo[2] = {nx, ny};
+    int64_t hi[2] = {-1, -1};
+    while (!stack.empty()) {
+      const int64_t c = stack.back();
+      stack.pop_back();
+      members.push_back(c);
+      const int64_t x = c % nx;
+      const int64_t y = c / nx;
+      lo[0] = std::min(lo[0], x);
+      hi[0] = std::max(hi[0], x);
+      lo[1] = std::min(lo[1], y);
+      hi[1] = std::max(hi[1], y);
+      for (int64_t dy = -1; dy <= 1; ++dy) {
+        for (int64_t dx = -1; dx <= 1; ++dx) {
+          const int64_t xx = x + dx;
+          const int64_t yy = y + dy;
+          if (xx < 0 || yy < 0 || xx >= nx || yy >= ny) continue;
+          const auto k = static_cast<std::size_t>(xx + nx * yy);
+          if (!candidate[k] || seen[k]) continue;
+          seen[k] = 1;
+          stack.push_back(xx + nx * yy);
+        }
+      }
+    }
+    const int64_t span_x = hi[0] - lo[0] + 1;
+    const int64_t span_y = hi[1] - lo[1] + 1;
+    *longest = std::max({*longest, span_x, span_y});
+    if (span_x >= kPlateReach * static_cast<double>(nx) || span_y >= kPlateReach * static_cast<double>(ny)) {
+      for (int64_t c : members) plate[static_cast<std::size_t>(c)] = 1;
+    }
+  }
+  return plate;
+}
+
+// One half's wall columns, as (x, y) masks.
+struct WallColumns {
+  std::vector<uint8_t> registered;  // the plates and their steady rim: what moves with the box
+  std::vector<uint8_t> plates;      // the plates' own columns
+  std::vector<uint8_t> near_soil;   // registered columns within reach of the soil's blur
+  double air_level = 0.0;           // grey of air (2nd percentile of the columns' means)
+};
+
+// The wall columns of the slices [z0, z1); nothing, with `why`, when there are none.
+std::optional<WallColumns> DetectWallColumns(const Volume& v, int64_t z0, int64_t z1, std::string* why) {
   // Per column, the median and a robust spread (interquartile range / 1.349) of its grey levels along z,
   // from at most kColumnSamples evenly spaced slices. Robust, so that up to a quarter of the stretch may
   // be something else at its ends (the box's floor, the platen, air beyond them in a scan of the whole
@@ -85,69 +140,86 @@ std::vector<uint8_t> DetectWallColumns(const Volume& v, int64_t z0, int64_t z1, 
   }
   const double air = Percentile(finite_means, 0.02);
   const double top = Percentile(finite_means, 0.98);
-  *air_level = air;
   if (!(top - air > 1e-6)) {
     *why = "the scan is uniform";
     return {};
   }
   std::vector<double> material_std;
-  std::vector<double> air_std;
+  int64_t air_columns = 0;
   for (int64_t c = 0; c < columns; ++c) {
     const auto i = static_cast<std::size_t>(c);
     if (!finite[i]) continue;
     if (mean[i] > air + 0.25 * (top - air)) material_std.push_back(std_dev[i]);
-    if (mean[i] < air + 0.1 * (top - air)) air_std.push_back(std_dev[i]);
+    if (mean[i] < air + 0.1 * (top - air)) ++air_columns;
   }
-  if (air_std.size() < 32) {
+  if (air_columns < 32) {
     *why = "no air around the box in the field of view";
     return {};
   }
   const double soil_spread = Percentile(material_std, 0.5);
-  // The quietest quarter of the air columns: air outside the box. Where there is no clean air (a column
-  // through pores and grains is not), the noise of the voxels themselves bounds it.
-  const double air_noise = Percentile(air_std, 0.25);
-  const double voxel_noise = detail::EstimateNoise(detail::VoxelReader{&v, static_cast<float>(air)},
-                                                   air + 0.1 * (top - air));
-  const double noise = std::min(air_noise, 1.5 * voxel_noise);
-  std::vector<uint8_t> wall(static_cast<std::size_t>(columns), 0);
   std::vector<uint8_t> steady(static_cast<std::size_t>(columns), 0);
-  int64_t count = 0;
+  std::vector<uint8_t> candidate(static_cast<std::size_t>(columns), 0);
+  int64_t candidates = 0;
   for (int64_t c = 0; c < columns; ++c) {
     const auto i = static_cast<std::size_t>(c);
-    // As steady along z as the air is, while the soil varies; a wall is steady and brighter than air.
-    steady[i] = finite[i] && std_dev[i] < 0.35 * soil_spread && std_dev[i] < 3.0 * noise + 1e-6;
+    // Steady along z beside the soil, which alternates grains and pores; a wall is steady and brighter
+    // than air. Only the soil sets the scale: a plate carries machining marks and noise of its own, which
+    // may exceed the air's noise several times and still stay far below the soil's spread.
+    steady[i] = finite[i] && std_dev[i] < kSteadyShare * soil_spread;
     if (steady[i] && mean[i] > air + 0.25 * (top - air)) {
-      wall[i] = 1;
-      ++count;
+      candidate[i] = 1;
+      ++candidates;
     }
   }
+  // A wall is a plate: its columns join into a band that runs across much of the field of view (a
+  // side of the box, or its ring). A column of soil that happens to stay in one grain is a small patch.
+  int64_t longest = 0;
+  const std::vector<uint8_t> wall = PlateColumns(candidate, v.nx(), v.ny(), &longest);
+  const auto count = static_cast<int64_t>(std::count(wall.begin(), wall.end(), 1));
   const auto material = static_cast<int64_t>(material_std.size());
-  if (count < std::max<int64_t>(32, columns / 500) || count > material / 2) {
-    char text[160];
-    std::snprintf(text, sizeof text, "no walls found (%ld of %ld columns look like a wall plate)",
-                  static_cast<long>(count), static_cast<long>(columns));
+  const int64_t fewest = std::max<int64_t>(32, columns / 500);
+  if (count < fewest || count > material / 2) {
+    char text[480];
+    std::snprintf(text, sizeof text,
+                  "no walls found: %ld of the %ld columns above air (grey > %.1f) are steady along z (spread below "
+                  "%.2f of the soil's %.1f grey levels), %ld of them in bands that run across %.0f %% of the field "
+                  "of view (the longest spans %ld voxels); a box's walls need %s %ld",
+                  static_cast<long>(candidates), static_cast<long>(material), air + 0.25 * (top - air), kSteadyShare,
+                  soil_spread, static_cast<long>(count), 100.0 * kPlateReach, static_cast<long>(longest),
+                  count < fewest ? "at least" : "at most", static_cast<long>(count < fewest ? fewest : material / 2));
     *why = text;
     return {};
   }
-  *plates = wall;
   // The rim: edges of the walls carry their position. Only its steady columns (air, the wall's edge)
-  // are kept: the soil against the inner face moves with the soil, not with the wall.
-  std::vector<uint8_t> mask(static_cast<std::size_t>(columns), 0);
-  for (int64_t y = 0; y < v.ny(); ++y) {
-    for (int64_t x = 0; x < v.nx(); ++x) {
-      if (!wall[static_cast<std::size_t>(x + v.nx() * y)]) continue;
-      for (int64_t dy = -kDilation; dy <= kDilation; ++dy) {
-        for (int64_t dx = -kDilation; dx <= kDilation; ++dx) {
-          const int64_t xx = x + dx;
-          const int64_t yy = y + dy;
-          if (xx < 0 || yy < 0 || xx >= v.nx() || yy >= v.ny()) continue;
-          const auto i = static_cast<std::size_t>(xx + v.nx() * yy);
-          if (steady[i]) mask[i] = 1;
+  // are kept: the soil against the inner face moves with the soil, not with the wall. Its blur still
+  // reaches the plate's nearest columns, marked so that their grey levels do not fix the box's height
+  // (a band that dilates would lift the wall with it).
+  const auto within = [&](int64_t x, int64_t y, const auto& test) {
+    for (int64_t dy = -kDilation; dy <= kDilation; ++dy) {
+      for (int64_t dx = -kDilation; dx <= kDilation; ++dx) {
+        const int64_t xx = x + dx;
+        const int64_t yy = y + dy;
+        if (xx >= 0 && yy >= 0 && xx < v.nx() && yy < v.ny() && test(static_cast<std::size_t>(xx + v.nx() * yy))) {
+          return true;
         }
       }
     }
+    return false;
+  };
+  WallColumns out;
+  out.air_level = air;
+  out.plates = wall;
+  out.registered.assign(static_cast<std::size_t>(columns), 0);
+  out.near_soil.assign(static_cast<std::size_t>(columns), 0);
+  for (int64_t y = 0; y < v.ny(); ++y) {
+    for (int64_t x = 0; x < v.nx(); ++x) {
+      const auto i = static_cast<std::size_t>(x + v.nx() * y);
+      if (!steady[i] || !within(x, y, [&](std::size_t k) { return wall[k] != 0; })) continue;
+      out.registered[i] = 1;
+      out.near_soil[i] = within(x, y, [&](std::size_t k) { return finite[k] && !steady[k]; });
+    }
   }
-  return mask;
+  return out;
 }
 
 Volume Crop(const Volume& v, const std::array<int64_t, 3>& lo, const std::array<int64_t, 3>& hi) {
@@ -171,6 +243,7 @@ struct Block {
   std::array<int64_t, 3> lo;  // the cube [lo, hi)
   std::array<int64_t, 3> hi;
   std::vector<std::array<int64_t, 3>> voxels;
+  std::vector<uint8_t> near_soil;  // per voxel: its z gradient is the soil's, not the wall's
   // Per level:
   std::vector<WallVoxel> samples;
   std::unique_ptr<detail::BSplineVolume> deformed;
@@ -235,7 +308,8 @@ RigidMotion RegisterHalf(const Volume& reference, const Volume& deformed, std::v
       Volume ref_crop = Crop(reference, lo, hi);
       if (sigma > 0) ref_crop = detail::GaussianSmooth(ref_crop, sigma, 0.0f);
       b.samples.clear();
-      for (const auto& v : b.voxels) {
+      for (std::size_t k = 0; k < b.voxels.size(); ++k) {
+        const auto& v = b.voxels[k];
         if (sigma > 0 && (v[0] + v[1] + v[2]) % kCoarseLattice != 0) continue;
         const int64_t x = v[0] - lo[0];
         const int64_t y = v[1] - lo[1];
@@ -247,6 +321,7 @@ RigidMotion RegisterHalf(const Volume& reference, const Volume& deformed, std::v
         w.gradient = {0.5f * (ref_crop(x + 1, y, z) - ref_crop(x - 1, y, z)),
                       0.5f * (ref_crop(x, y + 1, z) - ref_crop(x, y - 1, z)),
                       0.5f * (ref_crop(x, y, z + 1) - ref_crop(x, y, z - 1))};
+        if (b.near_soil[k]) w.gradient[2] = 0.0f;
         if (std::isfinite(w.value) && std::isfinite(w.gradient[0] + w.gradient[1] + w.gradient[2])) b.samples.push_back(w);
       }
       // The deformed crop around where the block went.
@@ -460,9 +535,7 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
   const double coarse_plane = coarse.shear_plane_z;
   // Detection keeps well away from the (roughly known) plane, where a wall column ends at the gap.
   const int64_t keep_out = std::max<int64_t>(4, nz / 8);
-  std::vector<uint8_t> columns[2];
-  std::vector<uint8_t> plates[2];
-  double air_levels[2] = {0.0, 0.0};
+  WallColumns halves[2];
   const char* names[2] = {"lower", "upper"};
   // A plane estimate near either end cannot be right for a scan of both halves: the middle, then.
   const double guess = coarse_plane > 0.2 * nz && coarse_plane < 0.8 * nz ? coarse_plane : 0.5 * (nz - 1);
@@ -475,29 +548,34 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
       return std::nullopt;
     }
     std::string reason;
-    columns[half] = DetectWallColumns(reference, detect0, detect1, &reason, &plates[half], &air_levels[half]);
-    if (columns[half].empty()) {
+    std::optional<WallColumns> found = DetectWallColumns(reference, detect0, detect1, &reason);
+    if (!found) {
       *why = std::string(names[half]) + " box: " + reason;
       return std::nullopt;
     }
+    halves[half] = std::move(*found);
   }
   // The gap between the halves: where the grey level of the wall plates drops towards air near the
   // plane. It is the apparatus's shear plane, and it bounds each half's registration.
   WallMotion out;
-  out.wall_columns.assign(columns[0].size(), 0);
-  for (std::size_t c = 0; c < columns[0].size(); ++c) out.wall_columns[c] = columns[0][c] | columns[1][c];
+  out.wall_columns.assign(halves[0].registered.size(), 0);
+  for (std::size_t c = 0; c < out.wall_columns.size(); ++c) {
+    out.wall_columns[c] = halves[0].registered[c] | halves[1].registered[c];
+  }
+  const std::vector<uint8_t>* plates[2] = {&halves[0].plates, &halves[1].plates};
+  const double air_levels[2] = {halves[0].air_level, halves[1].air_level};
   double plane = guess;
   {
     std::vector<double> profile(static_cast<std::size_t>(nz), 0.0);
     int64_t used = 0;
     for (int64_t c = 0; c < reference.nx() * reference.ny(); ++c) {
-      if (plates[0][static_cast<std::size_t>(c)] && plates[1][static_cast<std::size_t>(c)]) ++used;
+      if ((*plates[0])[static_cast<std::size_t>(c)] && (*plates[1])[static_cast<std::size_t>(c)]) ++used;
     }
     for (int64_t z = 0; z < nz; ++z) {
       const float* s = reference.slice(z);
       double sum = 0.0;
       for (int64_t c = 0; c < reference.nx() * reference.ny(); ++c) {
-        if (plates[0][static_cast<std::size_t>(c)] && plates[1][static_cast<std::size_t>(c)]) sum += s[c];
+        if ((*plates[0])[static_cast<std::size_t>(c)] && (*plates[1])[static_cast<std::size_t>(c)]) sum += s[c];
       }
       profile[static_cast<std::size_t>(z)] = used > 0 ? sum / static_cast<double>(used) : 0.0;
     }
@@ -542,8 +620,9 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
     const auto split = static_cast<int64_t>(std::floor(plane));
     const int64_t z0 = half == 0 ? 0 : split + 1;
     const int64_t z1 = half == 0 ? split + 1 : nz;
-    const std::vector<uint8_t>& mask = columns[half];
-    const std::vector<uint8_t>& plate = plates[half];
+    const std::vector<uint8_t>& mask = halves[half].registered;
+    const std::vector<uint8_t>& plate = halves[half].plates;
+    const std::vector<uint8_t>& near_soil = halves[half].near_soil;
     // Next to the gap the wall's end is what fixes the half's height; there only the plates' own columns
     // count (the rim's air-side columns hold the soil of the other box there, which moves with the soil).
     constexpr int64_t kNearGap = 8;
@@ -568,6 +647,7 @@ std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume
                   gap_edge = true;
                 }
                 b.voxels.push_back({x, y, z});
+                b.near_soil.push_back(near_soil[c]);
               }
             }
           }

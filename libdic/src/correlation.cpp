@@ -611,6 +611,18 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     }
   }
   summary.mean_iterations = refined > 0 ? static_cast<double>(iterations) / static_cast<double>(refined) : 0.0;
+  std::vector<int> converged_iterations;
+  for (const PointResult& r : field.points) {
+    if (r.status == PointStatus::kConverged) converged_iterations.push_back(r.iterations);
+  }
+  if (!converged_iterations.empty()) {
+    auto middle = converged_iterations.begin() + static_cast<std::ptrdiff_t>(converged_iterations.size() / 2);
+    std::nth_element(converged_iterations.begin(), middle, converged_iterations.end());
+    summary.median_iterations = *middle;
+    const double slow = std::max(10.0, kSlowIterations * summary.median_iterations);
+    summary.slow_converged = std::count_if(converged_iterations.begin(), converged_iterations.end(),
+                                           [slow](int taken) { return taken > slow; });
+  }
   summary.fft_searches = problem.fft_searches.load();
   summary.multiresolution_searches = problem.multiresolution_searches.load();
   summary.total_seconds = SecondsSince(start);

@@ -40,37 +40,41 @@ double EstimateNoise(const VoxelReader& reader, double air_below) {
   // parallel and merged in slice order (the same for any thread count).
   const auto stride = std::max<int64_t>(
       2, static_cast<int64_t>(std::ceil(std::cbrt(static_cast<double>(v.voxel_count()) / (1 << 21)))));
-  const int64_t slices = v.nz() > 2 ? (v.nz() - 3) / stride + 1 : 0;
+  constexpr int64_t kReach = 2;
+  const int64_t slices = v.nz() > 2 * kReach ? (v.nz() - 2 * kReach - 1) / stride + 1 : 0;
   std::vector<std::vector<float>> air(static_cast<std::size_t>(slices));
   std::vector<std::vector<float>> all(static_cast<std::size_t>(slices));
+  const int64_t steps[3] = {1, v.nx(), v.nx() * v.ny()};
 #pragma omp parallel for schedule(dynamic, 4)
   for (int64_t s = 0; s < slices; ++s) {
-    const int64_t z = 1 + stride * s;
-    for (int64_t y = 1; y + 1 < v.ny(); y += stride) {
-      for (int64_t x = 1 + (y + z) % stride; x + 1 < v.nx(); x += stride) {
-        const float n6[6] = {reader(x - 1, y, z), reader(x + 1, y, z), reader(x, y - 1, z),
-                             reader(x, y + 1, z), reader(x, y, z - 1), reader(x, y, z + 1)};
-        const float c = reader(x, y, z);
-        double mean6 = 0.0;
-        bool is_air = c < air_below;
-        for (float n : n6) {
-          mean6 += n / 6.0;
-          is_air = is_air && n < air_below;
+    const int64_t z = kReach + stride * s;
+    for (int64_t y = kReach; y + kReach < v.ny(); y += stride) {
+      for (int64_t x = kReach + (y + z) % stride; x + kReach < v.nx(); x += stride) {
+        const float* c = v.data() + x + v.nx() * (y + v.ny() * z);
+        bool is_air = true;
+        float r[3];
+        for (int a = 0; a < 3; ++a) {
+          const int64_t d = steps[a];
+          const float line[5] = {c[-2 * d], c[-d], c[0], c[d], c[2 * d]};
+          for (float f : line) is_air = is_air && f < air_below;
+          r[a] = std::abs(line[0] - 4.0f * line[1] + 6.0f * line[2] - 4.0f * line[3] + line[4]);
         }
-        const auto r = static_cast<float>(std::abs(c - mean6));
-        all[static_cast<std::size_t>(s)].push_back(r);
-        if (is_air) air[static_cast<std::size_t>(s)].push_back(r);
+        if (!std::isfinite(r[0] + r[1] + r[2])) continue;
+        for (float e : r) {
+          all[static_cast<std::size_t>(s)].push_back(e);
+          if (is_air) air[static_cast<std::size_t>(s)].push_back(e);
+        }
       }
     }
   }
   std::size_t air_count = 0;
   for (const auto& a : air) air_count += a.size();
   std::vector<float> residuals;
-  for (const auto& part : air_count >= 1000 ? air : all) residuals.insert(residuals.end(), part.begin(), part.end());
+  for (const auto& part : air_count >= 3000 ? air : all) residuals.insert(residuals.end(), part.begin(), part.end());
   if (residuals.empty()) return 0.0;
   auto middle = residuals.begin() + static_cast<std::ptrdiff_t>(residuals.size() / 2);
   std::nth_element(residuals.begin(), middle, residuals.end());
-  return 1.4826 * static_cast<double>(*middle) / std::sqrt(7.0 / 6.0);
+  return 1.4826 * static_cast<double>(*middle) / std::sqrt(70.0);
 }
 
 double SpecimenThreshold(const VolumeStats& stats) {

@@ -2,6 +2,7 @@
 
 #include <Eigen/LU>
 #include <cmath>
+#include <limits>
 
 namespace dic::detail {
 namespace {
@@ -25,6 +26,38 @@ ShapeParameters FromMatrix(const Matrix4& m) {
     for (int c = 0; c < 3; ++c) p[static_cast<std::size_t>(4 * r + 1 + c)] = m(r, c) - (r == c ? 1.0 : 0.0);
   }
   return p;
+}
+
+// The predicted random error (voxels, largest displacement component) of IC-GN's answer for a subset of
+// `size`^3 voxels with Gauss-Newton Hessian `h` of its normalised Jacobian, each scan's noise being
+// `noise` in normalised grey levels (sigma_n / norm).
+//
+// The reference's gradients carry noise too: the 4th-order stencil passes power kappa noise^2 per axis,
+// kappa = (1 + 64 + 64 + 1) / 144, and H counts it as texture. What the images determine is
+// H_s = H - kappa noise^2 (I_3 (x) M), M the subset's moments of (1, x, y, z), and the fixed point of
+// IC-GN (sum J e = 0) moves with the noise as H_s^-1 J e: its covariance is the sandwich
+// 2 noise^2 H_s^-1 H H_s^-1. Where noise makes up much of H (a subset partly in air, or textured on
+// one side) that is far wider than 2 noise^2 H^-1, and IC-GN converges slowly along the same
+// directions (its steps are H^-1 b where the criterion curves as H_s). Where H_s is not positive
+// definite the subset does not determine its displacement at all: the error is infinite.
+double PredictedError(const Eigen::Matrix<double, 12, 12>& h, int size, double noise) {
+  constexpr double kStencilNoisePower = 130.0 / 144.0;
+  const int half = size / 2;
+  double second_moment = 0.0;  // sum of x^2 along one axis
+  for (int x = -half; x <= half; ++x) second_moment += static_cast<double>(x) * x;
+  const double n = static_cast<double>(size);
+  Eigen::Matrix4d moments = Eigen::Matrix4d::Zero();  // of (1, x, y, z); the odd ones vanish
+  moments(0, 0) = n * n * n;
+  for (int a = 1; a < 4; ++a) moments(a, a) = second_moment * n * n;
+  Eigen::Matrix<double, 12, 12> information = h;
+  for (int a = 0; a < 3; ++a) information.block<4, 4>(4 * a, 4 * a) -= kStencilNoisePower * noise * noise * moments;
+  const Eigen::LLT<Eigen::Matrix<double, 12, 12>> llt(information);
+  if (llt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
+  const Eigen::Matrix<double, 12, 12> inverse = llt.solve(Eigen::Matrix<double, 12, 12>::Identity());
+  const Eigen::Matrix<double, 12, 12> covariance = inverse * h * inverse;
+  double worst = 0.0;
+  for (int k = 0; k < 12; k += 4) worst = std::max(worst, covariance(k, k));
+  return noise * std::sqrt(2.0 * worst);
 }
 
 }  // namespace
@@ -138,12 +171,7 @@ PointStatus PrepareReference(const VoxelReader& reference, const std::array<int6
   const double lo = diag.minCoeff();
   const double hi = diag.maxCoeff();
   if (!(lo > 0.0) || (lo * lo) / (hi * hi) < 1e-10) return PointStatus::kLowTexture;
-  // Predicted random error of the displacement from image noise in both scans (Gauss-Newton
-  // covariance 2 sigma^2 H_raw^-1, with H_raw = H * norm^2 for the normalised Jacobian).
-  const Eigen::Matrix<double, 12, 12> inverse = out->cholesky.solve(Eigen::Matrix<double, 12, 12>::Identity());
-  double worst = 0.0;
-  for (int k = 0; k < 12; k += 4) worst = std::max(worst, inverse(k, k));
-  out->predicted_error = noise_sigma * std::sqrt(2.0 * worst) * inv_norm;
+  out->predicted_error = PredictedError(out->hessian, size, noise_sigma * inv_norm);
   return PointStatus::kConverged;
 }
 

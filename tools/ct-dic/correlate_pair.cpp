@@ -59,6 +59,15 @@ nlohmann::json RigidJson(const dic::RigidMotion& m, const std::array<double, 3>&
           {"rms_residual_voxels", m.rms_residual}};
 }
 
+// What each component of a box's motion was fitted to, or assumed to be.
+nlohmann::json SourcesJson(const std::array<dic::MotionSource, dic::kMotionComponents>& sources) {
+  nlohmann::json j;
+  for (int k = 0; k < dic::kMotionComponents; ++k) {
+    j[dic::MotionComponentName(k)] = dic::ToString(sources[static_cast<std::size_t>(k)]);
+  }
+  return j;
+}
+
 nlohmann::json Summary(const CorrelateSettings& args, const PairNames& names, const dic::Volume& ref,
                        const dic::DisplacementField& field, const dic::CorrelationSummary& s,
                        const std::optional<dic::BoxMotion>& boxes, double write_seconds) {
@@ -102,6 +111,7 @@ nlohmann::json Summary(const CorrelateSettings& args, const PairNames& names, co
                        {"shear_plane_source", boxes->plane_source},
                        {"lower", RigidJson(boxes->lower, ref.spacing_mm)},
                        {"upper", RigidJson(boxes->upper, ref.spacing_mm)},
+                       {"from", {{"lower", SourcesJson(boxes->lower_sources)}, {"upper", SourcesJson(boxes->upper_sources)}}},
                        {"soil_fit",
                         {{"lower", RigidJson(boxes->soil_lower, ref.spacing_mm)},
                          {"upper", RigidJson(boxes->soil_upper, ref.spacing_mm)}}}};
@@ -126,7 +136,9 @@ nlohmann::json Summary(const CorrelateSettings& args, const PairNames& names, co
   j["search"] = {{"seeds", s.seeds},
                  {"fft_searches", s.fft_searches},
                  {"multiresolution_searches", s.multiresolution_searches},
-                 {"mean_iterations", s.mean_iterations}};
+                 {"mean_iterations", s.mean_iterations},
+                 {"median_iterations", s.median_iterations},
+                 {"slow_converged", s.slow_converged}};
   nlohmann::json timing = {{"load", names.load_seconds}};
   for (const auto& [stage, seconds] : s.stage_seconds) timing[stage] = seconds;
   timing["write"] = write_seconds;
@@ -282,6 +294,10 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
                  boxes->shear_plane_z, boxes->plane_source.c_str(), boxes->lower.translation[0],
                  boxes->lower.translation[1], boxes->lower.translation[2], boxes->upper.translation[0],
                  boxes->upper.translation[1], boxes->upper.translation[2], boxes->method.c_str());
+    if (boxes->upper_sources[2] == dic::MotionSource::kLowerBox) {
+      std::fprintf(stderr, "; the upper box's z and tilt are taken as the lower box's (the halves do not move apart: "
+                           "the soil's rise above the plane is dilation)");
+    }
   } else {
     std::fprintf(stderr, "; rigid offset %.1f, %.1f, %.1f voxels (%s)", summary.rigid_offset[0],
                  summary.rigid_offset[1], summary.rigid_offset[2], summary.rigid_offset_source.c_str());

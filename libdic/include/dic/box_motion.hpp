@@ -15,8 +15,12 @@
 //     a round box, say) keep the coarse estimate and are named;
 //  3. the DVC starts each point from its half's motion; the soil far from the shear plane then gives a
 //     second estimate, the least-squares fit u(x) = t + w x (x - c) to the converged points farther than
-//     `exclusion` from the plane. It is the box motion when the walls are not in the scan, and a cross-
-//     check when they are.
+//     `exclusion` from the plane: a cross-check when the walls are in the scan. Without walls it gives
+//     the boxes' motion, but only what the apparatus lets each box do: the lower box's whole motion
+//     from the soil below the plane, the upper box's lateral motion (x and y translation, rotation about
+//     z) from the soil above it. The halves of a shear box do not move apart vertically or tilt apart,
+//     while the soil above the plane rises as the band dilates (the platen rises with it), so the upper
+//     box's z translation and its rotations about x and y are assumed to be the lower box's.
 // Relative displacement, as in the reference study: u_rel(x) = u(x) - (t + w x (x - c)) of the box the
 // point lies in. The total field stays what strain is computed from.
 #pragma once
@@ -83,13 +87,29 @@ struct WallMotion {
 std::optional<WallMotion> RegisterBoxWalls(const Volume& reference, const Volume& deformed,
                                            const CoarseBoxMotion& coarse, std::string* why);
 
+// Where one component of a box's motion came from.
+enum class MotionSource {
+  kWalls,     // fitted to the box's walls
+  kSoil,      // fitted to the soil of the box's half, far from the shear plane
+  kLowerBox,  // assumed: the lower box's (the upper box neither rises off nor tilts away from it)
+  kCoarse,    // the coarse estimate of step 1 (too few converged points for a fit)
+};
+constexpr int kMotionComponents = 6;  // translation x, y, z; rotation about x, y, z
+// "walls", "soil", "lower_box", "coarse".
+const char* ToString(MotionSource source);
+// "translation_x" ... "rotation_z".
+const char* MotionComponentName(int component);
+
 struct BoxMotion {
   double shear_plane_z = 0.0;
   std::string plane_source;
   std::string method;  // "box walls (masked rigid registration)" or "soil far from the shear plane (...)"
   RigidMotion lower;   // the box motions used for the relative displacements
   RigidMotion upper;
-  RigidMotion soil_lower;  // the soil's rigid fit (step 3), equal to lower/upper without walls
+  // The source of each component of `lower` and `upper` (translation x, y, z, rotation about x, y, z).
+  std::array<MotionSource, kMotionComponents> lower_sources{};
+  std::array<MotionSource, kMotionComponents> upper_sources{};
+  RigidMotion soil_lower;  // the soil's free rigid fits (step 3): a cross-check, and what the soil did
   RigidMotion soil_upper;
   std::optional<WallMotion> walls;
 };
@@ -97,7 +117,8 @@ struct BoxMotion {
 // Step 3, from a correlated field. Where too few points lie beyond `exclusion` the exclusion is halved
 // until 4 do; a half with fewer than 4 converged points keeps its coarse translation. Without a
 // detected shear both boxes get one fit over all converged points. With `walls`, the walls' motions
-// are the box motions; otherwise the soil's, and `walls_missing` says why in `method`.
+// are the box motions; otherwise the soil's, as the apparatus allows (see the top of this file), and
+// `walls_missing` says why in `method`.
 BoxMotion FitBoxMotion(const DisplacementField& field, const CoarseBoxMotion& coarse, double exclusion,
                        const std::optional<WallMotion>& walls = std::nullopt,
                        const std::string& walls_missing = "box walls not used");

@@ -72,7 +72,10 @@ bool ParseGridRegion(const std::string& text, GridRegion* region);
 // 3: a refinement that cannot converge by the cap stops early; the boxes' registration samples a
 //    quarter of the wall voxels on its smoothed levels.
 // 4: that forecast only after ten iterations.
-constexpr int kCorrelationRevision = 4;
+// 5: the noise from fourth differences; the predicted error counts the noise of the reference's
+//    gradients (subsets textured on one side become low texture); box walls found by their spread beside
+//    the soil's and their plate shape; without walls, the upper box's z and tilt are the lower box's.
+constexpr int kCorrelationRevision = 5;
 
 struct CorrelationOptions {
   int subset = 15;           // voxels per side, odd
@@ -98,8 +101,10 @@ struct CorrelationOptions {
   // (robust grey range under 10 x the low-texture threshold) is all specimen.
   double min_specimen_fraction = 0.15;
   // A point whose displacement the subset's texture determines worse than this is "low texture": the
-  // predicted standard deviation from image noise, sigma_u = sigma_n sqrt(2 (H^-1)_uu) for the
-  // Gauss-Newton Hessian H of raw grey levels, with sigma_n estimated from the reference scan (voxels).
+  // predicted standard deviation from image noise, sigma_u = sigma_n sqrt(2 (H_s^-1 H H_s^-1)_uu) for
+  // the Gauss-Newton Hessian H of raw grey levels and H_s = H less the noise the reference's gradients
+  // carry, with sigma_n estimated from the reference scan (voxels). Subsets partly in air or textured
+  // on one side only, whose answer noise moves far more than H^-1 says, are caught by it.
   double max_predicted_error = 0.05;
   const Volume* mask = nullptr;  // optional, same dimensions as the reference
   // Optional (x, y) columns, nx * ny of them, whose voxels are never specimen: the box walls found by
@@ -152,12 +157,18 @@ struct CorrelationSummary {
   int64_t fft_searches = 0;
   int64_t multiresolution_searches = 0;
   double mean_iterations = 0.0;
+  double median_iterations = 0.0;  // of the converged points
+  // Converged points whose refinement took more than kSlowIterations times the median (and at least
+  // 10 iterations): a subset whose criterion curves less than its texture suggests, its sigma_u wide.
+  int64_t slow_converged = 0;
   // Seconds per stage: "smooth" (with smoothing), "mask", "prefilter", "rigid_offset", "seeds",
   // "propagation".
   std::vector<std::pair<std::string, double>> stage_seconds;
   double total_seconds = 0.0;
   int threads = 1;
 };
+
+constexpr double kSlowIterations = 4.0;
 
 using CorrelationProgress = std::function<void(int64_t done, int64_t total)>;
 

@@ -20,10 +20,12 @@ double Percentile(const std::vector<int64_t>& histogram, double lo, double hi, d
 // chips and air, Otsu alone splits the solids; halfway to the air peak keeps both solid phases.
 double SpecimenThreshold(const VolumeStats& stats);
 
-// Standard deviation of the scan's noise, from the residual of a voxel against the mean of its 6
-// neighbours, r = f - mean6 (var r = 7/6 sigma^2 for white noise), sampled on a sparse lattice. Air
-// (all 7 voxels below `air_below`) is flat but for noise, so only air is used where there is enough
-// of it; the median of |r| keeps what edges remain from inflating the estimate.
+// Standard deviation of the scan's noise, from the fourth differences along each axis,
+// r = f[-2] - 4 f[-1] + 6 f[0] - 4 f[1] + f[2] (var r = 70 sigma^2 for white noise), sampled on a sparse
+// lattice. They pass cubic grey-level variation not at all and smooth texture little, so faint texture
+// in the pores and the blur at grain edges hardly count as noise. Air (all 13 voxels below
+// `air_below`) is used where there is enough of it; the median of |r| keeps what edges remain from
+// inflating the estimate.
 double EstimateNoise(const VoxelReader& reader, double air_below);
 
 }  // namespace dic::detail
