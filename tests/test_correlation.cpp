@@ -400,8 +400,11 @@ TEST(Correlation, PointsUpToTheFacesAreRightOrFlagged) {
     int64_t at_faces = 0;
     int64_t ok_at_faces = 0;
     for (const dic::PointResult& p : field.points) {
+      // How close the subset's edge comes to a face (voxels).
+      const int half = options.subset / 2;
+      const double last = static_cast<double>(scene.reference.nx() - 1);  // the scan is a cube
       double to_face = 1e9;
-      for (int a = 0; a < 3; ++a) to_face = std::min({to_face, p.position[a] - 7, 111 - p.position[a] - 7});
+      for (int a = 0; a < 3; ++a) to_face = std::min({to_face, p.position[a] - half, last - p.position[a] - half});
       const bool face = to_face < 3;
       at_faces += face;
       if (p.status != dic::PointStatus::kConverged) continue;

@@ -603,18 +603,16 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
 
   int64_t iterations = 0;
   int64_t refined = 0;
+  std::vector<int> converged_iterations;
   for (const PointResult& r : field.points) {
     ++summary.status_counts[static_cast<std::size_t>(r.status)];
     if (r.iterations > 0) {
       iterations += r.iterations;
       ++refined;
     }
-  }
-  summary.mean_iterations = refined > 0 ? static_cast<double>(iterations) / static_cast<double>(refined) : 0.0;
-  std::vector<int> converged_iterations;
-  for (const PointResult& r : field.points) {
     if (r.status == PointStatus::kConverged) converged_iterations.push_back(r.iterations);
   }
+  summary.mean_iterations = refined > 0 ? static_cast<double>(iterations) / static_cast<double>(refined) : 0.0;
   if (!converged_iterations.empty()) {
     auto middle = converged_iterations.begin() + static_cast<std::ptrdiff_t>(converged_iterations.size() / 2);
     std::nth_element(converged_iterations.begin(), middle, converged_iterations.end());
