@@ -223,14 +223,6 @@ TEST(BoxMotion, RegistersTheWallsAndRecoversTheRelativeFieldAndTheBand) {
     running += piece;
   }
   EXPECT_NEAR(centre, kPlane, 1.0);
-  std::printf("band: slip %.3f (true %.3f) voxels, dilation %.3f (true %.3f), centre z %.2f (true %.1f)\n", slip,
-              true_slip, dilation, true_dilation, centre, kPlane);
-  std::printf("box walls: gap %.3f (true %.1f); lower t %.4f %.4f %.4f rot_z %.5f (ZNCC %.4f); upper t %.4f %.4f %.4f; "
-              "relative RMS away from the band %.4f voxel over %ld points; %.1f%% of candidates converged\n",
-              *walls->gap_z, kPlane, boxes.lower.translation[0], boxes.lower.translation[1],
-              boxes.lower.translation[2], boxes.lower.rotation[2], walls->lower_correlation, boxes.upper.translation[0],
-              boxes.upper.translation[1], boxes.upper.translation[2], rms, static_cast<long>(n),
-              100.0 * static_cast<double>(converged) / static_cast<double>(candidates));
 }
 
 TEST(BoxMotion, OneSlabThatPhaseCorrelationGetsWrongMovesNeitherThePlaneNorTheBox) {
@@ -383,11 +375,6 @@ TEST(BoxWalls, FindsPlatesWithMachiningMarksBoltsAndSoilAgainstThem) {
     const double rms = RelativeRmsFarFromTheBand(c, scene, &points);
     EXPECT_GT(points, 300);
     EXPECT_LT(rms, 0.05);
-    std::printf("walls (noise %.1f): lower %.3f %.3f %.3f, upper %.3f %.3f %.3f voxels; relative RMS far from the band "
-                "%.4f over %ld points\n",
-                noise, c.walls->lower.translation[0], c.walls->lower.translation[1], c.walls->lower.translation[2],
-                c.walls->upper.translation[0], c.walls->upper.translation[1], c.walls->upper.translation[2], rms,
-                static_cast<long>(points));
   }
 }
 
@@ -450,11 +437,6 @@ TEST(BoxMotion, WithoutWallsInViewTheDilationStaysInTheSoil) {
     previous = layer;
   }
   EXPECT_NEAR(dilation / o.dilation, 1.0, 0.3);
-  std::printf("no walls in view: upper box %.3f %.3f %.3f (soil above the plane %.3f %.3f %.3f) voxels; relative RMS "
-              "far from the band %.4f over %ld points; dilation %.3f (true %.1f)\n",
-              c.boxes.upper.translation[0], c.boxes.upper.translation[1], c.boxes.upper.translation[2],
-              c.boxes.soil_upper.translation[0], c.boxes.soil_upper.translation[1], c.boxes.soil_upper.translation[2],
-              rms, static_cast<long>(points), dilation, o.dilation);
 }
 
 TEST(BoxMotion, CorrelateSaysWhatEachBoxComponentCameFrom) {

@@ -201,10 +201,6 @@ TEST(IcGn, StopsARefinementThatCannotConvergeLongBeforeTheCap) {
       }
     }
   }
-  std::printf(
-      "%d subsets: converged on the shifted scan within %d iterations; on an unrelated scan %d stopped "
-      "(the latest at iteration %d of %d), the others left the scan; every one ended by iteration %d\n",
-      prepared, slowest_converged, stopped, latest_stop, kCap, latest_end);
   EXPECT_EQ(prepared, 27);
   EXPECT_LE(slowest_converged, 10);
   EXPECT_GE(stopped, 5);

@@ -172,9 +172,6 @@ TEST(CtDicGrains, FindsTheClumpsOfEveryScanAsTheBoxShearsAndHowFarTheyTurn) {
       EXPECT_NEAR(a.value, e.value, std::max(0.35, 2.0 * e.sigma)) << inc << " " << a.region;
     }
   }
-  std::printf(
-      "rotations: %d bins, found against true worst %.2f deg; near the shear plane %.2f against %.2f deg\n",
-      bins, worst, band_found, band_truth);
   EXPECT_GE(bins, 4 * 8);
   // The grains turn most in the band: there, the truth's rotations are several degrees, and found so.
   EXPECT_GT(band_truth, 4.0);
@@ -217,8 +214,6 @@ TEST(CtDicConceal, HidesAModuleInTheStressCurveByTheFrictionAndWritesTheAnswer) 
   const std::string answer = Slurp(rec + "/concealed.json");
   EXPECT_NE(answer.find("physics.rolling_resistance.mu_r=0.1"), std::string::npos) << answer;
   const double target = Number(answer, "target"), concealed = Number(answer, "concealed");
-  std::printf("conceal: target %.2f kPa, concealed %.2f kPa, friction moved %.2f degrees\n", target, concealed,
-              Number(answer, "friction_moved_deg"));
   EXPECT_NEAR(concealed, target, 0.05 * target);
   // Rolling resistance makes the sand stronger: hiding it takes less friction.
   EXPECT_LT(Number(answer, "friction_moved_deg"), -1.0);
@@ -268,7 +263,6 @@ TEST(CtDicExplain, APlatenFreeToTiltIsNamedAndItsStiffnessFittedFromTheScansTilt
   ASSERT_NE(fit, std::string::npos) << j.substr(0, 600);
   const double k = Number(j.substr(fit), "value");
   const double before = Number(j, "mean_run_misfit_before"), after = Number(j, "mean_run_misfit_after");
-  std::printf("platen tilt: fitted %.3f N m/rad (hidden 5); mean runs %.3f -> %.3f\n", k, before, after);
   EXPECT_NEAR(k, 5.0, 1.5);
   EXPECT_LT(after, 0.5 * before);
   EXPECT_NE(j.find("\"measured\": true"), std::string::npos);

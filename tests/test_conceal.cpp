@@ -81,7 +81,5 @@ TEST(Conceal, ChaoticStressesAreMatchedWithinTheToleranceInAFewTries) {
       worst = std::max(worst, static_cast<int>(tries.size()));
       total += static_cast<int>(tries.size());
     }
-    std::printf("conceal search, %.1f kPa at +0 and %.2f kPa/deg: %.2f tries on average, %d at most\n",
-                c.base, c.slope, total / 200.0, worst);
   }
 }

@@ -93,8 +93,6 @@ TEST(Correlation, RecoversSubVoxelTranslationsAlongEachAxis) {
       }
     }
   }
-  std::printf("sub-voxel translations: worst |bias| %.4f, worst std %.4f voxel, worst converged share %.3f\n",
-              worst_bias, worst_std, worst_converged);
 }
 
 TEST(Correlation, BrightnessAndContrastChangesLeaveAccuracyUnchanged) {
@@ -106,8 +104,6 @@ TEST(Correlation, BrightnessAndContrastChangesLeaveAccuracyUnchanged) {
     EXPECT_LT(std::abs(e.bias[a]), 0.005) << a;
     EXPECT_LT(e.stddev[a], 0.012) << a;
   }
-  std::printf("gain 0.6, offset +10: bias %.4f %.4f %.4f, std %.4f %.4f %.4f voxel\n", e.bias[0], e.bias[1], e.bias[2],
-              e.stddev[0], e.stddev[1], e.stddev[2]);
 }
 
 TEST(Correlation, RecoversAHomogeneousOnePercentAffineStrain) {
@@ -181,9 +177,6 @@ TEST(Correlation, RecoversAHomogeneousOnePercentAffineStrain) {
     EXPECT_NEAR(values[values.size() / 2], g[k], 2e-4) << "local strain fit " << k;
     worst_local = std::max(worst_local, std::abs(values[values.size() / 2] - g[k]));
   }
-  std::printf("1 %% affine strain over %ld points: gradient fitted to the field within %.1e, mean shape-function "
-              "gradient within %.1e, median of 3x3x3 strain fits within %.1e\n", static_cast<long>(n), worst_fit,
-              worst_shape, worst_local);
 }
 
 TEST(Correlation, FollowsARigidOffsetOfTensOfVoxels) {
@@ -258,9 +251,6 @@ TEST(Correlation, ARefinementThatMatchesWellButStopsAtTheCapIsNotSearchedAgain) 
   dic::CorrelationSummary summary;
   dic::Correlate(ref, def, options, &summary);
   const int64_t capped = summary.status_counts[static_cast<int>(dic::PointStatus::kMaxIterations)];
-  std::printf("three iterations at most: %lld points at the cap, %lld seeds, %lld FFT searches\n",
-              static_cast<long long>(capped), static_cast<long long>(summary.seeds),
-              static_cast<long long>(summary.fft_searches));
   EXPECT_GT(capped, 50);
   EXPECT_LT(summary.fft_searches, capped);
 }
@@ -428,10 +418,6 @@ TEST(Correlation, PointsUpToTheFacesAreRightOrFlagged) {
     // A point that converges only after many times the usual iterations has a criterion that curves
     // less than its texture says: such points are the refused ones, not the ok ones.
     EXPECT_LE(summary.slow_converged, 2);
-    std::printf("%s: %ld ok points, RMS %.4f voxel, worst %.3f, RMS error / sigma_u %.2f; %ld of %ld points at the "
-                "faces ok; %ld converged slowly\n",
-                margin ? "grains off the faces" : "grains through the faces", static_cast<long>(ok), rms, worst, z,
-                static_cast<long>(ok_at_faces), static_cast<long>(at_faces), static_cast<long>(summary.slow_converged));
   }
 }
 
@@ -480,9 +466,6 @@ TEST(Correlation, PredictedErrorMatchesTheScatterOverNoiseEvenForASubsetPartlyIn
     const double median = predicted[predicted.size() / 2];
     const auto refused = std::count_if(predicted.begin(), predicted.end(),
                                        [&](double e) { return e > defaults.max_predicted_error; });
-    std::printf("subset at z = %ld: sigma_u %.4f (median), scatter %.4f voxel; %ld of %zu above %.2f\n",
-                static_cast<long>(z), median, spread, static_cast<long>(refused), predicted.size(),
-                defaults.max_predicted_error);
     EXPECT_GT(median, 0.75 * spread);
     if (spread < defaults.max_predicted_error) {
       EXPECT_LT(median, 1.6 * spread);

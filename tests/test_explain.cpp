@@ -47,19 +47,6 @@ TEST(Explain, NamesTheHiddenModuleRecoversItsParameterAndHalvesTheMisfit) {
     const dem::ExplainOptions options = Options();
     const dem::ExplainResult r = dem::Explain(recording, Model(), options);
     const double friction = r.fitted_nuisance.count(kFrictionKey) ? r.fitted_nuisance.at(kFrictionKey) : NAN;
-    std::printf(
-        "%s: hidden %s = %.4g, fitted %.4g (%+.1f %%, interval %.4g-%.4g), friction %.2f (hidden %.1f); "
-        "explained %.0f %%; misfit %.1f -> %.2f in %d measurements\n",
-        catalogue[m].name.c_str(), p.name.c_str(), hidden, r.fitted_value,
-        100.0 * (r.fitted_value / hidden - 1.0), Lo(r), Hi(r), friction, kFriction - 3.0,
-        100.0 * (r.ranked.empty() ? 0.0 : r.ranked.front().explained), r.before.chi2, r.after.chi2,
-        r.measurements);
-    for (const dem::RefinementTry& t : r.refinement) {
-      std::printf(
-          "  refinement step (%s): %.4g (sd %.3g), mean run %.3g (margin %.2g) against %.3g unrefined%s%s\n",
-          std::string(dem::ToString(t.kind)).c_str(), t.value, t.sd, Value(t.ensemble), t.margin, Value(r.unrefined_ensemble), t.kept ? ", kept" : "",
-          NotRunText(t).empty() ? "" : (", " + NotRunText(t)).c_str());
-    }
     EXPECT_EQ(r.VerdictText(), catalogue[m].name) << r.reason;
     ASSERT_FALSE(r.ranked.empty());
     EXPECT_EQ(r.ranked.front().module, catalogue[m].name);
@@ -118,8 +105,6 @@ TEST(Explain, TheIntervalCoversTheHiddenValueAsOftenAsOneStandardDeviationShould
       within_twice += std::abs(u(hidden) - centre) <= 2.0 * sd;
     }
   }
-  std::printf("the interval holds the hidden value in %d of %d cases, twice it in %d\n", within, cases,
-              within_twice);
   EXPECT_GE(within, cases * 45 / 100);
   EXPECT_LE(within, cases * 90 / 100);
   EXPECT_GE(within_twice, cases * 80 / 100);
@@ -144,12 +129,6 @@ TEST(Explain, AValueTheRunsCannotPlaceIsSaidToBePoorlyDetermined) {
     const dem::ExplainResult r = dem::Explain(recording, Model(kWide), options);
     ASSERT_EQ(r.baseline_misfits.size(), 4u);
     EXPECT_GT(r.misfit_scatter, 0.0);
-    std::printf(
-        "recording %d: %s, fitted %s = %.3g (%.3g-%.3g), misfit %.2f -> %.2f, single runs scatter by "
-        "%.2f%s\n",
-        static_cast<int>(k), r.VerdictText().c_str(), r.fitted_module.c_str(), r.fitted_value, Lo(r),
-        Hi(r), r.before.chi2, r.after.chi2, r.misfit_scatter,
-        r.poorly_determined ? " (poorly determined)" : "");
     if (r.fitted_module.empty()) continue;
     ++fitted;
     EXPECT_EQ(r.fitted_module, "wall_friction");
@@ -187,17 +166,6 @@ TEST(Explain, AFittedModelWhosePackingsScatterMoreIsJudgedOnTheirScatter) {
     dem::ExplainOptions options = Options();
     options.significant_chi2 = 1.5;
     const dem::ExplainResult r = dem::Explain(recording, Model(kPacking, kGrowth), options);
-    std::printf(
-        "recording %d: %s, fitted %.3g (%.3g-%.3g), misfit %.2f -> %.2f, scatter %.2f (fitted %.2f)%s\n",
-        static_cast<int>(k), r.VerdictText().c_str(), r.fitted_value, Lo(r), Hi(r),
-        r.misfit_before_mean, r.misfit_after_mean, r.misfit_scatter, r.fitted_scatter,
-        r.poorly_determined ? " (poorly determined)" : "");
-    std::printf("  mean runs %.2f -> %.2f%s\n", Value(r.ensemble_before), Value(r.ensemble_after),
-                r.refined ? " (refined)" : "");
-    for (const dem::RefinementTry& t : r.refinement) {
-      std::printf("  refinement %.3g (sd %.2g), mean run %.2f%s\n", t.value, t.sd, Value(t.ensemble),
-                  t.kept ? " kept" : "");
-    }
     if (r.fitted_misfits.size() < 2) continue;
     ++fits;
     EXPECT_EQ(r.fitted_module, "wall_friction");
@@ -240,9 +208,6 @@ TEST(Explain, TheFrictionsSignatureIsSteadyWhenEachRunIsChaotic) {
                                    650 + k, kPacking, 0.0, kPacking);
     const dem::ExplainResult r = dem::Explain(recording, Model(kPacking, 0.0, kPacking), Options());
     const double friction = r.fitted_nuisance.count(kFrictionKey) ? r.fitted_nuisance.at(kFrictionKey) : NAN;
-    std::printf("recording %d: %s, fitted %.3g, friction %.2f (hidden %.1f), mean runs %.2f -> %.2f\n",
-                static_cast<int>(k), r.VerdictText().c_str(), r.fitted_value, friction, kFriction - 3.0,
-                Value(r.ensemble_before), Value(r.ensemble_after));
     named += r.VerdictText() == "wall_friction";
     within += std::abs(r.fitted_value / kHidden - 1.0) <= 0.25;
     friction_error2 += (friction - (kFriction - 3.0)) * (friction - (kFriction - 3.0)) / 8.0;
@@ -291,11 +256,6 @@ TEST(Explain, TheFitsValueIsTheRegressionsOnItsRuns) {
     by_vertex.regression_runs = 0;
     const dem::ExplainResult r = dem::Explain(recording, model, Options());
     const dem::ExplainResult v = dem::Explain(recording, model, by_vertex);
-    std::printf(
-        "recording %d: %s, fitted %.3g (%+.0f %%, interval %.3g-%.3g) from %d runs; by the vertex %.3g "
-        "(%+.0f %%)\n",
-        static_cast<int>(k), r.VerdictText().c_str(), r.fitted_value, 100.0 * (r.fitted_value / hidden - 1.0),
-        Lo(r), Hi(r), r.estimate_runs, v.fitted_value, 100.0 * (v.fitted_value / hidden - 1.0));
     EXPECT_EQ(r.VerdictText(), kModule) << r.reason;
     EXPECT_GE(r.estimate_runs, 3);  // the probe, the baseline and the fit's runs, at most 5
     EXPECT_LE(r.estimate_runs, 5);
@@ -306,8 +266,6 @@ TEST(Explain, TheFitsValueIsTheRegressionsOnItsRuns) {
     error2 += std::pow(r.fitted_value - hidden, 2) / 8.0;
     vertex_error2 += std::pow(v.fitted_value - hidden, 2) / 8.0;
   }
-  std::printf("RMS error: %.3f by the regression, %.3f by the vertex\n", std::sqrt(error2),
-              std::sqrt(vertex_error2));
   EXPECT_EQ(within, 8);
   EXPECT_LT(std::sqrt(error2), 0.05);
 }
@@ -353,11 +311,6 @@ TEST(Explain, AModuleThatMostlyWidensTheScatterIsNotTakenForAnExplanation) {
     options.modules = {"wall_friction"};
     options.min_attributed = 0.0;  // fitted whatever its share
     const dem::ExplainResult r = dem::Explain(observe(hidden, 900 + k, extra, 950 + k), model, options);
-    std::printf(
-        "recording %d: %s; fitted %.3g, misfit %.2f -> %.2f, mean run %.2f -> %.2f, scatter %.2f (fitted "
-        "%.2f)\n",
-        static_cast<int>(k), r.VerdictText().c_str(), r.fitted_value, r.misfit_before_mean, r.misfit_after_mean,
-        Value(r.ensemble_before), Value(r.ensemble_after), r.misfit_scatter, r.fitted_scatter);
     EXPECT_NE(r.VerdictText(), "wall_friction") << r.reason;
     if (r.fitted_misfits.size() < 2) continue;
     ++fitted;
@@ -464,10 +417,6 @@ TEST(Explain, SaysWhichObservablesNoRunReached) {
   extra[13] = 12.0 * kPacking;
   const dem::ExplainResult r = dem::Explain(
       Observe(With("wall_friction", "mu_w", 0.35, kFriction - 3.0), 61, extra, 62), Model(), Options());
-  std::printf("verdict %s; %d runs; beyond them all:", r.VerdictText().c_str(), r.runs_made);
-  for (const dem::Unreached& x : r.unreached)
-    std::printf(" %s (%+.1f)", x.recording.region.c_str(), x.distance);
-  std::printf("\n");
   // Every run counted once: at most the measurements (a run asked for again is measured again).
   EXPECT_LE(r.runs_made, r.measurements);
   EXPECT_GE(r.runs_made, 20);
@@ -571,10 +520,6 @@ TEST(Explain, OneNamesMismatchAloneRaisesFalseAlarmsAtTheTestsLevel) {
       EXPECT_LT(g.quantile, 100.0) << g.name;
     }
   }
-  std::printf("per-name alarms: %d of 60 (chi^2's quantile: %d); the last packings' quantiles:", alarms,
-              beyond_chi2);
-  for (const dem::Spread& g : last.spread) std::printf(" %s %.3g", g.name.c_str(), g.quantile);
-  std::printf("\n");
   EXPECT_LE(alarms, 2);
   EXPECT_GE(beyond_chi2, 3);  // the old threshold's false alarms, which this test guards against
 }
@@ -632,12 +577,6 @@ TEST(Explain, AModuleWhoseFitGainsWhatTheFrictionAloneWouldIsNotNamed) {
     dem::ExplainOptions without = Options();
     without.min_beyond_nuisance = 0.0;
     const dem::ExplainResult w = dem::Explain(recording, Model(), without);
-    std::printf(
-        "beyond the friction: seed %llu, %s (%s); before %.2f, the friction alone %.2f, the fit %.2f; "
-        "without the "
-        "rule %s (%s)\n",
-        static_cast<unsigned long long>(seed), r.VerdictText().c_str(), r.ranked.front().module.c_str(),
-        Value(r.ensemble_before), Value(r.nuisance_ensemble), Value(r.ensemble_after), w.VerdictText().c_str(), w.reason.c_str());
     ++cases;
     refused += r.VerdictText() == "not explained by the catalogue";
     named_without += w.VerdictText() == catalogue[0].name;
@@ -676,14 +615,6 @@ TEST(Explain, AModuleThatTradesOffAgainstTheFrictionIsProbedAgainConcealed) {
   dem::ExplainOptions plain = Options();
   plain.conceal_pull = 1e9;
   const dem::ExplainResult w = dem::Explain(recording, model, plain);
-  const double friction = r.fitted_nuisance.count(kFrictionKey) ? r.fitted_nuisance.at(kFrictionKey) : NAN;
-  std::printf(
-      "concealed probe: %s first (%.0f %%, %.0f %% at the model's friction), fitted %.4g for %.4g, "
-      "friction %.2f; mean runs %.2f -> %.2f; without it %s first (%.0f %%), %s\n",
-      r.ranked.front().module.c_str(), 100.0 * r.ranked.front().explained,
-      100.0 * r.ranked.front().explained_at_model, r.fitted_value, hidden, friction, Value(r.ensemble_before),
-      Value(r.ensemble_after), w.ranked.front().module.c_str(), 100.0 * w.ranked.front().explained,
-      w.VerdictText().c_str());
   ASSERT_FALSE(r.ranked.empty());
   EXPECT_EQ(r.ranked.front().module, catalogue[0].name);
   EXPECT_EQ(r.VerdictText(), catalogue[0].name) << r.reason;
@@ -733,12 +664,6 @@ TEST(Explain, AFitPointRunFarFromItsFrictionIsMeasuredAgainWhereItsProfilePutsIt
   const dem::ExplainResult w = dem::Explain(recording, model, plain);
   int again = 0;
   for (const dem::FitPoint& f : r.fit_path) again += f.role == dem::FitRole::kAgain;
-  std::printf(
-      "recentring: hidden %.4g at %.2f degrees; fitted %.4g (%+.0f %%), %d points measured again, mean runs "
-      "%.2f -> %.2f; without it %.4g (%+.0f %%), %.2f -> %.2f\n",
-      hidden, kFriction + hiding, r.fitted_value, 100.0 * (r.fitted_value / hidden - 1.0), again,
-      Value(r.ensemble_before), Value(r.ensemble_after), w.fitted_value, 100.0 * (w.fitted_value / hidden - 1.0),
-      Value(w.ensemble_before), Value(w.ensemble_after));
   // Measured: 0.198 (-1 %), 2 points measured again, mean runs 1.69 -> 0.79; without it 0.2511
   // (+26 %), 1.69 -> 11.5. With the baseline's signature unscaled, the points measured again were
   // overcorrected and the fit was "not explained".
@@ -1022,8 +947,6 @@ TEST(Explain, TheChaosFloorIsWhatTheRecordingsOwnPhysicsScoresOnAverage) {
     if (d == 0) floor = dem::detail::ChaosFloor(measured, yardstick, misfit, packings);
   }
   const double mean = sum / draws;
-  std::printf("chaos floor %.4f, the mean run of the recording's own physics %.4f over %d draws\n", floor,
-              mean, draws);
   EXPECT_NEAR(mean / floor, 1.0, 0.02);
   // Its limits: chaos alone (1 + 1/K) / 2, measurement alone 1.
   std::vector<dem::Observable> quiet = measured, loud = measured;
@@ -1067,8 +990,6 @@ TEST(Explain, CompassStepsOnTheMeanRunsMoveAStalledModuleTowardsTheHiddenValue) 
         EXPECT_GT(Value(t.difference_sd), 0.0);
       }
       if (std::abs(u(t.value) - u(hidden)) > std::abs(u(t.from) - u(hidden))) {
-        std::printf("a kept compass step from %.4g to %.4g for %.4g (mean run %.3g)\n", t.from, t.value,
-                    hidden, Value(t.ensemble));
         ++n;
       }
     }
@@ -1112,11 +1033,6 @@ TEST(Explain, CompassStepsOnTheMeanRunsMoveAStalledModuleTowardsTheHiddenValue) 
       creep_after += std::abs(std::log(r.fitted_value / hidden)) / 6.0;
     }
   }
-  std::printf(
-      "compass steps kept: %d, steps through the mean runs kept: %d, %d of them away from the hidden value "
-      "(%d of Hertz compliance's with no margin); %d not kept within the margin; contact creep's mean |log "
-      "error| %.3f without them, %.3f with the module's compass alone, %.3f with both\n",
-      kept, planes, away, reckless_away, within_margin, creep_before, creep_compass, creep_after);
   EXPECT_GT(within_margin, 0);
   EXPECT_GE(kept, 4);
   EXPECT_EQ(away, 0);
@@ -1157,6 +1073,5 @@ TEST(Explain, ACompassStepThatWouldCrossTheRangesEdgeIsShortenedInsideIt) {
       }
     }
   }
-  std::printf("compass steps run: %d, shortened at the range's top: %d\n", compass, shortened);
   EXPECT_GT(shortened, 0);
 }

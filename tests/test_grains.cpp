@@ -130,9 +130,6 @@ TEST(Grains, SizesTheGrainsOfAFullSizeBoxAgainstTheirMaterialsLevel) {
   const dic::Volume scan = dem::RenderScan(truth.a, imaging, fov, 0);
   const dem::GrainsResult found = dem::FindGrains(scan, fov.origin_mm, fov.voxel_mm, config);
   const dem::GrainsComparison g = dem::CompareGrains(found.clumps, truth.a.particles);
-  std::printf("grains: full size, %lld of %lld found; centre RMS %.4f mm, radius RMS %.4f mm (mean %+.4f)\n",
-              static_cast<long long>(g.matched), static_cast<long long>(g.truth), g.position_rms_mm,
-              g.radius_rms_mm, g.radius_mean_error_mm);
   EXPECT_GT(g.truth, 1400);
   EXPECT_EQ(g.matched, g.truth);
   EXPECT_LT(g.position_rms_mm, 0.012);
@@ -149,12 +146,6 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
   const dic::Volume scan = dem::RenderScan(truth.a, imaging, fov, 0);
   const dem::GrainsResult found = dem::FindGrains(scan, fov.origin_mm, fov.voxel_mm, config);
   const dem::GrainsComparison g = dem::CompareGrains(found.clumps, truth.a.particles);
-  std::printf(
-      "grains: %lld of %lld found (%lld spheres unpaired); centre RMS %.4f mm (max %.4f), axis RMS %.2f deg, "
-      "radius RMS %.4f mm (mean %+.4f)\n",
-      static_cast<long long>(g.matched), static_cast<long long>(g.truth),
-      static_cast<long long>(found.unpaired), g.position_rms_mm, g.position_max_mm, g.axis_rms_deg,
-      g.radius_rms_mm, g.radius_mean_error_mm);
   // Every clump, once, within a fifth of a voxel (the full-size case's 1,571 clumps: 0.0094 mm RMS,
   // 0.044 mm at most, axes 1.0 degree).
   EXPECT_EQ(g.matched, g.truth);
@@ -168,8 +159,6 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
   // in the middle (-0.0007 mm): counted alone, the voxels left pulled its centre off the wall (+0.0052
   // mm here on average, +0.016 mm at the full-size case's floor) and made it look small.
   const AtTheWalls walls = ErrorsAtTheWalls(found.clumps, truth.a.particles, config.box.depth_mm);
-  std::printf("grains: %d touch the side walls or the floor: found %+.4f mm into the box, radius %+.4f mm\n",
-              walls.count, walls.inward_mm, walls.radius_mm);
   EXPECT_GE(walls.count, 20);
   EXPECT_LT(std::abs(walls.inward_mm), 0.0025);
   // The same clumps, to the bit, on one thread.
@@ -194,11 +183,8 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
   EXPECT_EQ(again.summary.clumps, truth.summary.clumps);
   // The clumps are numbered through the box in slabs of z, both the packing's own and the file's (whose
   // grains come in the order they were found), so that each thread moves a layer of the box.
-  const double found_order = IndexHeightCorrelation(found.clumps);
   const double packed_order = IndexHeightCorrelation(truth.a.particles);
   const double started_order = IndexHeightCorrelation(again.a.particles);
-  std::printf("grains: index-height correlation %.3f packed, %.3f as found, %.3f started from them\n",
-              packed_order, found_order, started_order);
   EXPECT_GT(packed_order, 0.95);
   EXPECT_GT(started_order, 0.95);
   EXPECT_NEAR(again.summary.void_ratio_consolidated, truth.summary.void_ratio_consolidated, 0.01);
@@ -206,10 +192,6 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
   const dem::GrainsComparison moved = dem::CompareGrains(again.a.particles, truth.a.particles);
   EXPECT_EQ(moved.matched, moved.truth);
   EXPECT_LT(moved.position_rms_mm, 0.1);
-  std::printf(
-      "grains: the model started from them ends its consolidation %.4f mm RMS from the scan's (void ratio "
-      "%.4f against %.4f)\n",
-      moved.position_rms_mm, again.summary.void_ratio_consolidated, truth.summary.void_ratio_consolidated);
 }
 
 TEST(Grains, AMeasuredPackingSettlesNoLongerThanItGrewAndConsolidatesBackToItself) {
@@ -241,13 +223,6 @@ TEST(Grains, AMeasuredPackingSettlesNoLongerThanItGrewAndConsolidatesBackToItsel
   ASSERT_FALSE(settled.empty());
   const dem::GrainsComparison g = dem::CompareGrains(settled, truth.a.particles);
   const dem::GrainsComparison c = dem::CompareGrains(again.particles, truth.a.particles);
-  std::printf(
-      "grains: the file's packing, grown back and settled, stands %.5f mm RMS (%.5f at most) from it when "
-      "consolidation begins, axes %.3f deg; consolidated again %.5f mm RMS (%.4f at most), void ratio %.4f "
-      "against %.4f, platen at %.4f mm against %.4f\n",
-      g.position_rms_mm, g.position_max_mm, g.axis_rms_deg, c.position_rms_mm, c.position_max_mm,
-      test.summary().void_ratio_consolidated, truth.summary.void_ratio_consolidated, platen_mm,
-      truth.a.platen_z_mm);
   // 0.0074 mm RMS (0.048 at most) when consolidation begins, and 0.0052 mm (0.026) after it: the same
   // packing, its density within 0.002 and its height within 0.005 mm (a four-hundredth of a grain).
   EXPECT_EQ(g.matched, g.truth);
@@ -397,9 +372,6 @@ TEST(Grains, TracksTheClumpsOfAnIncrementAndMeasuresHowFarTheirAxesTurn) {
     if (k % 10 != 3) shown.push_back(second[(k * 7919) % second.size()]);
   }
   const dem::GrainTracking t = dem::GrainRotations(first, shown, step, plane, 1.2, frame, "A-B");
-  std::printf("rotations: %lld of %lld clumps paired (%zu shown), %zu bins\n",
-              static_cast<long long>(t.paired), static_cast<long long>(t.first), shown.size(),
-              t.observables.size());
   // Every clump that is shown is paired, and only with itself: the bins' means are the true ones over
   // the clumps paired.
   EXPECT_EQ(t.paired, static_cast<int64_t>(shown.size()));

@@ -207,7 +207,6 @@ TEST(Physics, PauseRelaxationDropsTheStressAtEveryPause) {
   const double base_drop = PauseDrop(base);
   const double drop = PauseDrop(relaxed);
   const double level = MeanStress(base, 0.2, 0.3);
-  std::printf("pause drop: %.2f kPa relaxed (tau 0.5 ms), %.2f kPa without, stress %.1f kPa\n", drop, base_drop, level);
   EXPECT_GT(drop, 0.05 * level);
   // Without it the stress drops too when the drive stops (the grains' dynamic share); relaxation adds to it.
   EXPECT_GT(drop - base_drop, 0.1 * level);
@@ -220,10 +219,6 @@ TEST(Physics, AsperityWearSoftensTheResidualStress) {
   const Outcome worn = Simulate(SmallBox("[physics.asperity_wear]\nsoftening = 0.6\nwork_mj = 0.005\n"));
   const double late_base = MeanStress(base, 0.4, 0.6);
   const double late_worn = MeanStress(worn, 0.4, 0.6);
-  const double early_base = MeanStress(base, 0.02, 0.1);
-  const double early_worn = MeanStress(worn, 0.02, 0.1);
-  std::printf("asperity wear: late stress %.1f kPa (without %.1f), early %.1f (without %.1f)\n", late_worn, late_base,
-              early_worn, early_base);
   EXPECT_LT(late_worn, 0.9 * late_base);
   // The friction is intact until the shear starts: the wear counts from then, so packing and consolidation
   // are the same run to the last bit. (The stress over the first 0.1 mm is no test of it: in this 10 mm box
@@ -243,8 +238,6 @@ TEST(Physics, HertzComplianceSetsTheOverlapOfSoftGrains) {
   const Outcome hertz = Simulate(SmallBox("[physics.hertz_compliance]\noverlap_ref = 0.2\n", tire));
   const double lin = linear.summary.mean_overlap_ratio;
   const double predicted = std::pow(lin, 2.0 / 3.0) * std::pow(0.2, 1.0 / 3.0);
-  std::printf("hertz: mean overlap / R %.4f (linear %.4f, predicted %.4f)\n", hertz.summary.mean_overlap_ratio, lin,
-              predicted);
   EXPECT_GT(hertz.summary.mean_overlap_ratio, 1.3 * lin);
   EXPECT_NEAR(hertz.summary.mean_overlap_ratio / predicted, 1.0, 0.35);
   EXPECT_LT(hertz.summary.energy_balance_error, 0.01);
@@ -256,7 +249,6 @@ TEST(Physics, PlatenTiltLetsThePlatenTurn) {
   double most = 0.0;
   for (const auto& p : level.curve) EXPECT_EQ(p.platen_tilt_rad, 0.0);
   for (const auto& p : free.curve) most = std::max(most, std::abs(p.platen_tilt_rad));
-  std::printf("platen tilt: largest %.5f rad\n", most);
   EXPECT_GT(most, 1e-4);
   EXPECT_LT(most, 0.1);
   // The scan's apparatus carries the tilt (for rendering).
@@ -275,9 +267,6 @@ TEST(Physics, PlatenTiltSettlesOnASoilFarStifferThanItsSpring) {
   // energy balance (error 0.36).
   const Outcome& level = Base();
   const Outcome free = Simulate(SmallBox("[physics.platen_tilt]\nstiffness_nm_per_rad = 1e-4\n"));
-  std::printf("platen tilt on a weak spring: %ld steps (level %ld), energy balance error %.2g\n",
-              static_cast<long>(free.summary.steps), static_cast<long>(level.summary.steps),
-              free.summary.energy_balance_error);
   EXPECT_LT(free.summary.steps, level.summary.steps + 100000);
   EXPECT_LT(free.summary.energy_balance_error, 0.005);
   double most = 0.0;

@@ -107,7 +107,6 @@ TEST(RealData, CorrelatesDespiteTheGreyLevelDropAndShowsTheCrack) {
     }
   }
   std::sort(jumps.begin(), jumps.end());
-  const double median_jump = jumps[jumps.size() / 2];
   const double p999_jump = jumps[jumps.size() * 999 / 1000];
 
   // Forward-backward consistency: u_f(x) + u_b(x + u_f(x)) should vanish.
@@ -128,11 +127,6 @@ TEST(RealData, CorrelatesDespiteTheGreyLevelDropAndShowsTheCrack) {
   EXPECT_LT(median_closure, 0.1);
   EXPECT_GT(p999_jump, 0.4);
   EXPECT_GT(p999_jump, 10.0 * median_closure);
-  std::printf("real pair: %.1f %% of %ld specimen points converged with ZNCC > 0.9; neighbour jumps median %.3f, "
-              "99.9th percentile %.3f voxel; forward-backward closure median %.3f, 90th percentile %.3f voxel over %zu "
-              "points\n",
-              100.0 * share, static_cast<long>(inside), median_jump, p999_jump, median_closure,
-              closure[closure.size() * 9 / 10], closure.size());
 }
 
 }  // namespace

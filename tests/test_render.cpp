@@ -85,9 +85,6 @@ TEST(Render, OneClumpHasItsExactVolumeAndCentroid) {
   std::array<double, 3> centroid{};
   Moments(v, fov, m.grey_air * 65535, m.grey_sand * 65535, &volume, &centroid);
   const double exact = dem::ClumpMassProperties(0.9e-3, 0.63e-3, 1000.0).volume * 1e9;  // mm^3
-  std::printf("one clump: volume %.5f mm^3 (exact %.5f, %+.3f %%), centroid off by %.4f, %.4f, %.4f mm\n", volume,
-              exact, 100.0 * (volume / exact - 1.0), centroid[0] - p.position_mm[0], centroid[1] - p.position_mm[1],
-              centroid[2] - p.position_mm[2]);
   EXPECT_NEAR(volume / exact, 1.0, 5e-4) << volume << " vs " << exact;
   for (int a = 0; a < 3; ++a) {
     EXPECT_NEAR(centroid[static_cast<std::size_t>(a)], p.position_mm[static_cast<std::size_t>(a)], 0.001)
@@ -154,8 +151,6 @@ TEST(Render, RigidTranslationCorrelatesWithinTwoHundredthsOfAVoxel) {
     std::vector<double> abs_errors;
     for (double e : errors[k]) abs_errors.push_back(std::abs(e));
     std::nth_element(abs_errors.begin(), abs_errors.begin() + static_cast<std::ptrdiff_t>(abs_errors.size() / 2), abs_errors.end());
-    std::printf("rigid translation, axis %d: mean error %+.4f voxel, median |error| %.4f (%zu points)\n", k, mean,
-                abs_errors[abs_errors.size() / 2], errors[k].size());
     EXPECT_LT(std::abs(mean), 0.02) << "axis " << k;
     EXPECT_LT(abs_errors[abs_errors.size() / 2], 0.02) << "axis " << k;
   }
@@ -319,9 +314,6 @@ TEST(Render, ThePlatensTiltIsMeasuredFromTheScanAsTheModelTurnedIt) {
     dem::ScanState scan = soil;
     scan.apparatus = {Platen(5.2, {0.5, 11.5}, {0.5, 5.5}, tilt, 6.0)};
     const dem::PlatenTilt t = dem::MeasurePlatenTilt(dem::RenderScan(scan, m, fov, 0), frame);
-    std::printf(
-        "platen drawn at %+.4f rad: measured %+.5f +- %.5f rad, face at %.3f mm, %d columns, rms %.4f mm\n",
-        tilt, t.tilt_rad, t.sigma_rad, t.height_mm, t.columns, t.rms_mm);
     EXPECT_NEAR(t.tilt_rad, tilt, std::max(3.0 * t.sigma_rad, 1e-4));
     EXPECT_GT(t.sigma_rad, 0.0);
     EXPECT_LT(t.sigma_rad, 1e-3);
