@@ -90,6 +90,7 @@ write_basic_package_version_file(${PROJECT_BINARY_DIR}/ctdicConfigVersion.cmake 
 install(FILES ${PROJECT_BINARY_DIR}/ctdicConfig.cmake ${PROJECT_BINARY_DIR}/ctdicConfigVersion.cmake
   DESTINATION ${ctdic_cmake_dir})
 install(FILES README.md CHANGELOG.md LICENSE CITATION.cff DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs FILES_MATCHING PATTERN "*.md")
 
 if(CTDIC_BUILD_TESTS)
   enable_testing()

@@ -1,5 +1,5 @@
 // The probe policy: how hard each module is probed, and which parameters are nuisance parameters,
-// derived from the model's config. docs/explain-log.md holds the runs these choices come from.
+// derived from the model's config. The reasons are in docs/explain.md.
 #include <omp.h>
 
 #include <algorithm>
