@@ -57,8 +57,8 @@ target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal 
   nlohmann_json::nlohmann_json ctdic_build_flags)
 add_dependencies(ctdic_tests ct-dic)
 # CTest runs tests side by side (-j, one per core), each with a thread per core: OpenMP's waiting
-# threads must sleep, not spin, or each test takes the cores from the other (README: two full-size
-# simulations side by side took 198 s each by default, 65 s each passive, 36 s alone).
+# threads must sleep, not spin, or each test takes the cores from the other and both run several times
+# slower.
 set(ctdic_test_environment "OMP_WAIT_POLICY=PASSIVE")
 if(CTDIC_SANITIZE)
   list(APPEND ctdic_test_environment
@@ -83,3 +83,11 @@ add_test(NAME Install.BuildsAProgramAgainstTheInstalledPackage
   COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-check -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check.cmake)
 set_tests_properties(Install.BuildsAProgramAgainstTheInstalledPackage PROPERTIES LABELS e2e TIMEOUT 600)
+
+# The validation page's generator reads DEM curves; its own checks run where Python is installed.
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME Validation.GeneratorReadsCurvesAndFindings
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/validation/test_generate.py)
+  set_tests_properties(Validation.GeneratorReadsCurvesAndFindings PROPERTIES LABELS unit TIMEOUT 120)
+endif()
