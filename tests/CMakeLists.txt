@@ -84,10 +84,12 @@ add_test(NAME Install.BuildsAProgramAgainstTheInstalledPackage
           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-check -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check.cmake)
 set_tests_properties(Install.BuildsAProgramAgainstTheInstalledPackage PROPERTIES LABELS e2e TIMEOUT 600)
 
-# The validation page's generator reads DEM curves; its own checks run where Python is installed.
+# The validation page's generator and the docs' links; their checks run where Python is installed.
 find_package(Python3 COMPONENTS Interpreter QUIET)
 if(Python3_Interpreter_FOUND)
   add_test(NAME Validation.GeneratorReadsCurvesAndFindings
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/validation/test_generate.py)
-  set_tests_properties(Validation.GeneratorReadsCurvesAndFindings PROPERTIES LABELS unit TIMEOUT 120)
+  add_test(NAME Docs.LinksResolve COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/test_links.py)
+  set_tests_properties(Validation.GeneratorReadsCurvesAndFindings Docs.LinksResolve
+    PROPERTIES LABELS unit TIMEOUT 120)
 endif()

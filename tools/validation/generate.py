@@ -28,7 +28,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "data_synthetic"
-REAL = ROOT.parent / "shared" / "data" / "real" / "notched-cylinder"
+REAL = Path(os.environ.get("CTDIC_REAL_DATA", ROOT.parent / "shared" / "data" / "real")) / "notched-cylinder"
 
 
 class StepFailed(Exception):
@@ -502,6 +502,15 @@ def step_concealed(ctx):
         if len(cells) >= 10:
             rows.append(dict(zip(("case", "hidden", "verdict", "named_first", "fitted", "error", "misfit",
                                   "pass", "seconds", "answer_misfit"), cells)))
+    # Why a case was not concealed: conceal's own message, from the cases' log.
+    current = None
+    for line in (base / "log.txt").read_text(errors="replace").splitlines():
+        if line.startswith("== "):
+            current = line[3:].split(":", 1)[0]
+        elif line.startswith("ct-dic: error: conceal:") and current:
+            for row in rows:
+                if row["case"] == current:
+                    row["why"] = line[len("ct-dic: error: conceal: "):].replace(str(ctx.work), "WORK")
     if len(rows) != len(CONCEALED_CASES):
         raise StepFailed(f"concealed: {len(rows)} rows in {cases / 'summary.md'}, {len(CONCEALED_CASES)} cases")
     return {"rows": rows, "command": f"data_synthetic/concealed/run-cases.sh ct-dic WORK/concealed/cases "
@@ -519,11 +528,30 @@ def render_concealed(r):
         "| case | hidden | verdict | named first | fitted | error | misfit before → after | pass |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    def number(text, form="{:.3g}"):
+        try:
+            return form.format(float(text))
+        except ValueError:
+            return text or "–"
+
+    def yes(text):
+        return {"true": "yes", "false": "no"}.get(text, text or "–")
+
     for x in r["rows"]:
-        lines.append(f"| {x['case']} | `{x['hidden']}` | {x['verdict']} | {x['named_first']} | {x['fitted']} | "
-                     f"{x['error']} | {x['misfit']} | {x['pass']} |")
+        misfit = " → ".join(number(v.strip()) for v in x["misfit"].split("->")) if x["misfit"] else "–"
+        lines.append(f"| {x['case']} | `{x['hidden']}` | {x['verdict']} | {yes(x['named_first'])} | "
+                     f"{number(x['fitted'])} | {number(x['error'].strip(), '{:+.0%}') if x['error'] else '–'} | "
+                     f"{misfit} | {yes(x['pass'])} |")
     passed = sum(x["pass"] == "true" for x in r["rows"])
-    lines += ["", f"{passed} of {len(r['rows'])} cases pass.", "", f"Command: `{r['command']}`", ""]
+    lines += ["", f"{passed} of {len(r['rows'])} cases pass. A case passes when the hidden module is named "
+                  "first, fitted within 25 % of its value, and the mean runs' misfit is at least halved; the "
+                  "control passes when it is not explained. The small box keeps the cases quick; its packings' "
+                  "own scatter hides effects that a full-size box shows (`CONCEALED_MODEL=data_synthetic/"
+                  "concealed/full.toml` runs the full-size cases, for hours on two cores)."]
+    for x in r["rows"]:
+        if x.get("why"):
+            lines += ["", f"{x['case']}: {x['why']}"]
+    lines += ["", f"Command: `{r['command']}`", ""]
     return "\n".join(lines)
 
 
@@ -533,7 +561,6 @@ def render_concealed(r):
 
 STUDY_CASES = [("sand", "No. 3 silica sand"), ("mix20", "20 % tire chips"),
                ("mix50", "50 % tire chips"), ("tire", "tire chips")]
-SEEDS = [1, 2, 3]
 RUNNING_MEAN_MM = 0.5
 
 
@@ -598,31 +625,76 @@ def curve_figures(sim):
     }
 
 
-def simulate_ensemble(ctx, step, runs):
-    """runs: (name, config, seed, [--set ...]); each run single-threaded, ctx.jobs at once."""
+ENSEMBLE = 3       # packings that must complete for each case
+MAX_SEEDS = 6      # seeds tried at most, in order, until that many complete
+
+
+def run_argv(config, out, seed, sets):
+    argv = ["--threads", "1", "simulate", config, "-o", out, "--force", "--set", f"seed={seed}"]
+    for s in sets:
+        argv += ["--set", s]
+    return argv
+
+
+def simulate_ensemble(ctx, step, cases):
+    """cases: (name, config, [--set ...]). Each case runs on seeds 1, 2, ... until ENSEMBLE runs have
+    completed (MAX_SEEDS at most), single-threaded, ctx.jobs at once. A run that stops (a summary.json
+    with complete false) is kept as a failure, with its message, and the next seed is tried."""
     base = ctx.work / step
 
     def one(name, config, seed, sets):
         out = base / f"{name}-seed{seed}"
-        argv = ["--threads", "1", "simulate", config, "-o", out, "--force", "--set", f"seed={seed}"]
-        for s in sets:
-            argv += ["--set", s]
-        ctx.run(argv, base / f"{name}-seed{seed}.log", step)
+        argv = run_argv(config, out, seed, sets)
+        # A run this binary made with these arguments is kept: an interrupted step goes on.
+        stamp = out / "validation-stamp.txt"
+        made = f"{ctx.stamp} {' '.join(map(str, argv))}"
+        log = base / f"{name}-seed{seed}.log"
+        if not (ctx.reuse and stamp.exists() and stamp.read_text() == made):
+            try:
+                ctx.run(argv, log, step)
+            except StepFailed:
+                summary = out / "summary.json"
+                if not summary.exists() or json.loads(summary.read_text()).get("complete", True):
+                    raise  # not a simulation that stopped: the step fails
+            stamp.write_text(made)
+        summary = json.loads((out / "summary.json").read_text())
+        if not summary.get("complete", False):
+            rows = read_curve(out / "curves.csv")
+            message = log.read_text(errors="replace").strip().splitlines()[-1] if log.exists() else ""
+            return {"name": name, "seed": seed, "failed": message.replace("ct-dic: error: ", ""),
+                    "stopped_at_mm": rows[-1][0]}
         figures = curve_figures(out)
         figures.update({"name": name, "seed": seed})
-        return figures, ctx.shown([ctx.bin] + argv[2:]).replace(f"seed={seed}", "seed=S").replace(
-            f"{name}-seed{seed}", f"{name}-seedS")
+        return figures
 
-    results = parallel(ctx, [lambda r=r: one(*r) for r in runs])
-    commands = {}
-    for figures, command in results:
-        commands.setdefault(figures["name"], command)
-    return {"runs": [f for f, _ in results], "commands": commands}
+    done = {name: [] for name, _, _ in cases}
+    failed = []
+    next_seed = {name: 1 for name, _, _ in cases}
+    while True:
+        batch = []
+        for name, config, sets in cases:
+            missing = ENSEMBLE - len(done[name])
+            for _ in range(max(missing, 0)):
+                if next_seed[name] > MAX_SEEDS:
+                    break
+                batch.append((name, config, next_seed[name], sets))
+                next_seed[name] += 1
+        if not batch:
+            break
+        for r in parallel(ctx, [lambda b=b: one(*b) for b in batch]):
+            (failed if "failed" in r else done[r["name"]]).append(r)
+    short = [n for n, runs in done.items() if len(runs) < ENSEMBLE]
+    if short:
+        raise StepFailed(f"{step}: fewer than {ENSEMBLE} packings completed for {', '.join(short)} "
+                         f"in {MAX_SEEDS} seeds; see {ctx.rel(base)}")
+    commands = {name: ctx.shown([ctx.bin] + run_argv(config, base / f"{name}-seedS", "S", sets)[2:])
+                for name, config, sets in cases}
+    return {"runs": [r for runs in done.values() for r in runs], "failed": failed, "commands": commands}
 
 
 def step_dem_study(ctx):
-    runs = [(case, DATA / "configs" / f"{case}.toml", seed, []) for case, _ in STUDY_CASES for seed in SEEDS]
-    return simulate_ensemble(ctx, "dem_study", runs)
+    cases = [(case, DATA / "configs" / f"{case}.toml", []) for case, _ in STUDY_CASES]
+    return simulate_ensemble(ctx, "dem_study", cases)
 
 
 # The variants of the sand case that might move its peak, sheared 5 mm (the study's peak is at 2.5).
@@ -635,14 +707,12 @@ PEAK_VARIANTS = [
     ("contacts 100× softer (E = 2.24·10⁷ Pa)", "k001", ["sand.stiffness_modulus_pa=2.24e7"]),
     ("box 30 × 30 mm", "box30", ["box.width_mm=30", "box.depth_mm=30"]),
 ]
-PEAK_SEEDS = [1, 2]
 
 
 def step_dem_peak(ctx):
     distance = [f"shear.distance_mm={PEAK_DISTANCE_MM}", "shear.scan_points_mm=[0.0, 1.0, 2.5, 5.0]"]
-    runs = [(key, DATA / "configs" / "sand.toml", seed, sets + distance)
-            for _, key, sets in PEAK_VARIANTS for seed in PEAK_SEEDS]
-    return simulate_ensemble(ctx, "dem_peak", runs)
+    cases = [(key, DATA / "configs" / "sand.toml", sets + distance) for _, key, sets in PEAK_VARIANTS]
+    return simulate_ensemble(ctx, "dem_peak", cases)
 
 
 def mean_curve_peak(runs):
@@ -655,6 +725,16 @@ def mean_curve_peak(runs):
     return m, d
 
 
+def render_failures(r):
+    if not r.get("failed"):
+        return []
+    lines = ["", "Runs that stopped, and were replaced by the next seed:", ""]
+    for f in sorted(r["failed"], key=lambda x: (x["name"], x["seed"])):
+        lines.append(f"- {f['name']}, seed {f['seed']}: stopped at {f['stopped_at_mm']:.2f} mm of shear: "
+                     f"{f['failed']}")
+    return lines
+
+
 def by_name(result):
     groups = {}
     for r in result["runs"]:
@@ -665,8 +745,8 @@ def by_name(result):
 def render_dem_study(r):
     g = by_name(r)
     lines = [
-        "Each case of the study's Table 2 through the full 8 mm test on packings made from "
-        f"{len(SEEDS)} seeds (`--set seed=S`, S = {', '.join(map(str, SEEDS))}), otherwise as shipped. Peak: "
+        "Each case of the study's Table 2 through the full 8 mm test, as shipped, on "
+        f"{ENSEMBLE} packings: seeds 1, 2, … (`--set seed=S`) until {ENSEMBLE} runs have completed. Peak: "
         f"the largest running mean of the shear stress over {RUNNING_MEAN_MM} mm of shear (the pauses for the "
         "scans left out); vertical displacement up positive. Mean ± SD over the packings.",
         "",
@@ -684,6 +764,12 @@ def render_dem_study(r):
             f"{pm([x['stress_end_kpa'] for x in runs], 1)} | "
             f"{pm([x['vertical_2_5_mm'] for x in runs], 3)} | {pm([x['vertical_8_mm'] for x in runs], 3)} | "
             f"{max(abs(x['energy_error']) for x in runs):.1e} at most | {pm([x['wall_s'] for x in runs], 0)} |")
+    lines.append("")
+    for case, label in STUDY_CASES:
+        runs = sorted(g.get(case, []), key=lambda x: x["seed"])
+        lines.append(f"- {label}, packing by packing: peaks of " + ", ".join(
+            f"{x['peak_kpa']:.0f} kPa at {x['peak_at_mm']:.2f} mm (seed {x['seed']})" for x in runs) + ".")
+    lines += render_failures(r)
     lines += ["", "Commands (S the seed):", ""]
     lines += [f"- `{c}`" for c in r["commands"].values()]
     return "\n".join(lines) + "\n"
@@ -696,12 +782,15 @@ def study_findings(r):
                 if isinstance(v, (int, float))}
          for case, _ in STUDY_CASES}
     sand, mix20, mix50, tire = m["sand"], m["mix20"], m["mix50"], m["tire"]
+    sand_range = (min(x["peak_at_mm"] for x in g["sand"]), max(x["peak_at_mm"] for x in g["sand"]))
     rows = []
     rows.append(("Sand peaks at 140 kPa at 2.5 mm",
                  f"{sand['peak_kpa']:.0f} kPa at {sand['peak_at_mm']:.2f} mm",
                  ("the stress, within 15 %" if abs(sand['peak_kpa'] / 140 - 1) <= 0.15 else "not the stress")
-                 + ("; the displacement too" if abs(sand['peak_at_mm'] - 2.5) <= 0.5 else
-                    "; not the displacement at peak (below)")))
+                 + ("; the displacement within 0.5 mm" if abs(sand['peak_at_mm'] - 2.5) <= 0.5 else
+                    "; 2.5 mm lies among the packings' peaks ({:.2f}–{:.2f} mm), not at their mean".format(
+                        *sand_range) if sand_range[0] <= 2.5 <= sand_range[1] else
+                    "; not the displacement at peak")))
     rows.append(("Sand dilates",
                  f"{sand['vertical_2_5_mm']:+.2f} mm at 2.5 mm, {sand['vertical_8_mm']:+.2f} mm at 8 mm",
                  "yes" if sand['vertical_8_mm'] > 0 else "no"))
@@ -709,7 +798,9 @@ def study_findings(r):
     rows.append(("Tire chips harden monotonically, without a peak",
                  f"largest running mean {tire['peak_kpa']:.0f} kPa at {tire['peak_at_mm']:.1f} mm, "
                  f"{tire['stress_end_kpa']:.0f} kPa at the end",
-                 "yes" if hardening else "no: a peak, then softening"))
+                 "yes" if hardening else
+                 f"no: the largest running mean at {tire['peak_at_mm']:.1f} mm, then "
+                 f"{tire['stress_end_kpa'] / tire['peak_kpa']:.0%} of it at the end"))
     rows.append(("Tire chips contract", f"{tire['vertical_8_mm']:+.2f} mm at 8 mm",
                  "yes" if tire['vertical_8_mm'] < 0 else "no"))
     between = all(min(sand[k], tire[k]) <= mix20[k] <= max(sand[k], tire[k])
@@ -718,9 +809,11 @@ def study_findings(r):
                  f"peak {mix20['peak_kpa']:.0f} kPa, {mix20['vertical_8_mm']:+.2f} mm at 8 mm",
                  "yes, in peak and in dilatancy" if between else "not in both peak and dilatancy"))
 
+    early = mix20['vertical_2_5_mm'] / mix20['vertical_8_mm'] if mix20['vertical_8_mm'] > 0 else None
     rows.append(("20 % expands once the shear passes 2.5 mm",
                  f"{mix20['vertical_2_5_mm']:+.2f} mm at 2.5 mm, {mix20['vertical_8_mm']:+.2f} mm at 8 mm",
-                 "yes" if mix20['vertical_8_mm'] > mix20['vertical_2_5_mm'] else "no"))
+                 "no: it does not expand" if early is None else
+                 "yes" if early <= 0.25 else f"no: {early:.0%} of its rise by 8 mm comes before 2.5 mm"))
 
     def nearer_tire(k):
         return abs(mix50[k] - tire[k]) < abs(mix50[k] - sand[k])
@@ -738,38 +831,59 @@ def study_findings(r):
 
 
 def render_findings(r):
-    lines = ["Each finding beside the ensemble's means; the criteria are the generator's (a peak within 15 % "
-             "and 0.5 mm, \"between\" in both peak and vertical displacement at 8 mm, \"hardening\" a largest "
-             "running mean in the last millimetre or a final stress within 5 % of it).", "",
+    lines = ["Each finding beside the ensemble's means. The criteria are the generator's: a peak within 15 % "
+             "and 0.5 mm, or among the packings' peaks; \"between\" in both the peak and the vertical "
+             "displacement at 8 mm; \"hardening\", the largest running mean in the last millimetre or a final "
+             "stress within 5 % of it; \"expands once past 2.5 mm\", at most a quarter of the rise by 8 mm "
+             "before 2.5 mm.", "",
              "| the study found | the ensemble's means | reproduced |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in study_findings(r)]
     return "\n".join(lines) + "\n"
+
+
+def shift(base_runs, runs, key):
+    """The shift of the mean of `key` from the base's, its standard error, and whether it is beyond 2 SE."""
+    (mb, sb), (mv, sv) = mean_sd([x[key] for x in base_runs]), mean_sd([x[key] for x in runs])
+    se = math.sqrt(sb * sb / len(base_runs) + sv * sv / len(runs))
+    return mv - mb, se, abs(mv - mb) > 2 * se
+
+
+def peak_shifts(r):
+    g = by_name(r)
+    out = []
+    for label, key, _ in PEAK_VARIANTS[1:]:
+        d, se, beyond = shift(g["base"], g[key], "peak_at_mm")
+        dp, sep, beyond_p = shift(g["base"], g[key], "peak_kpa")
+        out.append(f"{label}: the peak {d:+.2f} mm (SE {se:.2f}; "
+                   f"{'beyond' if beyond else 'within'} the scatter), {dp:+.1f} kPa (SE {sep:.1f}; "
+                   f"{'beyond' if beyond_p else 'within'} the scatter)")
+    return out
 
 
 def render_dem_peak(r):
     g = by_name(r)
     base = mean_sd([x["peak_at_mm"] for x in g["base"]])[0]
     lines = [
-        f"The sand case sheared {PEAK_DISTANCE_MM} mm on packings from {len(PEAK_SEEDS)} seeds, one thing "
+        f"The sand case sheared {PEAK_DISTANCE_MM} mm on {ENSEMBLE} packings (seeds as above), one thing "
         "changed at a time. Mean ± SD over the packings.",
         "",
         "| variant | clumps | void ratio | peak (kPa) | at (mm) | 95 % of the peak first at (mm) | "
         "the mean curve's peak (kPa) at (mm) | shift of the peak (mm) | vertical at 2.5 mm (mm) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    shifts = []
     for label, key, _ in PEAK_VARIANTS:
         runs = g[key]
         at_mm = mean_sd([x["peak_at_mm"] for x in runs])[0]
-        shifts.append((at_mm - base, label))
         lines.append(f"| {label} | {round(mean_sd([x['clumps'] for x in runs])[0])} | "
                      f"{pm([x['void_ratio'] for x in runs], 3)} | {pm([x['peak_kpa'] for x in runs], 1)} | "
                      f"{pm([x['peak_at_mm'] for x in runs], 2)} | {pm([x['reach_95_mm'] for x in runs], 2)} | "
                      "{:.1f} at {:.2f} | ".format(*mean_curve_peak(runs)) + f"{at_mm - base:+.2f} | "
                      f"{pm([x['vertical_2_5_mm'] for x in runs], 3)} |")
-    largest = max(shifts)
-    lines += ["", f"Largest move of the peak to later shear: {largest[1]} ({largest[0]:+.2f} mm).", "",
-              "Commands (S the seed):", ""]
+    lines += ["", "Each variant against the shipped config: the shift of the mean displacement at peak, and "
+                  "whether it stands beyond twice its standard error from the packings' scatter.", ""]
+    lines += [f"- {text}" for text in peak_shifts(r)]
+    lines += render_failures(r)
+    lines += ["", "Commands (S the seed):", ""]
     lines += [f"- `{c}`" for c in r["commands"].values()]
     return "\n".join(lines) + "\n"
 
@@ -792,7 +906,7 @@ STEPS = {
 def run_step(ctx, name):
     folder = ctx.work / name
     saved = folder / "result.json"
-    if ctx.reuse and saved.exists():
+    if ctx.reuse and saved.exists() and name != "build":  # the build is read anew every time
         kept = json.loads(saved.read_text())
         if kept.get("stamp") == ctx.stamp:
             print(f"validation: {name}: figures kept from {ctx.rel(saved)}", file=sys.stderr)
@@ -830,6 +944,8 @@ def main():
             parser.error(f"unknown step(s) {', '.join(unknown)}; the steps: {', '.join(STEPS)}")
     # Jobs side by side: OpenMP's waiting threads must sleep, or each takes the others' cores.
     os.environ["OMP_WAIT_POLICY"] = "passive"
+    if not Path(args.ct_dic).is_file():
+        parser.error(f"no ct-dic at {args.ct_dic}: build it first (tools/setup.sh), or pass --ct-dic")
     ctx = Context(args)
     results = {}
     try:
@@ -842,7 +958,12 @@ def main():
     if args.steps:
         print("validation: some steps only: the document is not written", file=sys.stderr)
         return 0
-    text = render(results)
+    try:
+        text = render(results)
+    except StepFailed as e:
+        print(f"validation: {e}", file=sys.stderr)
+        print(f"validation: {args.out} left as it was", file=sys.stderr)
+        return 1
     out = Path(args.out)
     tmp = out.with_suffix(".md.tmp")
     tmp.write_text(text)
@@ -883,7 +1004,7 @@ def render(results):
         "### What moves the sand's peak",
         "",
         render_dem_peak(results["dem_peak"]),
-        PEAK_DISCUSSION,
+        render_peak_discussion(results["dem_study"], results["dem_peak"]),
         "## Explain on concealed recordings",
         "",
         render_concealed(results["concealed"]),
@@ -894,7 +1015,62 @@ def render(results):
     return "\n".join(parts)
 
 
-PEAK_DISCUSSION = ""
+def render_peak_discussion(study, peak):
+    """The reading of the tables above. Each sentence comes with the condition on the figures that
+    makes it true; a run whose figures no longer meet one fails, so the page never says what its
+    tables do not show."""
+    sand = by_name(study)["sand"]
+    g = by_name(peak)
+
+    def mean(key, name):
+        return mean_sd([x[key] for x in g[name]])[0]
+
+    at = {name: mean("peak_at_mm", name) for name in g}
+    kpa = {name: mean("peak_kpa", name) for name in g}
+    spread = max(x["peak_at_mm"] for x in sand) - min(x["peak_at_mm"] for x in sand)
+    claims = [
+        ("A single run's peak says little about the model. The shipped sand's packings peak millimetres "
+         "apart, and the mean of their curves peaks lower than any one of them: in a box ten grains wide "
+         "the band forms, slips and re-forms differently in each packing.",
+         spread > 1.0 and mean_curve_peak(sand)[0] < min(x["peak_kpa"] for x in sand)),
+        ("Density moves the peak: the denser packing peaks earlier and higher, beyond the packings' "
+         "scatter; the looser one peaks later and lower on average, within it, and dilates far less "
+         "before 2.5 mm.",
+         at["e060"] < at["base"] < at["e080"] and kpa["e060"] > kpa["base"] > kpa["e080"]
+         and shift(g["base"], g["e060"], "peak_at_mm")[2] and shift(g["base"], g["e060"], "peak_kpa")[2]
+         and not shift(g["base"], g["e080"], "peak_at_mm")[2]
+         and mean("vertical_2_5_mm", "e080") < 0.5 * mean("vertical_2_5_mm", "base")),
+        ("The study's own density cannot be reached in this box (radius expansion jams between void ratios "
+         "of about 0.55 and 0.6), and the density nearest it peaks earlier, not later, and far above the "
+         "study's 140 kPa, which its experiment measured on an 80 mm specimen.",
+         at["e060"] < at["base"] and kpa["e060"] > 1.3 * 140),
+        ("A wider box lowers the peak and narrows the packings' scatter (more grains across the band), "
+         "but does not move the peak later.",
+         kpa["box30"] < kpa["base"]
+         and mean_sd([x["peak_at_mm"] for x in g["box30"]])[1] < mean_sd([x["peak_at_mm"] for x in g["base"]])[1]
+         and at["box30"] <= at["base"] + 2 * shift(g["base"], g["box30"], "peak_at_mm")[1]),
+        ("Softer contacts lower the peak and make the packings agree, without moving the peak beyond "
+         "their scatter. Table 4 prints the moduli in \"N/mm³\"; read as a modulus in Pa (used here) the "
+         "sand's contacts are stiff enough that the elastic part of the displacement to peak is small. "
+         "Read as N/m³ times R², the tire chips' contacts would be so soft that the normal stress alone "
+         "would press them through one another, so that reading cannot be the study's.",
+         kpa["k001"] < kpa["base"] and not shift(g["base"], g["k001"], "peak_at_mm")[2]
+         and mean_sd([x["peak_at_mm"] for x in g["k001"]])[1] < mean_sd([x["peak_at_mm"] for x in g["base"]])[1]),
+    ]
+    claims.append((
+        "So the sand's peak stress and its dilation are the study's, and the study's peak displacement lies "
+        "among the shipped packings' peaks; the change tried that brings their mean nearest to it is a "
+        "looser packing, which costs the sand most of its dilation before the peak. The displacement at "
+        "peak is a limit of a box this size and of its packing, not a defect found in the model"
+        + ("; the runs that stopped, above, are one (not yet fixed)." if study.get("failed") else "."),
+        max(at, key=lambda n: -abs(at[n] - 2.5)) == "e080"
+        and mean("vertical_2_5_mm", "e080") < 0.5 * mean("vertical_2_5_mm", "base")
+        and min(x["peak_at_mm"] for x in sand) <= 2.5 <= max(x["peak_at_mm"] for x in sand)
+        and abs(mean_sd([x["peak_kpa"] for x in sand])[0] / 140 - 1) <= 0.15))
+    broken = [text for text, holds in claims if not holds]
+    if broken:
+        raise StepFailed("render: a sentence of the peak's discussion no longer holds: " + broken[0][:120])
+    return "\n".join(["", *(text + "\n" for text, _ in claims)])
 
 
 if __name__ == "__main__":
