@@ -13,9 +13,8 @@
 # A CASE is a module's name (or control, control_stiffness), or NAME=VALUE to hide the module's
 # parameter at another value (results in OUT/NAME-VALUE). Rows are added to OUT/summary.md.
 #
-# About 35 minutes on two cores for all seven: the model's 10 shared runs take about 8 minutes, a case
-# 1-3 minutes to conceal and 1-10 to explain. The README gives the results (a 586-clump box is too small
-# for most of the catalogue to show through the model's own scatter between packings).
+# The better part of an hour on two cores for all seven: the model's runs are shared between the cases.
+# docs/validation.md gives the results (tools/validation/generate.py runs this script).
 # CONCEALED_MODEL=data_synthetic/concealed/full.toml runs the full-size cases (a 20 x 15 mm box of about
 # 1,550 clumps, five scans over 1.2 mm), each measurement several times longer. EXPLAIN_ARGS adds
 # options to every explain: EXPLAIN_ARGS=--packing-from-scan starts the model from each recording's
