@@ -152,8 +152,7 @@ TEST(FftSearch, IgnoresShiftsThatLeaveTheScan) {
 // A subset refined against a scan that does not hold it (another packing's phantom) takes steps that
 // do not shrink towards the tolerance. Most wander out of the scan within 15 iterations; the others
 // IC-GN stops soon after its tenth, with the status it gives at the cap, instead of running to the cap
-// (a box's floor and platen rows used more than half of a full-size case's iterations so). Measured:
-// 20 out of bounds by iteration 15, 7 stopped at iterations 11-22. The same subsets on the truly
+// (a box's floor and platen rows spend most of a scan's iterations so). The same subsets on the truly
 // shifted scan converge, each in a few iterations.
 TEST(IcGn, StopsARefinementThatCannotConvergeLongBeforeTheCap) {
   dem::PhantomOptions o;

@@ -126,7 +126,7 @@ TEST(CtDicValidate, BundledSeriesMeetsItsBounds) {
     const double z_mm = band.at("truth").at("centre_z_mm").get<double>();
     EXPECT_GT(z_mm, 5.0);
     EXPECT_LT(z_mm, 8.0);
-    // Both boxes' motion from their walls (measured: at most 0.055 voxel, in the floating upper box's height).
+    // Both boxes' motion from their walls; the floating upper box's height is the least certain part.
     EXPECT_LT(inc.at("box_motion").at("largest_error_voxels").get<double>(), 0.1);
     EXPECT_NE(inc.at("box_motion").at("method").get<std::string>().find("walls"), std::string::npos);
   }

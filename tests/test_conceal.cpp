@@ -36,7 +36,7 @@ TEST(Conceal, TheFirstMoveFollowsTheTanScaling) {
 }
 
 TEST(Conceal, TwoTriesThatOrderTheWrongWayDoNotTurnTheSearchBack) {
-  // The full-size stiffness control (2026-12-18): +0 gave 94.4 kPa and +3.17 gave 93.4, against a goal of
+  // Tries as the full-size stiffness control gave them: +0 gave 94.4 kPa and +3.17 gave 93.4, against a goal of
   // 106. The secant then stepped to -6.83 (86.2 kPa), back to +3.17, and ended at +13.17 (111.4 kPa, 5 %
   // over, outside the 3 % tolerance). The line's slope is held to a quarter of tan scaling's, so the
   // search keeps going up, by at most 10 degrees.

@@ -492,9 +492,8 @@ TEST(Explain, TheModelItselfIsNoSignificantMismatch) {
 TEST(Explain, OneNamesMismatchAloneRaisesFalseAlarmsAtTheTestsLevel) {
   // Packings of the model itself, against the model's three: the scatter in each sigma is estimated
   // from three packings (two degrees of freedom), so z's tails are far heavier than a normal's. The
-  // per-name test alone (the mean's threshold set out of reach) must flag at most its level, 1 %.
-  // Measured so: chi^2's quantile for ten observables (27.2 at 0.01 / 4) flagged 4 of 60, the drawn
-  // quantiles (47-54) none.
+  // per-name test alone (the mean's threshold set out of reach) must flag at most its level, 1 %, where
+  // chi^2's quantile flags several packings of the model itself.
   dem::ExplainOptions options = Options();
   options.realisations = 3;
   options.nuisance.clear();
@@ -622,7 +621,6 @@ TEST(Explain, AModuleThatTradesOffAgainstTheFrictionIsProbedAgainConcealed) {
   EXPECT_LT(Value(r.ensemble_after), 0.5 * Value(r.ensemble_before));
   ASSERT_EQ(r.ranked.front().probe_nuisance.count(kFrictionKey), 1u);
   EXPECT_LT(r.ranked.front().probe_nuisance.at(kFrictionKey), kFriction - 2.0);
-  // Measured: 92 % concealed, 38 % at the model's friction (the same without concealed probes).
   EXPECT_GT(r.ranked.front().explained, 0.8);
   EXPECT_LT(r.ranked.front().explained_at_model, 0.5);
   for (const auto& a : w.ranked) {
@@ -664,9 +662,9 @@ TEST(Explain, AFitPointRunFarFromItsFrictionIsMeasuredAgainWhereItsProfilePutsIt
   const dem::ExplainResult w = dem::Explain(recording, model, plain);
   int again = 0;
   for (const dem::FitPoint& f : r.fit_path) again += f.role == dem::FitRole::kAgain;
-  // Measured: 0.198 (-1 %), 2 points measured again, mean runs 1.69 -> 0.79; without it 0.2511
-  // (+26 %), 1.69 -> 11.5. With the baseline's signature unscaled, the points measured again were
-  // overcorrected and the fit was "not explained".
+  // With the baseline's signature unscaled, the points measured again are overcorrected and the fit is
+  // "not explained"; without measuring again, the fit misses by more than a quarter or does not halve
+  // the misfit.
   EXPECT_EQ(r.VerdictText(), catalogue[0].name) << r.reason;
   EXPECT_NEAR(r.fitted_value / hidden, 1.0, 0.25);
   EXPECT_LT(Value(r.ensemble_after), 0.5 * Value(r.ensemble_before));
@@ -1046,8 +1044,7 @@ TEST(Explain, ACompassStepThatWouldCrossTheRangesEdgeIsShortenedInsideIt) {
   // Asperity wear hidden at 0.6 in its range of 0-0.8, each run as chaotic as the packings differ. The
   // fits end at 0.55-0.61 and their Gauss-Newton steps stall (too near); the compass's 40 % step up
   // would cross the range's top. It is shortened to twice the edge's width inside (0.752), not turned
-  // the other way, and no compass step ends at an edge. Measured: 14 compass steps, 7 of them shortened,
-  // none kept (the hidden value is below them).
+  // the other way, and no compass step ends at an edge; none is kept, the hidden value lying below them.
   const dem::MeasureModel model = Model(kPacking, 0.0, kPacking);
   const dem::ModuleParameter& p = dem::FindModule("asperity_wear")->parameters.front();
   const dem::ExplainOptions options = Options();

@@ -146,8 +146,7 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
   const dic::Volume scan = dem::RenderScan(truth.a, imaging, fov, 0);
   const dem::GrainsResult found = dem::FindGrains(scan, fov.origin_mm, fov.voxel_mm, config);
   const dem::GrainsComparison g = dem::CompareGrains(found.clumps, truth.a.particles);
-  // Every clump, once, within a fifth of a voxel (the full-size case's 1,571 clumps: 0.0094 mm RMS,
-  // 0.044 mm at most, axes 1.0 degree).
+  // Every clump, once, within a fifth of a voxel.
   EXPECT_EQ(g.matched, g.truth);
   EXPECT_EQ(g.found, g.truth);
   EXPECT_EQ(found.unpaired, 0);
@@ -156,8 +155,8 @@ TEST(Grains, FindsTheClumpsOfAPackingInItsScanAndTheModelStartsFromThem) {
   EXPECT_LT(g.axis_rms_deg, 3.0);
   EXPECT_LT(std::abs(g.radius_mean_error_mm), 0.01);
   // At the walls and the floor, where a grain lies partly outside the soil's space, as well placed as
-  // in the middle (-0.0007 mm): counted alone, the voxels left pulled its centre off the wall (+0.0052
-  // mm here on average, +0.016 mm at the full-size case's floor) and made it look small.
+  // in the middle: counted alone, the voxels left would pull its centre off the wall and make it look
+  // small.
   const AtTheWalls walls = ErrorsAtTheWalls(found.clumps, truth.a.particles, config.box.depth_mm);
   EXPECT_GE(walls.count, 20);
   EXPECT_LT(std::abs(walls.inward_mm), 0.0025);
@@ -223,8 +222,7 @@ TEST(Grains, AMeasuredPackingSettlesNoLongerThanItGrewAndConsolidatesBackToItsel
   ASSERT_FALSE(settled.empty());
   const dem::GrainsComparison g = dem::CompareGrains(settled, truth.a.particles);
   const dem::GrainsComparison c = dem::CompareGrains(again.particles, truth.a.particles);
-  // 0.0074 mm RMS (0.048 at most) when consolidation begins, and 0.0052 mm (0.026) after it: the same
-  // packing, its density within 0.002 and its height within 0.005 mm (a four-hundredth of a grain).
+  // When consolidation begins and after it: the same packing, to a small share of a voxel.
   EXPECT_EQ(g.matched, g.truth);
   EXPECT_LT(g.position_rms_mm, 0.009);
   EXPECT_EQ(c.matched, c.truth);

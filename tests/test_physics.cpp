@@ -222,8 +222,7 @@ TEST(Physics, AsperityWearSoftensTheResidualStress) {
   EXPECT_LT(late_worn, 0.9 * late_base);
   // The friction is intact until the shear starts: the wear counts from then, so packing and consolidation
   // are the same run to the last bit. (The stress over the first 0.1 mm is no test of it: in this 10 mm box
-  // it is chaotic and within about 10 kPa of zero; with the clumps added in slab order it came to -3.3 kPa
-  // with the module against 8.4 without.)
+  // it is chaotic and near zero.)
   EXPECT_EQ(worn.summary.void_ratio_consolidated, base.summary.void_ratio_consolidated);
   ASSERT_FALSE(worn.curve.empty());
   EXPECT_EQ(worn.curve.front().shear_stress_kpa, base.curve.front().shear_stress_kpa);
