@@ -68,13 +68,11 @@ class Context:
         """Runs ct-dic with argv (without the binary); a non-zero exit fails the step."""
         full = [str(self.bin)] + [str(a) for a in argv]
         log.parent.mkdir(parents=True, exist_ok=True)
-        start = time.monotonic()
         with open(log, "w") as out:
             rc = subprocess.call(full, stdout=out, stderr=subprocess.STDOUT, env=env)
         if rc != 0:
             tail = log.read_text(errors="replace").strip().splitlines()[-3:]
             raise StepFailed(f"{step}: `{self.shown(full)}` exited with {rc}: " + " / ".join(tail))
-        return time.monotonic() - start
 
 
 def parallel(ctx, tasks):
@@ -222,16 +220,25 @@ def point_errors(points, truth):
     return counted, errors, scaled
 
 
+def phantom_pair(ctx, folder, key, common, moved, step):
+    """A reference phantom and its deformed state (`moved` added), each with its own noise; returns
+    their paths and the two commands."""
+    ref, dfm = folder / f"{key}-ref.tif", folder / f"{key}-def.tif"
+    cmds = [["phantom", ref, *common, "--noise-stream", "0", "--force"],
+            ["phantom", dfm, *common, *moved, "--noise-stream", "1", "--force"]]
+    for i, argv in enumerate(cmds):
+        ctx.run(argv, folder / f"{key}-phantom{i}.log", step)
+    return ref, dfm, cmds
+
+
 def step_dvc_manufactured(ctx):
     base = ctx.work / "dvc_manufactured"
     cases = []
     for key, label, common, moved, correlate, truth in MANUFACTURED:
-        ref, dfm, out = base / f"{key}-ref.tif", base / f"{key}-def.tif", base / f"{key}-dvc"
-        cmds = [["phantom", ref, *common, "--noise-stream", "0", "--force"],
-                ["phantom", dfm, *common, *moved, "--noise-stream", "1", "--force"],
-                ["correlate", ref, dfm, "-o", out, "--force", *correlate]]
-        for i, argv in enumerate(cmds):
-            ctx.run(argv, base / f"{key}-{i}.log", "dvc_manufactured")
+        ref, dfm, cmds = phantom_pair(ctx, base, key, common, moved, "dvc_manufactured")
+        out = base / f"{key}-dvc"
+        cmds.append(["correlate", ref, dfm, "-o", out, "--force", *correlate])
+        ctx.run(cmds[-1], base / f"{key}-correlate.log", "dvc_manufactured")
         points = read_points(out / "points.csv")
         counted, errors, scaled = point_errors(points, truth)
         summary = json.loads((out / "summary.json").read_text())
@@ -288,16 +295,15 @@ def grid_lookup(points):
 
 
 def trilinear(field, axes, at):
-    corner, weights = [], []
+    corner, weights, step = [], [], []
     for a in range(3):
         ax = axes[a]
         if len(ax) < 2 or not ax[0] <= at[a] <= ax[-1]:
             return None
-        step = ax[1] - ax[0]
-        i = min(int((at[a] - ax[0]) // step), len(ax) - 2)
+        step.append(ax[1] - ax[0])
+        i = min(int((at[a] - ax[0]) // step[a]), len(ax) - 2)
         corner.append(ax[i])
-        weights.append((at[a] - ax[i]) / step)
-    step = [axes[a][1] - axes[a][0] for a in range(3)]
+        weights.append((at[a] - ax[i]) / step[a])
     u = [0.0, 0.0, 0.0]
     for c in range(8):
         key = tuple(corner[a] + (step[a] if c >> a & 1 else 0) for a in range(3))
@@ -327,9 +333,10 @@ def step_dvc_real(ctx):
     inside = [p for p in forward if p["status"] not in ("outside_specimen", "out_of_bounds")]
     good = [p for p in inside if p["ok"] == "1" and float(p["zncc"]) > 0.9]
     ffield, faxes = grid_lookup(forward)
+    along_x = faxes[0][1] - faxes[0][0]
     jumps = []
     for (x, y, z), p in ffield.items():
-        q = ffield.get((x + 10, y, z))
+        q = ffield.get((x + along_x, y, z))
         if q is None or p["ok"] != "1" or q["ok"] != "1":
             continue
         jumps.append(math.sqrt(sum((float(p[c]) - float(q[c])) ** 2 for c in ("ux", "uy", "uz"))))
@@ -429,11 +436,8 @@ def step_speed(ctx):
     # Alone on the machine, OpenMP's default (spinning) wait policy is the one users get.
     env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
     base = ctx.work / "speed"
-    ref, dfm = base / "ref.tif", base / "def.tif"
-    common = ["--size", "160", "160", "160", "--seed", "12", "--noise", "3"]
-    ctx.run(["phantom", ref, *common, "--noise-stream", "0", "--force"], base / "p0.log", "speed")
-    ctx.run(["phantom", dfm, *common, "--translate", "1.3", "-0.4", "0.25", "--noise-stream", "1", "--force"],
-            base / "p1.log", "speed")
+    ref, dfm, _ = phantom_pair(ctx, base, "pair", ["--size", "160", "160", "160", "--seed", "12", "--noise", "3"],
+                               ["--translate", "1.3", "-0.4", "0.25"], "speed")
     dvc = {}
     for threads in (1, 2):
         argv = ["--threads", threads, "correlate", ref, dfm, "-o", base / f"dvc-t{threads}", "--step", "6",
@@ -616,12 +620,10 @@ def curve_figures(sim):
         "stress_end_kpa": end_stress,
         "vertical_2_5_mm": at(rows, 2.5, 2),
         "vertical_8_mm": at(rows, 8.0, 2) if rows[-1][0] >= 8.0 - 1e-9 else None,
-        "vertical_end_mm": rows[-1][2],
         "void_ratio": summary["void_ratio_consolidated"],
         "clumps": summary["clumps"],
         "wall_s": summary["wall_seconds"],
         "energy_error": summary["energy_j"]["balance_relative_error"],
-        "lost_clumps": summary["lost_clumps"],
     }
 
 
@@ -862,7 +864,6 @@ def peak_shifts(r):
 
 def render_dem_peak(r):
     g = by_name(r)
-    base = mean_sd([x["peak_at_mm"] for x in g["base"]])[0]
     lines = [
         f"The sand case sheared {PEAK_DISTANCE_MM} mm on {ENSEMBLE} packings (seeds as above), one thing "
         "changed at a time. Mean ± SD over the packings.",
@@ -873,11 +874,11 @@ def render_dem_peak(r):
     ]
     for label, key, _ in PEAK_VARIANTS:
         runs = g[key]
-        at_mm = mean_sd([x["peak_at_mm"] for x in runs])[0]
         lines.append(f"| {label} | {round(mean_sd([x['clumps'] for x in runs])[0])} | "
                      f"{pm([x['void_ratio'] for x in runs], 3)} | {pm([x['peak_kpa'] for x in runs], 1)} | "
                      f"{pm([x['peak_at_mm'] for x in runs], 2)} | {pm([x['reach_95_mm'] for x in runs], 2)} | "
-                     "{:.1f} at {:.2f} | ".format(*mean_curve_peak(runs)) + f"{at_mm - base:+.2f} | "
+                     "{:.1f} at {:.2f} | ".format(*mean_curve_peak(runs)) +
+                     f"{shift(g['base'], runs, 'peak_at_mm')[0]:+.2f} | "
                      f"{pm([x['vertical_2_5_mm'] for x in runs], 3)} |")
     lines += ["", "Each variant against the shipped config: the shift of the mean displacement at peak, and "
                   "whether it stands beyond twice its standard error from the packings' scatter.", ""]
