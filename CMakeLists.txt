@@ -11,6 +11,8 @@ option(CTDIC_BUILD_BENCH "Build the Google Benchmark programs in tests/bench" ON
 option(CTDIC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(CTDIC_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(CTDIC_NATIVE "Optimise for the building machine (-march=native)" OFF)
+set(CTDIC_MPI AUTO CACHE STRING "Deal independent runs over MPI ranks: AUTO (where Open MPI is installed), ON, OFF")
+set_property(CACHE CTDIC_MPI PROPERTY STRINGS AUTO ON OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -43,6 +45,16 @@ find_package(ITK REQUIRED COMPONENTS ITKCommon ITKIOImageBase ITKIOMeta ITKIONRR
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)
+if(CTDIC_MPI STREQUAL "ON")
+  find_package(MPI REQUIRED COMPONENTS C)
+elseif(CTDIC_MPI STREQUAL "AUTO")
+  find_package(MPI QUIET COMPONENTS C)
+endif()
+if(MPI_C_FOUND)
+  message(STATUS "ct-dic: with MPI (${MPI_C_LIBRARY_VERSION_STRING})")
+else()
+  message(STATUS "ct-dic: without MPI (install libopenmpi-dev to deal runs over ranks)")
+endif()
 
 # Compile options shared by every target of the project.
 add_library(ctdic_build_flags INTERFACE)

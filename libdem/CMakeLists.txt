@@ -36,6 +36,7 @@ add_library(ctdic_measure
   src/ground_truth.cpp
   src/observables.cpp
   src/grains.cpp
+  src/workflow/cluster.cpp
   src/workflow/correlate_pair.cpp
   src/workflow/experiment.cpp
   src/workflow/exports.cpp
@@ -51,6 +52,10 @@ target_include_directories(ctdic_measure
 target_link_libraries(ctdic_measure
   PUBLIC ctdic::dem ctdic::dic nlohmann_json::nlohmann_json opencv_core
   PRIVATE OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus Eigen3::Eigen opencv_imgproc opencv_imgcodecs)
+if(MPI_C_FOUND)
+  target_link_libraries(ctdic_measure PRIVATE MPI::MPI_C)
+  target_compile_definitions(ctdic_measure PRIVATE CTDIC_WITH_MPI OMPI_SKIP_MPICXX)
+endif()
 
 add_library(ctdic_explain
   src/conceal.cpp
@@ -67,6 +72,7 @@ add_library(ctdic_explain
   src/explain/uncertainty.cpp
   src/explain/verdict.cpp
   src/explain_job/answer.cpp
+  src/explain_job/cluster_runs.cpp
   src/explain_job/figures.cpp
   src/explain_job/job.cpp
   src/explain_job/measure.cpp

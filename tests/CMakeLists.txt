@@ -49,6 +49,8 @@ add_executable(ctdic_tests
   test_cli_simulate.cpp
   test_cli_render.cpp
   test_cli_explain.cpp
+  test_cli_mpi.cpp
+  test_cluster.cpp
   test_dem_core.cpp
   test_dem_shear.cpp
 )
@@ -56,6 +58,15 @@ target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal 
   GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen opencv_core opencv_imgcodecs
   nlohmann_json::nlohmann_json ctdic_build_flags)
 add_dependencies(ctdic_tests ct-dic)
+# Jobs over MPI ranks, tried under the launcher where the build has MPI (else those tests skip, saying so);
+# ctdic_mpi_executor is explain's executor with a stand-in for the model.
+if(MPI_C_FOUND AND MPIEXEC_EXECUTABLE)
+  add_executable(ctdic_mpi_executor mpi/executor_faults.cpp)
+  target_link_libraries(ctdic_mpi_executor PRIVATE ctdic_dem_internal ctdic::explain ctdic_build_flags)
+  add_dependencies(ctdic_tests ctdic_mpi_executor)
+  target_compile_definitions(ctdic_tests PRIVATE CTDIC_MPIEXEC="${MPIEXEC_EXECUTABLE}"
+    CTDIC_MPI_EXECUTOR="$<TARGET_FILE:ctdic_mpi_executor>")
+endif()
 # CTest runs tests side by side (-j, one per core), each with a thread per core: OpenMP's waiting
 # threads must sleep, not spin, or each test takes the cores from the other and both run several times
 # slower.

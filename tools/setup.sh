@@ -19,6 +19,7 @@ packages=(
   libinsighttoolkit5-dev uuid-dev libfftw3-dev libeigen3-dev libopencv-dev libtiff-dev zlib1g-dev
   libcli11-dev nlohmann-json3-dev libtomlplusplus-dev
   libgtest-dev libbenchmark-dev
+  libopenmpi-dev openmpi-bin
 )
 
 install_missing() {

@@ -143,12 +143,11 @@ void WriteFileBytes(const std::string& path, const std::vector<uint8_t>& bytes) 
   out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
 }
 
-CommandResult RunCtDic(const std::string& args) {
+CommandResult RunCommand(const std::string& command_line) {
   TempDir tmp;
   const std::string out_file = tmp.file("out.txt");
   const std::string err_file = tmp.file("err.txt");
-  const std::string command =
-      std::string("'") + CTDIC_BINARY + "' " + args + " </dev/null >'" + out_file + "' 2>'" + err_file + "'";
+  const std::string command = command_line + " </dev/null >'" + out_file + "' 2>'" + err_file + "'";
   const int status = std::system(command.c_str());
   CommandResult result;
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
@@ -159,6 +158,10 @@ CommandResult RunCtDic(const std::string& args) {
   result.out = read(out_file);
   result.err = read(err_file);
   return result;
+}
+
+CommandResult RunCtDic(const std::string& args) {
+  return RunCommand(std::string("'") + CTDIC_BINARY + "' " + args);
 }
 
 std::vector<std::string> ListDir(const std::string& dir) {

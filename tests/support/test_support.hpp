@@ -62,6 +62,8 @@ struct CommandResult {
   std::string out;
   std::string err;
 };
+// Runs `command_line` (a shell command) with no input and captures both streams.
+CommandResult RunCommand(const std::string& command_line);
 // Runs the ct-dic binary with `args` (a shell-quoted string) and captures both streams.
 CommandResult RunCtDic(const std::string& args);
 

@@ -15,6 +15,7 @@
 #include <stdexcept>
 
 #include "cli_common.hpp"
+#include "ctdic/cluster.hpp"
 #include "dem/conceal.hpp"
 #include "dem/config.hpp"
 #include "dem/observables.hpp"
@@ -65,24 +66,78 @@ std::vector<std::string> FrictionSets(const dem::SimulationConfig& base, double 
   return sets;
 }
 
-void RunConceal(const ConcealArgs& args) {
+// The arguments checked, before anything runs: the model with and without the hidden physics, the
+// imaging, the output (when `check_output`); the work folder made. Returns the hidden physics' sets.
+std::vector<std::string> CheckedHiddenSets(const ConcealArgs& args, bool check_output) {
   if (args.hide.empty()) throw UsageError("conceal: --hide names the physics to hide, e.g. physics.pause_relaxation.tau_ms=2");
   for (const std::string& h : args.hide) {
     if (h.find('=') == std::string::npos) throw UsageError("--hide " + h + ": give physics.MODULE.PARAMETER=VALUE or KEY=VALUE");
   }
-  const dem::SimulationConfig base = dem::LoadConfig(args.model, args.overrides);
+  dem::LoadConfig(args.model, args.overrides);
   std::vector<std::string> hidden_sets = args.overrides;
   hidden_sets.insert(hidden_sets.end(), args.hide.begin(), args.hide.end());
   dem::LoadConfig(args.model, hidden_sets);  // refuses an unknown module or key before anything runs
   dem::ImagingModel imaging = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
   std::string why;
   if (!imaging.IsValid(&why)) throw UsageError("imaging: " + why);
-  const fs::path out(args.output);
-  if (fs::exists(out) && !args.force) throw UsageError(args.output + ": already exists; pass --force to replace it");
-  const fs::path work = fs::path(args.output + ".conceal-work");
+  if (check_output && fs::exists(args.output) && !args.force) {
+    throw UsageError(args.output + ": already exists; pass --force to replace it");
+  }
   std::error_code ec;
+  const fs::path work = fs::path(args.output + ".conceal-work");
   fs::create_directories(work, ec);
   if (ec) throw UsageError(work.string() + ": cannot create the folder: " + ec.message());
+  return hidden_sets;
+}
+
+// A try's simulation folder: the hidden physics with the friction moved by `delta` degrees.
+std::string TryFolder(const fs::path& work, double delta) {
+  char name[64];
+  std::snprintf(name, sizeof name, "hidden_%+.3f", delta);
+  return (work / name).string();
+}
+
+// Under an MPI launcher: the two runs that do not depend on anything, the target and the first try (the
+// friction as configured), made at once on ranks 0 and 1; every later try depends on the last, and is
+// made on rank 0 alone.
+void FirstRunsOverRanks(const Cluster& cluster, const ConcealArgs& args, const std::vector<std::string>& hidden_sets,
+                        const fs::path& work) {
+  const dem::SimulationConfig base = dem::LoadConfig(args.model, args.overrides);
+  std::vector<std::string> first_sets = hidden_sets;
+  const auto f = FrictionSets(base, 0.0);
+  first_sets.insert(first_sets.end(), f.begin(), f.end());
+  const dem::SimulationConfig first = dem::LoadConfig(args.model, first_sets);
+  const std::vector<TaskOutcome> made = RunOverRanks(
+      cluster, 2,
+      [&](std::size_t k) {
+        const dem::SimulationConfig& c = k == 0 ? base : first;
+        const std::string sim = k == 0 ? (work / "target").string() : TryFolder(work, 0.0);
+        std::fprintf(stderr, "conceal: %s on %s\n", k == 0 ? "the target" : "the first try", cluster.Name().c_str());
+        if (!HoldsSimulationOf(sim, c)) RunSimulation(c, args.model, sim, true);
+        return nlohmann::json::object();
+      },
+      "conceal: the target and the first try");
+  for (const TaskOutcome& t : made) {
+    if (!t.ok && cluster.root()) throw UsageError(t.failure + " (on " + cluster.NameOf(t.rank) + ")");
+  }
+}
+
+void RunConceal(const ConcealArgs& args) {
+  const Cluster& cluster = Cluster::Get();
+  SetUpOnRoot(cluster, [&] {
+    CheckedHiddenSets(args, true);
+    return nlohmann::json::object();
+  });
+  const std::vector<std::string> hidden_sets = CheckedHiddenSets(args, cluster.root());
+  const dem::SimulationConfig base = dem::LoadConfig(args.model, args.overrides);
+  const dem::ImagingModel imaging = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
+  const fs::path out(args.output);
+  const fs::path work = fs::path(args.output + ".conceal-work");
+  std::error_code ec;
+  if (cluster.size() > 1) {
+    FirstRunsOverRanks(cluster, args, hidden_sets, work);
+    if (!cluster.root()) return;
+  }
 
   // The target: the model as configured.
   std::fprintf(stderr, "conceal: the model as configured (the target)\n");
@@ -103,9 +158,7 @@ void RunConceal(const ConcealArgs& args) {
     const auto f = FrictionSets(base, delta);
     sets.insert(sets.end(), f.begin(), f.end());
     const dem::SimulationConfig c = dem::LoadConfig(args.model, sets);
-    char name[64];
-    std::snprintf(name, sizeof name, "hidden_%+.3f", delta);
-    const std::string sim = (work / name).string();
+    const std::string sim = TryFolder(work, delta);
     std::fprintf(stderr, "conceal: the hidden physics with the friction moved by %+.2f degrees\n", delta);
     if (!HoldsSimulationOf(sim, c)) RunSimulation(c, args.model, sim, true);
     const double mean = MeanStress(dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string()));

@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "cli_common.hpp"
+#include "ctdic/cluster.hpp"
 #include "ctdic/explain_job.hpp"
 #include "dem/physics.hpp"
 
@@ -146,7 +147,13 @@ Command AddExplain(CLI::App& app) {
       ->check(CLI::Range(1, 64))
       ->capture_default_str();
   AddCorrelateOptions(cmd, &args->settings);
-  return {cmd, [args] { RunExplainJob(JobOf(*args)); }};
+  return {cmd, [args] {
+            if (Cluster::Get().root()) {
+              RunExplainJob(JobOf(*args));
+            } else {
+              ServeExplainJob(JobOf(*args));
+            }
+          }};
 }
 
 }  // namespace ctdic

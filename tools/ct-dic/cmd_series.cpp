@@ -12,6 +12,7 @@
 #include <optional>
 
 #include "cli_common.hpp"
+#include "ctdic/cluster.hpp"
 #include "ctdic/correlate_pair.hpp"
 #include "dic/field_io.hpp"
 #include "dic/section_maps.hpp"
@@ -123,15 +124,14 @@ void WriteOverview(const std::vector<std::pair<std::string, std::string>>& rows,
   if (!cv::imwrite(path, figure)) throw UsageError(path + ": cannot write the overview figure");
 }
 
-void RunSeries(SeriesArgs& args) {
-  PrepareSettings(&args.settings);
-  nlohmann::json info;
+// The scans, checked, with the settings the experiment file gives.
+std::vector<Scan> SeriesScans(SeriesArgs& args, nlohmann::json* info) {
   std::vector<Scan> scans;
   if (!args.experiment.empty() && !args.scans.empty()) {
     throw UsageError("give the scans either on the command line or in --experiment, not both");
   }
   if (!args.experiment.empty()) {
-    scans = ReadExperiment(args.experiment, &args.settings, &info);
+    scans = ReadExperiment(args.experiment, &args.settings, info);
   } else {
     for (std::size_t k = 0; k < args.scans.size(); ++k) {
       scans.push_back({std::string(1, static_cast<char>('A' + k)), args.scans[k], std::nullopt});
@@ -139,31 +139,66 @@ void RunSeries(SeriesArgs& args) {
   }
   if (scans.size() < 2) throw UsageError("a series needs at least two scans");
   if (scans.size() > 26 && args.experiment.empty()) throw UsageError("at most 26 scans on the command line (A-Z)");
-  std::error_code ec;
-  if (fs::exists(args.output, ec) && !fs::is_directory(args.output, ec)) {
-    throw UsageError(args.output + ": exists and is not a folder");
-  }
-  fs::create_directories(fs::path(args.output) / "increments", ec);
-  fs::create_directories(fs::path(args.output) / "cumulative", ec);
-  if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
+  return scans;
+}
 
-  // The pairs: increments S(k-1)-S(k), and cumulative S(0)-S(k) for k >= 2 (cumulative A-B is a copy
-  // of the first increment).
-  struct Pair {
-    std::string kind;
-    std::size_t ref;
-    std::size_t def;
-    std::string folder;
-  };
+struct Pair {
+  std::string kind;
+  std::size_t ref;
+  std::size_t def;
+  std::string folder;
+};
+
+// The pairs: increments S(k-1)-S(k), and cumulative S(0)-S(k) for k >= 2 (cumulative A-B is a copy of
+// the first increment).
+std::vector<Pair> SeriesPairs(const std::vector<Scan>& scans, const std::string& output) {
   std::vector<Pair> pairs;
   for (std::size_t k = 1; k < scans.size(); ++k) {
     pairs.push_back({"increment", k - 1, k,
-                     (fs::path(args.output) / "increments" / (scans[k - 1].name + "-" + scans[k].name)).string()});
+                     (fs::path(output) / "increments" / (scans[k - 1].name + "-" + scans[k].name)).string()});
     if (k >= 2) {
       pairs.push_back({"cumulative", 0, k,
-                       (fs::path(args.output) / "cumulative" / (scans[0].name + "-" + scans[k].name)).string()});
+                       (fs::path(output) / "cumulative" / (scans[0].name + "-" + scans[k].name)).string()});
     }
   }
+  return pairs;
+}
+
+// The pairs are independent: under an MPI launcher they are dealt over the ranks, which must share OUT,
+// and rank 0 writes what comes of them all (the first cumulative pair, the overview, series.json).
+void RunSeries(SeriesArgs& args) {
+  const Cluster& cluster = Cluster::Get();
+  PrepareSettings(&args.settings);
+  nlohmann::json info;
+  std::vector<Scan> scans;
+  std::vector<Pair> pairs;
+  // Rank 0 checks the scans, makes OUT and says which pairs are to be made (before any rank writes).
+  const nlohmann::json setup = SetUpOnRoot(cluster, [&] {
+    scans = SeriesScans(args, &info);
+    std::error_code ec;
+    if (fs::exists(args.output, ec) && !fs::is_directory(args.output, ec)) {
+      throw UsageError(args.output + ": exists and is not a folder");
+    }
+    fs::create_directories(fs::path(args.output) / "increments", ec);
+    fs::create_directories(fs::path(args.output) / "cumulative", ec);
+    if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
+    pairs = SeriesPairs(scans, args.output);
+    nlohmann::json to_make = nlohmann::json::array();
+    for (std::size_t k = 0; k < pairs.size(); ++k) {
+      if (HoldsResults(pairs[k].folder) && !args.settings.force) {
+        std::fprintf(stderr, "series: [%zu/%zu] %s %s-%s: already done, kept\n", k + 1, pairs.size(),
+                     pairs[k].kind.c_str(), scans[pairs[k].ref].name.c_str(), scans[pairs[k].def].name.c_str());
+      } else {
+        to_make.push_back(k);
+      }
+    }
+    return to_make;
+  });
+  if (!cluster.root()) {
+    scans = SeriesScans(args, &info);
+    pairs = SeriesPairs(scans, args.output);
+  }
+  const auto to_make = setup.get<std::vector<std::size_t>>();
 
   // Scans are loaded when a pair needs them, and at most three are held (the first, and the pair).
   std::map<std::size_t, dic::Volume> loaded;
@@ -176,16 +211,14 @@ void RunSeries(SeriesArgs& args) {
     if (it == loaded.end()) it = loaded.emplace(k, LoadScan(scans[k].path, scans[k].name, args.settings)).first;
     return it->second;
   };
-  nlohmann::json done = nlohmann::json::array();
-  int index = 0;
-  for (const Pair& pair : pairs) {
-    ++index;
+  const auto make = [&](std::size_t j) {
+    const std::size_t index = to_make[j];
+    const Pair& pair = pairs[index];
     const std::string name = scans[pair.ref].name + "-" + scans[pair.def].name;
-    if (HoldsResults(pair.folder) && !args.settings.force) {
-      std::fprintf(stderr, "series: [%d/%zu] %s %s: already done, kept\n", index, pairs.size(), pair.kind.c_str(),
-                   name.c_str());
-    } else {
-      std::fprintf(stderr, "series: [%d/%zu] %s %s\n", index, pairs.size(), pair.kind.c_str(), name.c_str());
+    const std::string where = cluster.size() > 1 ? " on " + cluster.Name() : "";
+    std::fprintf(stderr, "series: [%zu/%zu] %s %s%s\n", index + 1, pairs.size(), pair.kind.c_str(), name.c_str(),
+                 where.c_str());
+    try {
       const auto t0 = std::chrono::steady_clock::now();
       const dic::Volume& ref = scan(pair.ref, pair);
       const dic::Volume& def = scan(pair.def, pair);
@@ -193,7 +226,21 @@ void RunSeries(SeriesArgs& args) {
       const PairNames names{scans[pair.ref].path, scans[pair.def].path, SecondsSince(t0)};
       args.settings.exports.maps.title_prefix = name + ": ";
       CorrelatePair(ref, def, names, args.settings, pair.folder);
+    } catch (const std::exception& e) {
+      if (cluster.size() == 1) throw;
+      throw UsageError(pair.kind + " " + name + where + ": " + e.what());
     }
+    return nlohmann::json::object();
+  };
+  const std::vector<TaskOutcome> made = RunOverRanks(cluster, to_make.size(), make, "series: pairs");
+  if (!cluster.root()) return;
+  for (const TaskOutcome& t : made) {
+    if (!t.ok) throw UsageError(t.failure);
+  }
+
+  nlohmann::json done = nlohmann::json::array();
+  for (const Pair& pair : pairs) {
+    const std::string name = scans[pair.ref].name + "-" + scans[pair.def].name;
     nlohmann::json entry = {{"kind", pair.kind}, {"name", name}, {"folder", pair.folder}};
     std::ifstream summary(fs::path(pair.folder) / "summary.json");
     if (summary) {
@@ -208,6 +255,7 @@ void RunSeries(SeriesArgs& args) {
   }
 
   // Cumulative A-B is the first increment.
+  std::error_code ec;
   const fs::path first_cumulative = fs::path(args.output) / "cumulative" / (scans[0].name + "-" + scans[1].name);
   if (!HoldsResults(first_cumulative.string()) || args.settings.force) {
     fs::remove_all(first_cumulative, ec);

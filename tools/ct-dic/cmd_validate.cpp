@@ -14,6 +14,7 @@
 #include <numeric>
 
 #include "cli_common.hpp"
+#include "ctdic/cluster.hpp"
 #include "ctdic/correlate_pair.hpp"
 #include "dem/config.hpp"
 #include "dem/ground_truth.hpp"
@@ -213,54 +214,67 @@ std::string Cell(double v, int digits = 3) {
   return b;
 }
 
+// Under an MPI launcher, rank 0 simulates and renders, the increments are dealt over the ranks (which
+// must share OUT), and rank 0 compares them and writes the outputs.
 void RunValidate(ValidateArgs& args) {
+  const Cluster& cluster = Cluster::Get();
   PrepareSettings(&args.settings);
-  const dem::SimulationConfig config = dem::LoadConfig(args.config, args.overrides);
-  dem::ImagingModel model = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
   const fs::path out(args.output);
-  std::error_code ec;
-  if (fs::exists(out, ec) && !fs::is_directory(out, ec)) throw UsageError(args.output + ": exists and is not a folder");
-  fs::create_directories(out / "increments", ec);
-  fs::create_directories(out / "figures", ec);
-  if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
   const auto t0 = std::chrono::steady_clock::now();
   nlohmann::json timing;
-
-  // 1. The simulation: given, or reused when OUT/simulation ran this very configuration.
   std::string sim_folder = args.simulation;
-  if (sim_folder.empty()) {
-    sim_folder = (out / "simulation").string();
-    if (HoldsSimulationOf(sim_folder, config)) {
-      std::fprintf(stderr, "validate: reusing the simulation in %s (same configuration)\n", sim_folder.c_str());
-    } else {
-      std::fprintf(stderr, "validate: simulating %s -> %s\n", args.config.c_str(), sim_folder.c_str());
-      const auto ts = std::chrono::steady_clock::now();
-      RunSimulation(config, args.config, sim_folder, true);
-      timing["simulate"] = SecondsSince(ts);
-    }
-  }
-  const SimulationOutput sim = ReadSimulationOutput(sim_folder);
-  if (sim.scans.size() < 2) throw UsageError(sim_folder + ": a validation needs at least two scan points");
-
-  // 2. The recording.
-  const auto tr = std::chrono::steady_clock::now();
   const std::string recording = (out / "recording").string();
-  const RenderedSeries series = RenderSeries(sim, model, args.imaging, recording, true);
-  timing["render"] = SecondsSince(tr);
-  std::ifstream truth_in(fs::path(recording) / "truth" / "truth.json");
-  const nlohmann::json truth_scans = nlohmann::json::parse(truth_in).at("scans");
+  SimulationOutput sim;
+  RenderedSeries series;
+  nlohmann::json truth_scans;
+  const nlohmann::json scan_list = SetUpOnRoot(cluster, [&] {
+    const dem::SimulationConfig config = dem::LoadConfig(args.config, args.overrides);
+    dem::ImagingModel model = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
+    std::error_code ec;
+    if (fs::exists(out, ec) && !fs::is_directory(out, ec)) throw UsageError(args.output + ": exists and is not a folder");
+    fs::create_directories(out / "increments", ec);
+    fs::create_directories(out / "figures", ec);
+    if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
+
+    // 1. The simulation: given, or reused when OUT/simulation ran this very configuration.
+    if (sim_folder.empty()) {
+      sim_folder = (out / "simulation").string();
+      if (HoldsSimulationOf(sim_folder, config)) {
+        std::fprintf(stderr, "validate: reusing the simulation in %s (same configuration)\n", sim_folder.c_str());
+      } else {
+        std::fprintf(stderr, "validate: simulating %s -> %s\n", args.config.c_str(), sim_folder.c_str());
+        const auto ts = std::chrono::steady_clock::now();
+        RunSimulation(config, args.config, sim_folder, true);
+        timing["simulate"] = SecondsSince(ts);
+      }
+    }
+    sim = ReadSimulationOutput(sim_folder);
+    if (sim.scans.size() < 2) throw UsageError(sim_folder + ": a validation needs at least two scan points");
+
+    // 2. The recording.
+    const auto tr = std::chrono::steady_clock::now();
+    series = RenderSeries(sim, model, args.imaging, recording, true);
+    timing["render"] = SecondsSince(tr);
+    std::ifstream truth_in(fs::path(recording) / "truth" / "truth.json");
+    truth_scans = nlohmann::json::parse(truth_in).at("scans");
+    nlohmann::json list = nlohmann::json::array();
+    for (std::size_t k = 0; k < sim.scans.size(); ++k) list.push_back({sim.scans[k].name, series.scans[k].folder});
+    return list;
+  });
+  std::vector<ScanRef> scans;
+  for (const nlohmann::json& s : scan_list) scans.push_back({s[0].get<std::string>(), s[1].get<std::string>()});
+  const auto tc = std::chrono::steady_clock::now();
+  if (cluster.size() > 1) {
+    CorrelateIncrementsOverRanks(scans, args.settings, (out / "increments").string());
+    if (!cluster.root()) return;
+  }
 
   // 3. Correlate each increment and compare.
   std::vector<IncrementResult> results;
   const nlohmann::json box_config = sim.summary.at("config").at("box");
   double compare_seconds = 0.0;
-  std::vector<ScanRef> scans;
-  for (std::size_t k = 0; k < sim.scans.size(); ++k) {
-    scans.push_back({sim.scans[k].name, series.scans[k].folder});
-  }
-  const auto tc = std::chrono::steady_clock::now();
   CorrelateIncrements(
-      scans, args.settings, (out / "increments").string(), false,
+      scans, args.settings, (out / "increments").string(), cluster.size() > 1,
       [&](std::size_t k, const std::string& name, const std::string& folder) {
         const auto tm = std::chrono::steady_clock::now();
         IncrementResult r =

@@ -13,14 +13,50 @@
 #include <vector>
 
 #include "cli_common.hpp"
+#include "ctdic/cluster.hpp"
 
 namespace {
 
 constexpr int kExitFailure = 2;
 
 int Fail(const std::string& message) {
-  std::fprintf(stderr, "ct-dic: error: %s\n", message.c_str());
+  const ctdic::Cluster& cluster = ctdic::Cluster::Get();
+  if (cluster.size() > 1 && !cluster.root()) {
+    std::fprintf(stderr, "ct-dic: error on %s: %s\n", cluster.Name().c_str(), message.c_str());
+  } else {
+    std::fprintf(stderr, "ct-dic: error: %s\n", message.c_str());
+  }
   return kExitFailure;
+}
+
+// The commands that deal their independent runs over MPI ranks; under a launcher, any other runs on
+// rank 0 alone (its work is one job: --threads spreads it over the cores).
+bool DealsOverRanks(const std::string& name) {
+  return name == "explain" || name == "series" || name == "validate" || name == "conceal";
+}
+
+// The job on this rank (the whole job in one process), and its exit code.
+int RunParsed(const std::vector<ctdic::Command>& commands) {
+  const ctdic::Cluster& cluster = ctdic::Cluster::Get();
+  try {
+    for (const ctdic::Command& command : commands) {
+      if (!command.parser->parsed()) continue;
+      const std::string name = command.parser->get_name();
+      if (cluster.size() > 1 && !DealsOverRanks(name)) {
+        if (!cluster.root()) return 0;
+        std::fprintf(stderr, "ct-dic: %s runs on rank 0 alone (%d ranks started): only explain, series, "
+                             "validate and conceal deal their runs over ranks\n", name.c_str(), cluster.size());
+      }
+      command.run();
+    }
+  } catch (const ctdic::RootFailed&) {
+    return kExitFailure;  // rank 0 says why
+  } catch (const std::bad_alloc&) {
+    return Fail("out of memory");
+  } catch (const std::exception& e) {
+    return Fail(e.what());
+  }
+  return 0;
 }
 
 // Working volumes up to glibc's largest threshold (32 MiB: crops, splines of crops, subsets' buffers) are
@@ -57,14 +93,8 @@ int main(int argc, char** argv) {
   }
   if (threads > 0) omp_set_num_threads(threads);
 
-  try {
-    for (const ctdic::Command& command : commands) {
-      if (command.parser->parsed()) command.run();
-    }
-  } catch (const std::bad_alloc&) {
-    return Fail("out of memory");
-  } catch (const std::exception& e) {
-    return Fail(e.what());
-  }
-  return 0;
+  ctdic::Cluster::Start(&argc, &argv);
+  const int code = RunParsed(commands);
+  ctdic::Cluster::Stop();
+  return code;
 }

@@ -64,4 +64,10 @@ void CorrelateIncrements(
     const std::vector<ScanRef>& scans, CorrelateSettings settings, const std::string& folder, bool keep,
     const std::function<void(std::size_t, const std::string&, const std::string&)>& done);
 
+// Under an MPI launcher (ctdic/cluster.hpp), every rank calls it: the increments of `scans` correlated
+// into `folder`/<A>-<B>, dealt over the ranks, each loading its own pairs' scans (`folder` must be on a
+// file system they share). Throws on rank 0, naming the increment and the rank, if one failed.
+void CorrelateIncrementsOverRanks(const std::vector<ScanRef>& scans, CorrelateSettings settings,
+                                  const std::string& folder);
+
 }  // namespace ctdic

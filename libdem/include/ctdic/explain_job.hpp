@@ -80,6 +80,7 @@ struct ExplainTiming {
   double recording = 0.0, simulate = 0.0, render = 0.0, correlate = 0.0;
   double grains = 0.0;  // finding the grains and the platen's tilt in every scan
   int simulated = 0, reused = 0;
+  int ranks = 1;  // the MPI ranks the runs were dealt over
 };
 
 // What the scans show besides the fields: the grains' rotations and the platen's tilt, and why either
@@ -126,7 +127,13 @@ class ModelMeasurement {
 };
 
 // Runs the whole job: checks the recording, measures it and the model, explains, scores an answer if
-// given, and writes OUTPUT/explain.json, report.md and figures/. Returns the explanation.
+// given, and writes OUTPUT/explain.json, report.md and figures/. Returns the explanation. Under an MPI
+// launcher it runs on rank 0 and deals the model's runs over the ranks (ctdic/cluster.hpp), which must
+// then share the work folder; the others call ServeExplainJob with the same job.
 dem::ExplainResult RunExplainJob(ExplainJob job);
+
+// On a rank other than 0: measures the model's runs rank 0 deals to it, until the explanation is over.
+// Throws RootFailed if rank 0 could not set up.
+void ServeExplainJob(ExplainJob job);
 
 }  // namespace ctdic

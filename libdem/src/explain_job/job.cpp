@@ -5,12 +5,15 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <memory>
 #include <nlohmann/json.hpp>
 
+#include "ctdic/cluster.hpp"
 #include "ctdic/explain_job.hpp"
 #include "ctdic/files.hpp"
 #include "dem/explain_report.hpp"
 #include "dem/state_io.hpp"
+#include "explain_job/cluster_runs.hpp"
 #include "explain_job/measure.hpp"
 #include "explain_job/report.hpp"
 
@@ -127,7 +130,8 @@ void AddJobJson(const Recording& recording, const ScanObservables& scans, const 
   j["time_s"] = {{"recording_fields", time.recording}, {"simulation", time.simulate},
                  {"render", time.render},              {"correlation", time.correlate},
                  {"grains", time.grains},              {"runs_simulated", time.simulated},
-                 {"runs_reused", time.reused},         {"runs_at_once", options.schedule.at_once}};
+                 {"runs_reused", time.reused},         {"runs_at_once", options.schedule.at_once},
+                 {"ranks", time.ranks}};
 }
 
 // The last lines on stderr: the verdict, what no run reached, the answer's score.
@@ -143,34 +147,66 @@ void SayDone(const ExplainJob& job, const dem::ExplainResult& r, const nlohmann:
   if (answer.is_object()) std::fprintf(stderr, "explain: against the answer: %s\n", answer.dump().c_str());
 }
 
+// What the other ranks need to measure the model as rank 0 does: the overrides and spacing the
+// recording added to the job, where the runs are kept, how they are measured, what the scans show.
+nlohmann::json SetupJson(const ExplainJob& job, const std::string& runs_folder, const std::string& key,
+                         const ScanObservables& scans) {
+  return {{"overrides", job.overrides},
+          {"spacing", job.settings.spacing},
+          {"runs_folder", runs_folder},
+          {"key", key},
+          {"scans",
+           {{"rotations", scans.rotations},
+            {"rotations_left_out", scans.rotations_left_out},
+            {"platen_tilts", scans.platen_tilts},
+            {"platen_left_out", scans.platen_left_out}}}};
+}
+
 }  // namespace
 
 dem::ExplainResult RunExplainJob(ExplainJob job) {
+  const Cluster& cluster = Cluster::Get();
   const auto t0 = std::chrono::steady_clock::now();
-  dem::SimulationConfig config = dem::LoadConfig(job.model, job.overrides);
-  if (!job.answer.empty() && !fs::is_regular_file(job.answer)) throw UsageError("--answer " + job.answer + ": no such file");
-  const Recording recording = ReadRecording(job.recording, config, job.packing_from_scan);
+  dem::SimulationConfig config;
+  Recording recording;
   double jitter_mm = 0.0;
-  const std::string runs_folder = PrepareOutput(job, recording, config, &jitter_mm);
-  const std::string key = explain_job::MeasurementKey(recording.imaging, recording.fov, job.settings);
+  std::string runs_folder, key;
   ScanObservables scans;
   ExplainTiming recording_time;
-  const Measured measured = MeasureRecording(job, config, recording, key, &scans, &recording_time);
+  Measured measured;
+  // Everything up to the model's runs happens here, on rank 0: a recording that cannot be read is
+  // refused before any other rank starts.
+  SetUpOnRoot(cluster, [&] {
+    config = dem::LoadConfig(job.model, job.overrides);
+    if (!job.answer.empty() && !fs::is_regular_file(job.answer)) throw UsageError("--answer " + job.answer + ": no such file");
+    recording = ReadRecording(job.recording, config, job.packing_from_scan);
+    runs_folder = PrepareOutput(job, recording, config, &jitter_mm);
+    key = explain_job::MeasurementKey(recording.imaging, recording.fov, job.settings);
+    measured = MeasureRecording(job, config, recording, key, &scans, &recording_time);
+    return SetupJson(job, runs_folder, key, scans);
+  });
+  const explain_job::ServingRanks serving(cluster);
 
   ModelMeasurement model(job, config, recording, runs_folder, key, scans);
   model.timing() = recording_time;
+  model.timing().ranks = cluster.size();
   dem::ExplainOptions options = ExplainOptionsFor(config, job);
   options.schedule.kept = [&model](const dem::RunRequest& q) { return model.Kept(q); };
   const dem::MeasureModel measure = model.AsMeasureModel();
-  dem::ThreadExecutor executor(options.schedule);
-  const dem::ExplainResult r = dem::Explain(measured.observables, measure, options, executor);
+  std::unique_ptr<dem::RunExecutor> executor;
+  if (cluster.size() > 1) {
+    executor = std::make_unique<explain_job::ClusterExecutor>(cluster, options.schedule, &model.timing());
+  } else {
+    executor = std::make_unique<dem::ThreadExecutor>(options.schedule);
+  }
+  const dem::ExplainResult r = dem::Explain(measured.observables, measure, options, *executor);
 
   // explain.json's time is the explanation's; the answer's own runs, made only to score it, come after.
   const double seconds = SecondsSince(t0);
   nlohmann::json j = dem::ExplainJson(r);
   AddJobJson(recording, scans, model.timing(), options, seconds, jitter_mm, j);
   const nlohmann::json answer =
-      job.answer.empty() ? nlohmann::json() : explain_job::AnswerJson(job.answer, r, options, measure, executor);
+      job.answer.empty() ? nlohmann::json() : explain_job::AnswerJson(job.answer, r, options, measure, *executor);
   if (answer.is_object()) j["answer"] = answer;
   const fs::path out(job.output);
   std::vector<std::string> figures = explain_job::WriteFigures(r, measured, model.runs(), recording.experiment,
@@ -181,6 +217,40 @@ dem::ExplainResult RunExplainJob(ExplainJob job) {
   WriteTextFile((out / "report.md").string(), explain_job::ReportMarkdown(report));
   SayDone(job, r, answer);
   return r;
+}
+
+void ServeExplainJob(ExplainJob job) {
+  const Cluster& cluster = Cluster::Get();
+  const nlohmann::json setup = SetUpOnRoot(cluster, [] { return nlohmann::json(); });
+  job.overrides = setup.at("overrides").get<std::vector<std::string>>();
+  job.settings.spacing = setup.at("spacing").get<std::string>();
+  ScanObservables scans;
+  const nlohmann::json& s = setup.at("scans");
+  scans.rotations = s.at("rotations").get<bool>();
+  scans.rotations_left_out = s.at("rotations_left_out").get<std::string>();
+  scans.platen_tilts = s.at("platen_tilts").get<bool>();
+  scans.platen_left_out = s.at("platen_left_out").get<std::string>();
+  // This rank reads the recording itself (its scans' size and place, its imaging), but leaves finding
+  // the grains to rank 0: the model's config already starts from the file rank 0 wrote.
+  std::unique_ptr<dem::SimulationConfig> config;
+  std::unique_ptr<Recording> recording;
+  std::unique_ptr<ModelMeasurement> model;
+  std::string error;
+  dem::RunSchedule schedule;
+  try {
+    config = std::make_unique<dem::SimulationConfig>(dem::LoadConfig(job.model, job.overrides));
+    recording = std::make_unique<Recording>(ReadRecording(job.recording, *config, false));
+    model = std::make_unique<ModelMeasurement>(job, *config, *recording, setup.at("runs_folder").get<std::string>(),
+                                               setup.at("key").get<std::string>(), scans);
+    schedule = ExplainOptionsFor(*config, job).schedule;
+    schedule.kept = [&model](const dem::RunRequest& q) { return model->Kept(q); };
+  } catch (const std::exception& e) {
+    error = "cannot set up on " + cluster.Name() + ": " + e.what();
+    std::fprintf(stderr, "explain: %s\n", error.c_str());
+    model.reset();
+  }
+  explain_job::ServeRuns(cluster, schedule, model ? model->AsMeasureModel() : dem::MeasureModel(),
+                         model ? &model->timing() : nullptr, error);
 }
 
 }  // namespace ctdic

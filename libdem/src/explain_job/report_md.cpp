@@ -38,7 +38,11 @@ void MdHead(const ReportContext& c, std::string& md) {
       c.seconds, c.time.simulate, c.time.simulated, c.time.reused, c.time.render, c.time.correlate,
       c.time.recording, c.time.grains);
   md += line;
-  if (c.options.schedule.at_once > 1) {
+  if (c.time.ranks > 1) {
+    md += "The model's runs were dealt over " + std::to_string(c.time.ranks) +
+          " MPI ranks, each batch of runs that did not depend on each other shared between them: each "
+          "stage's time is summed over the runs and ranks, so together they come to more than the whole.\n\n";
+  } else if (c.options.schedule.at_once > 1) {
     md += "Runs that did not depend on each other were measured " + std::to_string(c.options.schedule.at_once) +
           " at a time, sharing the threads: each stage's time is summed over the runs, so together they "
           "come to more than the whole.\n\n";

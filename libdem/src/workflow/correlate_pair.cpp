@@ -10,6 +10,7 @@
 #include <fstream>
 #include <unistd.h>
 
+#include "ctdic/cluster.hpp"
 #include "ctdic/files.hpp"
 #include "dic/correlation.hpp"
 #include "dic/field_io.hpp"
@@ -307,6 +308,18 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
 }
 
 
+namespace {
+
+// Increment k of `scans` (scans k-1 and k, loaded as `ref` and `def`) into `folder`/<A>-<B>.
+void CorrelateIncrement(const dic::Volume& ref, const dic::Volume& def, const std::vector<ScanRef>& scans,
+                        std::size_t k, CorrelateSettings& settings, const std::string& folder) {
+  const std::string name = scans[k - 1].name + "-" + scans[k].name;
+  settings.exports.maps.title_prefix = name + ": ";
+  CorrelatePair(ref, def, {scans[k - 1].path, scans[k].path, 0.0}, settings, (fs::path(folder) / name).string());
+}
+
+}  // namespace
+
 void CorrelateIncrements(
     const std::vector<ScanRef>& scans, CorrelateSettings settings, const std::string& folder, bool keep,
     const std::function<void(std::size_t, const std::string&, const std::string&)>& done) {
@@ -321,11 +334,36 @@ void CorrelateIncrements(
       dic::Volume ref =
           previous.empty() ? LoadScan(scans[k - 1].path, scans[k - 1].name, settings) : std::move(previous);
       dic::Volume def = LoadScan(scans[k].path, scans[k].name, settings);
-      settings.exports.maps.title_prefix = name + ": ";
-      CorrelatePair(ref, def, {scans[k - 1].path, scans[k].path, 0.0}, settings, pair);
+      CorrelateIncrement(ref, def, scans, k, settings, folder);
       previous = std::move(def);
     }
     if (done) done(k, name, pair);
+  }
+}
+
+void CorrelateIncrementsOverRanks(const std::vector<ScanRef>& scans, CorrelateSettings settings,
+                                  const std::string& folder) {
+  const Cluster& cluster = Cluster::Get();
+  settings.force = true;
+  const std::size_t increments = scans.empty() ? 0 : scans.size() - 1;
+  const std::vector<TaskOutcome> made = RunOverRanks(
+      cluster, increments,
+      [&](std::size_t j) {
+        const std::size_t k = j + 1;
+        std::fprintf(stderr, "increment %s-%s on %s\n", scans[k - 1].name.c_str(), scans[k].name.c_str(),
+                     cluster.Name().c_str());
+        const dic::Volume ref = LoadScan(scans[k - 1].path, scans[k - 1].name, settings);
+        const dic::Volume def = LoadScan(scans[k].path, scans[k].name, settings);
+        CorrelateIncrement(ref, def, scans, k, settings, folder);
+        return nlohmann::json::object();
+      },
+      "increments");
+  if (!cluster.root()) return;
+  for (std::size_t j = 0; j < made.size(); ++j) {
+    if (!made[j].ok) {
+      throw UsageError("increment " + scans[j].name + "-" + scans[j + 1].name + " on " +
+                       cluster.NameOf(made[j].rank) + ": " + made[j].failure);
+    }
   }
 }
 
