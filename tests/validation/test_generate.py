@@ -98,6 +98,23 @@ class Findings(unittest.TestCase):
         self.assertIn("not the displacement", rows["Sand peaks at 140 kPa at 2.5 mm"])
         self.assertTrue(rows["20 % lies between sand and tire chips"].startswith("yes"))
 
+    def test_the_ranks_table_labels_oversubscribed_runs_and_a_differing_account(self):
+        run = {"threads": 1, "simulated": 28, "verdict": "platen_tilt", "command": "ct-dic explain", "same": True,
+               "batches": [3, 9, 1]}
+        r = {"cores": 2, "case": "physics.platen_tilt.stiffness_nm_per_rad=5", "conceal": "ct-dic conceal",
+             "runs": [dict(run, ranks=1, threads=2, wall_s=200.0), dict(run, ranks=2, wall_s=100.0),
+                      dict(run, ranks=3, wall_s=250.0, same=False)]}
+        text = generate.render_ranks(r)
+        rows = [line for line in text.splitlines() if line.startswith("| ")][1:]
+        self.assertEqual(len(rows), 3)
+        self.assertTrue(rows[0].startswith("| 1 | 2 | 200 | 1.00× |"), rows[0])
+        self.assertTrue(rows[1].startswith("| 2 | 1 | 100 | 2.00× |"), rows[1])
+        self.assertIn("| 3 (oversubscribed) | 1 | 250 | 0.80× |", rows[2])
+        self.assertTrue(rows[2].endswith("differs |"), rows[2])
+        self.assertIn("3, 9, 1 runs (13 in all", text)
+        self.assertEqual(generate.render_ranks({"skipped": "mpirun is not installed"}),
+                         "Not measured: mpirun is not installed.\n")
+
 
 if __name__ == "__main__":
     unittest.main()

@@ -476,6 +476,86 @@ def render_speed(r):
 
 
 # ---------------------------------------------------------------------------------------------------
+# Explain over MPI ranks
+
+RANKS_CASE = "physics.platen_tilt.stiffness_nm_per_rad=5"
+
+
+def step_ranks(ctx):
+    """One concealed recording of the small model explained afresh on 1, 2 and 3 ranks of this machine,
+    each in a work folder of its own: the wall time of each and whether explain.json is the same."""
+    base = ctx.work / "ranks"
+    mpiexec = shutil.which("mpirun")
+    if mpiexec is None:
+        return {"skipped": "mpirun is not installed (openmpi-bin)"}
+    env = dict(os.environ, OMP_WAIT_POLICY="passive")
+    if os.geteuid() == 0:
+        env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    model = DATA / "concealed" / "model.toml"
+    recording = base / "recording"
+    conceal = ["conceal", model, "--hide", RANKS_CASE, "--set", "seed=11", "-o", recording, "--force"]
+    if not (recording / "concealed.json").exists():
+        ctx.run(conceal, base / "conceal.log", "ranks", env)
+    cores = os.cpu_count() or 1
+    runs = []
+    for n in (1, 2, 3):
+        threads = max(1, cores // n)
+        out = base / f"ranks-{n}"
+        shutil.rmtree(out, ignore_errors=True)
+        argv = ["--threads", threads, "explain", "--recording", recording, "--model", model, "-o", out]
+        launcher = [] if n == 1 else [mpiexec, "--oversubscribe", "--bind-to", "none", "-np", str(n)]
+        full = launcher + [str(ctx.bin)] + [str(a) for a in argv]
+        start = time.monotonic()
+        with open(base / f"ranks-{n}.log", "w") as log:
+            rc = subprocess.call(full, stdout=log, stderr=subprocess.STDOUT, env=env)
+        wall = time.monotonic() - start
+        if rc != 0:
+            tail = (base / f"ranks-{n}.log").read_text(errors="replace").strip().splitlines()[-3:]
+            raise StepFailed(f"ranks: `{' '.join(shlex.quote(w) for w in full)}` exited with {rc}: " + " / ".join(tail))
+        j = json.loads((out / "explain.json").read_text())
+        t = j.pop("time_s")
+        j.pop("seconds")
+        if t.get("ranks", 1) != n:
+            return {"skipped": f"this build of ct-dic has no MPI (explain.json says {t.get('ranks', 1)} rank)"}
+        batches = [int(line.split()[1]) for line in (base / f"ranks-{n}.log").read_text(errors="replace").splitlines()
+                   if line.startswith("explain: ") and " dealt over " in line]
+        runs.append({"ranks": n, "threads": threads, "wall_s": wall, "simulated": t["runs_simulated"],
+                     "verdict": j["verdict"], "account": json.dumps(j, sort_keys=True), "batches": batches,
+                     "command": ("mpirun --oversubscribe --bind-to none -np %d " % n if n > 1 else "") +
+                                ctx.shown([ctx.bin] + argv)})
+    first = runs[0]["account"]
+    for x in runs:
+        x["same"] = x.pop("account") == first
+    return {"cores": cores, "case": RANKS_CASE, "runs": runs, "conceal": ctx.shown([ctx.bin] + conceal)}
+
+
+def render_ranks(r):
+    if "skipped" in r:
+        return f"Not measured: {r['skipped']}.\n"
+    runs, cores = r["runs"], r["cores"]
+    base = runs[0]["wall_s"]
+    lines = [
+        f"A recording of the small model with `{r['case']}` concealed (`{r['conceal']}`), explained afresh "
+        f"on 1, 2 and 3 MPI ranks of this machine ({cores} cores), one after the other, each with a work "
+        "folder of its own. Ranks times threads beyond the cores are oversubscribed: they share the same "
+        "cores, so they show the cost of dealing the runs, not a speed-up.",
+        "",
+        "| ranks | threads each | wall (s) | against 1 rank | runs simulated | explain.json as 1 rank's |",
+        "|---|---|---|---|---|---|",
+    ]
+    for x in runs:
+        over = " (oversubscribed)" if x["ranks"] * x["threads"] > cores else ""
+        lines.append(f"| {x['ranks']}{over} | {x['threads']} | {x['wall_s']:.0f} | {base / x['wall_s']:.2f}× | "
+                     f"{x['simulated']} | {'the same' if x['same'] else 'differs'} |")
+    dealt = runs[1]["batches"] if len(runs) > 1 else []
+    lines += ["", f"Verdict: {runs[0]['verdict']}. The batches the runs were dealt in, in order: "
+                  f"{', '.join(str(b) for b in dealt)} runs ({sum(dealt)} in all; a batch of 1 is one of the fit's "
+                  "runs, each depending on the last).", "",
+              "Commands: " + "; ".join(f"`{x['command']}`" for x in runs), ""]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------------
 # The concealed explain cases
 
 CONCEALED_CASES = ["rolling_resistance", "wall_friction", "pause_relaxation", "asperity_wear",
@@ -900,6 +980,7 @@ STEPS = {
     "dem_study": step_dem_study,
     "dem_peak": step_dem_peak,
     "concealed": step_concealed,
+    "ranks": step_ranks,
     "speed": step_speed,  # last: nothing else running
 }
 
@@ -1009,6 +1090,9 @@ def render(results):
         "## Explain on concealed recordings",
         "",
         render_concealed(results["concealed"]),
+        "## Explain over MPI ranks",
+        "",
+        render_ranks(results["ranks"]),
         "## Speed",
         "",
         render_speed(results["speed"]),
