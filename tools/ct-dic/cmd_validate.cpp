@@ -214,6 +214,49 @@ std::string Cell(double v, int digits = 3) {
   return b;
 }
 
+// What the comparison needs of steps 1 and 2.
+struct Recorded {
+  std::string sim_folder;
+  std::string recording;
+  SimulationOutput sim;
+  RenderedSeries series;
+  nlohmann::json truth_scans;
+};
+
+// 1. The simulation: given, or reused when OUT/simulation ran this very configuration. 2. The recording.
+Recorded SimulateAndRender(const ValidateArgs& args, nlohmann::json* timing) {
+  const fs::path out(args.output);
+  const dem::SimulationConfig config = dem::LoadConfig(args.config, args.overrides);
+  const dem::ImagingModel model = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
+  std::error_code ec;
+  if (fs::exists(out, ec) && !fs::is_directory(out, ec)) throw UsageError(args.output + ": exists and is not a folder");
+  fs::create_directories(out / "increments", ec);
+  fs::create_directories(out / "figures", ec);
+  if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
+  Recorded r;
+  r.sim_folder = args.simulation;
+  if (r.sim_folder.empty()) {
+    r.sim_folder = (out / "simulation").string();
+    if (HoldsSimulationOf(r.sim_folder, config)) {
+      std::fprintf(stderr, "validate: reusing the simulation in %s (same configuration)\n", r.sim_folder.c_str());
+    } else {
+      std::fprintf(stderr, "validate: simulating %s -> %s\n", args.config.c_str(), r.sim_folder.c_str());
+      const auto ts = std::chrono::steady_clock::now();
+      RunSimulation(config, args.config, r.sim_folder, true);
+      (*timing)["simulate"] = SecondsSince(ts);
+    }
+  }
+  r.sim = ReadSimulationOutput(r.sim_folder);
+  if (r.sim.scans.size() < 2) throw UsageError(r.sim_folder + ": a validation needs at least two scan points");
+  const auto tr = std::chrono::steady_clock::now();
+  r.recording = (out / "recording").string();
+  r.series = RenderSeries(r.sim, model, args.imaging, r.recording, true);
+  (*timing)["render"] = SecondsSince(tr);
+  std::ifstream truth_in(fs::path(r.recording) / "truth" / "truth.json");
+  r.truth_scans = nlohmann::json::parse(truth_in).at("scans");
+  return r;
+}
+
 // Under an MPI launcher, rank 0 simulates and renders, the increments are dealt over the ranks (which
 // must share OUT), and rank 0 compares them and writes the outputs.
 void RunValidate(ValidateArgs& args) {
@@ -222,45 +265,18 @@ void RunValidate(ValidateArgs& args) {
   const fs::path out(args.output);
   const auto t0 = std::chrono::steady_clock::now();
   nlohmann::json timing;
-  std::string sim_folder = args.simulation;
-  const std::string recording = (out / "recording").string();
-  SimulationOutput sim;
-  RenderedSeries series;
-  nlohmann::json truth_scans;
+  Recorded recorded;
   const nlohmann::json scan_list = SetUpOnRoot(cluster, [&] {
-    const dem::SimulationConfig config = dem::LoadConfig(args.config, args.overrides);
-    dem::ImagingModel model = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
-    std::error_code ec;
-    if (fs::exists(out, ec) && !fs::is_directory(out, ec)) throw UsageError(args.output + ": exists and is not a folder");
-    fs::create_directories(out / "increments", ec);
-    fs::create_directories(out / "figures", ec);
-    if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
-
-    // 1. The simulation: given, or reused when OUT/simulation ran this very configuration.
-    if (sim_folder.empty()) {
-      sim_folder = (out / "simulation").string();
-      if (HoldsSimulationOf(sim_folder, config)) {
-        std::fprintf(stderr, "validate: reusing the simulation in %s (same configuration)\n", sim_folder.c_str());
-      } else {
-        std::fprintf(stderr, "validate: simulating %s -> %s\n", args.config.c_str(), sim_folder.c_str());
-        const auto ts = std::chrono::steady_clock::now();
-        RunSimulation(config, args.config, sim_folder, true);
-        timing["simulate"] = SecondsSince(ts);
-      }
-    }
-    sim = ReadSimulationOutput(sim_folder);
-    if (sim.scans.size() < 2) throw UsageError(sim_folder + ": a validation needs at least two scan points");
-
-    // 2. The recording.
-    const auto tr = std::chrono::steady_clock::now();
-    series = RenderSeries(sim, model, args.imaging, recording, true);
-    timing["render"] = SecondsSince(tr);
-    std::ifstream truth_in(fs::path(recording) / "truth" / "truth.json");
-    truth_scans = nlohmann::json::parse(truth_in).at("scans");
+    recorded = SimulateAndRender(args, &timing);
     nlohmann::json list = nlohmann::json::array();
-    for (std::size_t k = 0; k < sim.scans.size(); ++k) list.push_back({sim.scans[k].name, series.scans[k].folder});
+    for (std::size_t k = 0; k < recorded.sim.scans.size(); ++k) {
+      list.push_back({recorded.sim.scans[k].name, recorded.series.scans[k].folder});
+    }
     return list;
   });
+  const SimulationOutput& sim = recorded.sim;
+  const RenderedSeries& series = recorded.series;
+  const nlohmann::json& truth_scans = recorded.truth_scans;
   std::vector<ScanRef> scans;
   for (const nlohmann::json& s : scan_list) scans.push_back({s[0].get<std::string>(), s[1].get<std::string>()});
   const auto tc = std::chrono::steady_clock::now();
@@ -312,8 +328,8 @@ void RunValidate(ValidateArgs& args) {
     increments.push_back(j);
   }
   const nlohmann::json validation = {{"config", args.config},
-                                     {"simulation", sim_folder},
-                                     {"recording", recording},
+                                     {"simulation", recorded.sim_folder},
+                                     {"recording", recorded.recording},
                                      {"imaging", {{"voxel_mm", series.fov.voxel_mm},
                                                   {"dims", {series.fov.dims.nx, series.fov.dims.ny, series.fov.dims.nz}}}},
                                      {"subset", args.settings.options.subset},
