@@ -66,52 +66,57 @@ std::vector<std::string> FrictionSets(const dem::SimulationConfig& base, double 
   return sets;
 }
 
+// The model's sets with the hidden physics switched on.
+std::vector<std::string> HiddenSets(const ConcealArgs& args) {
+  std::vector<std::string> sets = args.overrides;
+  sets.insert(sets.end(), args.hide.begin(), args.hide.end());
+  return sets;
+}
+
 // The arguments checked, before anything runs: the model with and without the hidden physics, the
-// imaging, the output (when `check_output`); the work folder made. Returns the hidden physics' sets.
-std::vector<std::string> CheckedHiddenSets(const ConcealArgs& args, bool check_output) {
+// imaging, the output; the work folder made.
+void CheckArguments(const ConcealArgs& args) {
   if (args.hide.empty()) throw UsageError("conceal: --hide names the physics to hide, e.g. physics.pause_relaxation.tau_ms=2");
   for (const std::string& h : args.hide) {
     if (h.find('=') == std::string::npos) throw UsageError("--hide " + h + ": give physics.MODULE.PARAMETER=VALUE or KEY=VALUE");
   }
   dem::LoadConfig(args.model, args.overrides);
-  std::vector<std::string> hidden_sets = args.overrides;
-  hidden_sets.insert(hidden_sets.end(), args.hide.begin(), args.hide.end());
-  dem::LoadConfig(args.model, hidden_sets);  // refuses an unknown module or key before anything runs
-  dem::ImagingModel imaging = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
+  dem::LoadConfig(args.model, HiddenSets(args));  // refuses an unknown module or key before anything runs
+  const dem::ImagingModel imaging = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
   std::string why;
   if (!imaging.IsValid(&why)) throw UsageError("imaging: " + why);
-  if (check_output && fs::exists(args.output) && !args.force) {
-    throw UsageError(args.output + ": already exists; pass --force to replace it");
-  }
+  if (fs::exists(args.output) && !args.force) throw UsageError(args.output + ": already exists; pass --force to replace it");
   std::error_code ec;
   const fs::path work = fs::path(args.output + ".conceal-work");
   fs::create_directories(work, ec);
   if (ec) throw UsageError(work.string() + ": cannot create the folder: " + ec.message());
-  return hidden_sets;
 }
 
-// A try's simulation folder: the hidden physics with the friction moved by `delta` degrees.
-std::string TryFolder(const fs::path& work, double delta) {
+// A try: the hidden physics with the friction moved by `delta` degrees, and its simulation folder.
+struct Try {
+  dem::SimulationConfig config;
+  std::string folder;
+};
+Try TryOf(const ConcealArgs& args, const dem::SimulationConfig& base, const fs::path& work, double delta) {
+  std::vector<std::string> sets = HiddenSets(args);
+  const auto f = FrictionSets(base, delta);
+  sets.insert(sets.end(), f.begin(), f.end());
   char name[64];
   std::snprintf(name, sizeof name, "hidden_%+.3f", delta);
-  return (work / name).string();
+  return {dem::LoadConfig(args.model, sets), (work / name).string()};
 }
 
 // Under an MPI launcher: the two runs that do not depend on anything, the target and the first try (the
 // friction as configured), made at once on ranks 0 and 1; every later try depends on the last, and is
 // made on rank 0 alone.
-void FirstRunsOverRanks(const Cluster& cluster, const ConcealArgs& args, const std::vector<std::string>& hidden_sets,
+void FirstRunsOverRanks(const Cluster& cluster, const ConcealArgs& args, const dem::SimulationConfig& base,
                         const fs::path& work) {
-  const dem::SimulationConfig base = dem::LoadConfig(args.model, args.overrides);
-  std::vector<std::string> first_sets = hidden_sets;
-  const auto f = FrictionSets(base, 0.0);
-  first_sets.insert(first_sets.end(), f.begin(), f.end());
-  const dem::SimulationConfig first = dem::LoadConfig(args.model, first_sets);
+  const Try first = TryOf(args, base, work, 0.0);
   const std::vector<TaskOutcome> made = RunOverRanks(
       cluster, 2,
       [&](std::size_t k) {
-        const dem::SimulationConfig& c = k == 0 ? base : first;
-        const std::string sim = k == 0 ? (work / "target").string() : TryFolder(work, 0.0);
+        const dem::SimulationConfig& c = k == 0 ? base : first.config;
+        const std::string sim = k == 0 ? (work / "target").string() : first.folder;
         std::fprintf(stderr, "conceal: %s on %s\n", k == 0 ? "the target" : "the first try", cluster.Name().c_str());
         if (!HoldsSimulationOf(sim, c)) RunSimulation(c, args.model, sim, true);
         return nlohmann::json::object();
@@ -125,17 +130,16 @@ void FirstRunsOverRanks(const Cluster& cluster, const ConcealArgs& args, const s
 void RunConceal(const ConcealArgs& args) {
   const Cluster& cluster = Cluster::Get();
   SetUpOnRoot(cluster, [&] {
-    CheckedHiddenSets(args, true);
+    CheckArguments(args);
     return nlohmann::json::object();
   });
-  const std::vector<std::string> hidden_sets = CheckedHiddenSets(args, cluster.root());
   const dem::SimulationConfig base = dem::LoadConfig(args.model, args.overrides);
   const dem::ImagingModel imaging = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
   const fs::path out(args.output);
   const fs::path work = fs::path(args.output + ".conceal-work");
   std::error_code ec;
   if (cluster.size() > 1) {
-    FirstRunsOverRanks(cluster, args, hidden_sets, work);
+    FirstRunsOverRanks(cluster, args, base, work);
     if (!cluster.root()) return;
   }
 
@@ -154,13 +158,10 @@ void RunConceal(const ConcealArgs& args) {
   std::optional<double> next = 0.0;
   for (int k = 0; k < args.iterations && next; ++k) {
     const double delta = *next;
-    std::vector<std::string> sets = hidden_sets;
-    const auto f = FrictionSets(base, delta);
-    sets.insert(sets.end(), f.begin(), f.end());
-    const dem::SimulationConfig c = dem::LoadConfig(args.model, sets);
-    const std::string sim = TryFolder(work, delta);
+    const Try t = TryOf(args, base, work, delta);
+    const std::string& sim = t.folder;
     std::fprintf(stderr, "conceal: the hidden physics with the friction moved by %+.2f degrees\n", delta);
-    if (!HoldsSimulationOf(sim, c)) RunSimulation(c, args.model, sim, true);
+    if (!HoldsSimulationOf(sim, t.config)) RunSimulation(t.config, args.model, sim, true);
     const double mean = MeanStress(dem::ReadLoadCurve((fs::path(sim) / "curves.csv").string()));
     tries.push_back({delta, mean});
     folders.push_back(sim);
