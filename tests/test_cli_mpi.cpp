@@ -50,6 +50,12 @@ std::string Slurp(const fs::path& path) {
   return std::string((std::istreambuf_iterator<char>(in)), {});
 }
 
+// `text` with every `folder` written as OUT, so that two outputs' files compare.
+std::string WithoutFolder(std::string text, const std::string& folder) {
+  for (std::size_t at; (at = text.find(folder)) != std::string::npos;) text.replace(at, folder.size(), "OUT");
+  return text;
+}
+
 // The lower half slides along x by `shear` voxels against the upper, through a band some 20 voxels thick.
 double ShearProfile(double z, double shear) { return 0.5 * shear * (1.0 - std::tanh((z - 40.0) / 10.0)); }
 
@@ -111,9 +117,7 @@ TEST(CtDicMpi, ASeriesOnThreeRanksIsTheSeriesOfOneProcess) {
   EXPECT_LT(std::sqrt(sum2 / ok), 0.05);
   // series.json, but for the output folder's name in the pairs' paths.
   auto series = [&](const std::string& out) {
-    std::string s = Slurp(tmp.file(out) + "/series.json");
-    for (std::size_t at; (at = s.find(tmp.file(out))) != std::string::npos;) s.replace(at, tmp.file(out).size(), "OUT");
-    return s;
+    return WithoutFolder(Slurp(tmp.file(out) + "/series.json"), tmp.file(out));
   };
   EXPECT_EQ(series("one"), series("three"));
 
@@ -201,9 +205,7 @@ TEST(CtDicMpi, AValidateOnThreeRanksIsTheValidateOfOneProcess) {
   auto validation = [&](const std::string& out) {
     nlohmann::json j = nlohmann::json::parse(Slurp(tmp.file(out) + "/validation.json"));
     j.erase("seconds");
-    std::string s = j.dump();
-    for (std::size_t at; (at = s.find(tmp.file(out))) != std::string::npos;) s.replace(at, tmp.file(out).size(), "OUT");
-    return s;
+    return WithoutFolder(j.dump(), tmp.file(out));
   };
   EXPECT_NE(validation("one").find("\"pass\":true"), std::string::npos);
   EXPECT_EQ(validation("one"), validation("three"));
@@ -222,9 +224,7 @@ TEST(CtDicMpi, AConcealOnTwoRanksIsTheConcealOfOneProcess) {
   ASSERT_EQ(two.exit_code, 0) << two.err;
   EXPECT_NE(two.err.find("conceal: the first try on rank 1 of 2"), std::string::npos) << two.err;
   const auto answer = [&](const std::string& out) {
-    std::string s = Slurp(tmp.file(out) + "/concealed.json");
-    for (std::size_t at; (at = s.find(tmp.file(out))) != std::string::npos;) s.replace(at, tmp.file(out).size(), "OUT");
-    return s;
+    return WithoutFolder(Slurp(tmp.file(out) + "/concealed.json"), tmp.file(out));
   };
   EXPECT_NE(answer("one").find("friction_moved_deg"), std::string::npos);
   EXPECT_EQ(answer("one"), answer("two"));

@@ -64,15 +64,17 @@ class Context:
                  for i, a in enumerate(argv)]
         return " ".join(shlex.quote(w) for w in words)
 
-    def run(self, argv, log, step, env=None):
-        """Runs ct-dic with argv (without the binary); a non-zero exit fails the step."""
-        full = [str(self.bin)] + [str(a) for a in argv]
+    def run(self, argv, log, step, env=None, launcher=()):
+        """Runs ct-dic with argv (without the binary), under `launcher` (mpirun and its options) if given;
+        a non-zero exit fails the step."""
+        full = [str(w) for w in launcher] + [str(self.bin)] + [str(a) for a in argv]
         log.parent.mkdir(parents=True, exist_ok=True)
         with open(log, "w") as out:
             rc = subprocess.call(full, stdout=out, stderr=subprocess.STDOUT, env=env)
         if rc != 0:
             tail = log.read_text(errors="replace").strip().splitlines()[-3:]
-            raise StepFailed(f"{step}: `{self.shown(full)}` exited with {rc}: " + " / ".join(tail))
+            shown = " ".join([str(w) for w in launcher] + [self.shown([self.bin] + list(argv))])
+            raise StepFailed(f"{step}: `{shown}` exited with {rc}: " + " / ".join(tail))
 
 
 def parallel(ctx, tasks):
@@ -503,15 +505,10 @@ def step_ranks(ctx):
         out = base / f"ranks-{n}"
         shutil.rmtree(out, ignore_errors=True)
         argv = ["--threads", threads, "explain", "--recording", recording, "--model", model, "-o", out]
-        launcher = [] if n == 1 else [mpiexec, "--oversubscribe", "--bind-to", "none", "-np", str(n)]
-        full = launcher + [str(ctx.bin)] + [str(a) for a in argv]
+        launcher = [] if n == 1 else [mpiexec, "--oversubscribe", "--bind-to", "none", "-np", n]
         start = time.monotonic()
-        with open(base / f"ranks-{n}.log", "w") as log:
-            rc = subprocess.call(full, stdout=log, stderr=subprocess.STDOUT, env=env)
+        ctx.run(argv, base / f"ranks-{n}.log", "ranks", env, launcher)
         wall = time.monotonic() - start
-        if rc != 0:
-            tail = (base / f"ranks-{n}.log").read_text(errors="replace").strip().splitlines()[-3:]
-            raise StepFailed(f"ranks: `{' '.join(shlex.quote(w) for w in full)}` exited with {rc}: " + " / ".join(tail))
         j = json.loads((out / "explain.json").read_text())
         t = j.pop("time_s")
         j.pop("seconds")

@@ -149,9 +149,9 @@ void ServeRuns(const Cluster& cluster, const dem::RunSchedule& schedule, const d
     if (!measure) {
       for (const dem::RunRequest& q : requests) outcomes.push_back(Failed(q.label + ": " + setup_error));
     } else {
-      std::string labels;
-      for (const dem::RunRequest& q : requests) labels += (labels.empty() ? "" : ", ") + q.label;
-      std::fprintf(stderr, "explain: %s runs %s\n", cluster.Name().c_str(), labels.c_str());
+      std::vector<std::size_t> all(requests.size());
+      for (std::size_t k = 0; k < all.size(); ++k) all[k] = k;
+      std::fprintf(stderr, "explain: %s runs %s\n", cluster.Name().c_str(), Labels(requests, all).c_str());
       const ExplainTiming before = timing != nullptr ? *timing : ExplainTiming{};
       outcomes = dem::MeasureRuns(measure, requests, schedule);
       if (timing != nullptr) timing_json = TimingJson(Difference(*timing, before));
