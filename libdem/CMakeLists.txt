@@ -51,7 +51,7 @@ target_include_directories(ctdic_measure
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ctdic_measure
   PUBLIC ctdic::dem ctdic::dic nlohmann_json::nlohmann_json opencv_core
-  PRIVATE OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus Eigen3::Eigen opencv_imgproc opencv_imgcodecs)
+  PRIVATE OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus Eigen3::Eigen opencv_imgproc)
 if(MPI_C_FOUND)
   target_link_libraries(ctdic_measure PRIVATE MPI::MPI_C)
   target_compile_definitions(ctdic_measure PRIVATE CTDIC_WITH_MPI OMPI_SKIP_MPICXX)

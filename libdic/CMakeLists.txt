@@ -18,6 +18,7 @@ add_library(ctdic_dic
   src/strain.cpp
   src/vtk_io.cpp
   src/section_maps.cpp
+  src/png_io.cpp
   src/field_comparison.cpp
 )
 ctdic_library(ctdic_dic dic)
@@ -25,7 +26,7 @@ target_include_directories(ctdic_dic
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ctdic_dic
-  PRIVATE TIFF::TIFF ZLIB::ZLIB ${ITK_LIBRARIES} PkgConfig::FFTW3F Eigen3::Eigen opencv_core opencv_imgproc opencv_imgcodecs
+  PRIVATE TIFF::TIFF ZLIB::ZLIB ${ITK_LIBRARIES} PkgConfig::FFTW3F Eigen3::Eigen opencv_core opencv_imgproc
     OpenMP::OpenMP_CXX)
 # ITK's headers are used only inside itk_io.cpp.
 target_include_directories(ctdic_dic SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})

@@ -26,9 +26,10 @@ add_executable(ctdic_dic_tests
   test_field_io.cpp
   test_field_comparison.cpp
   test_box_motion.cpp
+  test_png_io.cpp
 )
 target_link_libraries(ctdic_dic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::phantom
-  GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen opencv_core opencv_imgcodecs
+  GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen opencv_core
   nlohmann_json::nlohmann_json ctdic_build_flags)
 add_dependencies(ctdic_dic_tests ct-dic)
 
@@ -55,7 +56,7 @@ add_executable(ctdic_tests
   test_dem_shear.cpp
 )
 target_link_libraries(ctdic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic_dem_internal ctdic::dem ctdic::phantom ctdic::measure ctdic::explain
-  GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen opencv_core opencv_imgcodecs
+  GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen opencv_core
   nlohmann_json::nlohmann_json ctdic_build_flags)
 add_dependencies(ctdic_tests ct-dic)
 # Jobs over MPI ranks, tried under the launcher where the build has MPI (else those tests skip, saying so);

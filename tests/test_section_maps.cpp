@@ -1,9 +1,10 @@
 // Section maps: files, sizes, and colours that say what the field is (dilation red, compaction blue).
 #include <gtest/gtest.h>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/core.hpp>
 
 #include <cmath>
 
+#include "dic/png_io.hpp"
 #include "dic/section_maps.hpp"
 #include "test_support.hpp"
 
@@ -27,7 +28,8 @@ TEST(SectionMaps, DrawDilationRedCompactionBlueAndMissingDataGrey) {
   ASSERT_TRUE(dic::ParseMapRange("volumetric=-2:2", &options.ranges));
   const auto files = dic::WriteSectionMaps(field, strain, {1, 1, 1}, options, tmp.path(), "t_");
   ASSERT_EQ(files.size(), 4u);
-  const cv::Mat img = cv::imread(tmp.file("t_volumetric.png"));
+  dic::PngImage png = dic::ReadPng(tmp.file("t_volumetric.png"));
+  const cv::Mat img(png.height, png.width, CV_8UC3, png.pixels.data());
   ASSERT_FALSE(img.empty());
   // Plot area: 12 cells of 50 px from x = 80, 10 cells of 50 px from y = 56 (z up).
   EXPECT_EQ(img.cols, 80 + 600 + 150);
@@ -35,7 +37,8 @@ TEST(SectionMaps, DrawDilationRedCompactionBlueAndMissingDataGrey) {
   const cv::Vec3b lower = img.at<cv::Vec3b>(56 + 9 * 50 + 25, 80 + 300);  // bottom row: z = 10, compaction
   EXPECT_GT(upper[2], upper[0] + 40) << "dilation should be red";  // BGR
   EXPECT_GT(lower[0], lower[2] + 40) << "compaction should be blue";
-  const cv::Mat disp = cv::imread(tmp.file("t_displacement.png"));
+  dic::PngImage disp_png = dic::ReadPng(tmp.file("t_displacement.png"));
+  const cv::Mat disp(disp_png.height, disp_png.width, CV_8UC3, disp_png.pixels.data());
   EXPECT_EQ(disp.at<cv::Vec3b>(56 + 9 * 50 + 25, 80 + 25), cv::Vec3b(170, 170, 170));
 }
 

@@ -1,7 +1,8 @@
 #include "dic/section_maps.hpp"
 
+#include "dic/png_io.hpp"
+
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -13,6 +14,7 @@
 #include <stdexcept>
 
 #include "detail/io_common.hpp"
+#include "dic/png_io.hpp"
 
 namespace dic {
 namespace {
@@ -390,7 +392,11 @@ std::vector<std::string> WriteSectionMaps(const DisplacementField& field, const 
 
     const std::string path = (std::filesystem::path(directory) / (prefix + m.name + ".png")).string();
     detail::AtomicOutput output(path);
-    if (!cv::imwrite(output.temp_path(), img)) throw VolumeIoError(path, "cannot write the PNG");
+    try {
+      WritePng(output.temp_path(), PngImageOf(img));
+    } catch (const VolumeIoError& e) {
+      throw VolumeIoError(path, e.reason());
+    }
     output.Commit();
     written.push_back(path);
   }

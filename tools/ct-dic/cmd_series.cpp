@@ -1,7 +1,6 @@
 // ct-dic series SCAN_A SCAN_B ... -o OUT: incremental (A-B, B-C, ...) and cumulative (A-B, A-C, ...)
 // correlations of a scan series, an overview figure, and series.json; resumable.
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <chrono>
@@ -15,6 +14,7 @@
 #include "ctdic/cluster.hpp"
 #include "ctdic/correlate_pair.hpp"
 #include "dic/field_io.hpp"
+#include "dic/png_io.hpp"
 #include "dic/section_maps.hpp"
 #include "dic/strain.hpp"
 #include "ctdic/experiment.hpp"
@@ -100,8 +100,12 @@ void WriteOverview(const std::vector<std::pair<std::string, std::string>>& rows,
     std::vector<cv::Mat> tiles;
     int height = 0;
     for (const char* c : columns) {
-      cv::Mat img = cv::imread((fs::path(folder) / "maps" / (std::string(c) + ".png")).string());
-      if (img.empty()) img = cv::Mat(kTile, kTile, CV_8UC3, cv::Scalar(255, 255, 255));
+      const fs::path map = fs::path(folder) / "maps" / (std::string(c) + ".png");
+      cv::Mat img(kTile, kTile, CV_8UC3, cv::Scalar(255, 255, 255));
+      if (fs::exists(map)) {
+        dic::PngImage png = dic::ReadPng(map.string());
+        img = cv::Mat(png.height, png.width, CV_8UC3, png.pixels.data()).clone();
+      }
       cv::Mat scaled;
       cv::resize(img, scaled, cv::Size(kTile, img.rows * kTile / img.cols), 0, 0, cv::INTER_AREA);
       height = std::max(height, scaled.rows);
@@ -121,7 +125,7 @@ void WriteOverview(const std::vector<std::pair<std::string, std::string>>& rows,
   if (lines.empty()) return;
   cv::Mat figure;
   cv::vconcat(lines, figure);
-  if (!cv::imwrite(path, figure)) throw UsageError(path + ": cannot write the overview figure");
+  dic::WritePng(path, dic::PngImageOf(figure));
 }
 
 // The scans, checked, with the settings the experiment file gives.

@@ -1,6 +1,5 @@
 #include "ctdic/plots.hpp"
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -8,6 +7,8 @@
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
+
+#include "dic/png_io.hpp"
 
 namespace ctdic {
 namespace {
@@ -194,7 +195,7 @@ cv::Mat DrawLinePlot(const std::vector<PlotLine>& lines, const PlotOptions& o) {
 }
 
 void WritePng(const cv::Mat& image, const std::string& path) {
-  if (!cv::imwrite(path, image)) throw std::runtime_error(path + ": cannot write the figure");
+  dic::WritePng(path, dic::PngImageOf(image));
 }
 
 cv::Mat DrawScalarMap(const std::vector<double>& values, int cols, int rows, const MapOptions& o) {
