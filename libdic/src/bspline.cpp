@@ -130,9 +130,12 @@ void PrefilterStrided(float* data, int64_t outer, int64_t n, int64_t stride, int
 }  // namespace
 
 BSplineVolume::BSplineVolume(const Volume& volume, float fill)
-    : coefficients_(volume.dims(), volume.spacing_mm, volume.origin_mm) {
-  std::transform(volume.data(), volume.data() + volume.voxel_count(), coefficients_.data(),
-                 [fill](float v) { return std::isfinite(v) ? v : fill; });
+    : coefficients_(Volume::Unset(volume.dims(), volume.spacing_mm, volume.origin_mm)) {
+  const float* from = volume.data();
+  float* to = coefficients_.data();
+  const int64_t n = volume.voxel_count();
+#pragma omp parallel for schedule(static)
+  for (int64_t i = 0; i < n; ++i) to[i] = std::isfinite(from[i]) ? from[i] : fill;
   Volume& c = coefficients_;
   PrefilterX(&c);
   PrefilterStrided(c.data(), c.nz(), c.ny(), c.nx(), c.nx() * c.ny());  // y: rows of each slice

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <vector>
 
 namespace dic {
@@ -49,6 +51,38 @@ double Percentile(const std::vector<int64_t>& histogram, double lo, double hi, d
 namespace detail {
 
 
+namespace {
+
+// The k-th smallest (from 0) of the non-negative finite values in `parts`, as nth_element would find
+// it: the values' bit patterns order as the values do, so a histogram of their top 16 bits finds the
+// one bucket that holds it, and only that bucket is sorted.
+float KthSmallest(const std::vector<std::vector<float>>& parts, std::size_t k) {
+  const auto bits = [](float v) {
+    uint32_t b;
+    std::memcpy(&b, &v, sizeof b);
+    return b;
+  };
+  std::vector<std::size_t> buckets(std::size_t{1} << 16, 0);
+  for (const auto& part : parts) {
+    for (float v : part) ++buckets[bits(v) >> 16];
+  }
+  std::size_t below = 0;
+  std::size_t bucket = 0;
+  while (below + buckets[bucket] <= k) below += buckets[bucket++];
+  std::vector<float> inside;
+  inside.reserve(buckets[bucket]);
+  for (const auto& part : parts) {
+    for (float v : part) {
+      if ((bits(v) >> 16) == bucket) inside.push_back(v);
+    }
+  }
+  const auto at = inside.begin() + static_cast<std::ptrdiff_t>(k - below);
+  std::nth_element(inside.begin(), at, inside.end());
+  return *at;
+}
+
+}  // namespace
+
 double EstimateNoise(const VoxelReader& reader, double air_below) {
   const Volume& v = *reader.volume;
   // A lattice of about 2^21 samples (every `stride`-th voxel per axis), gathered per sampled slice in
@@ -84,12 +118,11 @@ double EstimateNoise(const VoxelReader& reader, double air_below) {
   }
   std::size_t air_count = 0;
   for (const auto& a : air) air_count += a.size();
-  std::vector<float> residuals;
-  for (const auto& part : air_count >= 3000 ? air : all) residuals.insert(residuals.end(), part.begin(), part.end());
-  if (residuals.empty()) return 0.0;
-  auto middle = residuals.begin() + static_cast<std::ptrdiff_t>(residuals.size() / 2);
-  std::nth_element(residuals.begin(), middle, residuals.end());
-  return 1.4826 * static_cast<double>(*middle) / std::sqrt(70.0);
+  const std::vector<std::vector<float>>& parts = air_count >= 3000 ? air : all;
+  std::size_t count = 0;
+  for (const auto& part : parts) count += part.size();
+  if (count == 0) return 0.0;
+  return 1.4826 * static_cast<double>(KthSmallest(parts, count / 2)) / std::sqrt(70.0);
 }
 
 double SpecimenThreshold(const VolumeStats& stats) {

@@ -465,7 +465,7 @@ Volume ReadStack(TiffHandle& tiff, int64_t max_voxels, const LoadOptions& option
   // Rewind to the first page to read the metadata and the pixels.
   tiff.ClearErrors();
   if (TIFFSetDirectory(tif, 0) != 1) tiff.Fail("cannot return to page 1: " + tiff.LastError("libtiff error"));
-  Volume volume(dims);
+  Volume volume = Volume::Unset(dims);  // every page's pixels are read below, or loading fails
   volume.source_type = layout.format.type;
   if (!options.spacing_mm) ReadSpacing(tif, imagej, &volume);
   if (layout.format.invert) volume.load_notes.push_back("MinIsWhite grey levels inverted so that dense is bright");

@@ -2,8 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
+#include <new>
 #include <stdexcept>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 namespace dic {
 
@@ -53,7 +58,36 @@ std::string ToString(const Dims& dims) {
   return std::to_string(dims.nx) + " x " + std::to_string(dims.ny) + " x " + std::to_string(dims.nz);
 }
 
-Volume::Volume(Dims dims, std::array<double, 3> spacing, std::array<double, 3> origin)
+namespace {
+constexpr std::size_t kHugePage = std::size_t{2} << 20;
+// Below this a block stays with operator new (huge pages would waste most of their 2 MiB).
+constexpr std::size_t kHugeFrom = std::size_t{4} << 20;
+}  // namespace
+
+void* AllocateVoxels(std::size_t bytes) {
+#if defined(__linux__)
+  if (bytes >= kHugeFrom) {
+    const std::size_t rounded = (bytes + kHugePage - 1) / kHugePage * kHugePage;
+    void* p = std::aligned_alloc(kHugePage, rounded);
+    if (p == nullptr) throw std::bad_alloc();
+    madvise(p, rounded, MADV_HUGEPAGE);  // advice only: without it the block is still good
+    return p;
+  }
+#endif
+  return ::operator new(bytes);
+}
+
+void FreeVoxels(void* p, std::size_t bytes) {
+#if defined(__linux__)
+  if (bytes >= kHugeFrom) {
+    std::free(p);
+    return;
+  }
+#endif
+  ::operator delete(p);
+}
+
+Volume::Volume(Dims dims, std::array<double, 3> spacing, std::array<double, 3> origin, UnsetTag)
     : spacing_mm(spacing), origin_mm(origin), dims_(dims) {
   if (dims.nx <= 0 || dims.ny <= 0 || dims.nz <= 0) {
     throw std::invalid_argument("Volume: dimensions must be positive, got " + ToString(dims));
@@ -63,7 +97,20 @@ Volume::Volume(Dims dims, std::array<double, 3> spacing, std::array<double, 3> o
       static_cast<uint64_t>(dims.voxel_count()) > data_.max_size()) {
     throw std::length_error("Volume: " + ToString(dims) + " voxels cannot be addressed");
   }
-  data_.assign(static_cast<std::size_t>(dims.voxel_count()), 0.0f);
+  data_.resize(static_cast<std::size_t>(dims.voxel_count()));
+}
+
+Volume::Volume(Dims dims, std::array<double, 3> spacing, std::array<double, 3> origin)
+    : Volume(dims, spacing, origin, UnsetTag{}) {
+  // In parallel, so that the first touch of the pages is spread over the cores as well.
+  const int64_t n = voxel_count();
+  float* data = data_.data();
+#pragma omp parallel for schedule(static) if (n > (int64_t{1} << 22))
+  for (int64_t z = 0; z < dims.nz; ++z) std::fill(data + z * dims.nx * dims.ny, data + (z + 1) * dims.nx * dims.ny, 0.0f);
+}
+
+Volume Volume::Unset(Dims dims, std::array<double, 3> spacing, std::array<double, 3> origin) {
+  return Volume(dims, spacing, origin, UnsetTag{});
 }
 
 namespace {
@@ -109,23 +156,33 @@ VolumeStats ComputeStats(const Volume& volume, int histogram_bins) {
   for (int64_t z = 0; z < nz; ++z) {
     const float* s = volume.slice(z);
     Moments m;
+    // Vector lanes of a fixed count (the build's), so the sums' order depends on neither the thread
+    // count nor the processor.
     double sum = 0.0;
+    int64_t finite = 0;
+    float lo = std::numeric_limits<float>::infinity();
+    float hi = -std::numeric_limits<float>::infinity();
+#pragma omp simd reduction(+ : sum, finite) reduction(min : lo) reduction(max : hi)
     for (int64_t i = 0; i < slice_size; ++i) {
       const float v = s[i];
-      if (!std::isfinite(v)) {
-        ++m.nonfinite;
-        continue;
-      }
-      ++m.n;
-      sum += v;
-      m.min = std::min(m.min, static_cast<double>(v));
-      m.max = std::max(m.max, static_cast<double>(v));
+      const bool ok = std::isfinite(v);
+      finite += ok ? 1 : 0;
+      sum += ok ? static_cast<double>(v) : 0.0;
+      lo = std::min(lo, ok ? v : std::numeric_limits<float>::infinity());
+      hi = std::max(hi, ok ? v : -std::numeric_limits<float>::infinity());
     }
+    m.n = finite;
+    m.nonfinite = slice_size - finite;
     if (m.n > 0) {
+      m.min = lo;
+      m.max = hi;
       m.mean = sum / static_cast<double>(m.n);
       double m2 = 0.0;
+      const double mean = m.mean;
+#pragma omp simd reduction(+ : m2)
       for (int64_t i = 0; i < slice_size; ++i) {
-        if (std::isfinite(s[i])) m2 += (s[i] - m.mean) * (s[i] - m.mean);
+        const double d = std::isfinite(s[i]) ? s[i] - mean : 0.0;
+        m2 += d * d;
       }
       m.m2 = m2;
     }

@@ -14,7 +14,9 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <new>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace dic {
@@ -52,6 +54,36 @@ struct Dims {
 // "288 x 288 x 256".
 std::string ToString(const Dims& dims);
 
+// Voxel storage: large blocks in huge pages where the system offers them (Linux's transparent huge
+// pages on request), since touching a scan's memory the first time, 4 KiB page by page, costs as
+// much as reading it from a fast disk.
+// AllocateVoxels throws std::bad_alloc like operator new; FreeVoxels takes the size given to it.
+void* AllocateVoxels(std::size_t bytes);
+void FreeVoxels(void* p, std::size_t bytes);
+
+template <class T>
+struct VoxelAllocator {
+  using value_type = T;
+  VoxelAllocator() = default;
+  template <class U>
+  VoxelAllocator(const VoxelAllocator<U>&) {}  // NOLINT(google-explicit-constructor): allocator rebind
+  T* allocate(std::size_t n) { return static_cast<T*>(AllocateVoxels(n * sizeof(T))); }
+  // Elements made without a value are left as they are (Volume decides what to fill them with).
+  template <class U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+  void deallocate(T* p, std::size_t n) { FreeVoxels(p, n * sizeof(T)); }
+  template <class U>
+  bool operator==(const VoxelAllocator<U>&) const { return true; }
+  template <class U>
+  bool operator!=(const VoxelAllocator<U>&) const { return false; }
+};
+
 class Volume {
  public:
   Volume() = default;
@@ -59,6 +91,9 @@ class Volume {
   // and std::length_error if the voxel count does not fit in memory addressing.
   explicit Volume(Dims dims, std::array<double, 3> spacing_mm = {1.0, 1.0, 1.0},
                   std::array<double, 3> origin_mm = {0.0, 0.0, 0.0});
+  // The same without setting the voxels, for a caller that writes every one of them next.
+  static Volume Unset(Dims dims, std::array<double, 3> spacing_mm = {1.0, 1.0, 1.0},
+                      std::array<double, 3> origin_mm = {0.0, 0.0, 0.0});
 
   const Dims& dims() const { return dims_; }
   int64_t nx() const { return dims_.nx; }
@@ -92,8 +127,11 @@ class Volume {
   std::vector<std::string> load_notes;
 
  private:
+  struct UnsetTag {};
+  Volume(Dims dims, std::array<double, 3> spacing_mm, std::array<double, 3> origin_mm, UnsetTag);
+
   Dims dims_;
-  std::vector<float> data_;
+  std::vector<float, VoxelAllocator<float>> data_;
 };
 
 // Grey-level statistics over the finite voxels; non-finite (NaN, inf) voxels are counted apart.
