@@ -2,7 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <string>
+#include <vector>
 
+#include "detail/io_common.hpp"
 #include "dic/field_io.hpp"
 #include "dic/volume_io.hpp"
 #include "test_support.hpp"
@@ -80,6 +85,34 @@ TEST(ScalarStacks, HoldTheGridValuesAndResampleLinearlyToTheScan) {
   EXPECT_NEAR(scan(20, 12, 13), 0.01 * 20 * 0.1, 1e-6);  // inside the hull, between grid points
   EXPECT_TRUE(std::isnan(scan(2, 12, 13)));               // left of the first grid point
   EXPECT_TRUE(std::isnan(scan(14, 15, 13)));              // next to the invalid point (i 1, j 1, k 0)
+}
+
+// The CSV writers' number formatting: what printf writes, digit for digit.
+TEST(NumberFormat, FixedAndGeneralAreWhatPrintfWrites) {
+  std::vector<double> values = {0.0, -0.0, 0.5, 1.5, 2.5, -2.5, 1e-7, 1.25e-5, 0.0000005, 123456.789, -987.654321,
+                                1e300, -1e-300, 3.0000005, 0.1 + 0.2, 1.0 / 3.0, 2.0 / 3.0, 1e22, 4.35, 0.125};
+  uint64_t state = 12345;
+  for (int k = 0; k < 2000; ++k) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    const double unit = static_cast<double>(state >> 11) / 9007199254740992.0;
+    values.push_back((unit - 0.5) * std::pow(10.0, (k % 17) - 8));
+  }
+  for (const double v : values) {
+    for (const int precision : {0, 5, 6, 7}) {
+      char expected[512];
+      std::snprintf(expected, sizeof expected, "%.*f", precision, v);
+      std::string fixed;
+      dic::detail::AppendFixed(&fixed, v, precision);
+      ASSERT_EQ(fixed, expected) << "%.*f of " << v;
+      std::snprintf(expected, sizeof expected, "%.*g", precision, v);
+      std::string general;
+      dic::detail::AppendGeneral(&general, v, precision);
+      ASSERT_EQ(general, expected) << "%.*g of " << v;
+    }
+  }
+  std::string nan;
+  dic::detail::AppendFixed(&nan, std::nan(""), 6);
+  EXPECT_EQ(nan, "nan");
 }
 
 }  // namespace

@@ -6,23 +6,12 @@
 #include <fstream>
 #include <cstdio>
 #include <memory>
+#include <string>
 
 #include "detail/io_common.hpp"
 #include "dic/volume_io.hpp"
 
 namespace dic {
-namespace {
-
-// "nan" for NaN, else a fixed number of decimals.
-void Put(std::FILE* f, double v, const char* format) {
-  if (std::isnan(v)) {
-    std::fputs("nan", f);
-  } else {
-    std::fprintf(f, format, v);
-  }
-}
-
-}  // namespace
 
 void WritePointsCsv(const DisplacementField& field, const std::array<double, 3>& spacing_mm, const std::string& path,
                     const BoxMotion* boxes) {
@@ -33,37 +22,35 @@ void WritePointsCsv(const DisplacementField& field, const std::array<double, 3>&
   std::fputs("x,y,z,ux,uy,uz,zncc,iterations,status,ok,sigma_u,dudx,dudy,dudz,dvdx,dvdy,dvdz,dwdx,dwdy,dwdz,"
              "ux_mm,uy_mm,uz_mm", f);
   std::fputs(boxes ? ",rel_ux,rel_uy,rel_uz,rel_ux_mm,rel_uy_mm,rel_uz_mm,box\n" : "\n", f);
+  std::string line;
+  const auto put = [&line](double v, int precision) {
+    line += ',';
+    detail::AppendFixed(&line, v, precision);
+  };
   for (const PointResult& p : field.points) {
-    std::fprintf(f, "%.0f,%.0f,%.0f", p.position[0], p.position[1], p.position[2]);
-    for (double u : p.displacement) {
-      std::fputc(',', f);
-      Put(f, u, "%.6f");
-    }
-    std::fputc(',', f);
-    Put(f, p.zncc, "%.6f");
-    std::fprintf(f, ",%d,%s,%d,", p.iterations, ToString(p.status), p.status == PointStatus::kConverged ? 1 : 0);
-    Put(f, p.predicted_error, "%.5f");
-    for (double g : p.gradient) {
-      std::fputc(',', f);
-      Put(f, g, "%.7f");
-    }
+    line.clear();
     for (int a = 0; a < 3; ++a) {
-      std::fputc(',', f);
-      Put(f, p.displacement[static_cast<std::size_t>(a)] * spacing_mm[static_cast<std::size_t>(a)], "%.7f");
+      if (a > 0) line += ',';
+      detail::AppendFixed(&line, p.position[static_cast<std::size_t>(a)], 0);
+    }
+    for (double u : p.displacement) put(u, 6);
+    put(p.zncc, 6);
+    line += ',' + std::to_string(p.iterations) + ',' + ToString(p.status) + ',' +
+            (p.status == PointStatus::kConverged ? '1' : '0');
+    put(p.predicted_error, 5);
+    for (double g : p.gradient) put(g, 7);
+    for (int a = 0; a < 3; ++a) {
+      put(p.displacement[static_cast<std::size_t>(a)] * spacing_mm[static_cast<std::size_t>(a)], 7);
     }
     if (boxes) {
       const std::array<double, 3> rel = RelativeDisplacement(p, *boxes);
-      for (int a = 0; a < 3; ++a) {
-        std::fputc(',', f);
-        Put(f, rel[static_cast<std::size_t>(a)], "%.6f");
-      }
-      for (int a = 0; a < 3; ++a) {
-        std::fputc(',', f);
-        Put(f, rel[static_cast<std::size_t>(a)] * spacing_mm[static_cast<std::size_t>(a)], "%.7f");
-      }
-      std::fprintf(f, ",%s", ToString(BoxOf(p, boxes->shear_plane_z)));
+      for (int a = 0; a < 3; ++a) put(rel[static_cast<std::size_t>(a)], 6);
+      for (int a = 0; a < 3; ++a) put(rel[static_cast<std::size_t>(a)] * spacing_mm[static_cast<std::size_t>(a)], 7);
+      line += ',';
+      line += ToString(BoxOf(p, boxes->shear_plane_z));
     }
-    std::fputc('\n', f);
+    line += '\n';
+    std::fwrite(line.data(), 1, line.size(), f);
   }
   if (std::fflush(f) != 0 || std::ferror(f)) throw VolumeIoError(path, "writing failed (disk full?)");
   file.reset();

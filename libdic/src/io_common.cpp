@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cctype>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -207,5 +208,31 @@ void ApplySpacingOverride(const LoadOptions& options, Volume* volume) {
   volume->spacing_source = SpacingSource::kUser;
 }
 
+namespace {
+
+void Append(std::string* out, double v, std::chars_format format, int precision) {
+  if (std::isnan(v)) {
+    out->append("nan");
+    return;
+  }
+  char text[512];  // a double's fixed digits: at most 309 before the point
+  const std::to_chars_result r = std::to_chars(text, text + sizeof text, v, format, precision);
+  if (r.ec == std::errc()) {
+    out->append(text, r.ptr);
+  } else {
+    const char* spec = format == std::chars_format::fixed ? "%.*f" : "%.*g";
+    out->append(text, static_cast<std::size_t>(std::snprintf(text, sizeof text, spec, precision, v)));
+  }
+}
+
+}  // namespace
+
+void AppendFixed(std::string* out, double v, int precision) { Append(out, v, std::chars_format::fixed, precision); }
+
+void AppendGeneral(std::string* out, double v, int precision) {
+  Append(out, v, std::chars_format::general, precision);
+}
+
 }  // namespace detail
+
 }  // namespace dic

@@ -7,6 +7,7 @@
 #include <limits>
 #include <memory>
 #include <stdexcept>
+#include <string>
 
 #include "detail/io_common.hpp"
 
@@ -139,17 +140,22 @@ void WriteStrainCsv(const StrainField& strain, const std::string& path) {
   std::FILE* f = file.get();
   std::fputs("x,y,z,x_mm,y_mm,z_mm,valid,exx,eyy,ezz,exy,exz,eyz,vol,vol_finite,shear,gamma_xz,e1,e2,e3,"
              "Exx,Eyy,Ezz,Exy,Exz,Eyz\n", f);
-  const auto put = [f](double v) {
-    if (std::isnan(v)) {
-      std::fputs(",nan", f);
-    } else {
-      std::fprintf(f, ",%.7g", v);
-    }
+  std::string line;
+  const auto put = [&line](double v) {
+    line += ',';
+    detail::AppendGeneral(&line, v, 7);
   };
   for (const StrainPoint& p : strain.points) {
-    std::fprintf(f, "%.0f,%.0f,%.0f,%.6g,%.6g,%.6g,%d", p.position[0], p.position[1], p.position[2],
-                 p.position[0] * strain.spacing_mm[0], p.position[1] * strain.spacing_mm[1],
-                 p.position[2] * strain.spacing_mm[2], p.valid ? 1 : 0);
+    line.clear();
+    for (int a = 0; a < 3; ++a) {
+      detail::AppendFixed(&line, p.position[static_cast<std::size_t>(a)], 0);
+      line += ',';
+    }
+    for (int a = 0; a < 3; ++a) {
+      detail::AppendGeneral(&line, p.position[static_cast<std::size_t>(a)] * strain.spacing_mm[static_cast<std::size_t>(a)], 6);
+      line += ',';
+    }
+    line += p.valid ? '1' : '0';
     for (double v : p.small) put(v);
     put(p.volumetric);
     put(p.volumetric_finite);
@@ -157,7 +163,8 @@ void WriteStrainCsv(const StrainField& strain, const std::string& path) {
     put(p.gamma_xz);
     for (double v : p.principal) put(v);
     for (double v : p.green) put(v);
-    std::fputc('\n', f);
+    line += '\n';
+    std::fwrite(line.data(), 1, line.size(), f);
   }
   if (std::fflush(f) != 0 || std::ferror(f)) throw VolumeIoError(path, "writing failed (disk full?)");
   file.reset();

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <array>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -23,6 +24,10 @@ struct ExportOptions {
 // is the scan's size, for resampled stacks.
 void WriteExports(const dic::DisplacementField& field, const std::array<double, 3>& spacing_mm,
                   const dic::Dims& scan_dims, const ExportOptions& options, const std::string& directory);
+
+// Runs `jobs` side by side, a thread each (writing files is mostly formatting and compressing, one
+// core's work per file), and once all have ended rethrows the first failure in the jobs' order.
+void RunSideBySide(const std::vector<std::function<void()>>& jobs);
 
 // The export options as text (--section, --range), parsed into ExportOptions by ParseExportArgs.
 struct ExportArgs {

@@ -28,6 +28,11 @@ void ConvertToUnsigned(const float* in, int64_t count, double max_value, const s
 
 // Writes to a temporary name beside the target and renames it on Commit(); if Commit() is never
 // reached the temporary is removed (file or directory).
+// Appends `v` as printf's "%.{precision}f" (fixed) or "%.{precision}g" (general) would write it, or
+// "nan": std::to_chars promises the same digits, many times faster than the C library's printf.
+void AppendFixed(std::string* out, double v, int precision);
+void AppendGeneral(std::string* out, double v, int precision);
+
 class AtomicOutput {
  public:
   explicit AtomicOutput(std::string target_path);
