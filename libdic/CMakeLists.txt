@@ -8,6 +8,8 @@ add_library(ctdic_dic
   src/bspline.cpp
   src/fft_search.cpp
   src/icgn.cpp
+  src/icgn_kernels.cpp
+  src/simd.cpp
   src/rigid_offset.cpp
   src/grey_levels.cpp
   src/correlation.cpp

@@ -26,6 +26,7 @@ add_executable(ctdic_dic_tests
   test_field_io.cpp
   test_field_comparison.cpp
   test_box_motion.cpp
+  test_simd.cpp
   test_png_io.cpp
 )
 target_link_libraries(ctdic_dic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::phantom

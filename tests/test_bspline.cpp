@@ -173,7 +173,7 @@ TEST(IcGn, StopsARefinementThatCannotConvergeLongBeforeTheCap) {
                                              0.0f);
   const dic::detail::VoxelReader reader{&ref, 0.0f};
   constexpr int kCap = 200;
-  std::vector<double> scratch;
+  dic::detail::IcgnScratch scratch;
   int prepared = 0, stopped = 0, latest_stop = 0, latest_end = 0, slowest_converged = 0;
   for (int64_t z = 24; z <= 40; z += 8) {
     for (int64_t y = 24; y <= 40; y += 8) {

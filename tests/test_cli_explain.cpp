@@ -186,6 +186,10 @@ namespace {
 // 0, 0.3 and 0.6 mm; about 13 s a run on two cores. The tests below run ct-dic on one thread: two of
 // them side by side with two threads each (ctest -j2 on two cores) ran five times slower.
 const std::string kCaseModel = std::string(CTDIC_SOURCE_DIR) + "/data_synthetic/concealed/model.toml";
+// The fits and the golden file below are the baseline path's numbers (docs/correlate.md): another
+// path's DVC sums the same terms in another order, a few parts in 1e7 of an observable, and explain's
+// fit, chaotic in its runs, can then settle elsewhere; the baseline is the same on every machine.
+const std::string kGoldenArithmetic = "--simd baseline ";
 
 double Number(const std::string& json, const std::string& key) {
   const std::size_t at = json.find("\"" + key + "\":");
@@ -252,7 +256,7 @@ TEST(CtDicExplain, APlatenFreeToTiltIsNamedAndItsStiffnessFittedFromTheScansTilt
   }
   ASSERT_EQ(RunCtDic("--threads 1 render '" + bundled + "' -o '" + tmp.file("rec") + "'").exit_code, 0);
   const auto r =
-      RunCtDic("--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model + "' -o '" +
+      RunCtDic(kGoldenArithmetic + "--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model + "' -o '" +
                tmp.file("out") + "' --modules platen_tilt,asperity_wear --no-ordinary --realisations 2 " +
                "--fit-evaluations 3 --no-grain-rotations");
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -283,7 +287,7 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
       RunCtDic("--threads 1 simulate '" + model + "' --set seed=10 -o '" + tmp.file("sim") + "'").exit_code,
       0);
   ASSERT_EQ(RunCtDic("--threads 1 render '" + tmp.file("sim") + "' -o '" + tmp.file("rec") + "'").exit_code, 0);
-  const auto r = RunCtDic("--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model + "' -o '" + tmp.file("out") + "'");
+  const auto r = RunCtDic(kGoldenArithmetic + "--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model + "' -o '" + tmp.file("out") + "'");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string j = Slurp(tmp.file("out") + "/explain.json");
   // The whole account, field by field (timings aside), against the one written before: a change to the
@@ -310,7 +314,7 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
   EXPECT_NE(report.find("| gamma_xz, A-B | "), std::string::npos);
   // Explained again into a work folder of its own, on two threads with two runs at once (the first two
   // baselines on one thread each, the third on both): the same runs, to the bit.
-  const auto at_once = RunCtDic("--threads 2 explain --recording '" + tmp.file("rec") + "' --model '" +
+  const auto at_once = RunCtDic(kGoldenArithmetic + "--threads 2 explain --recording '" + tmp.file("rec") + "' --model '" +
                                 model + "' --runs-at-once 2 --work '" + tmp.file("at-once-work") + "' -o '" +
                                 tmp.file("at-once") + "'");
   ASSERT_EQ(at_once.exit_code, 0) << at_once.err;
@@ -327,7 +331,7 @@ TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {
     std::ofstream answer(tmp.file("answer.json"));
     answer << R"({"hidden": [], "friction_sets": []})";
   }
-  const auto again = RunCtDic("--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model +
+  const auto again = RunCtDic(kGoldenArithmetic + "--threads 1 explain --recording '" + tmp.file("rec") + "' --model '" + model +
                               "' --work '" + tmp.file("out") + "/work' --answer '" + tmp.file("answer.json") +
                               "' -o '" + tmp.file("again") + "'");
   ASSERT_EQ(again.exit_code, 0) << again.err;

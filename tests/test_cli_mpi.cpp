@@ -104,6 +104,16 @@ TEST(CtDicMpi, ASeriesOnThreeRanksIsTheSeriesOfOneProcess) {
     }
   }
   EXPECT_EQ(pairs, 6);  // A-B, B-C, C-D, and A-B (copied), A-C, A-D
+  // Ranks told to take another SIMD path than rank 0's (as on nodes of another kind) take rank 0's:
+  // the pairs they make are still the one process's, byte for byte.
+  const std::string command = CtDic() + args + "'" + tmp.file("mixed") + "'";
+  const auto mixed = MpiRun(1, "-x CTDIC_SIMD=auto " + command + " : -np 2 -x CTDIC_SIMD=baseline " + command);
+  ASSERT_EQ(mixed.exit_code, 0) << mixed.err;
+  for (const char* pair : {"increments/B-C", "increments/C-D", "cumulative/A-C"}) {
+    EXPECT_TRUE(Slurp(fs::path(tmp.file("one")) / pair / "points.csv") ==
+                Slurp(fs::path(tmp.file("mixed")) / pair / "points.csv"))
+        << pair << " differs where ranks were told another path";
+  }
   const dic::DisplacementField f = dic::ReadPointsCsv(tmp.file("three") + "/cumulative/A-D/points.csv");
   double sum2 = 0.0;
   int ok = 0;
@@ -156,7 +166,8 @@ TEST(CtDicMpi, AnExplainOnThreeRanksIsTheExplainOfOneProcess) {
             0);
   ASSERT_EQ(ctdic_test::RunCtDic("--threads 1 render '" + tmp.file("sim") + "' -o '" + tmp.file("rec") + "'").exit_code,
             0);
-  const std::string explain = CtDic() + " --threads 1 explain --recording '" + tmp.file("rec") + "' --model '" +
+  // The golden file is the baseline path's numbers (see test_cli_explain.cpp).
+  const std::string explain = CtDic() + " --simd baseline --threads 1 explain --recording '" + tmp.file("rec") + "' --model '" +
                               model + "' -o '" + tmp.file("out") + "'";
   const std::set<std::string> timings = {"seconds", "time_s"};
   const auto r = MpiRun(3, explain);

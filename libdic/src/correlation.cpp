@@ -46,7 +46,7 @@ struct Workspace {
   FftSearch full;
   FftSearch retry;
   ReferenceSubset reference;
-  std::vector<double> scratch;
+  detail::IcgnScratch scratch;
 };
 
 // Everything the point solver reads; shared, read-only while points are solved.

@@ -86,27 +86,44 @@ PointStatus PrepareReference(const VoxelReader& reference, const std::array<int6
   out->gx.resize(count);
   out->gy.resize(count);
   out->gz.resize(count);
-  double sum = 0.0;
+  // The subset and its two-voxel margin, non-finite voxels filled, copied once so that the
+  // differences below read contiguous rows.
+  const int span = size + 4;
+  out->block.resize(static_cast<std::size_t>(span) * span * span);
+  const float* data = reference.volume->data();
+  const float fill = reference.fill;
+  float* block = out->block.data();
+  for (int z = 0; z < span; ++z) {
+    for (int y = 0; y < span; ++y) {
+      const float* row = data + reference.volume->index(centre[0] - h - 2, centre[1] - h - 2 + y, centre[2] - h - 2 + z);
+      float* to = block + (static_cast<std::size_t>(z) * span + y) * span;
+#pragma omp simd
+      for (int x = 0; x < span; ++x) to[x] = std::isfinite(row[x]) ? row[x] : fill;
+    }
+  }
+  const std::ptrdiff_t sy = span;
+  const std::ptrdiff_t sz = static_cast<std::ptrdiff_t>(span) * span;
   std::size_t i = 0;
-  for (int z = -h; z <= h; ++z) {
-    for (int y = -h; y <= h; ++y) {
-      for (int x = -h; x <= h; ++x, ++i) {
-        const int64_t X = centre[0] + x;
-        const int64_t Y = centre[1] + y;
-        const int64_t Z = centre[2] + z;
-        const float v = reference(X, Y, Z);
-        out->f[i] = v;
-        sum += v;
-        // 4th-order central differences: (f[-2] - 8 f[-1] + 8 f[1] - f[2]) / 12.
-        out->gx[i] = static_cast<float>((reference(X - 2, Y, Z) - 8.0 * reference(X - 1, Y, Z) +
-                                         8.0 * reference(X + 1, Y, Z) - reference(X + 2, Y, Z)) / 12.0);
-        out->gy[i] = static_cast<float>((reference(X, Y - 2, Z) - 8.0 * reference(X, Y - 1, Z) +
-                                         8.0 * reference(X, Y + 1, Z) - reference(X, Y + 2, Z)) / 12.0);
-        out->gz[i] = static_cast<float>((reference(X, Y, Z - 2) - 8.0 * reference(X, Y, Z - 1) +
-                                         8.0 * reference(X, Y, Z + 1) - reference(X, Y, Z + 2)) / 12.0);
+  for (int z = 0; z < size; ++z) {
+    for (int y = 0; y < size; ++y, i += static_cast<std::size_t>(size)) {
+      const float* c = block + (z + 2) * sz + (y + 2) * sy + 2;
+      float* f = out->f.data() + i;
+      float* gx = out->gx.data() + i;
+      float* gy = out->gy.data() + i;
+      float* gz = out->gz.data() + i;
+      // 4th-order central differences: (f[-2] - 8 f[-1] + 8 f[1] - f[2]) / 12.
+#pragma omp simd
+      for (int x = 0; x < size; ++x) {
+        const float* v = c + x;
+        f[x] = v[0];
+        gx[x] = static_cast<float>((v[-2] - 8.0 * v[-1] + 8.0 * v[1] - v[2]) / 12.0);
+        gy[x] = static_cast<float>((v[-2 * sy] - 8.0 * v[-sy] + 8.0 * v[sy] - v[2 * sy]) / 12.0);
+        gz[x] = static_cast<float>((v[-2 * sz] - 8.0 * v[-sz] + 8.0 * v[sz] - v[2 * sz]) / 12.0);
       }
     }
   }
+  double sum = 0.0;
+  for (const float v : out->f) sum += v;
   const double mean = sum / static_cast<double>(count);
   double ss = 0.0;
   for (float v : out->f) ss += (v - mean) * (v - mean);
@@ -176,17 +193,21 @@ PointStatus PrepareReference(const VoxelReader& reference, const std::array<int6
 }
 
 Refinement RefineIcgn(const ReferenceSubset& subset, const BSplineVolume& deformed, const ShapeParameters& initial,
-                      int max_iterations, double convergence, std::vector<double>* scratch) {
+                      int max_iterations, double convergence, IcgnScratch* scratch) {
   Refinement result;
   result.p = initial;
   const int size = subset.size;
   const int h = size / 2;
-  const std::size_t count = static_cast<std::size_t>(size) * size * size;
-  std::vector<double>& g = *scratch;
-  g.resize(count);
   const double cx = static_cast<double>(subset.centre[0]);
   const double cy = static_cast<double>(subset.centre[1]);
   const double cz = static_cast<double>(subset.centre[2]);
+  const EvaluateFunction evaluate = EvaluateFor(ActiveSimdPath());
+  WarpedSubset in;
+  in.subset = &subset;
+  in.deformed = &deformed;
+  in.centre[0] = cx;
+  in.centre[1] = cy;
+  in.centre[2] = cz;
   Matrix4 warp = WarpMatrix(initial);
   constexpr int kRatios = 5;         // the last steps' sizes, the last four ratios between them
   constexpr int kForecastFrom = 10;  // iterations before the first forecast
@@ -203,70 +224,14 @@ Refinement RefineIcgn(const ReferenceSubset& subset, const BSplineVolume& deform
         return result;
       }
     }
-    // Deformed grey levels at the warped subset points.
-    double sum = 0.0;
-    std::size_t i = 0;
-    for (int z = -h; z <= h; ++z) {
-      for (int y = -h; y <= h; ++y) {
-        // Position of the row's first point and the step along x.
-        const double px = cx + warp(0, 0) * -h + warp(0, 1) * y + warp(0, 2) * z + warp(0, 3);
-        const double py = cy + warp(1, 0) * -h + warp(1, 1) * y + warp(1, 2) * z + warp(1, 3);
-        const double pz = cz + warp(2, 0) * -h + warp(2, 1) * y + warp(2, 2) * z + warp(2, 3);
-        for (int x = 0; x < size; ++x, ++i) {
-          const double v = deformed.Value(px + warp(0, 0) * x, py + warp(1, 0) * x, pz + warp(2, 0) * x);
-          g[i] = v;
-          sum += v;
-        }
-      }
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 4; ++c) in.warp[r][c] = warp(r, c);
     }
-    const double mean = sum / static_cast<double>(count);
-    double ss = 0.0;
-    for (std::size_t k = 0; k < count; ++k) {
-      g[k] -= mean;
-      ss += g[k] * g[k];
-    }
-    if (ss <= 0.0) {
+    Eigen::Matrix<double, 12, 1> b;
+    double criterion = 0.0;
+    if (!evaluate(in, scratch, b.data(), &criterion)) {
       result.status = PointStatus::kLowTexture;
       return result;
-    }
-    const double inv_norm = 1.0 / std::sqrt(ss);
-    // Residual e = f~ - g~ and the gradient of the criterion, sum of J^T e.
-    Eigen::Matrix<double, 12, 1> b = Eigen::Matrix<double, 12, 1>::Zero();
-    double criterion = 0.0;
-    i = 0;
-    for (int z = -h; z <= h; ++z) {
-      for (int y = -h; y <= h; ++y) {
-        double bx0 = 0, bx1 = 0, by0 = 0, by1 = 0, bz0 = 0, bz1 = 0;  // sums of g*e and g*e*x per axis
-        double bxy = 0, byy = 0, bzy = 0;
-        for (int x = -h; x <= h; ++x, ++i) {
-          const double e = subset.f[i] - g[i] * inv_norm;
-          criterion += e * e;
-          const double ex = subset.gx[i] * e;
-          const double ey = subset.gy[i] * e;
-          const double ez = subset.gz[i] * e;
-          bx0 += ex;
-          bx1 += ex * x;
-          by0 += ey;
-          by1 += ey * x;
-          bz0 += ez;
-          bz1 += ez * x;
-        }
-        bxy = bx0 * y;
-        byy = by0 * y;
-        bzy = bz0 * y;
-        b(0) += bx0;
-        b(1) += bx1;
-        b(2) += bxy;
-        b(3) += bx0 * z;
-        b(4) += by0;
-        b(5) += by1;
-        b(6) += byy;
-        b(7) += by0 * z;
-        b(8) += bz0;
-        b(9) += bz1;
-        b(10) += bzy;
-        b(11) += bz0 * z;
-      }
     }
     result.zncc = 1.0 - 0.5 * criterion;
     const Eigen::Matrix<double, 12, 1> dp = -subset.cholesky.solve(b);

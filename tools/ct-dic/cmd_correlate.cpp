@@ -18,8 +18,7 @@ void RunCorrelate(CorrelateArgs& args) {
   PrepareSettings(&args.settings);
   RequireOutputFolder(args.output, args.settings.force);
   const auto t0 = std::chrono::steady_clock::now();
-  const dic::Volume ref = LoadScan(args.reference, "reference", args.settings);
-  const dic::Volume def = LoadScan(args.deformed, "deformed ", args.settings);
+  const auto [ref, def] = LoadScanPair(args.reference, args.deformed, args.settings);
   LoadMask(ref, &args.settings);
   PairNames names{args.reference, args.deformed, SecondsSince(t0)};
   CorrelatePair(ref, def, names, args.settings, args.output);

@@ -10,10 +10,13 @@
 #endif
 #include <exception>
 #include <new>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "cli_common.hpp"
 #include "ctdic/cluster.hpp"
+#include "dic/simd.hpp"
 
 namespace {
 
@@ -79,6 +82,11 @@ int main(int argc, char** argv) {
   int threads = 0;
   app.add_option("--threads", threads, "worker threads (default: all cores); results do not depend on it")
       ->check(CLI::Range(1, 1024));
+  std::string simd = "auto";
+  app.add_option("--simd", simd,
+                 "vector instructions of DVC's inner loop: auto (the fastest this processor runs), baseline, avx2 or "
+                 "avx512; the paths agree to well under 1e-6 voxel (default: CTDIC_SIMD, else auto)")
+      ->check(CLI::IsMember({"auto", "baseline", "avx2", "avx512"}));
   app.fallthrough();
 
   const std::vector<ctdic::Command> commands = {
@@ -92,8 +100,28 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : kExitFailure;
   }
   if (threads > 0) omp_set_num_threads(threads);
+  try {
+    if (app.get_option("--simd")->count() > 0) dic::SetSimdPath(simd);
+    dic::ActiveSimdPath();  // a bad CTDIC_SIMD is refused here, before any work
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "ct-dic: %s\n", e.what());
+    return kExitFailure;
+  }
 
   ctdic::Cluster::Start(&argc, &argv);
+  // One job, one arithmetic: every rank takes rank 0's path, so that the result does not depend on
+  // which nodes the ranks land on.
+  const ctdic::Cluster& cluster = ctdic::Cluster::Get();
+  if (cluster.size() > 1) {
+    const std::string path = cluster.Broadcast(std::string(dic::SimdPathName(dic::ActiveSimdPath())));
+    try {
+      dic::SetSimdPath(path);
+    } catch (const std::invalid_argument& e) {
+      std::fprintf(stderr, "ct-dic: %s: rank 0 runs DVC on the %s path: %s\n", cluster.Name().c_str(), path.c_str(),
+                   e.what());
+      ctdic::Cluster::Abort(kExitFailure);
+    }
+  }
   const int code = RunParsed(commands);
   ctdic::Cluster::Stop();
   return code;

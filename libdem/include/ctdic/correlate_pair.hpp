@@ -4,6 +4,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dic/box_motion.hpp"
@@ -40,6 +41,11 @@ bool HoldsResults(const std::string& dir);
 
 // Loads a scan with the settings' spacing, with a progress bar.
 dic::Volume LoadScan(const std::string& path, const std::string& label, const CorrelateSettings& settings);
+
+// Loads the reference and the deformed scan side by side (one thread each, one progress bar); a
+// failure names its file, the reference's first where both fail.
+std::pair<dic::Volume, dic::Volume> LoadScanPair(const std::string& reference, const std::string& deformed,
+                                                 const CorrelateSettings& settings);
 
 struct PairNames {
   std::string reference;  // paths, for messages and summary.json

@@ -8,12 +8,14 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <unistd.h>
 
 #include "ctdic/cluster.hpp"
 #include "ctdic/files.hpp"
 #include "dic/correlation.hpp"
 #include "dic/field_io.hpp"
+#include "dic/simd.hpp"
 
 namespace ctdic {
 
@@ -91,7 +93,8 @@ nlohmann::json Summary(const CorrelateSettings& args, const PairNames& names, co
                              {"min_specimen_fraction", o.min_specimen_fraction},
                              {"max_predicted_error_voxels", o.max_predicted_error},
                              {"strain_window", args.exports.strain.window},
-                             {"threads", s.threads}};
+                             {"threads", s.threads},
+                             {"simd", std::string(dic::SimdPathName(dic::ActiveSimdPath()))}};
   if (o.roi) settings["roi"] = {{o.roi->lo[0], o.roi->hi[0]}, {o.roi->lo[1], o.roi->hi[1]}, {o.roi->lo[2], o.roi->hi[2]}};
   j["settings"] = settings;
   j["grid"] = {{"origin", field.origin}, {"step", field.step}, {"points", field.grid}};
@@ -190,6 +193,26 @@ dic::Volume LoadScan(const std::string& path, const std::string& label, const Co
   return dic::LoadVolume(path, MakeLoadOptions(settings.spacing, &bar));
 }
 
+std::pair<dic::Volume, dic::Volume> LoadScanPair(const std::string& reference, const std::string& deformed,
+                                                 const CorrelateSettings& settings) {
+  ProgressBar bar("loading the scans");
+  std::mutex lock;
+  double done[2] = {0.0, 0.0};
+  const auto part = [&](int k) {
+    dic::LoadOptions options = MakeLoadOptions(settings.spacing, nullptr);
+    options.progress = [&, k](double fraction) {
+      const std::lock_guard<std::mutex> hold(lock);
+      done[k] = fraction;
+      bar.Update(0.5 * (done[0] + done[1]));
+    };
+    return options;
+  };
+  std::pair<dic::Volume, dic::Volume> scans;
+  RunSideBySide({[&] { scans.first = dic::LoadVolume(reference, part(0)); },
+                 [&] { scans.second = dic::LoadVolume(deformed, part(1)); }});
+  return scans;
+}
+
 void LoadMask(const dic::Volume& reference, CorrelateSettings* args) {
   if (args->mask.empty()) return;
   args->mask_volume = dic::LoadVolume(args->mask);
@@ -256,8 +279,10 @@ dic::CorrelationSummary CorrelatePair(const dic::Volume& ref, const dic::Volume&
   fs::create_directories(temp, ec);
   if (ec) throw UsageError(output + ": cannot create the output folder: " + ec.message());
   try {
-    dic::WritePointsCsv(field, ref.spacing_mm, (temp / "points.csv").string(), boxes ? &*boxes : nullptr);
-    WriteExports(field, ref.spacing_mm, ref.dims(), args.exports, temp.string());
+    RunSideBySide({
+        [&] { dic::WritePointsCsv(field, ref.spacing_mm, (temp / "points.csv").string(), boxes ? &*boxes : nullptr); },
+        [&] { WriteExports(field, ref.spacing_mm, ref.dims(), args.exports, temp.string()); },
+    });
     const double write_seconds = SecondsSince(t1);
     std::ofstream json(temp / "summary.json");
     json << Summary(args, names, ref, field, summary, boxes, write_seconds).dump(2) << "\n";

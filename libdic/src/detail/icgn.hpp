@@ -9,6 +9,7 @@
 
 #include "detail/bspline.hpp"
 #include "detail/fft_search.hpp"
+#include "detail/icgn_kernels.hpp"
 #include "dic/correlation.hpp"
 
 namespace dic::detail {
@@ -29,6 +30,7 @@ struct ReferenceSubset {
   double predicted_error = 0.0;
   std::vector<float> f;  // (f - mean) / norm
   std::vector<float> gx, gy, gz;  // gradients of the normalised values
+  std::vector<float> block;  // scratch: the subset with a two-voxel margin
   Eigen::Matrix<double, 12, 12> hessian;
   Eigen::LLT<Eigen::Matrix<double, 12, 12>> cholesky;
 };
@@ -49,6 +51,6 @@ struct Refinement {
 
 // Runs IC-GN from `initial`; status is kConverged, kMaxIterations, kOutOfBounds or kLowTexture.
 Refinement RefineIcgn(const ReferenceSubset& subset, const BSplineVolume& deformed, const ShapeParameters& initial,
-                      int max_iterations, double convergence, std::vector<double>* scratch);
+                      int max_iterations, double convergence, IcgnScratch* scratch);
 
 }  // namespace dic::detail
