@@ -2,6 +2,7 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdlib>
 #include <cstring>
@@ -73,30 +74,51 @@ bool Unfilter(int type, uint8_t* row, const uint8_t* previous, std::size_t bytes
 
 }  // namespace
 
-void WritePng(const std::string& path, const PngImage& image) {
+void WritePng(const std::string& path, const PngView& image) {
   const int n = image.channels;
-  if (image.width <= 0 || image.height <= 0 || (n != 1 && n != 3 && n != 4) ||
-      image.pixels.size() != static_cast<std::size_t>(image.width) * image.height * n) {
+  if (image.width <= 0 || image.height <= 0 || (n != 1 && n != 3 && n != 4) || image.pixels == nullptr) {
     throw VolumeIoError(path, "cannot write a PNG of this image (empty, or not 1, 3 or 4 channels of 8 bits)");
   }
   const std::size_t row_bytes = static_cast<std::size_t>(image.width) * n;
-  // Each row: filter type 0, then its pixels as grey, RGB or RGBA.
-  std::vector<uint8_t> raw((row_bytes + 1) * image.height);
+  // Rows filtered by "Sub" (each byte less the one a pixel to its left), deflated row by row at the
+  // fastest level: the maps are mostly flat colour, which the filter turns into runs of zeros.
+  z_stream z{};
+  if (deflateInit2(&z, Z_BEST_SPEED, Z_DEFLATED, 15, 8, Z_DEFAULT_STRATEGY) != Z_OK) {
+    throw VolumeIoError(path, "cannot start zlib");
+  }
+  std::vector<uint8_t> packed;
+  std::vector<uint8_t> row(row_bytes + 1);
+  std::vector<uint8_t> buffer(std::size_t{1} << 16);
+  const auto pump = [&](int flush) {
+    int status = Z_OK;
+    do {
+      z.next_out = buffer.data();
+      z.avail_out = static_cast<uInt>(buffer.size());
+      status = deflate(&z, flush);
+      packed.insert(packed.end(), buffer.data(), buffer.data() + (buffer.size() - z.avail_out));
+    } while (z.avail_out == 0);
+    return status;
+  };
   for (int y = 0; y < image.height; ++y) {
-    uint8_t* to = raw.data() + y * (row_bytes + 1);
-    const uint8_t* from = image.pixels.data() + y * row_bytes;
-    to[0] = 0;
-    std::memcpy(to + 1, from, row_bytes);
-    if (n >= 3) {
-      for (std::size_t i = 0; i < row_bytes; i += static_cast<std::size_t>(n)) std::swap(to[1 + i], to[1 + i + 2]);
+    const uint8_t* from = image.pixels + static_cast<std::size_t>(y) * image.stride;
+    row[0] = 1;  // Sub
+    uint8_t* to = row.data() + 1;
+    for (std::size_t i = 0; i < row_bytes; i += static_cast<std::size_t>(n)) {
+      for (int c = 0; c < n; ++c) {
+        // PNG's order is RGB(A); the image's is BGR(A).
+        const int from_channel = (n >= 3 && c < 3) ? 2 - c : c;
+        const uint8_t v = from[i + static_cast<std::size_t>(from_channel)];
+        const uint8_t left = i >= static_cast<std::size_t>(n) ? from[i - n + static_cast<std::size_t>(from_channel)] : 0;
+        to[i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(v - left);
+      }
     }
+    z.next_in = row.data();
+    z.avail_in = static_cast<uInt>(row.size());
+    pump(Z_NO_FLUSH);
   }
-  uLongf packed_size = compressBound(static_cast<uLong>(raw.size()));
-  std::vector<uint8_t> packed(packed_size);
-  // The fastest level: maps are mostly flat colour, which it packs nearly as well as the default.
-  if (compress2(packed.data(), &packed_size, raw.data(), static_cast<uLong>(raw.size()), Z_BEST_SPEED) != Z_OK) {
-    throw VolumeIoError(path, "cannot compress the PNG's pixels");
-  }
+  const int finished = pump(Z_FINISH);
+  deflateEnd(&z);
+  if (finished != Z_STREAM_END) throw VolumeIoError(path, "cannot compress the PNG's pixels");
   std::vector<uint8_t> file(kSignature.begin(), kSignature.end());
   std::vector<uint8_t> header;
   PutBig32(&header, static_cast<uint32_t>(image.width));
@@ -104,12 +126,21 @@ void WritePng(const std::string& path, const PngImage& image) {
   const uint8_t colour_type = n == 1 ? 0 : (n == 3 ? 2 : 6);
   for (uint8_t b : {uint8_t{8}, colour_type, uint8_t{0}, uint8_t{0}, uint8_t{0}}) header.push_back(b);
   PutChunk(&file, "IHDR", header.data(), header.size());
-  PutChunk(&file, "IDAT", packed.data(), packed_size);
+  PutChunk(&file, "IDAT", packed.data(), packed.size());
   PutChunk(&file, "IEND", nullptr, 0);
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out.write(reinterpret_cast<const char*>(file.data()), static_cast<std::streamsize>(file.size()));
   out.close();
   if (!out) throw VolumeIoError(path, "cannot write the PNG");
+}
+
+void WritePng(const std::string& path, const PngImage& image) {
+  if (image.pixels.size() != static_cast<std::size_t>(std::max(image.width, 0)) * std::max(image.height, 0) *
+                                 std::max(image.channels, 0)) {
+    throw VolumeIoError(path, "cannot write a PNG of this image (its pixels do not fill its size)");
+  }
+  WritePng(path, PngView{image.width, image.height, image.channels, image.pixels.data(),
+                         static_cast<std::size_t>(image.width) * std::max(image.channels, 0)});
 }
 
 PngImage ReadPng(const std::string& path) {

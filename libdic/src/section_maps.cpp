@@ -393,7 +393,7 @@ std::vector<std::string> WriteSectionMaps(const DisplacementField& field, const 
     const std::string path = (std::filesystem::path(directory) / (prefix + m.name + ".png")).string();
     detail::AtomicOutput output(path);
     try {
-      WritePng(output.temp_path(), PngImageOf(img));
+      WritePng(output.temp_path(), PngViewOf(img));
     } catch (const VolumeIoError& e) {
       throw VolumeIoError(path, e.reason());
     }

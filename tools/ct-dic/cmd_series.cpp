@@ -125,7 +125,7 @@ void WriteOverview(const std::vector<std::pair<std::string, std::string>>& rows,
   if (lines.empty()) return;
   cv::Mat figure;
   cv::vconcat(lines, figure);
-  dic::WritePng(path, dic::PngImageOf(figure));
+  dic::WritePng(path, dic::PngViewOf(figure));
 }
 
 // The scans, checked, with the settings the experiment file gives.

@@ -195,7 +195,7 @@ cv::Mat DrawLinePlot(const std::vector<PlotLine>& lines, const PlotOptions& o) {
 }
 
 void WritePng(const cv::Mat& image, const std::string& path) {
-  dic::WritePng(path, dic::PngImageOf(image));
+  dic::WritePng(path, dic::PngViewOf(image));
 }
 
 cv::Mat DrawScalarMap(const std::vector<double>& values, int cols, int rows, const MapOptions& o) {

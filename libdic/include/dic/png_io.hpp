@@ -2,7 +2,6 @@
 // a general library would load about a hundred shared libraries into every ct-dic process.
 #pragma once
 
-#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -18,25 +17,33 @@ struct PngImage {
   std::vector<uint8_t> pixels;
 };
 
-// The pixels of an 8-bit picture with OpenCV's interface (rows, cols, channels(), ptr<uint8_t>(row)),
-// without this header depending on OpenCV.
+// Rows of pixels held elsewhere, `stride` bytes apart, in the channel order of PngImage.
+struct PngView {
+  int width = 0;
+  int height = 0;
+  int channels = 0;
+  const uint8_t* pixels = nullptr;
+  std::size_t stride = 0;
+};
+
+// The rows of an 8-bit picture with OpenCV's interface (rows, cols, channels(), ptr<uint8_t>(row)),
+// without this header depending on OpenCV; `m` must outlive the view.
 template <class Mat>
-PngImage PngImageOf(const Mat& m) {
-  PngImage image;
-  image.width = m.cols;
-  image.height = m.rows;
-  image.channels = m.channels();
-  const std::size_t row_bytes = static_cast<std::size_t>(m.cols) * image.channels;
-  image.pixels.resize(row_bytes * static_cast<std::size_t>(m.rows));
-  for (int y = 0; y < m.rows; ++y) {
-    const uint8_t* row = m.template ptr<uint8_t>(y);
-    std::copy(row, row + row_bytes, image.pixels.begin() + static_cast<std::ptrdiff_t>(row_bytes * y));
-  }
-  return image;
+PngView PngViewOf(const Mat& m) {
+  PngView view;
+  view.width = m.cols;
+  view.height = m.rows;
+  view.channels = m.channels();
+  view.pixels = m.template ptr<uint8_t>(0);
+  view.stride = m.rows > 1 ? static_cast<std::size_t>(m.template ptr<uint8_t>(1) - view.pixels)
+                           : static_cast<std::size_t>(m.cols) * static_cast<std::size_t>(view.channels);
+  return view;
 }
 
 // Writes `image` to `path`. Throws VolumeIoError naming the file where it cannot be written, or where
 // the image is empty or has another channel count.
+void WritePng(const std::string& path, const PngView& image);
+// The same for pixels held in a PngImage.
 void WritePng(const std::string& path, const PngImage& image);
 
 // Reads an 8-bit, non-interlaced PNG of grey, grey and alpha, RGB or RGBA pixels (what WritePng and
