@@ -374,7 +374,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
   // Grey levels: fill for non-finite voxels, low-texture threshold, specimen threshold.
   Clock::time_point t = Clock::now();
   const VolumeStats ref_stats = ComputeStats(reference, 256);
-  const VolumeStats def_stats = ComputeStats(deformed, 0);
+  const VolumeStats def_stats = ComputeStats(deformed, 0, /*spread=*/false);  // for its mean, the fill
   Problem problem;
   problem.options = &options;
   problem.reference = VoxelReader{&reference, static_cast<float>(ref_stats.mean)};

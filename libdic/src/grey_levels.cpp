@@ -97,6 +97,7 @@ double EstimateNoise(const VoxelReader& reader, double air_below) {
 #pragma omp parallel for schedule(dynamic, 4)
   for (int64_t s = 0; s < slices; ++s) {
     const int64_t z = kReach + stride * s;
+    all[static_cast<std::size_t>(s)].reserve(static_cast<std::size_t>(3 * (v.ny() / stride + 1) * (v.nx() / stride + 1)));
     for (int64_t y = kReach; y + kReach < v.ny(); y += stride) {
       for (int64_t x = kReach + (y + z) % stride; x + kReach < v.nx(); x += stride) {
         const float* c = v.data() + x + v.nx() * (y + v.ny() * z);

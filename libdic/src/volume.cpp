@@ -145,7 +145,7 @@ struct Moments {
 
 }  // namespace
 
-VolumeStats ComputeStats(const Volume& volume, int histogram_bins) {
+VolumeStats ComputeStats(const Volume& volume, int histogram_bins, bool spread) {
   VolumeStats stats;
   if (volume.empty()) return stats;
   const int64_t nz = volume.nz();
@@ -177,6 +177,8 @@ VolumeStats ComputeStats(const Volume& volume, int histogram_bins) {
       m.min = lo;
       m.max = hi;
       m.mean = sum / static_cast<double>(m.n);
+    }
+    if (m.n > 0 && spread) {
       double m2 = 0.0;
       const double mean = m.mean;
 #pragma omp simd reduction(+ : m2)
@@ -197,7 +199,7 @@ VolumeStats ComputeStats(const Volume& volume, int histogram_bins) {
   stats.min = all.min;
   stats.max = all.max;
   stats.mean = all.mean;
-  stats.stddev = std::sqrt(all.m2 / static_cast<double>(all.n));
+  stats.stddev = spread ? std::sqrt(all.m2 / static_cast<double>(all.n)) : std::numeric_limits<double>::quiet_NaN();
 
   if (histogram_bins <= 0) return stats;
   const auto bins = static_cast<std::size_t>(histogram_bins);

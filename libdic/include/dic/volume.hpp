@@ -146,7 +146,8 @@ struct VolumeStats {
   std::vector<int64_t> histogram;
 };
 
-// Deterministic whatever the thread count: partial sums per slice, combined in slice order.
-VolumeStats ComputeStats(const Volume& volume, int histogram_bins = 16);
+// Deterministic whatever the thread count: partial sums per slice, combined in slice order. Without
+// `spread`, the pass for the standard deviation is skipped (stddev is NaN; the mean is the same).
+VolumeStats ComputeStats(const Volume& volume, int histogram_bins = 16, bool spread = true);
 
 }  // namespace dic
