@@ -131,46 +131,9 @@ PointStatus PrepareReference(const VoxelReader& reference, const std::array<int6
   if (!(out->stddev >= min_stddev) || ss <= 0.0) return PointStatus::kLowTexture;
   const double inv_norm = 1.0 / std::sqrt(ss);
   // Gauss-Newton Hessian H = sum J^T J with J = (gx, gx x, gx y, gx z, gy, ..., gz z): every entry is a
-  // moment sum of a gradient product g_a g_b times a monomial of degree <= 2 in (x, y, z). The sums
-  // are gathered row by row (moments 1, x, x^2 along x, then times y and z).
-  // moments[p][m]: product p of (xx, xy, xz, yy, yz, zz); monomial m of (1, x, y, z, xx, xy, xz, yy, yz, zz).
+  // moment sum of a gradient product g_a g_b times a monomial of degree <= 2 in (x, y, z).
   double moments[6][10] = {};
-  i = 0;
-  for (int z = -h; z <= h; ++z) {
-    for (int y = -h; y <= h; ++y) {
-      double s0[6] = {};
-      double s1[6] = {};
-      double s2[6] = {};
-      for (int x = -h; x <= h; ++x, ++i) {
-        out->f[i] = static_cast<float>((out->f[i] - mean) * inv_norm);
-        const double gx = out->gx[i] * inv_norm;
-        const double gy = out->gy[i] * inv_norm;
-        const double gz = out->gz[i] * inv_norm;
-        out->gx[i] = static_cast<float>(gx);
-        out->gy[i] = static_cast<float>(gy);
-        out->gz[i] = static_cast<float>(gz);
-        const double products[6] = {gx * gx, gx * gy, gx * gz, gy * gy, gy * gz, gz * gz};
-        for (int p = 0; p < 6; ++p) {
-          s0[p] += products[p];
-          s1[p] += products[p] * x;
-          s2[p] += products[p] * x * x;
-        }
-      }
-      for (int p = 0; p < 6; ++p) {
-        double* m = moments[p];
-        m[0] += s0[p];
-        m[1] += s1[p];
-        m[2] += s0[p] * y;
-        m[3] += s0[p] * z;
-        m[4] += s2[p];
-        m[5] += s1[p] * y;
-        m[6] += s1[p] * z;
-        m[7] += s0[p] * y * y;
-        m[8] += s0[p] * y * z;
-        m[9] += s0[p] * z * z;
-      }
-    }
-  }
+  NormaliseFor(ActiveSimdPath())(out, mean, inv_norm, moments);
   // Monomial index of m_c * m_d for m = (1, x, y, z), and product index of g_a * g_b.
   constexpr int kMonomial[4][4] = {{0, 1, 2, 3}, {1, 4, 5, 6}, {2, 5, 7, 8}, {3, 6, 8, 9}};
   constexpr int kProduct[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}};

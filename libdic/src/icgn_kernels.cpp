@@ -88,6 +88,49 @@ bool EvaluateBaseline(const WarpedSubset& in, IcgnScratch* scratch, double b_out
   return true;
 }
 
+
+// The portable build's arithmetic: the sums gathered row by row (moments 1, x, x^2 along x, then
+// times y and z), in order.
+void NormaliseBaseline(ReferenceSubset* out, double mean, double inv_norm, double moments[6][10]) {
+  const int h = out->size / 2;
+  std::size_t i = 0;
+  for (int z = -h; z <= h; ++z) {
+    for (int y = -h; y <= h; ++y) {
+      double s0[6] = {};
+      double s1[6] = {};
+      double s2[6] = {};
+      for (int x = -h; x <= h; ++x, ++i) {
+        out->f[i] = static_cast<float>((out->f[i] - mean) * inv_norm);
+        const double gx = out->gx[i] * inv_norm;
+        const double gy = out->gy[i] * inv_norm;
+        const double gz = out->gz[i] * inv_norm;
+        out->gx[i] = static_cast<float>(gx);
+        out->gy[i] = static_cast<float>(gy);
+        out->gz[i] = static_cast<float>(gz);
+        const double products[6] = {gx * gx, gx * gy, gx * gz, gy * gy, gy * gz, gz * gz};
+        for (int p = 0; p < 6; ++p) {
+          s0[p] += products[p];
+          s1[p] += products[p] * x;
+          s2[p] += products[p] * x * x;
+        }
+      }
+      for (int p = 0; p < 6; ++p) {
+        double* m = moments[p];
+        m[0] += s0[p];
+        m[1] += s1[p];
+        m[2] += s0[p] * y;
+        m[3] += s0[p] * z;
+        m[4] += s2[p];
+        m[5] += s1[p] * y;
+        m[6] += s1[p] * z;
+        m[7] += s0[p] * y * y;
+        m[8] += s0[p] * y * z;
+        m[9] += s0[p] * z * z;
+      }
+    }
+  }
+}
+
 #if CTDIC_X86
 #define CTDIC_AVX2 __attribute__((target("avx2,fma")))
 #define CTDIC_AVX512 __attribute__((target("avx512f,avx512dq,avx512vl,avx2,fma")))
@@ -283,6 +326,16 @@ CTDIC_AVX2 inline __m256d Load4(const float* p, bool masked, __m128i mask) {
   return _mm256_cvtps_pd(masked ? _mm_maskload_ps(p, mask) : _mm_loadu_ps(p));
 }
 
+// Four doubles stored as floats; the last group of a row writes only up to the row's end.
+CTDIC_AVX2 inline void StoreFloats(float* p, __m256d v, bool masked, __m128i mask) {
+  const __m128 packed = _mm256_cvtpd_ps(v);
+  if (masked) {
+    _mm_maskstore_ps(p, mask, packed);
+  } else {
+    _mm_storeu_ps(p, packed);
+  }
+}
+
 // b = sum J^T e and sum e^2, four points of a row at a time in double; the last group of a row is
 // masked to the row's end.
 CTDIC_AVX2 void ResidualSums(const ReferenceSubset& subset, const float* g, double mean, double inv_norm,
@@ -350,6 +403,72 @@ CTDIC_AVX512 void SampleRowAvx512(const float* c, int64_t nx, int64_t plane, con
 
 using SampleRowFunction = void (*)(const float*, int64_t, int64_t, const RowLayout&, int, float*);
 
+
+// Four points of a row at a time in double, the row's sums then folded into the moments lane by lane;
+// the last group of a row is masked to the row's end.
+CTDIC_AVX2 void NormaliseAvx2(ReferenceSubset* out, double mean, double inv_norm, double moments[6][10]) {
+  const int size = out->size;
+  const int h = size / 2;
+  const int tail = size % 4;
+  const __m128i tail_mask = _mm_cmpgt_epi32(_mm_set1_epi32(tail), _mm_setr_epi32(0, 1, 2, 3));
+  const __m256d m = _mm256_set1_pd(mean);
+  const __m256d scale = _mm256_set1_pd(inv_norm);
+  __m256d sums[6][10];
+  for (auto& p : sums) {
+    for (__m256d& v : p) v = _mm256_setzero_pd();
+  }
+  float* f = out->f.data();
+  float* gxs = out->gx.data();
+  float* gys = out->gy.data();
+  float* gzs = out->gz.data();
+  std::size_t i = 0;
+  for (int z = -h; z <= h; ++z) {
+    for (int y = -h; y <= h; ++y, i += static_cast<std::size_t>(size)) {
+      __m256d s0[6], s1[6], s2[6];
+      for (int p = 0; p < 6; ++p) s0[p] = s1[p] = s2[p] = _mm256_setzero_pd();
+      for (int k = 0; k < size; k += 4) {
+        const bool last = k + 4 > size;
+        const std::size_t at = i + static_cast<std::size_t>(k);
+        const __m256d gx = _mm256_mul_pd(Load4(gxs + at, last, tail_mask), scale);
+        const __m256d gy = _mm256_mul_pd(Load4(gys + at, last, tail_mask), scale);
+        const __m256d gz = _mm256_mul_pd(Load4(gzs + at, last, tail_mask), scale);
+        StoreFloats(f + at, _mm256_mul_pd(_mm256_sub_pd(Load4(f + at, last, tail_mask), m), scale), last, tail_mask);
+        StoreFloats(gxs + at, gx, last, tail_mask);
+        StoreFloats(gys + at, gy, last, tail_mask);
+        StoreFloats(gzs + at, gz, last, tail_mask);
+        const __m256d xs = _mm256_add_pd(_mm256_set1_pd(static_cast<double>(k - h)), _mm256_setr_pd(0.0, 1.0, 2.0, 3.0));
+        const __m256d products[6] = {_mm256_mul_pd(gx, gx), _mm256_mul_pd(gx, gy), _mm256_mul_pd(gx, gz),
+                                     _mm256_mul_pd(gy, gy), _mm256_mul_pd(gy, gz), _mm256_mul_pd(gz, gz)};
+        for (int p = 0; p < 6; ++p) {
+          const __m256d px = _mm256_mul_pd(products[p], xs);
+          s0[p] = _mm256_add_pd(s0[p], products[p]);
+          s1[p] = _mm256_add_pd(s1[p], px);
+          s2[p] = _mm256_fmadd_pd(px, xs, s2[p]);
+        }
+      }
+      const __m256d ys = _mm256_set1_pd(static_cast<double>(y));
+      const __m256d zs = _mm256_set1_pd(static_cast<double>(z));
+      for (int p = 0; p < 6; ++p) {
+        __m256d* q = sums[p];
+        const __m256d s0y = _mm256_mul_pd(s0[p], ys);
+        q[0] = _mm256_add_pd(q[0], s0[p]);
+        q[1] = _mm256_add_pd(q[1], s1[p]);
+        q[2] = _mm256_add_pd(q[2], s0y);
+        q[3] = _mm256_fmadd_pd(s0[p], zs, q[3]);
+        q[4] = _mm256_add_pd(q[4], s2[p]);
+        q[5] = _mm256_fmadd_pd(s1[p], ys, q[5]);
+        q[6] = _mm256_fmadd_pd(s1[p], zs, q[6]);
+        q[7] = _mm256_fmadd_pd(s0y, ys, q[7]);
+        q[8] = _mm256_fmadd_pd(s0y, zs, q[8]);
+        q[9] = _mm256_fmadd_pd(_mm256_mul_pd(s0[p], zs), zs, q[9]);
+      }
+    }
+  }
+  for (int p = 0; p < 6; ++p) {
+    for (int k = 0; k < 10; ++k) moments[p][k] = SumOfLanes(sums[p][k]);
+  }
+}
+
 template <SampleRowFunction SampleRow>
 void SampleSubset(const WarpedSubset& in, const RowLayout& r, float* g) {
   const int size = in.subset->size;
@@ -394,6 +513,15 @@ bool EvaluateAvx512(const WarpedSubset& in, IcgnScratch* scratch, double b[12], 
 #endif
 
 }  // namespace
+
+NormaliseFunction NormaliseFor(SimdPath path) {
+#if CTDIC_X86
+  if (path != SimdPath::kBaseline) return NormaliseAvx2;
+#else
+  (void)path;
+#endif
+  return NormaliseBaseline;
+}
 
 EvaluateFunction EvaluateFor(SimdPath path) {
 #if CTDIC_X86

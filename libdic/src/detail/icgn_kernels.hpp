@@ -38,4 +38,12 @@ using EvaluateFunction = bool (*)(const WarpedSubset& in, IcgnScratch* scratch, 
 // The implementation for `path`; the path must run on this processor.
 EvaluateFunction EvaluateFor(SimdPath path);
 
+// Makes the reference subset's grey levels zero-mean and unit-norm (f~ = (f - mean) inv_norm, the
+// gradients times inv_norm) in place, and fills moments[p][m]: the sums over the subset of gradient
+// product p of (xx, xy, xz, yy, yz, zz) times monomial m of (1, x, y, z, xx, xy, xz, yy, yz, zz).
+using NormaliseFunction = void (*)(ReferenceSubset* subset, double mean, double inv_norm, double moments[6][10]);
+
+// The implementation for `path`; the path must run on this processor.
+NormaliseFunction NormaliseFor(SimdPath path);
+
 }  // namespace dic::detail
