@@ -448,6 +448,15 @@ def step_speed(ctx):
         s = json.loads((base / f"dvc-t{threads}" / "summary.json").read_text())
         dvc[str(threads)] = {"points_per_second": s["points_per_second"], "command": ctx.shown([ctx.bin] + argv),
                         "points": sum(s["status_counts"].values())}
+    # The same pair on the baseline path and on the path chosen at run time, two threads each.
+    simd = {}
+    for path in ("baseline", "auto"):
+        argv = ["--threads", 2, "--simd", path, "correlate", ref, dfm, "-o", base / f"dvc-{path}", "--step", "6",
+                "--box-motion", "off", "--force"]
+        ctx.run(argv, base / f"dvc-{path}.log", "speed", env)
+        s = json.loads((base / f"dvc-{path}" / "summary.json").read_text())
+        simd[path] = {"points_per_second": s["points_per_second"], "path": s["settings"]["simd"],
+                      "command": ctx.shown([ctx.bin] + argv)}
     dem = {}
     for threads in (1, 2):
         argv = ["--threads", threads, "simulate", DATA / "configs" / "sand.toml", "-o", base / f"dem-t{threads}",
@@ -456,11 +465,11 @@ def step_speed(ctx):
         s = json.loads((base / f"dem-t{threads}" / "summary.json").read_text())
         dem[str(threads)] = {"rate": s["sphere_steps_per_second_shear"], "spheres": s["spheres"],
                         "command": ctx.shown([ctx.bin] + argv)}
-    return {"dvc": dvc, "dem": dem}
+    return {"dvc": dvc, "simd": simd, "dem": dem}
 
 
 def render_speed(r):
-    d, m = r["dvc"], r["dem"]
+    d, m, v = r["dvc"], r["dem"], r["simd"]
     return "\n".join([
         "Measured one after the other in this run, nothing else running; each figure is a ratio to the "
         "single-thread run beside it (absolute rates depend on the machine and its load).",
@@ -472,7 +481,13 @@ def render_speed(r):
         f"| DEM, the sand case's {m['1']['spheres']} spheres shearing (million sphere-steps/s) | "
         f"{m['1']['rate'] / 1e6:.2f} | {m['2']['rate'] / 1e6:.2f} | {m['2']['rate'] / m['1']['rate']:.2f} |",
         "",
-        "Commands: " + "; ".join(f"`{x['command']}`" for x in (d["1"], d["2"], m["1"], m["2"])),
+        "| DVC's inner loop, 2 threads (points/s) | baseline path | path chosen at run time | ratio |",
+        "|---|---|---|---|",
+        f"| the same pair | {v['baseline']['points_per_second']:.0f} | {v['auto']['points_per_second']:.0f} "
+        f"({v['auto']['path']}) | {v['auto']['points_per_second'] / v['baseline']['points_per_second']:.2f} |",
+        "",
+        "Commands: " + "; ".join(f"`{x['command']}`" for x in (d["1"], d["2"], v["baseline"], v["auto"], m["1"],
+                                                                 m["2"])),
         "",
     ])
 
