@@ -162,6 +162,17 @@ RowLayout MakeRowLayout(int size, IcgnScratch* scratch) {
   return r;
 }
 
+// (first, first + 1, first + 2, first + 3).
+CTDIC_AVX2 inline __m256d FourFrom(int first) {
+  return _mm256_add_pd(_mm256_set1_pd(static_cast<double>(first)), _mm256_setr_pd(0.0, 1.0, 2.0, 3.0));
+}
+
+// The lanes of a row's last group of four that lie inside a row of `size` points (all, where size is
+// a multiple of four).
+CTDIC_AVX2 inline __m128i RowEndMask(int size) {
+  return _mm_cmpgt_epi32(_mm_set1_epi32(size % 4 == 0 ? 4 : size % 4), _mm_setr_epi32(0, 1, 2, 3));
+}
+
 // Cubic B-spline weights of eight fractions, the same polynomials as BSplineVolume::Weights.
 CTDIC_AVX2 inline void Weights8(__m256 t, __m256 w[4]) {
   const __m256 sixth = _mm256_set1_ps(1.0f / 6.0f);
@@ -204,7 +215,7 @@ CTDIC_AVX2 void LayOutRow(const double start[3], const double step[3], int64_t n
   const __m256d row = _mm256_set1_pd(static_cast<double>(nx));
   const __m256d slab = _mm256_set1_pd(static_cast<double>(plane));
   for (int x = 0; x < r.padded; x += 4) {
-    const __m256d xs = _mm256_add_pd(_mm256_set1_pd(static_cast<double>(x)), _mm256_setr_pd(0.0, 1.0, 2.0, 3.0));
+    const __m256d xs = FourFrom(x);
     __m256d whole[3];
     for (int a = 0; a < 3; ++a) {
       const __m256d p = _mm256_add_pd(_mm256_set1_pd(start[a]), _mm256_mul_pd(_mm256_set1_pd(step[a]), xs));
@@ -344,8 +355,7 @@ CTDIC_AVX2 void ResidualSums(const ReferenceSubset& subset, const float* g, doub
   const int h = size / 2;
   const __m256d m = _mm256_set1_pd(mean);
   const __m256d scale = _mm256_set1_pd(inv_norm);
-  const int tail = size % 4;
-  const __m128i tail_mask = _mm_cmpgt_epi32(_mm_set1_epi32(tail), _mm_setr_epi32(0, 1, 2, 3));
+  const __m128i tail_mask = RowEndMask(size);
   const __m256d tail_keep = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(tail_mask));
   __m256d b[12];
   for (__m256d& v : b) v = _mm256_setzero_pd();
@@ -366,7 +376,7 @@ CTDIC_AVX2 void ResidualSums(const ReferenceSubset& subset, const float* g, doub
         __m256d e = _mm256_fnmadd_pd(_mm256_sub_pd(Load4(g + at, last, tail_mask), m), scale, Load4(f + at, last, tail_mask));
         if (last) e = _mm256_and_pd(e, tail_keep);
         criterion = _mm256_fmadd_pd(e, e, criterion);
-        const __m256d xs = _mm256_add_pd(_mm256_set1_pd(static_cast<double>(k - h)), _mm256_setr_pd(0.0, 1.0, 2.0, 3.0));
+        const __m256d xs = FourFrom(k - h);
         const __m256d ex = _mm256_mul_pd(Load4(gx + at, last, tail_mask), e);
         const __m256d ey = _mm256_mul_pd(Load4(gy + at, last, tail_mask), e);
         const __m256d ez = _mm256_mul_pd(Load4(gz + at, last, tail_mask), e);
@@ -409,8 +419,7 @@ using SampleRowFunction = void (*)(const float*, int64_t, int64_t, const RowLayo
 CTDIC_AVX2 void NormaliseAvx2(ReferenceSubset* out, double mean, double inv_norm, double moments[6][10]) {
   const int size = out->size;
   const int h = size / 2;
-  const int tail = size % 4;
-  const __m128i tail_mask = _mm_cmpgt_epi32(_mm_set1_epi32(tail), _mm_setr_epi32(0, 1, 2, 3));
+  const __m128i tail_mask = RowEndMask(size);
   const __m256d m = _mm256_set1_pd(mean);
   const __m256d scale = _mm256_set1_pd(inv_norm);
   __m256d sums[6][10];
@@ -436,7 +445,7 @@ CTDIC_AVX2 void NormaliseAvx2(ReferenceSubset* out, double mean, double inv_norm
         StoreFloats(gxs + at, gx, last, tail_mask);
         StoreFloats(gys + at, gy, last, tail_mask);
         StoreFloats(gzs + at, gz, last, tail_mask);
-        const __m256d xs = _mm256_add_pd(_mm256_set1_pd(static_cast<double>(k - h)), _mm256_setr_pd(0.0, 1.0, 2.0, 3.0));
+        const __m256d xs = FourFrom(k - h);
         const __m256d products[6] = {_mm256_mul_pd(gx, gx), _mm256_mul_pd(gx, gy), _mm256_mul_pd(gx, gz),
                                      _mm256_mul_pd(gy, gy), _mm256_mul_pd(gy, gz), _mm256_mul_pd(gz, gz)};
         for (int p = 0; p < 6; ++p) {

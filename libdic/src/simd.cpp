@@ -37,18 +37,29 @@ std::string Lack(SimdPath path) {
          }();
 }
 
-// AVX-512 is not the default: on the processors measured its double-width registers did not beat
+// AVX-512 is not the default: on the processor measured (AMD Zen 4) its wider registers did not beat
 // AVX2 in this loop, which is bound by loading the 64 coefficients of each sample (see
 // tests/bench/dvc_side_by_side.sh); it stays selectable and tested.
 SimdPath Fastest() { return Supports(SimdPath::kAvx2) ? SimdPath::kAvx2 : SimdPath::kBaseline; }
 
+// The path `name` stands for ("auto": the fastest); throws std::invalid_argument for a name that is not
+// one or a path that does not run here.
+SimdPath Resolve(std::string_view name) {
+  if (name == "auto") return Fastest();
+  const std::optional<SimdPath> path = ParseSimdPath(name);
+  if (!path) throw std::invalid_argument(std::string(name) + ": not a SIMD path (auto, baseline, avx2, avx512)");
+  if (!Supports(*path)) throw std::invalid_argument(Lack(*path));
+  return *path;
+}
+
 SimdPath FromEnvironment() {
   const char* chosen = std::getenv("CTDIC_SIMD");
-  if (chosen == nullptr || *chosen == '\0' || std::string_view(chosen) == "auto") return Fastest();
-  const std::optional<SimdPath> path = ParseSimdPath(chosen);
-  if (!path) throw std::invalid_argument(std::string("CTDIC_SIMD=") + chosen + ": not a path (auto, baseline, avx2, avx512)");
-  if (!Supports(*path)) throw std::invalid_argument("CTDIC_SIMD=" + std::string(chosen) + ": " + Lack(*path));
-  return *path;
+  if (chosen == nullptr || *chosen == '\0') return Fastest();
+  try {
+    return Resolve(chosen);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("CTDIC_SIMD=") + chosen + ": " + e.what());
+  }
 }
 
 std::atomic<int>& Chosen() {
@@ -102,14 +113,6 @@ void SetSimdPath(SimdPath path) {
   Chosen().store(static_cast<int>(path));
 }
 
-void SetSimdPath(std::string_view name) {
-  if (name == "auto") {
-    SetSimdPath(Fastest());
-    return;
-  }
-  const std::optional<SimdPath> path = ParseSimdPath(name);
-  if (!path) throw std::invalid_argument(std::string(name) + ": not a SIMD path (auto, baseline, avx2, avx512)");
-  SetSimdPath(*path);
-}
+void SetSimdPath(std::string_view name) { Chosen().store(static_cast<int>(Resolve(name))); }
 
 }  // namespace dic
