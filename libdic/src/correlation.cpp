@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <functional>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -308,8 +309,10 @@ bool CorrelationOptions::IsValid(std::string* why) const {
   return true;
 }
 
-DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_deformed, const CorrelationOptions& options,
-                            CorrelationSummary* summary_out, const CorrelationProgress& progress) {
+namespace {
+
+// Options that cannot run and scans or masks that do not fit each other: std::invalid_argument.
+void CheckInputs(const Volume& raw_reference, const Volume& raw_deformed, const CorrelationOptions& options) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument(why);
   if (raw_reference.empty() || raw_deformed.empty()) throw std::invalid_argument("empty volume");
@@ -322,28 +325,15 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     throw std::invalid_argument("mask is " + ToString(options.mask->dims()) + ", the reference scan is " +
                                 ToString(raw_reference.dims()));
   }
-  const Clock::time_point start = Clock::now();
-  CorrelationSummary summary;
-  summary.threads = omp_get_max_threads();
-  // Optional smoothing of both scans (the specimen mask is still taken from the raw reference).
-  Volume smoothed_reference;
-  Volume smoothed_deformed;
-  if (options.smoothing > 0.0) {
-    const Clock::time_point ts = Clock::now();
-    smoothed_reference = detail::GaussianSmooth(raw_reference, options.smoothing,
-                                                static_cast<float>(ComputeStats(raw_reference, 0).mean));
-    smoothed_deformed = detail::GaussianSmooth(raw_deformed, options.smoothing,
-                                               static_cast<float>(ComputeStats(raw_deformed, 0).mean));
-    summary.stage_seconds.emplace_back("smooth", SecondsSince(ts));
-  }
-  const Volume& reference = options.smoothing > 0.0 ? smoothed_reference : raw_reference;
-  const Volume& deformed = options.smoothing > 0.0 ? smoothed_deformed : raw_deformed;
-  const int h = options.subset / 2;
+}
 
-  // The grid of point centres.
+// The grid of point centres (the ROI, else every subset with its gradient stencil inside the scan),
+// its points not yet solved.
+DisplacementField EmptyGrid(const Dims& dims, const CorrelationOptions& options) {
+  const int h = options.subset / 2;
   DisplacementField field;
   field.step = options.step;
-  const int64_t n[3] = {reference.nx(), reference.ny(), reference.nz()};
+  const int64_t n[3] = {dims.nx, dims.ny, dims.nz};
   for (int a = 0; a < 3; ++a) {
     int64_t lo = h + 2;
     int64_t hi = n[a] - 1 - h - 2;
@@ -361,42 +351,108 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     field.origin[a] = lo;
     field.grid[a] = (hi - lo) / options.step + 1;
   }
-  const int64_t total = field.grid[0] * field.grid[1] * field.grid[2];
-  field.points.resize(static_cast<std::size_t>(total));
-  const auto centre_of = [&field](int64_t index) {
-    const int64_t i = index % field.grid[0];
-    const int64_t j = (index / field.grid[0]) % field.grid[1];
-    const int64_t k = index / (field.grid[0] * field.grid[1]);
-    return std::array<int64_t, 3>{field.origin[0] + i * field.step, field.origin[1] + j * field.step,
-                                  field.origin[2] + k * field.step};
-  };
+  field.points.resize(static_cast<std::size_t>(field.grid[0] * field.grid[1] * field.grid[2]));
+  return field;
+}
 
-  // Grey levels: fill for non-finite voxels, low-texture threshold, specimen threshold.
-  Clock::time_point t = Clock::now();
+std::array<int64_t, 3> CentreOf(const DisplacementField& field, int64_t index) {
+  const int64_t i = index % field.grid[0];
+  const int64_t j = (index / field.grid[0]) % field.grid[1];
+  const int64_t k = index / (field.grid[0] * field.grid[1]);
+  return {field.origin[0] + i * field.step, field.origin[1] + j * field.step, field.origin[2] + k * field.step};
+}
+
+// Seeds: the candidates among the grid points at 1/4, 1/2 and 3/4 of the grid along each axis.
+std::vector<int64_t> SeedPoints(const std::array<int64_t, 3>& grid, const std::vector<char>& candidate) {
+  std::vector<int64_t> seeds;
+  for (int kz = 1; kz <= 3; ++kz) {
+    for (int ky = 1; ky <= 3; ++ky) {
+      for (int kx = 1; kx <= 3; ++kx) {
+        const int64_t i = (grid[0] - 1) * kx / 4;
+        const int64_t j = (grid[1] - 1) * ky / 4;
+        const int64_t k = (grid[2] - 1) * kz / 4;
+        const int64_t p = i + grid[0] * (j + grid[1] * k);
+        if (candidate[static_cast<std::size_t>(p)]) seeds.push_back(p);
+      }
+    }
+  }
+  std::sort(seeds.begin(), seeds.end());
+  seeds.erase(std::unique(seeds.begin(), seeds.end()), seeds.end());
+  return seeds;
+}
+
+// The six face neighbours of grid point p, -1 where p is on the grid's face.
+void GridNeighbours(const std::array<int64_t, 3>& grid, int64_t p, int64_t out[6]) {
+  const int64_t i = p % grid[0];
+  const int64_t j = (p / grid[0]) % grid[1];
+  const int64_t k = p / (grid[0] * grid[1]);
+  const int64_t sx = 1;
+  const int64_t sy = grid[0];
+  const int64_t sz = grid[0] * grid[1];
+  int m = 0;
+  out[m++] = i > 0 ? p - sx : -1;
+  out[m++] = i + 1 < grid[0] ? p + sx : -1;
+  out[m++] = j > 0 ? p - sy : -1;
+  out[m++] = j + 1 < grid[1] ? p + sy : -1;
+  out[m++] = k > 0 ? p - sz : -1;
+  out[m++] = k + 1 < grid[2] ? p + sz : -1;
+}
+
+// The status counts and the refinements' iteration statistics of a solved field.
+void SummariseIterations(const DisplacementField& field, CorrelationSummary* out) {
+  CorrelationSummary& summary = *out;
+  int64_t iterations = 0;
+  int64_t refined = 0;
+  std::vector<int> converged_iterations;
+  for (const PointResult& r : field.points) {
+    ++summary.status_counts[static_cast<std::size_t>(r.status)];
+    if (r.iterations > 0) {
+      iterations += r.iterations;
+      ++refined;
+    }
+    if (r.status == PointStatus::kConverged) converged_iterations.push_back(r.iterations);
+  }
+  summary.mean_iterations = refined > 0 ? static_cast<double>(iterations) / static_cast<double>(refined) : 0.0;
+  if (!converged_iterations.empty()) {
+    auto middle = converged_iterations.begin() + static_cast<std::ptrdiff_t>(converged_iterations.size() / 2);
+    std::nth_element(converged_iterations.begin(), middle, converged_iterations.end());
+    summary.median_iterations = *middle;
+    const double slow = std::max(10.0, kSlowIterations * summary.median_iterations);
+    summary.slow_converged = std::count_if(converged_iterations.begin(), converged_iterations.end(),
+                                           [slow](int taken) { return taken > slow; });
+  }
+}
+
+// The grey levels: each scan's fill for non-finite voxels, the low-texture threshold, the specimen
+// threshold and the noise. Returns the reference's grey-level range (0.5 % to 99.5 %).
+double MeasureGreyLevels(const Volume& reference, const Volume& deformed, Problem* problem, CorrelationSummary* summary) {
   const VolumeStats ref_stats = ComputeStats(reference, 256);
   const VolumeStats def_stats = ComputeStats(deformed, 0, /*spread=*/false);  // for its mean, the fill
-  Problem problem;
-  problem.options = &options;
-  problem.reference = VoxelReader{&reference, static_cast<float>(ref_stats.mean)};
-  problem.deformed = VoxelReader{&deformed, static_cast<float>(def_stats.mean)};
+  problem->reference = VoxelReader{&reference, static_cast<float>(ref_stats.mean)};
+  problem->deformed = VoxelReader{&deformed, static_cast<float>(def_stats.mean)};
   const double range = Percentile(ref_stats.histogram, ref_stats.min, ref_stats.max, 0.995) -
                        Percentile(ref_stats.histogram, ref_stats.min, ref_stats.max, 0.005);
-  problem.min_stddev = options.min_subset_stddev.value_or(std::max(0.5, 0.004 * range));
-  summary.min_subset_stddev = problem.min_stddev;
-  summary.specimen_threshold = SpecimenThreshold(ref_stats);
-  problem.noise_sigma =
-      std::max(EstimateNoise(problem.reference, summary.specimen_threshold), 1e-3 * std::max(1.0, range));
-  summary.noise_sigma = problem.noise_sigma;
+  problem->min_stddev = problem->options->min_subset_stddev.value_or(std::max(0.5, 0.004 * range));
+  summary->min_subset_stddev = problem->min_stddev;
+  summary->specimen_threshold = SpecimenThreshold(ref_stats);
+  problem->noise_sigma =
+      std::max(EstimateNoise(problem->reference, summary->specimen_threshold), 1e-3 * std::max(1.0, range));
+  summary->noise_sigma = problem->noise_sigma;
+  return range;
+}
 
-  // A scan without grey-level contrast has no air to tell the specimen from: all of it is specimen,
-  // and its points are judged on texture alone.
-  const bool tell_specimen = options.mask != nullptr || options.excluded_columns != nullptr || range > 10.0 * problem.min_stddev;
-  // Points the reference rules out before any correlation.
+// The points the reference rules out before any correlation (out of bounds, outside the specimen),
+// with their status set; the rest are the candidates (1).
+std::vector<char> RuleOutPoints(const Volume& raw_reference, const CorrelationOptions& options,
+                                double specimen_threshold, bool tell_specimen, DisplacementField* field) {
+  const int h = options.subset / 2;
+  const int64_t n[3] = {raw_reference.nx(), raw_reference.ny(), raw_reference.nz()};
+  const int64_t total = field->grid[0] * field->grid[1] * field->grid[2];
   std::vector<char> candidate(static_cast<std::size_t>(total), 0);
 #pragma omp parallel for schedule(dynamic, 16)
   for (int64_t p = 0; p < total; ++p) {
-    PointResult& r = field.points[static_cast<std::size_t>(p)];
-    const std::array<int64_t, 3> c = centre_of(p);
+    PointResult& r = field->points[static_cast<std::size_t>(p)];
+    const std::array<int64_t, 3> c = CentreOf(*field, p);
     r.position = {static_cast<double>(c[0]), static_cast<double>(c[1]), static_cast<double>(c[2])};
     ClearMeasurement(&r);
     r.zncc = kNaN;
@@ -406,7 +462,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     if (!fits) {
       r.status = PointStatus::kOutOfBounds;
     } else if (tell_specimen &&
-               SpecimenFraction(raw_reference, options.mask, options.excluded_columns, summary.specimen_threshold, c,
+               SpecimenFraction(raw_reference, options.mask, options.excluded_columns, specimen_threshold, c,
                                 options.subset) <
                    options.min_specimen_fraction) {
       r.status = PointStatus::kOutsideSpecimen;
@@ -414,6 +470,127 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
       candidate[static_cast<std::size_t>(p)] = 1;
     }
   }
+  return candidate;
+}
+
+// Where points without a solved neighbour start: the lower box's motion, the given offset, one
+// estimated from the whole scans, or none.
+void ChooseRigidOffset(const Volume& reference, const Volume& deformed, Problem* problem, CorrelationSummary* summary) {
+  if (problem->options->two_box_guess) {
+    problem->rigid_offset = problem->options->two_box_guess->below;
+    summary->rigid_offset_source = "two boxes";
+  } else if (problem->options->initial_guess) {
+    problem->rigid_offset = *problem->options->initial_guess;
+    summary->rigid_offset_source = "given";
+  } else if (problem->options->estimate_rigid_offset) {
+    problem->rigid_offset = detail::EstimateRigidOffset(reference, deformed, problem->reference.fill, problem->deformed.fill);
+    summary->rigid_offset_source = "estimated";
+  } else {
+    summary->rigid_offset_source = "none";
+  }
+  summary->rigid_offset = problem->rigid_offset;
+}
+
+// For every grid point, the nearest point `reliable` holds (breadth-first over the grid, in index
+// order), or -1 where none is.
+std::vector<int64_t> NearestReliable(const std::array<int64_t, 3>& grid, const std::function<bool(int64_t)>& reliable) {
+  const int64_t total = grid[0] * grid[1] * grid[2];
+  std::vector<int64_t> nearest(static_cast<std::size_t>(total), -1);
+  std::vector<int64_t> queue;
+  for (int64_t p = 0; p < total; ++p) {
+    if (reliable(p)) {
+      nearest[static_cast<std::size_t>(p)] = p;
+      queue.push_back(p);
+    }
+  }
+  for (std::size_t head = 0; head < queue.size(); ++head) {
+    int64_t nb[6];
+    GridNeighbours(grid, queue[head], nb);
+    for (int64_t q : nb) {
+      if (q < 0 || nearest[static_cast<std::size_t>(q)] >= 0) continue;
+      nearest[static_cast<std::size_t>(q)] = nearest[static_cast<std::size_t>(queue[head])];
+      queue.push_back(q);
+    }
+  }
+  return nearest;
+}
+
+// The start of a point without a solved neighbour: its box's motion, or the rigid offset.
+ShapeParameters RigidGuess(const Problem& problem, const std::array<int64_t, 3>& centre) {
+  const CorrelationOptions& options = *problem.options;
+  std::array<double, 3> u = problem.rigid_offset;
+  if (options.two_box_guess) {
+    const bool below = static_cast<double>(centre[2]) < options.two_box_guess->plane_z;
+    u = below ? options.two_box_guess->below : options.two_box_guess->above;
+  }
+  ShapeParameters shape{};
+  shape[0] = u[0];
+  shape[4] = u[1];
+  shape[8] = u[2];
+  return shape;
+}
+
+// The guess of grid point p from its most reliable solved neighbour (one `reliable` holds, with the
+// highest ZNCC): that point's displacement carried over by its gradient.
+ShapeParameters CarriedGuess(const DisplacementField& field, int64_t p, const std::function<bool(int64_t)>& reliable) {
+  int64_t nb[6];
+  GridNeighbours(field.grid, p, nb);
+  int64_t parent = -1;
+  for (int64_t q : nb) {
+    if (q < 0 || !reliable(q)) continue;
+    if (parent < 0 || field.points[static_cast<std::size_t>(q)].zncc > field.points[static_cast<std::size_t>(parent)].zncc) {
+      parent = q;
+    }
+  }
+  const PointResult& pr = field.points[static_cast<std::size_t>(parent)];
+  std::array<double, 3> u = pr.displacement;
+  const std::array<int64_t, 3> c = CentreOf(field, p);
+  for (int a = 0; a < 3; ++a) {
+    for (int b = 0; b < 3; ++b) {
+      u[static_cast<std::size_t>(a)] += pr.gradient[static_cast<std::size_t>(3 * a + b)] *
+                                        (static_cast<double>(c[b]) - pr.position[static_cast<std::size_t>(b)]);
+    }
+  }
+  return detail::MakeShape(u, pr.gradient);
+}
+
+}  // namespace
+
+DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_deformed, const CorrelationOptions& options,
+                            CorrelationSummary* summary_out, const CorrelationProgress& progress) {
+  CheckInputs(raw_reference, raw_deformed, options);
+  const Clock::time_point start = Clock::now();
+  CorrelationSummary summary;
+  summary.threads = omp_get_max_threads();
+  // Optional smoothing of both scans (the specimen mask is still taken from the raw reference).
+  Volume smoothed_reference;
+  Volume smoothed_deformed;
+  if (options.smoothing > 0.0) {
+    const Clock::time_point ts = Clock::now();
+    smoothed_reference = detail::GaussianSmooth(raw_reference, options.smoothing,
+                                                static_cast<float>(ComputeStats(raw_reference, 0).mean));
+    smoothed_deformed = detail::GaussianSmooth(raw_deformed, options.smoothing,
+                                               static_cast<float>(ComputeStats(raw_deformed, 0).mean));
+    summary.stage_seconds.emplace_back("smooth", SecondsSince(ts));
+  }
+  const Volume& reference = options.smoothing > 0.0 ? smoothed_reference : raw_reference;
+  const Volume& deformed = options.smoothing > 0.0 ? smoothed_deformed : raw_deformed;
+
+  DisplacementField field = EmptyGrid(reference.dims(), options);
+  const int64_t total = field.grid[0] * field.grid[1] * field.grid[2];
+  const auto centre_of = [&field](int64_t index) { return CentreOf(field, index); };
+
+  // Grey levels: fill for non-finite voxels, low-texture threshold, specimen threshold.
+  Clock::time_point t = Clock::now();
+  Problem problem;
+  problem.options = &options;
+  const double range = MeasureGreyLevels(reference, deformed, &problem, &summary);
+
+  // A scan without grey-level contrast has no air to tell the specimen from: all of it is specimen,
+  // and its points are judged on texture alone.
+  const bool tell_specimen = options.mask != nullptr || options.excluded_columns != nullptr || range > 10.0 * problem.min_stddev;
+  const std::vector<char> candidate =
+      RuleOutPoints(raw_reference, options, summary.specimen_threshold, tell_specimen, &field);
   summary.stage_seconds.emplace_back("mask", SecondsSince(t));
 
   t = Clock::now();
@@ -422,19 +599,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
   summary.stage_seconds.emplace_back("prefilter", SecondsSince(t));
 
   t = Clock::now();
-  if (options.two_box_guess) {
-    problem.rigid_offset = options.two_box_guess->below;
-    summary.rigid_offset_source = "two boxes";
-  } else if (options.initial_guess) {
-    problem.rigid_offset = *options.initial_guess;
-    summary.rigid_offset_source = "given";
-  } else if (options.estimate_rigid_offset) {
-    problem.rigid_offset = detail::EstimateRigidOffset(reference, deformed, problem.reference.fill, problem.deformed.fill);
-    summary.rigid_offset_source = "estimated";
-  } else {
-    summary.rigid_offset_source = "none";
-  }
-  summary.rigid_offset = problem.rigid_offset;
+  ChooseRigidOffset(reference, deformed, &problem, &summary);
   summary.stage_seconds.emplace_back("rigid_offset", SecondsSince(t));
 
   const int threads = omp_get_max_threads();
@@ -462,65 +627,24 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     }
   };
   // The start of a point without a solved neighbour: its box's motion, or the rigid offset.
-  const auto rigid_guess = [&](int64_t p) {
-    std::array<double, 3> u = problem.rigid_offset;
-    if (options.two_box_guess) {
-      const bool below = static_cast<double>(centre_of(p)[2]) < options.two_box_guess->plane_z;
-      u = below ? options.two_box_guess->below : options.two_box_guess->above;
-    }
-    ShapeParameters shape{};
-    shape[0] = u[0];
-    shape[4] = u[1];
-    shape[8] = u[2];
-    return shape;
-  };
   const auto rigid_guesses = [&](const std::vector<int64_t>& points) {
     std::vector<ShapeParameters> g;
-    for (int64_t p : points) g.push_back(rigid_guess(p));
+    for (int64_t p : points) g.push_back(RigidGuess(problem, centre_of(p)));
     return g;
   };
 
-  // Seeds: grid points at 1/4, 1/2 and 3/4 of the grid along each axis.
   t = Clock::now();
-  std::vector<int64_t> seeds;
-  for (int kz = 1; kz <= 3; ++kz) {
-    for (int ky = 1; ky <= 3; ++ky) {
-      for (int kx = 1; kx <= 3; ++kx) {
-        const int64_t i = (field.grid[0] - 1) * kx / 4;
-        const int64_t j = (field.grid[1] - 1) * ky / 4;
-        const int64_t k = (field.grid[2] - 1) * kz / 4;
-        const int64_t p = i + field.grid[0] * (j + field.grid[1] * k);
-        if (candidate[static_cast<std::size_t>(p)]) seeds.push_back(p);
-      }
-    }
-  }
-  std::sort(seeds.begin(), seeds.end());
-  seeds.erase(std::unique(seeds.begin(), seeds.end()), seeds.end());
+  const std::vector<int64_t> seeds = SeedPoints(field.grid, candidate);
   solve_all(seeds, rigid_guesses(seeds), GuessKind::kSeed);
   summary.seeds = static_cast<int64_t>(seeds.size());
   summary.stage_seconds.emplace_back("seeds", SecondsSince(t));
 
   // Waves: every unsolved candidate next to a reliable solved point takes that point's guess.
   t = Clock::now();
-  const auto reliable = [&](int64_t p) {
+  const std::function<bool(int64_t)> reliable = [&](int64_t p) {
     const PointResult& r = field.points[static_cast<std::size_t>(p)];
     return solved[static_cast<std::size_t>(p)] && r.status == PointStatus::kConverged &&
            r.zncc >= options.propagation_zncc;
-  };
-  const auto neighbours = [&field](int64_t p, int64_t out[6]) {
-    const int64_t i = p % field.grid[0];
-    const int64_t j = (p / field.grid[0]) % field.grid[1];
-    const int64_t k = p / (field.grid[0] * field.grid[1]);
-    const int64_t sx = 1;
-    const int64_t sy = field.grid[0];
-    const int64_t sz = field.grid[0] * field.grid[1];
-    int m = 0;
-    out[m++] = i > 0 ? p - sx : -1;
-    out[m++] = i + 1 < field.grid[0] ? p + sx : -1;
-    out[m++] = j > 0 ? p - sy : -1;
-    out[m++] = j + 1 < field.grid[1] ? p + sy : -1;
-    out[m++] = k > 0 ? p - sz : -1;
-    out[m++] = k + 1 < field.grid[2] ? p + sz : -1;
   };
   std::vector<int64_t> sources = seeds;
   while (true) {
@@ -528,7 +652,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     for (int64_t s : sources) {
       if (!reliable(s)) continue;
       int64_t nb[6];
-      neighbours(s, nb);
+      GridNeighbours(field.grid, s, nb);
       for (int64_t q : nb) {
         if (q >= 0 && candidate[static_cast<std::size_t>(q)] && !solved[static_cast<std::size_t>(q)]) front.push_back(q);
       }
@@ -537,28 +661,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
     front.erase(std::unique(front.begin(), front.end()), front.end());
     if (front.empty()) break;
     std::vector<ShapeParameters> guesses(front.size());
-    for (std::size_t f = 0; f < front.size(); ++f) {
-      // The most reliable solved neighbour, its displacement carried over by its gradient.
-      int64_t nb[6];
-      neighbours(front[f], nb);
-      int64_t parent = -1;
-      for (int64_t q : nb) {
-        if (q < 0 || !reliable(q)) continue;
-        if (parent < 0 || field.points[static_cast<std::size_t>(q)].zncc > field.points[static_cast<std::size_t>(parent)].zncc) {
-          parent = q;
-        }
-      }
-      const PointResult& pr = field.points[static_cast<std::size_t>(parent)];
-      std::array<double, 3> u = pr.displacement;
-      const std::array<int64_t, 3> c = centre_of(front[f]);
-      for (int a = 0; a < 3; ++a) {
-        for (int b = 0; b < 3; ++b) {
-          u[static_cast<std::size_t>(a)] += pr.gradient[static_cast<std::size_t>(3 * a + b)] *
-                                            (static_cast<double>(c[b]) - pr.position[static_cast<std::size_t>(b)]);
-        }
-      }
-      guesses[f] = detail::MakeShape(u, pr.gradient);
-    }
+    for (std::size_t f = 0; f < front.size(); ++f) guesses[f] = CarriedGuess(field, front[f], reliable);
     solve_all(front, guesses, GuessKind::kNeighbour);
     sources = std::move(front);
   }
@@ -566,23 +669,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
   // nearest reliable point (breadth-first over the grid, in index order): where that motion carries
   // them out of the scan they are out of bounds, elsewhere it seeds their search. Without any
   // reliable point they are searched around the rigid offset.
-  std::vector<int64_t> nearest(static_cast<std::size_t>(total), -1);
-  std::vector<int64_t> queue;
-  for (int64_t p = 0; p < total; ++p) {
-    if (reliable(p)) {
-      nearest[static_cast<std::size_t>(p)] = p;
-      queue.push_back(p);
-    }
-  }
-  for (std::size_t head = 0; head < queue.size(); ++head) {
-    int64_t nb[6];
-    neighbours(queue[head], nb);
-    for (int64_t q : nb) {
-      if (q < 0 || nearest[static_cast<std::size_t>(q)] >= 0) continue;
-      nearest[static_cast<std::size_t>(q)] = nearest[static_cast<std::size_t>(queue[head])];
-      queue.push_back(q);
-    }
-  }
+  const std::vector<int64_t> nearest = NearestReliable(field.grid, reliable);
   std::vector<int64_t> rest_guided;
   std::vector<ShapeParameters> rest_guesses;
   std::vector<int64_t> rest_alone;
@@ -601,26 +688,7 @@ DisplacementField Correlate(const Volume& raw_reference, const Volume& raw_defor
   solve_all(rest_alone, rigid_guesses(rest_alone), GuessKind::kIndependent);
   summary.stage_seconds.emplace_back("propagation", SecondsSince(t));
 
-  int64_t iterations = 0;
-  int64_t refined = 0;
-  std::vector<int> converged_iterations;
-  for (const PointResult& r : field.points) {
-    ++summary.status_counts[static_cast<std::size_t>(r.status)];
-    if (r.iterations > 0) {
-      iterations += r.iterations;
-      ++refined;
-    }
-    if (r.status == PointStatus::kConverged) converged_iterations.push_back(r.iterations);
-  }
-  summary.mean_iterations = refined > 0 ? static_cast<double>(iterations) / static_cast<double>(refined) : 0.0;
-  if (!converged_iterations.empty()) {
-    auto middle = converged_iterations.begin() + static_cast<std::ptrdiff_t>(converged_iterations.size() / 2);
-    std::nth_element(converged_iterations.begin(), middle, converged_iterations.end());
-    summary.median_iterations = *middle;
-    const double slow = std::max(10.0, kSlowIterations * summary.median_iterations);
-    summary.slow_converged = std::count_if(converged_iterations.begin(), converged_iterations.end(),
-                                           [slow](int taken) { return taken > slow; });
-  }
+  SummariseIterations(field, &summary);
   summary.fft_searches = problem.fft_searches.load();
   summary.multiresolution_searches = problem.multiresolution_searches.load();
   summary.total_seconds = SecondsSince(start);
