@@ -64,6 +64,7 @@ add_library(ctdic_explain
   src/explain/explain.cpp
   src/explain/fit.cpp
   src/explain/fit_estimate.cpp
+  src/explain/interval.cpp
   src/explain/linear.cpp
   src/explain/misfit.cpp
   src/explain/refinement.cpp

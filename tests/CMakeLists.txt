@@ -42,6 +42,7 @@ add_executable(ctdic_tests
   test_observables.cpp
   test_explain.cpp
   test_explain_golden.cpp
+  test_explain_interval.cpp
   test_conceal.cpp
   test_grains.cpp
   test_bundled_data.cpp

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "dem/explain.hpp"
 #include "dem/grains.hpp"
 #include "dem/state_io.hpp"
 #include "golden.hpp"
@@ -262,15 +263,26 @@ TEST(CtDicExplain, APlatenFreeToTiltIsNamedAndItsStiffnessFittedFromTheScansTilt
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string j = Slurp(tmp.file("out") + "/explain.json");
   EXPECT_NE(j.find("\"verdict\": \"platen_tilt\""), std::string::npos) << j.substr(0, 600);
-  // The fit's own value (its keys in order: ..., path, poorly_determined, value, vertex).
-  const std::size_t fit = j.find("\"poorly_determined\"", j.find("\"fit\": {"));
-  ASSERT_NE(fit, std::string::npos) << j.substr(0, 600);
-  const double k = Number(j.substr(fit), "value");
+  const nlohmann::json parsed = nlohmann::json::parse(j);
+  ASSERT_TRUE(parsed.contains("fit")) << j.substr(0, 600);
+  const nlohmann::json& fit = parsed["fit"];
+  const double k = fit["value"].get<double>();
   const double before = Number(j, "mean_run_misfit_before"), after = Number(j, "mean_run_misfit_after");
   EXPECT_NEAR(k, 5.0, 1.5);
   EXPECT_LT(after, 0.5 * before);
   EXPECT_NE(j.find("\"measured\": true"), std::string::npos);
   EXPECT_TRUE(fs::exists(tmp.file("out") + "/figures/platen_tilt.png"));
+  // The interval states its level, and report.md what it is made of; each module has its weight.
+  EXPECT_DOUBLE_EQ(fit["interval_level"].get<double>(), dem::kIntervalLevel);
+  ASSERT_TRUE(fit["interval"].is_array());
+  EXPECT_LE(fit["interval"][0].get<double>(), k);
+  EXPECT_GE(fit["interval"][1].get<double>(), k);
+  double weights = 0.0;
+  for (const auto& m : parsed["ranked"]) weights += m["weight"].get<double>();
+  EXPECT_NEAR(weights, 1.0, 1e-9);
+  const std::string report = Slurp(tmp.file("out") + "/report.md");
+  EXPECT_NE(report.find("| module | explains | weight |"), std::string::npos);
+  EXPECT_NE(report.find("with probability 68 %"), std::string::npos) << report;
 }
 
 TEST(CtDicExplain, AnotherPackingOfTheModelIsNoSignificantMismatch) {

@@ -116,5 +116,27 @@ class Findings(unittest.TestCase):
                          "Not measured: mpirun is not installed.\n")
 
 
+
+class Coverage(unittest.TestCase):
+    def test_intervals_count_only_where_the_module_was_named(self):
+        def case(scene, module, verdict, within, wide, weight=1.0, interval=True):
+            x = {"scene": scene, "module": module, "verdict": verdict, "weight": weight}
+            if interval:
+                x.update({"interval": [0, 1], "within": within, "within_wide": wide})
+            return x
+
+        rows = [case("a", "m", "m", True, True), case("a", "m", "m", False, True),
+                case("a", "m", "other", True, True, weight=0.2), case("b", "m", "m", True, True, interval=False),
+                case("a", "n", "n", False, False), case("b", "n", "n", True, True)]
+        r = generate.coverage_result(rows)
+        self.assertEqual(r["per_module"]["m"], {"cases": 4, "named": 3, "intervals": 2, "within": 1,
+                                                "within_wide": 2, "truth_weight": 0.8})
+        self.assertEqual(r["per_scene"]["b"]["intervals"], 1)
+        self.assertEqual(r["all"]["within"], 2)
+        self.assertEqual(r["per_scene_and_module"], 1)
+        text = generate.render_coverage(dict(r, command="x"))
+        self.assertIn("| m | 4 | 3 | 2 | 50 % | 100 % | 0.800 |", text)
+
+
 if __name__ == "__main__":
     unittest.main()

@@ -609,6 +609,16 @@ def step_concealed(ctx):
                     row["why"] = line[len("ct-dic: error: conceal: "):].replace(str(ctx.work), "WORK")
     if len(rows) != len(CONCEALED_CASES):
         raise StepFailed(f"concealed: {len(rows)} rows in {cases / 'summary.md'}, {len(CONCEALED_CASES)} cases")
+    # Each case's interval and whether it holds the hidden value (explain.json's answer).
+    for row in rows:
+        explained = cases / row["case"] / "explain" / "explain.json"
+        if not explained.exists():
+            continue
+        j = json.loads(explained.read_text())
+        interval = (j.get("fit") or {}).get("interval")
+        if interval:
+            row["interval"] = interval
+            row["holds"] = (j.get("answer") or {}).get("hidden_in_interval")
     return {"rows": rows, "command": f"data_synthetic/concealed/run-cases.sh ct-dic WORK/concealed/cases "
                                      f"{' '.join(CONCEALED_CASES)}"}
 
@@ -621,8 +631,9 @@ def render_concealed(r):
         "model's; the control hides a wider grading, outside the catalogue. Each is explained against the "
         "model and scored against the answer.",
         "",
-        "| case | hidden | verdict | named first | fitted | error | misfit before → after | pass |",
-        "|---|---|---|---|---|---|---|---|",
+        "| case | hidden | verdict | named first | fitted | error | interval (68 %) | holds it | "
+        "misfit before → after | pass |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     def number(text, form="{:.3g}"):
         try:
@@ -633,10 +644,14 @@ def render_concealed(r):
     def yes(text):
         return {"true": "yes", "false": "no"}.get(text, text or "–")
 
+    def interval(x):
+        return f"{x['interval'][0]:.3g}–{x['interval'][1]:.3g}" if x.get("interval") else "–"
+
     for x in r["rows"]:
         misfit = " → ".join(number(v.strip()) for v in x["misfit"].split("->")) if x["misfit"] else "–"
         lines.append(f"| {x['case']} | `{x['hidden']}` | {x['verdict']} | {yes(x['named_first'])} | "
                      f"{number(x['fitted'])} | {number(x['error'].strip(), '{:+.0%}') if x['error'] else '–'} | "
+                     f"{interval(x)} | {yes(str(x['holds']).lower()) if x.get('holds') is not None else '–'} | "
                      f"{misfit} | {yes(x['pass'])} |")
     passed = sum(x["pass"] == "true" for x in r["rows"])
     lines += ["", f"{passed} of {len(r['rows'])} cases pass. A case passes when the hidden module is named "
@@ -648,6 +663,86 @@ def render_concealed(r):
         if x.get("why"):
             lines += ["", f"{x['case']}: {x['why']}"]
     lines += ["", f"Command: `{r['command']}`", ""]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------------
+# How often explain's intervals hold the hidden value
+
+COVERAGE_CASES = 40  # per scene and module
+
+
+def step_coverage(ctx):
+    harness = ctx.bin.parent / "ctdic_explain_coverage"
+    if not harness.is_file():
+        raise StepFailed(f"coverage: no {harness} (built with CTDIC_BUILD_BENCH)")
+    base = ctx.work / "coverage"
+    cases = base / "cases.jsonl"
+    with open(base / "log.txt", "w") as log:
+        rc = subprocess.call([str(harness), str(COVERAGE_CASES), str(cases)], stdout=log, stderr=subprocess.STDOUT)
+    if rc != 0:
+        raise StepFailed(f"coverage: {harness.name} exited with {rc}; see {base / 'log.txt'}")
+    rows = [json.loads(line) for line in cases.read_text().splitlines() if line.strip()]
+    result = coverage_result(rows)
+    result["command"] = f"ctdic_explain_coverage {COVERAGE_CASES} WORK/coverage/cases.jsonl"
+    return result
+
+
+def coverage_result(rows):
+    """The coverage tables from the harness's cases: an interval counts where the hidden module was
+    named (the verdict); the truth's weight is over every case."""
+
+    def tally(subset):
+        named = [x for x in subset if x["verdict"] == x["module"]]
+        held = [x for x in named if "interval" in x]
+        return {"cases": len(subset), "named": len(named), "intervals": len(held),
+                "within": sum(x["within"] for x in held), "within_wide": sum(x["within_wide"] for x in held),
+                "truth_weight": statistics.fmean(x.get("weight", 0.0) for x in subset)}
+
+    modules = sorted({x["module"] for x in rows})
+    scenes = list(dict.fromkeys(x["scene"] for x in rows))
+    return {"per_module": {m: tally([x for x in rows if x["module"] == m]) for m in modules},
+            "per_scene": {s: tally([x for x in rows if x["scene"] == s]) for s in scenes},
+            "all": tally(rows), "level": 0.6827, "per_scene_and_module": len(rows) // max(1, len(modules) * len(scenes))}
+
+
+def render_coverage(r):
+    def share(a, b):
+        return f"{100.0 * a / b:.0f} %" if b else "–"
+
+    def table(title, groups):
+        out = [f"| {title} | cases | named | intervals | hold the value | twice as wide hold it | "
+               "the truth's weight |", "|---|---|---|---|---|---|---|"]
+        for name, t in groups:
+            out.append(f"| {name} | {t['cases']} | {t['named']} | {t['intervals']} | "
+                       f"{share(t['within'], t['intervals'])} | {share(t['within_wide'], t['intervals'])} | "
+                       f"{t['truth_weight']:.3f} |")
+        return out
+
+    level = 100.0 * r["level"]
+    lines = [
+        f"Explain's interval states that it holds the value the recording's physics has with probability "
+        f"{level:.1f} % (one standard deviation either side of a normal estimate); twice as wide it should "
+        f"hold it 95.4 % of the time. The harness (`tests/bench/explain_coverage.cpp`) manufactures "
+        f"recordings whose hidden value is known: each module of the catalogue hidden at a value drawn "
+        f"between 35 % and 80 % of the way from its default to its strong end, the friction moved by up to "
+        f"4°, on a packing of its own, against a model whose four packings are drawn afresh for each case. "
+        f"{r['per_scene_and_module']} cases per module in each of five scenes: *independent* (each "
+        f"observable scatters on its own between packings), *correlated* (the scatter in three smooth modes "
+        f"along the observables), *trade-off* (the module's effect grows with the friction), *chaotic* (each "
+        f"run's chaos half the packings' scatter) and *look-alike* (modules in pairs whose patterns have a "
+        f"cosine of 0.99). The truth's weight is the mean over the cases of the weight explain gives the "
+        f"hidden module; where the runs tell the modules apart it is 1.",
+        "",
+        *table("module", r["per_module"].items()),
+        "",
+        *table("scene", r["per_scene"].items()),
+        "",
+        *table("all", [("all", r["all"])]),
+        "",
+        f"Command: `{r['command']}`",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -992,6 +1087,7 @@ STEPS = {
     "dem_study": step_dem_study,
     "dem_peak": step_dem_peak,
     "concealed": step_concealed,
+    "coverage": step_coverage,
     "ranks": step_ranks,
     "speed": step_speed,  # last: nothing else running
 }
@@ -1102,6 +1198,9 @@ def render(results):
         "## Explain on concealed recordings",
         "",
         render_concealed(results["concealed"]),
+        "## How often explain's intervals hold the hidden value",
+        "",
+        render_coverage(results["coverage"]),
         "## Explain over MPI ranks",
         "",
         render_ranks(results["ranks"]),

@@ -165,7 +165,13 @@ struct Attribution {
   // the share the probe at the model's own values explained.
   std::map<std::string, double> probe_nuisance;
   double explained_at_model = 0.0;
+  // The probability-like weight the misfit differences between the ranked modules support: each
+  // module's profile likelihood at its best multiple of its signature, the observables taken as
+  // independent on their sigma (which holds the packings' scatter), normalised over the ranking.
+  double weight = 0.0;
 };
+// A runner-up holding at least this weight cannot be told apart from the best module.
+constexpr double kToldApart = 0.05;
 
 // How a refinement step was chosen.
 enum class StepKind {
@@ -245,11 +251,45 @@ enum class Verdict {
 const char* ToString(Verdict verdict);
 std::optional<Verdict> VerdictFromString(const std::string& text);
 
-// A fitted value's interval: one standard deviation either side.
+// A fitted value's interval. Made from the refinement's ensembles (ExplainResult::interval_basis), it
+// holds the value the recording's physics has with probability kIntervalLevel (one standard deviation
+// either side of a normal estimate); otherwise it is the fit's own, one standard deviation, uncalibrated.
 struct Interval {
   double lo = 0.0;
   double hi = 0.0;
 };
+constexpr double kIntervalLevel = 0.6827;
+
+// What the fitted value's interval is made of, where it is from the refinement's ensembles: the
+// estimate's standard deviation in the fit's space (log where the range spans decades), with the
+// nuisance parameters fitted alongside, the part of its variance from the packings' scatter (estimated
+// from a few packings), the linear step left from the fitted value to the ensembles' best, the effective
+// degrees of freedom and the Student-t widening that follows.
+struct IntervalBasis {
+  double sd = 0.0;
+  double packing_share = 0.0;  // of the variance
+  double remaining = 0.0;
+  double dof = 0.0;
+  double widening = 1.0;  // the t quantile over the normal's at the interval's level
+};
+
+// Where the fitted module trades off against a nuisance parameter (the grains' friction) along the
+// misfit's valley: their correlation, and the combination value + coefficient x nuisance (each in its
+// own units) the data fix best, with its standard deviation beside the module's alone. `separating`
+// names the observables whose response tells the two apart (best first).
+struct FitTradeOff {
+  std::string nuisance;
+  double correlation = 0.0;
+  double coefficient = 0.0;
+  double combination_sd = 0.0;
+  double value_sd = 0.0;
+  double nuisance_sd = 0.0;
+  std::vector<std::string> separating;
+};
+// A trade-off this strong (|correlation|) is reported in words.
+constexpr double kStrongTradeOff = 0.7;
+// "mu_w + 0.0123 sand.friction_deg": the combination `t` says the data fix, for the module's `parameter`.
+std::string TradeOffText(const std::string& parameter, const FitTradeOff& t);
 
 struct ExplainResult {
   Verdict verdict = Verdict::kNotExplained;
@@ -270,6 +310,8 @@ struct ExplainResult {
   // From the model's scatter between packings and its runs' chaos; absent when the runs do not bracket
   // the minimum or there is one packing.
   std::optional<Interval> fitted_interval;
+  std::optional<IntervalBasis> interval_basis;  // absent: the interval is the fit's, not the ensembles'
+  std::vector<FitTradeOff> trade_offs;          // one per nuisance parameter, from the ensembles
   std::map<std::string, double> fitted_nuisance;  // the nuisance parameters with the fitted module
   // The fit's estimate: from the regression on that many of its runs (0: the parabola's vertex or the
   // best run), and the vertex of the parabola through the best run and its neighbours (absent when they

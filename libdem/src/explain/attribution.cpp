@@ -241,10 +241,38 @@ void ProbeConcealed(ExplainState& s) {
   }
 }
 
+namespace {
+
+// Each ranked module's weight (Attribution::weight).
+void WeighModules(ExplainState& s) {
+  ExplainResult& r = s.result;
+  // sum_k w_k z_k^2 with independent unit z is chi^2 over n_eff = 1 / sum_k w_k^2 degrees of freedom,
+  // divided by n_eff: the log-likelihood of a module at its best step is -n_eff left / 2.
+  double w2 = 0.0;
+  for (const MisfitTerm& t : r.before.terms) w2 += t.weight * t.weight;
+  const double n_eff = w2 > 0.0 ? 1.0 / w2 : 0.0;
+  double least = INFINITY;
+  std::vector<double> left(r.ranked.size(), INFINITY);
+  for (std::size_t i = 0; i < r.ranked.size(); ++i) {
+    if (!r.ranked[i].failure.empty()) continue;
+    left[i] = (1.0 - r.ranked[i].explained) * s.nuisance_left;
+    least = std::min(least, left[i]);
+  }
+  double total = 0.0;
+  for (std::size_t i = 0; i < r.ranked.size(); ++i) {
+    r.ranked[i].weight = std::isfinite(left[i]) ? std::exp(-0.5 * n_eff * (left[i] - least)) : 0.0;
+    total += r.ranked[i].weight;
+  }
+  for (Attribution& a : r.ranked) a.weight = total > 0.0 ? a.weight / total : 0.0;
+}
+
+}  // namespace
+
 bool RankModules(ExplainState& s) {
   ExplainResult& r = s.result;
   std::stable_sort(r.ranked.begin(), r.ranked.end(),
                    [](const Attribution& x, const Attribution& y) { return x.explained > y.explained; });
+  WeighModules(s);
   if (r.ranked.empty()) {
     SayNothingTried(s);
     return true;

@@ -10,6 +10,7 @@
 
 #include "detail/refinement.hpp"
 #include "explain/format.hpp"
+#include "explain/interval.hpp"
 #include "explain/misfit.hpp"
 #include "explain/uncertainty.hpp"
 #include "explain/verdict.hpp"
@@ -198,6 +199,7 @@ class Refiner {
   int packings() const { return static_cast<int>(fitted_runs_.size()); }
 
  private:
+  void Steps(const ModelChange& after_change);
   Vector ParametersOf(const ModelChange& change) const;
   void FirstJacobianAt();
   bool RunStep(RefinementTry& t, Vector x_new);
@@ -206,6 +208,7 @@ class Refiner {
   bool NuisanceCompass();
   void ThroughEnsembles();
   void IntervalToCompass();
+  void IntervalFromEnsembles();
   RefinementTry CompassTry(StepKind kind) const;
 
   ExplainState& s_;
@@ -478,7 +481,110 @@ void Refiner::IntervalToCompass() {
   }
 }
 
+// Each key's packing deviations rescaled to its name's mean variance, the correlations between keys
+// kept: the sigma the residuals are weighted by is from the same few packings, so a key whose packings
+// happened to agree weighs more and its own sample variance would understate it.
+void PoolByName(std::vector<std::vector<Vector>>* ensembles, const std::vector<std::string>& names,
+                const Vector& to_raw) {
+  const std::size_t n = names.size();
+  Vector raw(n, 0.0);
+  double count = 0.0;
+  for (const auto& e : *ensembles) {
+    if (e.size() < 2) continue;
+    count += 1.0;
+    for (const Vector& d : e) {
+      for (std::size_t k = 0; k < n; ++k) raw[k] += d[k] * d[k] * to_raw[k] / static_cast<double>(e.size() - 1);
+    }
+  }
+  if (!(count > 0.0)) return;
+  std::map<std::string, std::pair<double, int>> by_name;
+  for (std::size_t k = 0; k < n; ++k) {
+    raw[k] /= count;
+    by_name[names[k]].first += raw[k];
+    by_name[names[k]].second += 1;
+  }
+  for (auto& e : *ensembles) {
+    for (Vector& d : e) {
+      for (std::size_t k = 0; k < n; ++k) {
+        const auto& [sum, keys] = by_name.at(names[k]);
+        if (raw[k] > 0.0) d[k] *= std::sqrt(sum / keys / raw[k]);
+      }
+    }
+  }
+}
+
+// The interval from the ensembles the refinement ended with (interval.hpp): the recording's packing
+// and the ensemble mean's from the pooled scatter of both ensembles' packings, the measurement's own,
+// the nuisance parameters fitted alongside, and the linear step still left. It replaces the steps'
+// own, which knew only the last step's noise.
+void Refiner::IntervalFromEnsembles() {
+  if (jacobian_.empty() || fitted_runs_.size() < 2) return;
+  for (const Vector& c : jacobian_) {
+    if (c.size() != s_.keys.size()) return;
+  }
+  std::map<std::string, std::pair<double, std::string>> of_key;  // the measurement's sigma, the name
+  for (std::size_t i = 0; i < s_.recording_in.size(); ++i) {
+    of_key[Key(s_.recording_in[i])] = {s_.recording_in[i].sigma, s_.recording_in[i].name};
+  }
+  CovarianceInputs in;
+  in.columns = jacobian_;
+  in.residual = residual_;
+  in.measurement.assign(s_.keys.size(), 0.0);
+  std::vector<std::string> names(s_.keys.size());
+  Vector to_raw(s_.keys.size(), 0.0);  // from sqrt(w) z's variance to the observable's own
+  std::map<std::string, std::size_t> index;
+  for (std::size_t k = 0; k < s_.keys.size(); ++k) index[s_.keys[k]] = k;
+  for (const MisfitTerm& t : means_.after.terms) {
+    const auto at = index.find(Key(t.recording));
+    const auto of = of_key.find(Key(t.recording));
+    if (at == index.end() || of == of_key.end() || !(t.recording.sigma > 0.0)) continue;
+    const double ratio = of->second.first / t.recording.sigma;
+    in.measurement[at->second] = t.weight * ratio * ratio;
+    names[at->second] = of->second.second;
+    to_raw[at->second] = t.recording.sigma * t.recording.sigma / t.weight;
+  }
+  const auto about_mean = [&](std::vector<Vector> v) {
+    Vector mean(s_.keys.size(), 0.0);
+    for (const Vector& d : v) {
+      for (std::size_t k = 0; k < mean.size(); ++k) mean[k] += d[k] / static_cast<double>(v.size());
+    }
+    for (Vector& d : v) {
+      for (std::size_t k = 0; k < mean.size(); ++k) d[k] -= mean[k];
+    }
+    return v;
+  };
+  std::vector<Vector> fitted;
+  for (const auto& run : fitted_runs_) fitted.push_back(Residual(CompareObservables(s_.recording(), run), s_.keys, &residual_));
+  in.deviations = {about_mean(fitted), about_mean(s_.base_residuals)};
+  PoolByName(&in.deviations, names, to_raw);
+  in.packings = static_cast<int>(fitted_runs_.size());
+  const Covariance c = EstimateCovariance(in);
+  if (!c.ok) return;
+  const IntervalWidth w = WidthAt(c, kIntervalLevel);
+  const double u = x_[0];
+  r_.fitted_interval = Interval{space_.FromU(std::clamp(u - w.half_width, space_.u_lo, space_.u_hi)),
+                                space_.FromU(std::clamp(u + w.half_width, space_.u_lo, space_.u_hi))};
+  IntervalBasis b;
+  b.sd = w.sd;
+  b.packing_share = w.sd > 0.0 ? c.estimated[0][0] / (w.sd * w.sd) : 0.0;
+  b.remaining = c.remaining[0];
+  b.dof = w.dof;
+  b.widening = w.widening;
+  r_.interval_basis = b;
+  r_.trade_offs.clear();
+  const double du_dvalue = space_.parameter->log_scale ? 1.0 / r_.fitted_value : 1.0;
+  for (std::size_t j = 0; j < s_.nuisance.size(); ++j) {
+    r_.trade_offs.push_back(TradeOffWith(c, 1 + j, s_.options.nuisance[j].key, du_dvalue, s_.options.nuisance[j].step,
+                                         jacobian_, names));
+  }
+}
+
 void Refiner::Run(const ModelChange& after_change) {
+  Steps(after_change);
+  IntervalFromEnsembles();
+}
+
+void Refiner::Steps(const ModelChange& after_change) {
   means_ = CompareEnsembles(s_.recording_in, s_.recording(), s_.base_runs, fitted_runs_);
   r_.ensemble_before = means_.before.chi2;
   r_.ensemble_after = means_.after.chi2;

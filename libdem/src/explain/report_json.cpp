@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "dem/physics.hpp"
+
 namespace dem {
 namespace {
 
@@ -27,7 +29,8 @@ nlohmann::json ExplainJson(const ExplainResult& r) {
                            {"explained", a.explained},
                            {"params", params},
                            {"probe", {{a.parameter, a.probe}}},
-                           {"misfit_at_probe", OrNull(a.misfit_at_probe)}});
+                           {"misfit_at_probe", OrNull(a.misfit_at_probe)},
+                           {"weight", a.weight}});
     if (!a.failure.empty()) j["ranked"].back()["failure"] = a.failure;
     if (!a.probe_nuisance.empty()) {
       // A concealed probe: the nuisance parameters it was run with, and what the first probe explained.
@@ -60,10 +63,38 @@ nlohmann::json ExplainJson(const ExplainResult& r) {
   j["runs_made"] = r.runs_made;
   if (!r.fitted_module.empty()) {
     j["fit"] = {{"module", r.fitted_module}, {"parameter", r.fitted_parameter}, {"value", r.fitted_value}};
-    // One standard deviation of the minimum either side, from the model's scatter between packings
-    // and its runs' chaos; null when the runs did not bracket the minimum.
+    // The interval that holds the hidden value with probability `interval_level`; null when the runs
+    // did not bracket the minimum. `interval_basis` says what it is made of where it is from the
+    // ensembles (absent: from the fit's runs alone).
     j["fit"]["interval"] = r.fitted_interval ? nlohmann::json{r.fitted_interval->lo, r.fitted_interval->hi}
                                              : nlohmann::json();
+    j["fit"]["interval_level"] = kIntervalLevel;
+    if (r.interval_basis) {
+      const IntervalBasis& b = *r.interval_basis;
+      j["fit"]["interval_basis"] = {{"sd", b.sd},
+                                    {"space", FindModule(r.fitted_module) &&
+                                                      FindModule(r.fitted_module)->parameters.front().log_scale
+                                                  ? "log"
+                                                  : "linear"},
+                                    {"packing_share", b.packing_share},
+                                    {"remaining_step", b.remaining},
+                                    {"degrees_of_freedom", std::isfinite(b.dof) ? nlohmann::json(b.dof) : nlohmann::json()},
+                                    {"widening", b.widening}};
+    }
+    // Each ordinary parameter's trade-off with the module: their correlation, the combination the data
+    // fix best, and the observables that tell the two apart.
+    j["fit"]["trade_offs"] = nlohmann::json::array();
+    for (const FitTradeOff& t : r.trade_offs) {
+      j["fit"]["trade_offs"].push_back({{"ordinary", t.nuisance},
+                                        {"correlation", t.correlation},
+                                        {"strong", std::abs(t.correlation) >= kStrongTradeOff},
+                                        {"combination", TradeOffText(r.fitted_parameter, t)},
+                                        {"coefficient", t.coefficient},
+                                        {"combination_sd", t.combination_sd},
+                                        {"value_sd", t.value_sd},
+                                        {"ordinary_sd", t.nuisance_sd},
+                                        {"separating", t.separating}});
+    }
     j["fit"]["poorly_determined"] = r.poorly_determined;
     // How the value was estimated: by the regression on the fit's runs (their number), or the
     // parabola's vertex (0); the vertex for comparison (null when the runs did not bracket one).

@@ -6,6 +6,7 @@
 #include "detail/random.hpp"
 #include "detail/refinement.hpp"
 #include "explain/format.hpp"
+#include "explain/interval.hpp"
 
 namespace dem {
 
@@ -35,21 +36,10 @@ double ChaosFloor(const std::vector<Observable>& recording_in, const std::vector
 namespace explain {
 namespace {
 
-// The standard normal's upper quantile at probability p (Acklam's rational approximation, tail branch;
-// p < 0.02 here).
-double NormalUpperQuantile(double p) {
-  const double q = std::sqrt(-2.0 * std::log(p));
-  const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
-                      -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
-  const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00};
-  return -(((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
-         ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0);
-}
-
 // The upper tail quantile of chi^2 with n degrees of freedom at probability p (Wilson-Hilferty).
 double ChiSquareQuantile(double n, double p) {
   const double a = 2.0 / (9.0 * n);
-  const double c = 1.0 - a + NormalUpperQuantile(p) * std::sqrt(a);
+  const double c = 1.0 - a - NormalQuantile(p) * std::sqrt(a);
   return n * c * c * c;
 }
 

@@ -13,6 +13,16 @@ namespace {
 
 // Every verdict after a fit says when its value is poorly determined.
 ExplainResult& Qualified(ExplainResult& r) {
+  if (r.verdict == Verdict::kExplained && r.ranked.size() > 1 && r.ranked[1].weight >= kToldApart) {
+    r.reason += "; " + r.ranked[1].module + " cannot be told apart from it (weights " +
+                Number(r.ranked.front().weight) + " and " + Number(r.ranked[1].weight) + ")";
+  }
+  for (const FitTradeOff& t : r.trade_offs) {
+    if (std::abs(t.correlation) < kStrongTradeOff || r.verdict != Verdict::kExplained) continue;
+    r.reason += "; " + r.fitted_parameter + " trades off against " + t.nuisance + " (correlation " +
+                Number(t.correlation) + "): the data fix " + TradeOffText(r.fitted_parameter, t) + " better than " +
+                r.fitted_parameter + " alone";
+  }
   if (r.poorly_determined) {
     r.reason +=
         "; the value is poorly determined: the fit gains less than three times the scatter of a single run's "

@@ -91,7 +91,12 @@ void MdWhere(const ReportContext& c, std::string& md) {
 void MdPhysics(const ReportContext& c, std::string& md) {
   const dem::ExplainResult& r = c.r;
   char line[512];
-  md += "\n## Which physics\n\n| module | explains | parameter at the probe | misfit at the probe |\n|---|---|---|---|\n";
+  md += "\n## Which physics\n\nThe weight is the probability-like share of each module's likelihood at its best "
+        "multiple of its probe's signature, the observables taken as independent on their sigma (which holds "
+        "the packings' scatter); a runner-up with at least " +
+        std::to_string(static_cast<int>(100.0 * dem::kToldApart)) +
+        " % of it cannot be told apart from the best.\n\n"
+        "| module | explains | weight | parameter at the probe | misfit at the probe |\n|---|---|---|---|---|\n";
   for (const auto& a : r.ranked) {
     std::string with;
     for (const auto& [key, value] : a.probe_nuisance) {
@@ -104,8 +109,9 @@ void MdPhysics(const ReportContext& c, std::string& md) {
       std::snprintf(v, sizeof v, "; %.0f %% at the model's)", 100.0 * a.explained_at_model);
       with += v;
     }
-    std::snprintf(line, sizeof line, "| %s | %.0f %% | %s = %.3g%s | %.3g |\n", a.module.c_str(),
-                  100.0 * a.explained, a.parameter.c_str(), a.probe, with.c_str(), a.misfit_at_probe.value_or(NAN));
+    std::snprintf(line, sizeof line, "| %s | %.0f %% | %.2g | %s = %.3g%s | %.3g |\n", a.module.c_str(),
+                  100.0 * a.explained, a.weight, a.parameter.c_str(), a.probe, with.c_str(),
+                  a.misfit_at_probe.value_or(NAN));
     md += line;
   }
   for (const auto& a : r.ranked) {
@@ -114,10 +120,46 @@ void MdPhysics(const ReportContext& c, std::string& md) {
   }
 }
 
+// "a", "a and b", "a, b and c".
+std::string Listed(const std::vector<std::string>& names) {
+  std::string out;
+  for (std::size_t k = 0; k < names.size(); ++k) {
+    out += (k == 0 ? "" : k + 1 == names.size() ? " and " : ", ") + names[k];
+  }
+  return out;
+}
+
+// How the fitted module and each ordinary parameter trade off, in words.
+void MdTradeOffs(const ReportContext& c, std::string& md) {
+  const dem::ExplainResult& r = c.r;
+  char line[768];
+  for (const dem::FitTradeOff& t : r.trade_offs) {
+    const std::string apart = t.separating.empty() ? "none of the recording's observables" : Listed(t.separating);
+    if (std::abs(t.correlation) >= dem::kStrongTradeOff) {
+      std::snprintf(line, sizeof line,
+                    "**%s trades off against %s** (correlation %.2f along the misfit's valley): the data fix "
+                    "%s (standard deviation %.3g), not %s alone (%.3g). A different %s with %s moved to match "
+                    "fits almost as well, and the interval may hold the hidden value less often than it "
+                    "says. What tells the two apart here is %s; a recording with more of it, or the "
+                    "friction measured on its own (a shear test of the soil without the module's effect), "
+                    "would separate them.\n\n",
+                    r.fitted_parameter.c_str(), t.nuisance.c_str(), t.correlation,
+                    dem::TradeOffText(r.fitted_parameter, t).c_str(), t.combination_sd, r.fitted_parameter.c_str(),
+                    t.value_sd, r.fitted_parameter.c_str(), t.nuisance.c_str(), apart.c_str());
+    } else {
+      std::snprintf(line, sizeof line,
+                    "%s and %s are fitted together with a correlation of %.2f: the data tell them apart, "
+                    "most of all through %s.\n\n",
+                    r.fitted_parameter.c_str(), t.nuisance.c_str(), t.correlation, apart.c_str());
+    }
+    md += line;
+  }
+}
+
 // The fit's path, the fitted value and its interval, how it was estimated.
 void MdFit(const ReportContext& c, std::string& md) {
   const dem::ExplainResult& r = c.r;
-  char line[512];
+  char line[1024];
   if (!r.fitted_module.empty()) {
     md += "\n## Fit\n\n" + r.fitted_module + "." + r.fitted_parameter + ":";
     for (const auto& p : r.fit_path) {
@@ -134,12 +176,25 @@ void MdFit(const ReportContext& c, std::string& md) {
       md += line;
     }
     md += "\n\n";
-    if (r.fitted_interval) {
+    if (r.fitted_interval && r.interval_basis) {
+      const dem::IntervalBasis& b = *r.interval_basis;
+      std::snprintf(
+          line, sizeof line,
+          "Fitted %s = %.3g, interval %.3g-%.3g, which holds the value the recording's physics has with "
+          "probability %.0f %% (one standard deviation either side, widened %.2f times for the %.3g "
+          "degrees of freedom the packings' scatter is known to). It is from the mean runs the "
+          "refinement ended with: the scatter between packings (the recording's specimen is one, the "
+          "mean run %d of them; %.0f %% of the variance), the measurement's own noise, the ordinary "
+          "parameters fitted alongside, and the linear step still left to the mean runs' best.\n\n",
+          r.fitted_parameter.c_str(), r.fitted_value, r.fitted_interval->lo, r.fitted_interval->hi,
+          100.0 * dem::kIntervalLevel, b.widening, b.dof, r.realisations, 100.0 * b.packing_share);
+    } else if (r.fitted_interval) {
       std::snprintf(
           line, sizeof line,
           "Fitted %s = %.3g, interval %.3g-%.3g: one standard deviation either side of where the "
-          "misfit's minimum lies, as the scatter between packings (the recording's and the model's) "
-          "and the chaos of each run's misfit move it.\n\n",
+          "misfit's minimum lies on the fit's runs, as the scatter between packings and the chaos of "
+          "each run's misfit move it. The mean runs did not give an interval of their own, and this one "
+          "is not calibrated: read it as a rough guide.\n\n",
           r.fitted_parameter.c_str(), r.fitted_value, r.fitted_interval->lo, r.fitted_interval->hi);
     } else {
       std::snprintf(
@@ -174,6 +229,7 @@ void MdFit(const ReportContext& c, std::string& md) {
           std::max(r.misfit_scatter, r.fitted_scatter));
       md += line;
     }
+    MdTradeOffs(c, md);
     md += "The fitted run: " + r.after_label + ".\n";
   }
 }
