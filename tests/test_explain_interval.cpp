@@ -29,13 +29,16 @@ TEST(ExplainInterval, StudentsQuantileIsTheExactOneForTwoDegreesOfFreedom) {
   // Three degrees of freedom (R's qt(0.8413447, 3) = 1.196749, qt(0.9, 3) = 1.637744).
   EXPECT_NEAR(dem::explain::StudentQuantile(0.8413447460685429, 3.0), 1.196749, 0.005);
   EXPECT_NEAR(dem::explain::StudentQuantile(0.9, 3.0), 1.637744, 0.01);
-  EXPECT_NEAR(dem::explain::StudentQuantile(0.8413447460685429, 1.0), std::tan(3.141592653589793 * 0.3413447460685429),
+  EXPECT_NEAR(dem::explain::StudentQuantile(0.8413447460685429, 1.0),
+              std::tan(3.141592653589793 * 0.3413447460685429),
               1e-12);  // Cauchy
   // Just above two degrees of freedom, the series meets the exact value at two.
   EXPECT_NEAR(dem::explain::StudentQuantile(0.8413447460685429, 2.0001) /
-                  dem::explain::StudentQuantile(0.8413447460685429, 2.0), 1.0, 0.005);
+                  dem::explain::StudentQuantile(0.8413447460685429, 2.0),
+              1.0, 0.005);
   EXPECT_NEAR(dem::explain::StudentQuantile(0.9, 1e9), dem::explain::NormalQuantile(0.9), 1e-8);
-  EXPECT_GT(dem::explain::StudentQuantile(0.8413447460685429, 3.0), dem::explain::StudentQuantile(0.8413447460685429, 6.0));
+  EXPECT_GT(dem::explain::StudentQuantile(0.8413447460685429, 3.0),
+            dem::explain::StudentQuantile(0.8413447460685429, 6.0));
 }
 
 // A linear fit of two parameters to 40 residuals: the recording is one packing plus measurement noise,
@@ -59,7 +62,8 @@ Coverage LinearFitCoverage(int modes, int draws) {
     if (modes == 0) return kPack * dem::detail::NormalAt(seed, k);
     double v = 0.0;
     for (int m = 0; m < modes; ++m) {
-      v += dem::detail::NormalAt(seed, 100 + m) * std::cos(3.14159 * (m + 1) * k / kKeys + dem::detail::UniformAt(seed, m));
+      v += dem::detail::NormalAt(seed, 100 + m) *
+           std::cos(3.14159 * (m + 1) * k / kKeys + dem::detail::UniformAt(seed, m));
     }
     return kPack * v * std::sqrt(2.0 / modes);
   };
@@ -116,8 +120,8 @@ TEST(ExplainInterval, TheCovarianceOfALinearFitCoversAtItsLevel) {
   for (int modes : {0, 2}) {
     SCOPED_TRACE(modes == 0 ? "each key's own scatter" : "scatter in two smooth modes");
     const Coverage c = LinearFitCoverage(modes, 3000);
-    std::printf("linear fit, %d modes: %.3f at 68.3 %%, %.3f at 95.4 %%, %.3f without the t widening\n", modes,
-                c.at_level, c.wide, c.without_t);
+    std::printf("linear fit, %d modes: %.3f at 68.3 %%, %.3f at 95.4 %%, %.3f without the t widening\n",
+                modes, c.at_level, c.wide, c.without_t);
     EXPECT_NEAR(c.at_level, dem::kIntervalLevel, 0.03);
     EXPECT_NEAR(c.wide, 0.9545, 0.02);
     // The packings' scatter is known from four of them: without the t widening the interval is short
@@ -181,7 +185,8 @@ TEST(ExplainInterval, TheIntervalsHoldTheHiddenValueAtTheirLevelOnTheHarness) {
   }
   ASSERT_GE(intervals, 85);
   // 90 cases: the binomial's standard deviation at 68 % is 5 %.
-  EXPECT_NEAR(static_cast<double>(within) / intervals, dem::kIntervalLevel, 0.12) << within << " of " << intervals;
+  EXPECT_NEAR(static_cast<double>(within) / intervals, dem::kIntervalLevel, 0.12)
+      << within << " of " << intervals;
   EXPECT_GE(static_cast<double>(within_wide) / intervals, 0.86) << within_wide << " of " << intervals;
 }
 

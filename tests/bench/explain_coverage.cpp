@@ -4,6 +4,8 @@
 // (default 0: the calibration's cases; others are recordings it never saw). Prints a markdown table per
 // scene and module: the cases named right, the share of their intervals that hold the hidden value
 // beside the level they claim, and the same at twice the width; OUT.jsonl gets one line per case.
+#include "explain_coverage.hpp"
+
 #include <omp.h>
 
 #include <cmath>
@@ -11,13 +13,11 @@
 #include <cstdlib>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "dem/explain_report.hpp"
-#include "explain_coverage.hpp"
 
 namespace {
 
@@ -58,7 +58,8 @@ int main(int argc, char** argv) {
     CoverageCase c = MakeCoverageCase(scenes[job.scene], job.scene, job.module, job.k, &recording);
     dem::ExplainOptions options = Options();
     options.schedule.threads = 1;
-    const dem::ExplainResult r = dem::Explain(recording, ModelIn(scenes[job.scene], c.first_packing), options);
+    const dem::ExplainResult r =
+        dem::Explain(recording, ModelIn(scenes[job.scene], c.first_packing), options);
     const dem::ModuleParameter& p = catalogue[job.module].parameters.front();
     const auto u = [&p](double x) { return p.log_scale ? std::log(x) : x; };
     nlohmann::json j;
@@ -113,11 +114,14 @@ int main(int argc, char** argv) {
     for (const nlohmann::json& j : lines) f << j.dump() << "\n";
   }
   const auto pct = [](int a, int b) { return b ? 100.0 * a / b : NAN; };
-  std::printf("| scene | module | cases | named | intervals | hold the value (68.3 %%) | twice as wide (95.4 %%) |\n");
+  std::printf(
+      "| scene | module | cases | named | intervals | hold the value (68.3 %%) | twice as wide (95.4 %%) "
+      "|\n");
   std::printf("|---|---|---|---|---|---|---|\n");
   for (const auto& [key, t] : tally) {
-    std::printf("| %s | %s | %d | %d | %d | %.0f %% | %.0f %% |\n", key.first.c_str(), key.second.c_str(), t.cases,
-                t.named, t.with_interval, pct(t.within, t.with_interval), pct(t.within_wide, t.with_interval));
+    std::printf("| %s | %s | %d | %d | %d | %.0f %% | %.0f %% |\n", key.first.c_str(), key.second.c_str(),
+                t.cases, t.named, t.with_interval, pct(t.within, t.with_interval),
+                pct(t.within_wide, t.with_interval));
   }
   Tally all;
   for (const auto& [module, t] : by_module) {

@@ -5,8 +5,9 @@
 // packing shifts neighbouring regions together; `trade-off` with every module's effect growing with
 // the friction, so that the two trade off along a curved valley; `chaotic` with each run's chaos half
 // the packings' scatter; `look-alike` with modules in pairs whose patterns are much alike (their
-// cosine 0.99), which only the misfit's finer differences tell apart. A case hides one module at a value drawn between 35 % and 80 % of the way from
-// its default to its strong end, the friction moved by up to 4 degrees, on a packing of its own.
+// cosine 0.99), which only the misfit's finer differences tell apart. A case hides one module at a value
+// drawn between 35 % and 80 % of the way from its default to its strong end, the friction moved by up to 4
+// degrees, on a packing of its own.
 #pragma once
 
 #include <cmath>
@@ -43,7 +44,8 @@ inline double PackingDeviation(const CoverageScene& s, uint64_t packing, int k) 
   if (s.modes == 0) return s.packing * Noise(5000 + packing, k);
   double v = 0.0;
   for (int m = 0; m < s.modes; ++m) {
-    const double a = Noise(7000 + packing, 2 * m), phase = 6.283185307179586 * dem::detail::UniformAt(9000 + packing, m);
+    const double a = Noise(7000 + packing, 2 * m),
+                 phase = 6.283185307179586 * dem::detail::UniformAt(9000 + packing, m);
     v += a * std::cos(3.141592653589793 * (m + 1) * k / kObservables + phase);
   }
   return s.packing * v * std::sqrt(2.0 / s.modes);
@@ -65,7 +67,9 @@ inline std::vector<dem::Observable> ObserveIn(const CoverageScene& s, const dem:
     const std::size_t twin = (m ^ 1) < catalogue.size() ? m ^ 1 : m;
     const double own = std::sqrt(1.0 - s.alike * s.alike) - 1.0;
     for (int k = 0; k < kObservables; ++k) {
-      out[k].value += 0.5 * g * (Pattern(m, k) * s.trade * moved / 10.0 + own * Pattern(m, k) + s.alike * Pattern(twin, k));
+      out[k].value +=
+          0.5 * g *
+          (Pattern(m, k) * s.trade * moved / 10.0 + own * Pattern(m, k) + s.alike * Pattern(twin, k));
     }
   }
   for (int k = 0; k < kObservables; ++k) {
@@ -94,8 +98,8 @@ struct CoverageCase {
 
 // Case `k` of module `m` in scene `s`: its hidden value, friction and recording (on a packing of its
 // own), and the first of the model's packings.
-inline CoverageCase MakeCoverageCase(const CoverageScene& s, std::size_t scene_index, std::size_t m, uint64_t k,
-                                     std::vector<dem::Observable>* recording) {
+inline CoverageCase MakeCoverageCase(const CoverageScene& s, std::size_t scene_index, std::size_t m,
+                                     uint64_t k, std::vector<dem::Observable>* recording) {
   const dem::ModuleInfo& info = dem::PhysicsCatalogue()[m];
   const dem::ModuleParameter& p = info.parameters.front();
   const uint64_t seed = 1000003ull * (scene_index + 1) + 1009ull * m + k;

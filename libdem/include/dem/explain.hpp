@@ -310,8 +310,8 @@ struct ExplainResult {
   // From the model's scatter between packings and its runs' chaos; absent when the runs do not bracket
   // the minimum or there is one packing.
   std::optional<Interval> fitted_interval;
-  std::optional<IntervalBasis> interval_basis;  // absent: the interval is the fit's, not the ensembles'
-  std::vector<FitTradeOff> trade_offs;          // one per nuisance parameter, from the ensembles
+  std::optional<IntervalBasis> interval_basis;    // absent: the interval is the fit's, not the ensembles'
+  std::vector<FitTradeOff> trade_offs;            // one per nuisance parameter, from the ensembles
   std::map<std::string, double> fitted_nuisance;  // the nuisance parameters with the fitted module
   // The fit's estimate: from the regression on that many of its runs (0: the parabola's vertex or the
   // best run), and the vertex of the parabola through the best run and its neighbours (absent when they

@@ -335,18 +335,7 @@ FitOutcome ModuleFitter::Run() {
 
 // Each baseline packing's residual about their mean: how the recording's packing and the model's move
 // the misfit's minimum.
-std::vector<Vector> ModuleFitter::BaselineDeviations() const {
-  std::vector<Vector> deviations = s_.base_residuals;
-  Vector mean(s_.keys.size(), 0.0);
-  for (const Vector& d : deviations) {
-    for (std::size_t k = 0; k < s_.keys.size(); ++k) mean[k] += d[k] / static_cast<double>(s_.base_runs.size());
-  }
-  for (Vector& d : deviations) {
-    for (std::size_t k = 0; k < s_.keys.size(); ++k) d[k] -= mean[k];
-  }
-  return deviations;
-}
-
+std::vector<Vector> ModuleFitter::BaselineDeviations() const { return AboutTheirMean(s_.base_residuals); }
 
 // The estimate: the regression's on the fit's runs (EstimateByRegression) when they allow one, kept
 // within kRegressionReach of their span beyond them; else the vertex of the profiled misfit's parabola

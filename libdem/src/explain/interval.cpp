@@ -46,13 +46,14 @@ double Dot(const Vector& x, const Vector& y) {
 
 double NormalQuantile(double p) {
   // Acklam's rational approximation (relative error below 1.2e-9).
-  const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
+  const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,  -2.759285104469687e+02,
                       1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
   const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
-                      6.680131188771972e+01,  -1.328068155288572e+01};
+                      6.680131188771972e+01, -1.328068155288572e+01};
   const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
                       -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
-  const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00};
+  const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
+                      3.754408661907416e+00};
   if (p < 0.02425) {
     const double q = std::sqrt(-2.0 * std::log(p));
     return (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
@@ -110,7 +111,8 @@ Covariance EstimateCovariance(const CovarianceInputs& in) {
   for (const auto& e : in.deviations) {
     if (e.size() < 2) continue;
     c.dof = std::max(c.dof, static_cast<double>(e.size() - 1));
-    const double factor = (1.0 + 1.0 / std::max(in.packings, 1)) / static_cast<double>((e.size() - 1) * ensembles);
+    const double factor =
+        (1.0 + 1.0 / std::max(in.packings, 1)) / static_cast<double>((e.size() - 1) * ensembles);
     for (const Vector& d : e) {
       Vector bd(p);
       for (std::size_t a = 0; a < p; ++a) bd[a] = Dot(weights[a], d);
@@ -136,8 +138,9 @@ IntervalWidth WidthAt(const Covariance& c, double level) {
   return w;
 }
 
-FitTradeOff TradeOffWith(const Covariance& c, std::size_t j, const std::string& key, double du_dvalue, double step,
-                         const std::vector<Vector>& columns, const std::vector<std::string>& names) {
+FitTradeOff TradeOffWith(const Covariance& c, std::size_t j, const std::string& key, double du_dvalue,
+                         double step, const std::vector<Vector>& columns,
+                         const std::vector<std::string>& names) {
   FitTradeOff t;
   t.nuisance = key;
   // In the parameters' own units: value = u / du_dvalue near the fitted value, nuisance = step x steps.
@@ -154,7 +157,8 @@ FitTradeOff TradeOffWith(const Covariance& c, std::size_t j, const std::string& 
   double ev = vn, en = minor - vv;
   if (std::abs(vn) < 1e-300) ev = vv <= nn ? 1.0 : 0.0, en = vv <= nn ? 0.0 : 1.0;
   t.coefficient = std::abs(ev) > 1e-300 ? en / ev : INFINITY;
-  t.combination_sd = std::sqrt(std::max(vv + 2.0 * t.coefficient * vn + t.coefficient * t.coefficient * nn, 0.0));
+  t.combination_sd =
+      std::sqrt(std::max(vv + 2.0 * t.coefficient * vn + t.coefficient * t.coefficient * nn, 0.0));
   // The names that tell the two apart: the module's information on u once the nuisance is fitted on
   // that name alone, |m|^2 (1 - cos^2) with cos the angle between the two columns within the name.
   std::map<std::string, std::array<double, 3>> by_name;  // m.m, f.f, m.f

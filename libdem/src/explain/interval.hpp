@@ -24,14 +24,14 @@ double StudentQuantile(double p, double dof);
 // What the covariance is made of, in the parameters x = [u, the nuisance parameters' steps], on the
 // residuals of the ensemble means (sqrt(w) z on the baseline's sigma).
 struct CovarianceInputs {
-  std::vector<Vector> columns;        // the Jacobian: the module's per unit of u, then the nuisance's per step
-  Vector residual;                    // the fitted model's ensemble mean's
-  Vector measurement;                 // the recording's measurement variance per key
+  std::vector<Vector> columns;  // the Jacobian: the module's per unit of u, then the nuisance's per step
+  Vector residual;              // the fitted model's ensemble mean's
+  Vector measurement;           // the recording's measurement variance per key
   // Per ensemble (the fitted model's, the baseline's), each packing's residual about the ensemble's
   // mean. The ensembles are run on the same packings, so their scatters are nearly one: they are
   // averaged, with the degrees of freedom of one.
   std::vector<std::vector<Vector>> deviations;
-  int packings = 1;                   // K: the fitted model's ensemble size
+  int packings = 1;  // K: the fitted model's ensemble size
 };
 
 struct Covariance {
@@ -60,7 +60,8 @@ IntervalWidth WidthAt(const Covariance& c, double level);
 
 // The trade-off with nuisance parameter j (in the parameters' own units: `du_dvalue` per unit of the
 // module's value, `step` the nuisance's step).
-FitTradeOff TradeOffWith(const Covariance& c, std::size_t j, const std::string& key, double du_dvalue, double step,
-                         const std::vector<Vector>& columns, const std::vector<std::string>& names);
+FitTradeOff TradeOffWith(const Covariance& c, std::size_t j, const std::string& key, double du_dvalue,
+                         double step, const std::vector<Vector>& columns,
+                         const std::vector<std::string>& names);
 
 }  // namespace dem::explain

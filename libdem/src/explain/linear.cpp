@@ -75,6 +75,18 @@ Vector WithoutNuisance(Vector v, const std::vector<Vector>& nuisance) {
   return v;
 }
 
+std::vector<Vector> AboutTheirMean(std::vector<Vector> v) {
+  if (v.empty()) return v;
+  Vector mean(v.front().size(), 0.0);
+  for (const Vector& d : v) {
+    for (std::size_t k = 0; k < mean.size(); ++k) mean[k] += d[k] / static_cast<double>(v.size());
+  }
+  for (Vector& d : v) {
+    for (std::size_t k = 0; k < mean.size(); ++k) d[k] -= mean[k];
+  }
+  return v;
+}
+
 double StepDeviation(const std::vector<Vector>& columns, const std::map<std::string, double>& noise,
                      const std::map<std::string, double>& column_noise, const std::vector<std::string>& keys,
                      const Vector& left, double x0) {

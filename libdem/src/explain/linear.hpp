@@ -27,6 +27,9 @@ Vector LeastSquares(const Vector& r, const std::vector<Vector>& columns, bool fi
 // `v` less its least-squares part along the nuisance parameters' signatures (what they cannot take up).
 Vector WithoutNuisance(Vector v, const std::vector<Vector>& nuisance);
 
+// Each vector less the vectors' mean (each run's residual about its ensemble's mean).
+std::vector<Vector> AboutTheirMean(std::vector<Vector> v);
+
 // The standard deviation of the first coefficient x_0 of the least-squares step min |r + A x|^2, to
 // first order, when r's noise is independent with the variance `noise` gives each key, and the first
 // column's with the variance `column_noise` gives it: from r, [(A'A)^-1 A'CA (A'A)^-1]_00; from the

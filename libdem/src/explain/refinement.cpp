@@ -493,7 +493,8 @@ void PoolByName(std::vector<std::vector<Vector>>* ensembles, const std::vector<s
     if (e.size() < 2) continue;
     count += 1.0;
     for (const Vector& d : e) {
-      for (std::size_t k = 0; k < n; ++k) raw[k] += d[k] * d[k] * to_raw[k] / static_cast<double>(e.size() - 1);
+      const double dof = static_cast<double>(e.size() - 1);
+      for (std::size_t k = 0; k < n; ++k) raw[k] += d[k] * d[k] * to_raw[k] / dof;
     }
   }
   if (!(count > 0.0)) return;
@@ -543,19 +544,11 @@ void Refiner::IntervalFromEnsembles() {
     names[at->second] = of->second.second;
     to_raw[at->second] = t.recording.sigma * t.recording.sigma / t.weight;
   }
-  const auto about_mean = [&](std::vector<Vector> v) {
-    Vector mean(s_.keys.size(), 0.0);
-    for (const Vector& d : v) {
-      for (std::size_t k = 0; k < mean.size(); ++k) mean[k] += d[k] / static_cast<double>(v.size());
-    }
-    for (Vector& d : v) {
-      for (std::size_t k = 0; k < mean.size(); ++k) d[k] -= mean[k];
-    }
-    return v;
-  };
   std::vector<Vector> fitted;
-  for (const auto& run : fitted_runs_) fitted.push_back(Residual(CompareObservables(s_.recording(), run), s_.keys, &residual_));
-  in.deviations = {about_mean(fitted), about_mean(s_.base_residuals)};
+  for (const auto& run : fitted_runs_) {
+    fitted.push_back(Residual(CompareObservables(s_.recording(), run), s_.keys, &residual_));
+  }
+  in.deviations = {AboutTheirMean(fitted), AboutTheirMean(s_.base_residuals)};
   PoolByName(&in.deviations, names, to_raw);
   in.packings = static_cast<int>(fitted_runs_.size());
   const Covariance c = EstimateCovariance(in);
@@ -574,8 +567,8 @@ void Refiner::IntervalFromEnsembles() {
   r_.trade_offs.clear();
   const double du_dvalue = space_.parameter->log_scale ? 1.0 / r_.fitted_value : 1.0;
   for (std::size_t j = 0; j < s_.nuisance.size(); ++j) {
-    r_.trade_offs.push_back(TradeOffWith(c, 1 + j, s_.options.nuisance[j].key, du_dvalue, s_.options.nuisance[j].step,
-                                         jacobian_, names));
+    const NuisanceParameter& o = s_.options.nuisance[j];
+    r_.trade_offs.push_back(TradeOffWith(c, 1 + j, o.key, du_dvalue, o.step, jacobian_, names));
   }
 }
 

@@ -9,6 +9,62 @@ namespace {
 
 nlohmann::json OrNull(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(); }
 
+// The fit: the value, its interval and what the interval is made of, the trade-offs, the path.
+nlohmann::json FitJson(const ExplainResult& r) {
+  nlohmann::json fit = {
+      {"module", r.fitted_module}, {"parameter", r.fitted_parameter}, {"value", r.fitted_value}};
+  // The interval that holds the hidden value with probability `interval_level`; null when the runs
+  // did not bracket the minimum. `interval_basis` says what it is made of where it is from the
+  // ensembles (absent: from the fit's runs alone).
+  fit["interval"] =
+      r.fitted_interval ? nlohmann::json{r.fitted_interval->lo, r.fitted_interval->hi} : nlohmann::json();
+  fit["interval_level"] = kIntervalLevel;
+  if (r.interval_basis) {
+    const IntervalBasis& b = *r.interval_basis;
+    fit["interval_basis"] = {
+        {"sd", b.sd},
+        {"space", FindModule(r.fitted_module) && FindModule(r.fitted_module)->parameters.front().log_scale
+                      ? "log"
+                      : "linear"},
+        {"packing_share", b.packing_share},
+        {"remaining_step", b.remaining},
+        {"degrees_of_freedom", std::isfinite(b.dof) ? nlohmann::json(b.dof) : nlohmann::json()},
+        {"widening", b.widening}};
+  }
+  // Each ordinary parameter's trade-off with the module: their correlation, the combination the data
+  // fix best, and the observables that tell the two apart.
+  fit["trade_offs"] = nlohmann::json::array();
+  for (const FitTradeOff& t : r.trade_offs) {
+    fit["trade_offs"].push_back({{"ordinary", t.nuisance},
+                                 {"correlation", t.correlation},
+                                 {"strong", std::abs(t.correlation) >= kStrongTradeOff},
+                                 {"combination", TradeOffText(r.fitted_parameter, t)},
+                                 {"coefficient", t.coefficient},
+                                 {"combination_sd", t.combination_sd},
+                                 {"value_sd", t.value_sd},
+                                 {"ordinary_sd", t.nuisance_sd},
+                                 {"separating", t.separating}});
+  }
+  fit["poorly_determined"] = r.poorly_determined;
+  // How the value was estimated: by the regression on the fit's runs (their number), or the
+  // parabola's vertex (0); the vertex for comparison (null when the runs did not bracket one).
+  fit["estimate_runs"] = r.estimate_runs;
+  fit["vertex"] = OrNull(r.vertex_value);
+  // The fit's start points (its probe, and the baseline for a module off at zero), then each of its
+  // runs in order ("fit", or "again": a point measured again where its profile put the friction);
+  // `refitted_at` is where each point's profile puts the ordinary parameters.
+  fit["path"] = nlohmann::json::array();
+  for (const auto& p : r.fit_path) {
+    fit["path"].push_back({{"role", ToString(p.role)},
+                           {"value", p.value},
+                           {"misfit", p.chi2},
+                           {"misfit_friction_refitted", p.profiled},
+                           {"run_with", p.run_with},
+                           {"refitted_at", p.refitted}});
+  }
+  return fit;
+}
+
 }  // namespace
 
 nlohmann::json ObservableJson(const Observable& o) {
@@ -61,58 +117,7 @@ nlohmann::json ExplainJson(const ExplainResult& r) {
                               {"distance", u.distance}});
   }
   j["runs_made"] = r.runs_made;
-  if (!r.fitted_module.empty()) {
-    j["fit"] = {{"module", r.fitted_module}, {"parameter", r.fitted_parameter}, {"value", r.fitted_value}};
-    // The interval that holds the hidden value with probability `interval_level`; null when the runs
-    // did not bracket the minimum. `interval_basis` says what it is made of where it is from the
-    // ensembles (absent: from the fit's runs alone).
-    j["fit"]["interval"] = r.fitted_interval ? nlohmann::json{r.fitted_interval->lo, r.fitted_interval->hi}
-                                             : nlohmann::json();
-    j["fit"]["interval_level"] = kIntervalLevel;
-    if (r.interval_basis) {
-      const IntervalBasis& b = *r.interval_basis;
-      j["fit"]["interval_basis"] = {{"sd", b.sd},
-                                    {"space", FindModule(r.fitted_module) &&
-                                                      FindModule(r.fitted_module)->parameters.front().log_scale
-                                                  ? "log"
-                                                  : "linear"},
-                                    {"packing_share", b.packing_share},
-                                    {"remaining_step", b.remaining},
-                                    {"degrees_of_freedom", std::isfinite(b.dof) ? nlohmann::json(b.dof) : nlohmann::json()},
-                                    {"widening", b.widening}};
-    }
-    // Each ordinary parameter's trade-off with the module: their correlation, the combination the data
-    // fix best, and the observables that tell the two apart.
-    j["fit"]["trade_offs"] = nlohmann::json::array();
-    for (const FitTradeOff& t : r.trade_offs) {
-      j["fit"]["trade_offs"].push_back({{"ordinary", t.nuisance},
-                                        {"correlation", t.correlation},
-                                        {"strong", std::abs(t.correlation) >= kStrongTradeOff},
-                                        {"combination", TradeOffText(r.fitted_parameter, t)},
-                                        {"coefficient", t.coefficient},
-                                        {"combination_sd", t.combination_sd},
-                                        {"value_sd", t.value_sd},
-                                        {"ordinary_sd", t.nuisance_sd},
-                                        {"separating", t.separating}});
-    }
-    j["fit"]["poorly_determined"] = r.poorly_determined;
-    // How the value was estimated: by the regression on the fit's runs (their number), or the
-    // parabola's vertex (0); the vertex for comparison (null when the runs did not bracket one).
-    j["fit"]["estimate_runs"] = r.estimate_runs;
-    j["fit"]["vertex"] = OrNull(r.vertex_value);
-    // The fit's start points (its probe, and the baseline for a module off at zero), then each of its
-    // runs in order ("fit", or "again": a point measured again where its profile put the friction);
-    // `refitted_at` is where each point's profile puts the ordinary parameters.
-    j["fit"]["path"] = nlohmann::json::array();
-    for (const auto& p : r.fit_path) {
-      j["fit"]["path"].push_back({{"role", ToString(p.role)},
-                                  {"value", p.value},
-                                  {"misfit", p.chi2},
-                                  {"misfit_friction_refitted", p.profiled},
-                                  {"run_with", p.run_with},
-                                  {"refitted_at", p.refitted}});
-    }
-  }
+  if (!r.fitted_module.empty()) j["fit"] = FitJson(r);
   j["ordinary"] = {
       {"explained_alone", r.nuisance_explained},
       {"fitted_alone", r.nuisance_alone},
