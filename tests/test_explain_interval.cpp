@@ -154,6 +154,23 @@ TEST(ExplainInterval, ATradeOffIsTheCovariancesMinorAxisInTheParametersUnits) {
   EXPECT_EQ(dem::TradeOffText("mu_w", t), "mu_w - 1 sand.friction_deg");
 }
 
+TEST(ExplainInterval, AMisfitBeyondTheChaosFloorWidensTheIntervalByItsRoot) {
+  dem::explain::Covariance c;
+  c.ok = true;
+  c.known = {{0.01}};
+  c.estimated = {{0.03}};
+  c.remaining = {0.0};
+  c.dof = 3.0;
+  const dem::explain::IntervalWidth plain = dem::explain::WidthAt(c, dem::kIntervalLevel);
+  EXPECT_NEAR(plain.sd, 0.2, 1e-12);
+  // Satterthwaite: (0.04)^2 / (0.03^2 / 3).
+  EXPECT_NEAR(plain.dof, 0.0016 / 0.0003, 1e-9);
+  const dem::explain::IntervalWidth wide = dem::explain::WidthAt(c, dem::kIntervalLevel, 4.0);
+  EXPECT_NEAR(wide.sd, 2.0 * plain.sd, 1e-12);
+  EXPECT_NEAR(wide.half_width, 2.0 * plain.half_width, 1e-12);
+  EXPECT_EQ(dem::explain::WidthAt(c, dem::kIntervalLevel, 0.5).sd, plain.sd);  // never narrower
+}
+
 using namespace ctdic_test;
 
 // Every scene of the harness, every module, three recordings each (cases the calibration of nothing

@@ -264,13 +264,17 @@ constexpr double kIntervalLevel = 0.6827;
 // estimate's standard deviation in the fit's space (log where the range spans decades), with the
 // nuisance parameters fitted alongside, the part of its variance from the packings' scatter (estimated
 // from a few packings), the linear step left from the fitted value to the ensembles' best, the effective
-// degrees of freedom and the Student-t widening that follows.
+// degrees of freedom and the Student-t widening that follows, and the misfit's excess over the chaos
+// floor.
 struct IntervalBasis {
   double sd = 0.0;
   double packing_share = 0.0;  // of the variance
   double remaining = 0.0;
   double dof = 0.0;
   double widening = 1.0;  // the t quantile over the normal's at the interval's level
+  // The fitted model's mean-run misfit over the chaos floor, at least 1: the variance is scaled by it,
+  // since a mismatch beyond the noise is left that the packings' scatter does not account for.
+  double excess = 1.0;
 };
 
 // Where the fitted module trades off against a nuisance parameter (the grains' friction) along the

@@ -125,11 +125,11 @@ Covariance EstimateCovariance(const CovarianceInputs& in) {
   return c;
 }
 
-IntervalWidth WidthAt(const Covariance& c, double level) {
+IntervalWidth WidthAt(const Covariance& c, double level, double excess) {
   IntervalWidth w;
   const double known = c.known[0][0] + c.remaining[0] * c.remaining[0], estimated = c.estimated[0][0];
   const double total = known + estimated;
-  w.sd = std::sqrt(std::max(total, 0.0));
+  w.sd = std::sqrt(std::max(total, 0.0) * std::max(excess, 1.0));
   // Satterthwaite: only the packings' part is estimated, from c.dof degrees of freedom.
   w.dof = estimated > 0.0 && c.dof >= 1.0 ? total * total / (estimated * estimated / c.dof) : INFINITY;
   const double p = 0.5 * (1.0 + level), z = NormalQuantile(p);

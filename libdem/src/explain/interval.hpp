@@ -49,14 +49,16 @@ struct Covariance {
 // specimen is one packing, the ensemble mean K of them).
 Covariance EstimateCovariance(const CovarianceInputs& in);
 
-// The interval's half-width in u at `level` and its parts.
+// The interval's half-width in u at `level` and its parts. `excess` (at least 1) scales the variance:
+// the fitted model's misfit over what the recording's own physics would score (Birge's ratio), where
+// a mismatch beyond the noise is left that the covariance does not know.
 struct IntervalWidth {
   double sd = 0.0;          // sqrt(the module's variance + the remaining step^2)
   double dof = 0.0;         // Satterthwaite's effective degrees of freedom
   double widening = 1.0;    // t quantile at (1 + level) / 2 over the normal's
   double half_width = 0.0;  // the normal quantile x widening x sd
 };
-IntervalWidth WidthAt(const Covariance& c, double level);
+IntervalWidth WidthAt(const Covariance& c, double level, double excess = 1.0);
 
 // The trade-off with nuisance parameter j (in the parameters' own units: `du_dvalue` per unit of the
 // module's value, `step` the nuisance's step).

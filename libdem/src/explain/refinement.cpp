@@ -553,16 +553,21 @@ void Refiner::IntervalFromEnsembles() {
   in.packings = static_cast<int>(fitted_runs_.size());
   const Covariance c = EstimateCovariance(in);
   if (!c.ok) return;
-  const IntervalWidth w = WidthAt(c, kIntervalLevel);
+  const double excess = r_.ensemble_after && r_.chaos_floor && *r_.chaos_floor > 0.0
+                            ? std::max(*r_.ensemble_after / *r_.chaos_floor, 1.0)
+                            : 1.0;
+  const IntervalWidth w = WidthAt(c, kIntervalLevel, excess);
   const double u = x_[0];
   r_.fitted_interval = Interval{space_.FromU(std::clamp(u - w.half_width, space_.u_lo, space_.u_hi)),
                                 space_.FromU(std::clamp(u + w.half_width, space_.u_lo, space_.u_hi))};
   IntervalBasis b;
   b.sd = w.sd;
-  b.packing_share = w.sd > 0.0 ? c.estimated[0][0] / (w.sd * w.sd) : 0.0;
+  const double variance = w.sd * w.sd / excess;  // before the excess
+  b.packing_share = variance > 0.0 ? c.estimated[0][0] / variance : 0.0;
   b.remaining = c.remaining[0];
   b.dof = w.dof;
   b.widening = w.widening;
+  b.excess = excess;
   r_.interval_basis = b;
   r_.trade_offs.clear();
   const double du_dvalue = space_.parameter->log_scale ? 1.0 / r_.fitted_value : 1.0;

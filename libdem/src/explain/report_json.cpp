@@ -29,7 +29,8 @@ nlohmann::json FitJson(const ExplainResult& r) {
         {"packing_share", b.packing_share},
         {"remaining_step", b.remaining},
         {"degrees_of_freedom", std::isfinite(b.dof) ? nlohmann::json(b.dof) : nlohmann::json()},
-        {"widening", b.widening}};
+        {"widening", b.widening},
+        {"misfit_excess", b.excess}};
   }
   // Each ordinary parameter's trade-off with the module: their correlation, the combination the data
   // fix best, and the observables that tell the two apart.

@@ -9,6 +9,9 @@
 namespace ctdic::explain_job {
 namespace {
 
+// A fitted model whose mean run scores this many times the chaos floor is said to leave a mismatch.
+constexpr double kMissesBeyond = 2.0;
+
 // " 4.41, 4.49, 4.70": misfits as the report lists them.
 std::string Scores(const std::vector<double>& misfits) {
   char line[64];
@@ -120,6 +123,34 @@ void MdPhysics(const ReportContext& c, std::string& md) {
   }
 }
 
+// The interval from the mean runs: its level and what it is made of.
+void MdInterval(const dem::ExplainResult& r, std::string& md) {
+  const dem::IntervalBasis& b = *r.interval_basis;
+  char line[1024];
+  std::snprintf(line, sizeof line,
+                "Fitted %s = %.3g, interval %.3g-%.3g, which holds the value the recording's physics has with "
+                "probability %.0f %% (one standard deviation either side, widened %.2f times for the %.3g "
+                "degrees of freedom the packings' scatter is known to). It is from the mean runs the "
+                "refinement ended with: the scatter between packings (the recording's specimen is one, the "
+                "mean run %d of them; %.0f %% of the variance), the measurement's own noise, the ordinary "
+                "parameters fitted alongside, and the linear step still left to the mean runs' best.",
+                r.fitted_parameter.c_str(), r.fitted_value, r.fitted_interval->lo, r.fitted_interval->hi,
+                100.0 * dem::kIntervalLevel, b.widening, b.dof, r.realisations, 100.0 * b.packing_share);
+  md += line;
+  if (b.excess > 1.0) {
+    std::snprintf(line, sizeof line,
+                  " The fitted model's mean run still scores %.3g times what the recording's own physics "
+                  "would (the chaos floor), so the interval is %.2f times wider again.",
+                  b.excess, std::sqrt(b.excess));
+    md += line;
+  }
+  if (b.excess >= kMissesBeyond) {
+    md += " **A mismatch is left that the fitted module does not explain**: a value fitted to a model that "
+          "still misses the recording may be off by more than its interval says.";
+  }
+  md += "\n\n";
+}
+
 // "a", "a and b", "a, b and c".
 std::string Listed(const std::vector<std::string>& names) {
   std::string out;
@@ -177,17 +208,7 @@ void MdFit(const ReportContext& c, std::string& md) {
     }
     md += "\n\n";
     if (r.fitted_interval && r.interval_basis) {
-      const dem::IntervalBasis& b = *r.interval_basis;
-      std::snprintf(
-          line, sizeof line,
-          "Fitted %s = %.3g, interval %.3g-%.3g, which holds the value the recording's physics has with "
-          "probability %.0f %% (one standard deviation either side, widened %.2f times for the %.3g "
-          "degrees of freedom the packings' scatter is known to). It is from the mean runs the "
-          "refinement ended with: the scatter between packings (the recording's specimen is one, the "
-          "mean run %d of them; %.0f %% of the variance), the measurement's own noise, the ordinary "
-          "parameters fitted alongside, and the linear step still left to the mean runs' best.\n\n",
-          r.fitted_parameter.c_str(), r.fitted_value, r.fitted_interval->lo, r.fitted_interval->hi,
-          100.0 * dem::kIntervalLevel, b.widening, b.dof, r.realisations, 100.0 * b.packing_share);
+      MdInterval(r, md);
     } else if (r.fitted_interval) {
       std::snprintf(
           line, sizeof line,
