@@ -153,10 +153,8 @@ FitTradeOff TradeOffWith(const Covariance& c, std::size_t j, const std::string& 
   // module's coefficient is 1.
   const double half = 0.5 * (vv + nn), gap = std::sqrt(0.25 * (vv - nn) * (vv - nn) + vn * vn);
   const double minor = half - gap;
-  // Its eigenvector (vn, minor - vv) or, where vn vanishes, the axis with the smaller variance.
-  double ev = vn, en = minor - vv;
-  if (std::abs(vn) < 1e-300) ev = vv <= nn ? 1.0 : 0.0, en = vv <= nn ? 0.0 : 1.0;
-  t.coefficient = std::abs(ev) > 1e-300 ? en / ev : INFINITY;
+  // Its eigenvector is (vn, minor - vv); where the two are uncorrelated, the module alone.
+  t.coefficient = std::abs(vn) > 1e-300 ? (minor - vv) / vn : 0.0;
   t.combination_sd =
       std::sqrt(std::max(vv + 2.0 * t.coefficient * vn + t.coefficient * t.coefficient * nn, 0.0));
   // The names that tell the two apart: the module's information on u once the nuisance is fitted on

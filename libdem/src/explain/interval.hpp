@@ -1,8 +1,9 @@
 // The fitted value's interval at a stated level, from the ensembles the refinement ended with: the
 // least-squares estimate's covariance with the nuisance parameters fitted alongside, the recording's
 // packing and the model's ensemble from their scatter, a Student-t widening for the few packings that
-// scatter is estimated from, and the linear step still left to the ensembles' best. Also the trade-off
-// between the module and each nuisance parameter, and the observables that tell them apart.
+// scatter is estimated from, the linear step still left to the ensembles' best, and the misfit left
+// above the chaos floor. Also the trade-off between the module and each nuisance parameter, and the
+// observables that tell them apart.
 #pragma once
 
 #include <string>
