@@ -163,20 +163,21 @@ std::string Listed(const std::vector<std::string>& names) {
 // How the fitted module and each ordinary parameter trade off, in words.
 void MdTradeOffs(const ReportContext& c, std::string& md) {
   const dem::ExplainResult& r = c.r;
-  char line[768];
+  char line[1024];
   for (const dem::FitTradeOff& t : r.trade_offs) {
     const std::string apart = t.separating.empty() ? "none of the recording's observables" : Listed(t.separating);
     if (std::abs(t.correlation) >= dem::kStrongTradeOff) {
       std::snprintf(line, sizeof line,
                     "**%s trades off against %s** (correlation %.2f along the misfit's valley): the data fix "
                     "%s (standard deviation %.3g), not %s alone (%.3g). A different %s with %s moved to match "
-                    "fits almost as well, and the interval may hold the hidden value less often than it "
-                    "says. What tells the two apart here is %s; a recording with more of it, or the "
+                    "fits almost as well; the interval above is that of %s with %s fitted alongside, and is "
+                    "wide for it. What tells the two apart here is %s; a recording with more of it, or the "
                     "friction measured on its own (a shear test of the soil without the module's effect), "
                     "would separate them.\n\n",
                     r.fitted_parameter.c_str(), t.nuisance.c_str(), t.correlation,
                     dem::TradeOffText(r.fitted_parameter, t).c_str(), t.combination_sd, r.fitted_parameter.c_str(),
-                    t.value_sd, r.fitted_parameter.c_str(), t.nuisance.c_str(), apart.c_str());
+                    t.value_sd, r.fitted_parameter.c_str(), t.nuisance.c_str(), r.fitted_parameter.c_str(),
+                    t.nuisance.c_str(), apart.c_str());
     } else {
       std::snprintf(line, sizeof line,
                     "%s and %s are fitted together with a correlation of %.2f: the data tell them apart, "
