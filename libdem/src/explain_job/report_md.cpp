@@ -128,9 +128,10 @@ void MdInterval(const dem::ExplainResult& r, std::string& md) {
   const dem::IntervalBasis& b = *r.interval_basis;
   char line[1024];
   std::snprintf(line, sizeof line,
-                "Fitted %s = %.3g, interval %.3g-%.3g, which holds the value the recording's physics has with "
-                "probability %.0f %% (one standard deviation either side, widened %.2f times for the %.3g "
-                "degrees of freedom the packings' scatter is known to). It is from the mean runs the "
+                "Fitted %s = %.3g, interval %.3g-%.3g, meant to hold the value the recording's physics has "
+                "with probability %.0f %% (one standard deviation either side, widened %.2f times for the %.3g "
+                "degrees of freedom the packings' scatter is known to); on manufactured recordings it does "
+                "about that often. It is from the mean runs the "
                 "refinement ended with: the scatter between packings (the recording's specimen is one, the "
                 "mean run %d of them; %.0f %% of the variance), the measurement's own noise, the ordinary "
                 "parameters fitted alongside, and the linear step still left to the mean runs' best.",
