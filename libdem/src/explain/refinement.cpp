@@ -470,7 +470,8 @@ void Refiner::ThroughEnsembles() {
 }
 
 // A compass step not kept whose ensemble scores within its margin of the fitted model's is as good as
-// the fitted value, as far as the ensembles can tell: the interval reaches it.
+// the fitted value, as far as the ensembles can tell: the interval reaches it. This and the kept
+// steps' own intervals stand only where IntervalFromEnsembles cannot make one.
 void Refiner::IntervalToCompass() {
   for (const RefinementTry& t : r_.refinement) {
     if (t.kind != StepKind::kCompass || t.kept || !t.ensemble) continue;
