@@ -85,19 +85,11 @@ Coverage LinearFitCoverage(int modes, int draws) {
       const double recording = (packing(seed, k) + kNoise * dem::detail::NormalAt(seed + 7, k)) / sigma;
       residual[k] = mean - recording;  // at the true parameters
     }
-    const auto about_mean = [&](std::vector<Vector> v) {
-      for (int k = 0; k < kKeys; ++k) {
-        double mean = 0.0;
-        for (const Vector& x : v) mean += x[k] / kPackings;
-        for (Vector& x : v) x[k] -= mean;
-      }
-      return v;
-    };
     dem::explain::CovarianceInputs in;
     in.columns = columns;
     in.residual = residual;
     in.measurement.assign(kKeys, kNoise * kNoise / (sigma * sigma));
-    in.deviations = {about_mean(fitted), about_mean(base)};
+    in.deviations = {dem::explain::AboutTheirMean(fitted), dem::explain::AboutTheirMean(base)};
     in.packings = kPackings;
     const dem::explain::Covariance cov = dem::explain::EstimateCovariance(in);
     EXPECT_TRUE(cov.ok);

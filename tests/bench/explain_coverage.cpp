@@ -67,6 +67,7 @@ int main(int argc, char** argv) {
     j["module"] = c.module;
     j["hidden"] = c.hidden;
     j["friction"] = c.friction;
+    j["level"] = dem::kIntervalLevel;
     j["verdict"] = r.VerdictText();
     j["fitted"] = r.fitted_value;
     j["measurements"] = r.measurements;
@@ -114,9 +115,8 @@ int main(int argc, char** argv) {
     for (const nlohmann::json& j : lines) f << j.dump() << "\n";
   }
   const auto pct = [](int a, int b) { return b ? 100.0 * a / b : NAN; };
-  std::printf(
-      "| scene | module | cases | named | intervals | hold the value (68.3 %%) | twice as wide (95.4 %%) "
-      "|\n");
+  std::printf("| scene | module | cases | named | intervals | hold the value (%.1f %%) | twice as wide |\n",
+              100.0 * dem::kIntervalLevel);
   std::printf("|---|---|---|---|---|---|---|\n");
   for (const auto& [key, t] : tally) {
     std::printf("| %s | %s | %d | %d | %d | %.0f %% | %.0f %% |\n", key.first.c_str(), key.second.c_str(),

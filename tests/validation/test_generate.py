@@ -120,7 +120,7 @@ class Findings(unittest.TestCase):
 class Coverage(unittest.TestCase):
     def test_intervals_count_only_where_the_module_was_named(self):
         def case(scene, module, verdict, within, wide, weight=1.0, interval=True):
-            x = {"scene": scene, "module": module, "verdict": verdict, "weight": weight}
+            x = {"scene": scene, "module": module, "verdict": verdict, "weight": weight, "level": 0.6827}
             if interval:
                 x.update({"interval": [0, 1], "within": within, "within_wide": wide})
             return x
@@ -134,6 +134,7 @@ class Coverage(unittest.TestCase):
         self.assertEqual(r["per_scene"]["b"]["intervals"], 1)
         self.assertEqual(r["all"]["within"], 2)
         self.assertEqual(r["per_scene_and_module"], 1)
+        self.assertEqual(r["level"], 0.6827)
         text = generate.render_coverage(dict(r, command="x"))
         self.assertIn("| m | 4 | 3 | 2 | 50 % | 100 % | 0.800 |", text)
 

@@ -703,7 +703,7 @@ def coverage_result(rows):
     scenes = list(dict.fromkeys(x["scene"] for x in rows))
     return {"per_module": {m: tally([x for x in rows if x["module"] == m]) for m in modules},
             "per_scene": {s: tally([x for x in rows if x["scene"] == s]) for s in scenes},
-            "all": tally(rows), "level": 0.6827, "per_scene_and_module": len(rows) // max(1, len(modules) * len(scenes))}
+            "all": tally(rows), "level": rows[0]["level"], "per_scene_and_module": len(rows) // max(1, len(modules) * len(scenes))}
 
 
 def render_coverage(r):
@@ -721,7 +721,7 @@ def render_coverage(r):
 
     level = 100.0 * r["level"]
     lines = [
-        f"Explain's interval states that it holds the value the recording's physics has with probability "
+        f"Explain's interval is meant to hold the value the recording's physics has with probability "
         f"{level:.1f} % (one standard deviation either side of a normal estimate); twice as wide it should "
         f"hold it 95.4 % of the time. The harness (`tests/bench/explain_coverage.cpp`) manufactures "
         f"recordings whose hidden value is known: each module of the catalogue hidden at a value drawn "

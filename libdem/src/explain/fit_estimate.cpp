@@ -35,19 +35,14 @@ double VertexDeviation(const std::vector<FitRun>& q, std::size_t b, double curva
                        const std::vector<Vector>& deviations) {
   const double norm = std::sqrt(Norm2(signature));
   if (!(norm > 0.0)) return NAN;
-  const auto dot = [](const Vector& x, const Vector& y) {
-    double sum = 0.0;
-    for (std::size_t k = 0; k < x.size(); ++k) sum += x[k] * y[k];
-    return sum;
-  };
   const double n1 = static_cast<double>(deviations.size() - 1);
   double along_j = 0.0, r_c_r = 0.0, tr_c2 = 0.0;
   for (const Vector& d : deviations) {
-    const double dj = dot(signature, d), dr = dot(q[b].z, d);
+    const double dj = Dot(signature, d), dr = Dot(q[b].z, d);
     along_j += dj * dj / n1;
     r_c_r += dr * dr / n1;
     for (const Vector& other : deviations) {
-      const double g = dot(d, other);
+      const double g = Dot(d, other);
       tr_c2 += g * g / (n1 * n1);
     }
   }

@@ -7,43 +7,6 @@
 #include <map>
 
 namespace dem::explain {
-namespace {
-
-// (A)^-1 of a small symmetric positive matrix by Gauss-Jordan; false where it is singular.
-bool Invert(std::vector<Vector> a, std::vector<Vector>* inverse) {
-  const std::size_t n = a.size();
-  std::vector<Vector>& g = *inverse;
-  g.assign(n, Vector(n, 0.0));
-  for (std::size_t i = 0; i < n; ++i) g[i][i] = 1.0;
-  double scale = 0.0;
-  for (std::size_t i = 0; i < n; ++i) scale = std::max(scale, std::abs(a[i][i]));
-  for (std::size_t i = 0; i < n; ++i) {
-    std::size_t pivot = i;
-    for (std::size_t q = i + 1; q < n; ++q) {
-      if (std::abs(a[q][i]) > std::abs(a[pivot][i])) pivot = q;
-    }
-    std::swap(a[i], a[pivot]);
-    std::swap(g[i], g[pivot]);
-    if (!(std::abs(a[i][i]) > 1e-12 * scale)) return false;
-    const double inv = 1.0 / a[i][i];
-    for (std::size_t c = 0; c < n; ++c) a[i][c] *= inv, g[i][c] *= inv;
-    for (std::size_t q = 0; q < n; ++q) {
-      if (q == i) continue;
-      const double f = a[q][i];
-      for (std::size_t c = 0; c < n; ++c) a[q][c] -= f * a[i][c], g[q][c] -= f * g[i][c];
-    }
-  }
-  return true;
-}
-
-double Dot(const Vector& x, const Vector& y) {
-  double s = 0.0;
-  for (std::size_t k = 0; k < x.size(); ++k) s += x[k] * y[k];
-  return s;
-}
-
-}  // namespace
-
 double NormalQuantile(double p) {
   // Acklam's rational approximation (relative error below 1.2e-9).
   const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,  -2.759285104469687e+02,
@@ -89,7 +52,7 @@ Covariance EstimateCovariance(const CovarianceInputs& in) {
   for (std::size_t a = 0; a < p; ++a) {
     for (std::size_t b = 0; b < p; ++b) ata[a][b] = Dot(in.columns[a], in.columns[b]);
   }
-  if (!Invert(ata, &g)) return c;
+  if (!InvertSmall(ata, &g, 1e-12)) return c;
   // B = G J': each parameter's weight on each key's residual.
   std::vector<Vector> weights(p, Vector(n, 0.0));
   for (std::size_t a = 0; a < p; ++a) {

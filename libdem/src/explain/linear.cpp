@@ -11,6 +11,37 @@ double Norm2(const Vector& v) {
   return s;
 }
 
+double Dot(const Vector& x, const Vector& y) {
+  double s = 0.0;
+  for (std::size_t k = 0; k < x.size(); ++k) s += x[k] * y[k];
+  return s;
+}
+
+bool InvertSmall(std::vector<Vector> a, std::vector<Vector>* inverse, double tolerance) {
+  const std::size_t n = a.size();
+  std::vector<Vector>& g = *inverse;
+  g.assign(n, Vector(n, 0.0));
+  for (std::size_t i = 0; i < n; ++i) g[i][i] = 1.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::size_t pivot = i;
+    for (std::size_t q = i + 1; q < n; ++q) {
+      if (std::abs(a[q][i]) > std::abs(a[pivot][i])) pivot = q;
+    }
+    const double diagonal = a[i][i];
+    std::swap(a[i], a[pivot]);
+    std::swap(g[i], g[pivot]);
+    if (!(std::abs(a[i][i]) > tolerance * std::max(diagonal, 1e-300))) return false;
+    const double inv = 1.0 / a[i][i];
+    for (std::size_t c = 0; c < n; ++c) a[i][c] *= inv, g[i][c] *= inv;
+    for (std::size_t q = 0; q < n; ++q) {
+      if (q == i) continue;
+      const double f = a[q][i];
+      for (std::size_t c = 0; c < n; ++c) a[q][c] -= f * a[i][c], g[q][c] -= f * g[i][c];
+    }
+  }
+  return true;
+}
+
 double Mean(const std::vector<double>& values) {
   double sum = 0.0;
   for (double x : values) sum += x / static_cast<double>(values.size());

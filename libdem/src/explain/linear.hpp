@@ -11,6 +11,11 @@ namespace dem::explain {
 using Vector = std::vector<double>;
 
 double Norm2(const Vector& v);
+double Dot(const Vector& x, const Vector& y);
+
+// The inverse of a small symmetric positive matrix by Gauss-Jordan with partial pivoting; false where a
+// pivot falls below `tolerance` of its diagonal's value there (a direction the matrix does not span).
+bool InvertSmall(std::vector<Vector> a, std::vector<Vector>* inverse, double tolerance);
 
 // The mean of misfits (each divided by the count first), and their sample standard deviation (0 for
 // fewer than two).

@@ -131,39 +131,23 @@ bool FitEnsemblePlane(const std::vector<std::pair<Vector, Vector>>& points, cons
     for (std::size_t j = 0; j + 1 < n; ++j) d[j + 1] = x[j] - x0[j];
     rows.push_back(d);
   }
-  // (D'D)^-1 by Gauss-Jordan; a pivot below 1e-9 of its diagonal's is a direction the points do not span.
-  std::vector<Vector> a(n, Vector(2 * n, 0.0));
+  // (D'D)^-1; a pivot below 1e-9 of its diagonal's is a direction the points do not span.
+  std::vector<Vector> dd(n, Vector(n, 0.0)), g;
   for (std::size_t i = 0; i < n; ++i) {
     for (const Vector& d : rows) {
-      for (std::size_t j = 0; j < n; ++j) a[i][j] += d[i] * d[j];
-    }
-    a[i][n + i] = 1.0;
-  }
-  for (std::size_t i = 0; i < n; ++i) {
-    std::size_t pivot = i;
-    for (std::size_t q = i + 1; q < n; ++q) {
-      if (std::abs(a[q][i]) > std::abs(a[pivot][i])) pivot = q;
-    }
-    const double diagonal = a[i][i];
-    std::swap(a[i], a[pivot]);
-    if (!(std::abs(a[i][i]) > 1e-9 * std::max(diagonal, 1e-300))) return false;
-    const double inv = 1.0 / a[i][i];
-    for (double& v : a[i]) v *= inv;
-    for (std::size_t q = 0; q < n; ++q) {
-      if (q == i) continue;
-      const double f = a[q][i];
-      for (std::size_t c = 0; c < 2 * n; ++c) a[q][c] -= f * a[i][c];
+      for (std::size_t j = 0; j < n; ++j) dd[i][j] += d[i] * d[j];
     }
   }
+  if (!InvertSmall(dd, &g, 1e-9)) return false;
   out->intercept.assign(keys, 0.0);
   out->columns.assign(n - 1, Vector(keys, 0.0));
   out->variance.assign(n - 1, 0.0);
-  for (std::size_t j = 0; j + 1 < n; ++j) out->variance[j] = a[j + 1][n + j + 1];
+  for (std::size_t j = 0; j + 1 < n; ++j) out->variance[j] = g[j + 1][j + 1];
   for (std::size_t i = 0; i < points.size(); ++i) {
     // Point i's weight in each coefficient: (D'D)^-1 d_i.
     Vector w(n, 0.0);
     for (std::size_t b = 0; b < n; ++b) {
-      for (std::size_t c = 0; c < n; ++c) w[b] += a[b][n + c] * rows[i][c];
+      for (std::size_t c = 0; c < n; ++c) w[b] += g[b][c] * rows[i][c];
     }
     const Vector& residual = points[i].second;
     for (std::size_t k = 0; k < keys; ++k) {
