@@ -50,8 +50,8 @@ target_include_directories(ctdic_measure
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ctdic_measure
-  PUBLIC ctdic::dem ctdic::dic nlohmann_json::nlohmann_json opencv_core
-  PRIVATE OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus Eigen3::Eigen opencv_imgproc)
+  PUBLIC ctdic::dem ctdic::dic nlohmann_json::nlohmann_json
+  PRIVATE OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus Eigen3::Eigen)
 if(MPI_C_FOUND)
   target_link_libraries(ctdic_measure PRIVATE MPI::MPI_C)
   target_compile_definitions(ctdic_measure PRIVATE CTDIC_WITH_MPI OMPI_SKIP_MPICXX)
@@ -88,7 +88,7 @@ target_include_directories(ctdic_explain
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ctdic_explain
   PUBLIC ctdic::measure nlohmann_json::nlohmann_json
-  PRIVATE OpenMP::OpenMP_CXX opencv_core opencv_imgproc)
+  PRIVATE OpenMP::OpenMP_CXX)
 target_compile_definitions(ctdic_explain PRIVATE CTDIC_VERSION="${PROJECT_VERSION}")
 
 # Internal headers (src/detail) for white-box tests.

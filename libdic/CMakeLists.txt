@@ -19,6 +19,8 @@ add_library(ctdic_dic
   src/gaussian.cpp
   src/strain.cpp
   src/vtk_io.cpp
+  src/figure.cpp
+  src/plot.cpp
   src/section_maps.cpp
   src/png_io.cpp
   src/field_comparison.cpp

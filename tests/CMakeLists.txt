@@ -28,6 +28,7 @@ add_executable(ctdic_dic_tests
   test_box_motion.cpp
   test_simd.cpp
   test_png_io.cpp
+  test_figure.cpp
 )
 target_link_libraries(ctdic_dic_tests PRIVATE ctdic_test_support ctdic_dic_internal ctdic::phantom
   GTest::gtest_main OpenMP::OpenMP_CXX TIFF::TIFF Eigen3::Eigen opencv_core
@@ -43,6 +44,7 @@ add_executable(ctdic_tests
   test_explain.cpp
   test_explain_golden.cpp
   test_explain_interval.cpp
+  test_explain_figures.cpp
   test_conceal.cpp
   test_grains.cpp
   test_bundled_data.cpp

@@ -1,8 +1,10 @@
 // Section maps: files, sizes, and colours that say what the field is (dilation red, compaction blue).
 #include <gtest/gtest.h>
-#include <opencv2/core.hpp>
 
 #include <cmath>
+#include <filesystem>
+#include <map>
+#include <opencv2/core.hpp>
 
 #include "dic/png_io.hpp"
 #include "dic/section_maps.hpp"
@@ -24,22 +26,64 @@ TEST(SectionMaps, DrawDilationRedCompactionBlueAndMissingDataGrey) {
   // One point of the section (i 0, j 1, k 0) failed after the strain was computed: grey on the map.
   field.points[0 + 12 * (1 + 3 * 0)].status = dic::PointStatus::kLowTexture;
   dic::SectionMapOptions options;
-  options.width_px = 600;
   ASSERT_TRUE(dic::ParseMapRange("volumetric=-2:2", &options.ranges));
   const auto files = dic::WriteSectionMaps(field, strain, {1, 1, 1}, options, tmp.path(), "t_");
   ASSERT_EQ(files.size(), 4u);
+  for (const std::string& f : files) EXPECT_TRUE(std::filesystem::exists(dic::fig::SvgPathOf(f))) << f;
+  // The PNG is the page-wide figure at 300 dpi.
   dic::PngImage png = dic::ReadPng(tmp.file("t_volumetric.png"));
+  EXPECT_EQ(png.width, static_cast<int>(std::ceil(dic::fig::kPageWidthPt * 300.0 / 72.0)));
   const cv::Mat img(png.height, png.width, CV_8UC3, png.pixels.data());
-  ASSERT_FALSE(img.empty());
-  // Plot area: 12 cells of 50 px from x = 80, 10 cells of 50 px from y = 56 (z up).
-  EXPECT_EQ(img.cols, 80 + 600 + 150);
-  const cv::Vec3b upper = img.at<cv::Vec3b>(56 + 25, 80 + 300);        // top row: z = 100, dilation
-  const cv::Vec3b lower = img.at<cv::Vec3b>(56 + 9 * 50 + 25, 80 + 300);  // bottom row: z = 10, compaction
+  // Where the cells are, from the layout the figure reports: x 5-125 mm, z 5-105 mm (z up).
+  std::map<std::string, dic::fig::MapLayout> layouts;
+  dic::SectionMapFigures(field, strain, {1, 1, 1}, options, &layouts);
+  const auto pixel = [&](const cv::Mat& m, const dic::fig::MapLayout& l, double x_mm, double z_mm) {
+    const dic::fig::Pt p = dic::fig::MapPoint(l, x_mm, z_mm);
+    return m.at<cv::Vec3b>(static_cast<int>(p.y * 300.0 / 72.0), static_cast<int>(p.x * 300.0 / 72.0));
+  };
+  const dic::fig::MapLayout& vol = layouts.at("volumetric");
+  EXPECT_NEAR(vol.x.lo, 5.0, 1e-9);
+  EXPECT_NEAR(vol.y.hi, 105.0, 1e-9);
+  const cv::Vec3b upper = pixel(img, vol, 60.0, 100.0);            // top row: z = 100, dilation
+  const cv::Vec3b lower = pixel(img, vol, 60.0, 10.0);             // z = 10, compaction
   EXPECT_GT(upper[2], upper[0] + 40) << "dilation should be red";  // BGR
   EXPECT_GT(lower[0], lower[2] + 40) << "compaction should be blue";
   dic::PngImage disp_png = dic::ReadPng(tmp.file("t_displacement.png"));
   const cv::Mat disp(disp_png.height, disp_png.width, CV_8UC3, disp_png.pixels.data());
-  EXPECT_EQ(disp.at<cv::Vec3b>(56 + 9 * 50 + 25, 80 + 25), cv::Vec3b(170, 170, 170));
+  // The failed point's cell, away from its arrow (which starts at the cell's centre).
+  EXPECT_EQ(pixel(disp, layouts.at("displacement"), 7.0, 7.0), cv::Vec3b(170, 170, 170));
+}
+
+TEST(SectionMaps, KeepTextAtPrintSizeAndEveryCellInsideTheFrame) {
+  const dic::DisplacementField field = LayeredField();
+  const dic::StrainField strain = dic::ComputeStrain(field, {1, 1, 1});
+  for (const bool tile : {false, true}) {
+    dic::SectionMapOptions options;
+    options.tile = tile;
+    options.width_pt = tile ? 140.0 : dic::fig::kPageWidthPt;
+    std::map<std::string, dic::fig::MapLayout> layouts;
+    const auto figures = dic::SectionMapFigures(field, strain, {1, 1, 1}, options, &layouts);
+    for (const auto& [name, canvas] : figures) {
+      for (const dic::fig::Shape& s : canvas.shapes()) {
+        if (s.kind == dic::fig::Shape::Kind::kText) {
+          EXPECT_GE(s.size_pt, 6.5) << name << ": " << s.text;
+          // Text lies inside the figure.
+          const dic::fig::Box b = dic::fig::TextBox(s.text, s.points[0], s.size_pt, s.align);
+          if (!s.vertical) {
+            EXPECT_TRUE(b.x0 >= -0.01 && b.x1 <= canvas.width() + 0.01) << name << ": " << s.text;
+          }
+        }
+        if (s.kind == dic::fig::Shape::Kind::kCells && s.cols == 12) {
+          EXPECT_NEAR(s.box.x0, layouts.at(name).frame.x0, 1e-9);
+          EXPECT_NEAR(s.box.y1, layouts.at(name).frame.y1, 1e-9);
+        }
+      }
+      // Cells keep their aspect: 12 x 10 cells of 10 mm.
+      const dic::fig::Box& f = layouts.at(name).frame;
+      EXPECT_NEAR(f.height() / f.width(), 10.0 / 12.0, 1e-6) << name;
+      EXPECT_LE(f.x1, canvas.width());
+    }
+  }
 }
 
 TEST(SectionMaps, ReportTheColourRangesTheyUse) {

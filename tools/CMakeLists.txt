@@ -16,6 +16,6 @@ add_executable(ct-dic
 )
 target_include_directories(ct-dic PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ct-dic)
 target_link_libraries(ct-dic PRIVATE ctdic::dic ctdic::dem ctdic::phantom ctdic::measure ctdic::explain CLI11::CLI11 nlohmann_json::nlohmann_json
-  tomlplusplus::tomlplusplus opencv_core opencv_imgproc
+  tomlplusplus::tomlplusplus
   OpenMP::OpenMP_CXX ctdic_build_flags)
 target_compile_definitions(ct-dic PRIVATE CTDIC_VERSION="${PROJECT_VERSION}")

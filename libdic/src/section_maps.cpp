@@ -1,10 +1,5 @@
 #include "dic/section_maps.hpp"
 
-#include "dic/png_io.hpp"
-
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -13,56 +8,15 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "detail/io_common.hpp"
-#include "dic/png_io.hpp"
+#include "dic/plot.hpp"
 
 namespace dic {
 namespace {
-
-// Colour maps as anchor colours (RGB), interpolated linearly.
-using Rgb = std::array<int, 3>;
-const std::vector<Rgb> kViridis = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142}, {38, 130, 142},
-                                   {31, 158, 137}, {53, 183, 121}, {110, 206, 88}, {181, 222, 43}, {253, 231, 37}};
-// ColorBrewer RdBu reversed: blue for negative (compaction), red for positive (dilation).
-const std::vector<Rgb> kBlueRed = {{5, 48, 97},     {33, 102, 172}, {67, 147, 195}, {146, 197, 222},
-                                   {209, 229, 240}, {247, 247, 247}, {253, 219, 199}, {244, 165, 130},
-                                   {214, 96, 77},   {178, 24, 43},   {103, 0, 31}};
-const cv::Scalar kInvalid(170, 170, 170);
-const cv::Scalar kBlack(0, 0, 0);
-const cv::Scalar kWhite(255, 255, 255);
-constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
-
-cv::Scalar ColourAt(const std::vector<Rgb>& map, double t) {
-  t = std::clamp(t, 0.0, 1.0) * static_cast<double>(map.size() - 1);
-  const auto i = std::min(static_cast<std::size_t>(t), map.size() - 2);
-  const double f = t - static_cast<double>(i);
-  Rgb c{};
-  for (int k = 0; k < 3; ++k) c[k] = static_cast<int>(std::lround((1 - f) * map[i][k] + f * map[i + 1][k]));
-  return cv::Scalar(c[2], c[1], c[0]);  // BGR
-}
 
 std::string Format(double v) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%.3g", v);
   return buffer;
-}
-
-// A round step (1, 2 or 5 times a power of ten) near `span / count`.
-double NiceStep(double span, int count) {
-  const double raw = span / count;
-  const double p = std::pow(10.0, std::floor(std::log10(raw)));
-  for (double m : {1.0, 2.0, 5.0, 10.0}) {
-    if (m * p >= raw) return m * p;
-  }
-  return 10.0 * p;
-}
-
-void Text(cv::Mat& img, const std::string& s, cv::Point at, double scale = 0.5, int align = 0) {
-  int baseline = 0;
-  const cv::Size size = cv::getTextSize(s, kFont, scale, 1, &baseline);
-  if (align == 1) at.x -= size.width / 2;
-  if (align == 2) at.x -= size.width;
-  cv::putText(img, s, at, kFont, scale, kBlack, 1, cv::LINE_AA);
 }
 
 // One map: values on the section's grid (h fastest), NaN where invalid.
@@ -78,9 +32,12 @@ struct Map {
 // The grid axes of a plane: horizontal, vertical, normal.
 std::array<int, 3> PlaneAxes(SectionPlane plane) {
   switch (plane) {
-    case SectionPlane::kXZ: return {0, 2, 1};
-    case SectionPlane::kYZ: return {1, 2, 0};
-    case SectionPlane::kXY: return {0, 1, 2};
+    case SectionPlane::kXZ:
+      return {0, 2, 1};
+    case SectionPlane::kYZ:
+      return {1, 2, 0};
+    case SectionPlane::kXY:
+      return {0, 1, 2};
   }
   return {0, 2, 1};
 }
@@ -97,7 +54,8 @@ struct Section {
 
 Section CollectSection(const DisplacementField& field, const StrainField& strain,
                        const std::array<double, 3>& spacing_mm, const SectionMapOptions& options) {
-  if (strain.points.size() != field.points.size()) throw std::invalid_argument("strain and displacement grids differ");
+  if (strain.points.size() != field.points.size())
+    throw std::invalid_argument("strain and displacement grids differ");
   const std::array<int, 3> axes = PlaneAxes(options.section.plane);
   const int ha = axes[0];
   const int va = axes[1];
@@ -110,8 +68,9 @@ Section CollectSection(const DisplacementField& field, const StrainField& strain
     const double g = (*options.section.at_voxel - static_cast<double>(field.origin[na])) / field.step;
     fixed = static_cast<int64_t>(std::lround(g));
     if (fixed < 0 || fixed >= field.grid[na]) {
-      throw std::invalid_argument(std::string("--section: ") + "xyz"[na] + " = " + Format(*options.section.at_voxel) +
-                                  " voxels lies outside the grid (" + std::to_string(field.origin[na]) + ".." +
+      throw std::invalid_argument(std::string("--section: ") + "xyz"[na] + " = " +
+                                  Format(*options.section.at_voxel) + " voxels lies outside the grid (" +
+                                  std::to_string(field.origin[na]) + ".." +
                                   std::to_string(field.origin[na] + (field.grid[na] - 1) * field.step) + ")");
     }
   }
@@ -186,6 +145,43 @@ std::array<double, 2> RangeOf(const Map& m, const SectionMapOptions& options) {
   return {lo, hi};
 }
 
+// Arrows of the in-plane displacement on the displacement map, at most one per 7 pt, scaled so that
+// the 95th percentile is 0.75 of their spacing; with a key under the map when `key`.
+void DrawQuiver(const Section& section, const Map& m, const fig::MapLayout& layout, bool key,
+                fig::Canvas* canvas) {
+  const double cell_w = layout.frame.width() / section.nh, cell_h = layout.frame.height() / section.nv;
+  const double cell_min = std::min(cell_w, cell_h);
+  const int every = std::max(1, static_cast<int>(std::ceil(7.0 / cell_min)));
+  std::vector<double> lengths;
+  for (std::size_t c = 0; c < section.in_plane.size(); ++c) {
+    if (std::isfinite(m.values[c]))
+      lengths.push_back(std::hypot(section.in_plane[c][0], section.in_plane[c][1]));
+  }
+  std::sort(lengths.begin(), lengths.end());
+  const double typical = lengths.empty() ? 0.0 : lengths[lengths.size() * 95 / 100];
+  if (!(typical > 0.0)) return;
+  const double pt_per_mm = 0.75 * every * cell_min / typical;
+  const double head = std::clamp(0.35 * every * cell_min, 1.2, 3.5);
+  const fig::Box& f = layout.frame;
+  for (int64_t v = 0; v < section.nv; v += every) {
+    for (int64_t h = 0; h < section.nh; h += every) {
+      const std::size_t c = static_cast<std::size_t>(h + section.nh * v);
+      if (!std::isfinite(m.values[c])) continue;
+      const fig::Pt from{f.x0 + (h + 0.5) * cell_w, f.y1 - (v + 0.5) * cell_h};
+      const fig::Pt to{from.x + section.in_plane[c][0] * pt_per_mm,
+                       from.y - section.in_plane[c][1] * pt_per_mm};
+      canvas->Arrow(from, to, fig::kWhite, 1.4, head + 0.6);
+      canvas->Arrow(from, to, fig::kBlack, 0.5, head);
+    }
+  }
+  if (!key) return;
+  const double key_mm = fig::NiceStep(typical, 1);
+  const fig::Pt start{f.x1 - key_mm * pt_per_mm - 60.0, layout.bottom - 4.0};
+  canvas->Arrow(start, {start.x + key_mm * pt_per_mm, start.y}, fig::kBlack, 0.5, 3.0);
+  canvas->Text("arrow " + Format(key_mm) + " mm", {start.x + key_mm * pt_per_mm + 4.0, start.y + 2.5},
+               fig::kTickPt);
+}
+
 }  // namespace
 
 std::map<std::string, MapRange> SectionMapRanges(const DisplacementField& field, const StrainField& strain,
@@ -199,12 +195,14 @@ std::map<std::string, MapRange> SectionMapRanges(const DisplacementField& field,
   return out;
 }
 
-
 const char* ToString(SectionPlane plane) {
   switch (plane) {
-    case SectionPlane::kXZ: return "xz";
-    case SectionPlane::kYZ: return "yz";
-    case SectionPlane::kXY: return "xy";
+    case SectionPlane::kXZ:
+      return "xz";
+    case SectionPlane::kYZ:
+      return "yz";
+    case SectionPlane::kXY:
+      return "xy";
   }
   return "xz";
 }
@@ -260,144 +258,65 @@ bool ParseMapRange(const std::string& text, std::map<std::string, MapRange>* ran
   return true;
 }
 
-std::vector<std::string> WriteSectionMaps(const DisplacementField& field, const StrainField& strain,
-                                          const std::array<double, 3>& spacing_mm, const SectionMapOptions& options,
-                                          const std::string& directory, const std::string& prefix) {
+std::map<std::string, fig::Canvas> SectionMapFigures(const DisplacementField& field,
+                                                     const StrainField& strain,
+                                                     const std::array<double, 3>& spacing_mm,
+                                                     const SectionMapOptions& options,
+                                                     std::map<std::string, fig::MapLayout>* layouts) {
   const Section section = CollectSection(field, strain, spacing_mm, options);
   const int ha = section.axes[0];
   const int va = section.axes[1];
   const int na = section.axes[2];
-  const int64_t nh = section.nh;
-  const int64_t nv = section.nv;
-  const double section_voxel = section.section_voxel;
-  const std::vector<Map>& maps = section.maps;
-  const std::vector<std::array<double, 2>>& in_plane = section.in_plane;
-
-  // Geometry of the plot: cells keep the physical aspect ratio.
-  const double cell_h_mm = field.step * spacing_mm[ha];
-  const double cell_v_mm = field.step * spacing_mm[va];
-  const int cell_w = std::max(3, static_cast<int>(options.width_px / std::max<int64_t>(1, nh)));
-  const int cell_hgt = std::max(2, static_cast<int>(std::lround(cell_w * cell_v_mm / cell_h_mm)));
-  const int plot_w = cell_w * static_cast<int>(nh);
-  const int plot_h = cell_hgt * static_cast<int>(nv);
-  const int left = 80;
-  const int top = 56;
-  const int right = 150;
-  const int bottom = 96;
-  const double h0 = (field.origin[ha] - 0.5 * field.step) * spacing_mm[ha];  // mm at the plot's left edge
-  const double v0 = (field.origin[va] - 0.5 * field.step) * spacing_mm[va];  // mm at its bottom edge
-  const double px_per_mm = cell_w / cell_h_mm;
   const char axis_names[3] = {'x', 'y', 'z'};
+  // The cells' extent in mm: each grid point is the centre of a cell one step wide.
+  const double h0 = (field.origin[ha] - 0.5 * field.step) * spacing_mm[ha];
+  const double v0 = (field.origin[va] - 0.5 * field.step) * spacing_mm[va];
+  const double h1 = h0 + section.nh * field.step * spacing_mm[ha];
+  const double v1 = v0 + section.nv * field.step * spacing_mm[va];
+  char where[160];
+  std::snprintf(where, sizeof where, "section %s at %c = %.2f mm (voxel %.0f)",
+                ToString(options.section.plane), axis_names[na], section.section_voxel * spacing_mm[na],
+                section.section_voxel);
 
-  std::vector<std::string> written;
-  for (const Map& m : maps) {
+  std::map<std::string, fig::Canvas> figures;
+  for (const Map& m : section.maps) {
     const std::array<double, 2> range = RangeOf(m, options);
-    const double lo = range[0];
-    const double hi = range[1];
-    const std::vector<Rgb>& palette = m.diverging ? kBlueRed : kViridis;
-
-    cv::Mat img(top + plot_h + bottom, left + plot_w + right, CV_8UC3, kWhite);
-    for (int64_t v = 0; v < nv; ++v) {
-      for (int64_t h = 0; h < nh; ++h) {
-        const double x = m.values[static_cast<std::size_t>(h + nh * v)];
-        const cv::Scalar colour = std::isfinite(x) ? ColourAt(palette, (x * m.scale - lo) / (hi - lo)) : kInvalid;
-        const int px = left + static_cast<int>(h) * cell_w;
-        const int py = top + static_cast<int>(nv - 1 - v) * cell_hgt;  // vertical axis up
-        cv::rectangle(img, cv::Rect(px, py, cell_w, cell_hgt), colour, cv::FILLED);
-      }
+    fig::MapSpec spec;
+    if (!options.tile) {
+      spec.title = options.title_prefix + m.title;
+      spec.subtitle = where;
     }
-    cv::rectangle(img, cv::Rect(left - 1, top - 1, plot_w + 2, plot_h + 2), kBlack, 1);
+    spec.cols = static_cast<int>(section.nh);
+    spec.rows = static_cast<int>(section.nv);
+    spec.values.resize(m.values.size());
+    for (std::size_t c = 0; c < m.values.size(); ++c) spec.values[c] = m.values[c] * m.scale;
+    spec.scale = {range[0], range[1], m.diverging, m.unit};
+    spec.x_mm = {h0, h1};
+    spec.y_mm = {v0, v1};
+    spec.x_label = std::string(1, axis_names[ha]) + " (mm)";
+    spec.y_label = std::string(1, axis_names[va]) + " (mm)";
+    spec.width_pt = options.width_pt;
+    spec.scale_bar = !options.tile;
+    spec.no_data_key = !options.tile;
+    spec.colour_bar = !options.tile;
+    fig::MapLayout layout;
+    fig::Canvas canvas = fig::ScalarMap(spec, &layout);
+    if (m.name == "displacement") DrawQuiver(section, m, layout, !options.tile, &canvas);
+    figures.emplace(m.name, std::move(canvas));
+    if (layouts) (*layouts)[m.name] = layout;
+  }
+  return figures;
+}
 
-    if (m.name == "displacement") {
-      // Quiver of the in-plane displacement, at most one arrow per 14 px.
-      const int cell_min = std::min(cell_w, cell_hgt);
-      const int every = std::max(1, (14 + cell_min - 1) / cell_min);  // ceil(14 / cell_min)
-      std::vector<double> lengths;
-      for (std::size_t c = 0; c < in_plane.size(); ++c) {
-        if (std::isfinite(m.values[c])) lengths.push_back(std::hypot(in_plane[c][0], in_plane[c][1]));
-      }
-      std::sort(lengths.begin(), lengths.end());
-      const double typical = lengths.empty() ? 0.0 : lengths[lengths.size() * 95 / 100];
-      const double arrow_px = 0.75 * every * cell_min;
-      const double px_per_mm_arrow = typical > 0 ? arrow_px / typical : 0.0;
-      for (int64_t v = 0; v < nv; v += every) {
-        for (int64_t h = 0; h < nh; h += every) {
-          const std::size_t c = static_cast<std::size_t>(h + nh * v);
-          if (!std::isfinite(m.values[c]) || px_per_mm_arrow <= 0) continue;
-          const cv::Point2d from(left + (h + 0.5) * cell_w, top + (nv - 1 - v + 0.5) * cell_hgt);
-          const cv::Point2d to = from + cv::Point2d(in_plane[c][0] * px_per_mm_arrow, -in_plane[c][1] * px_per_mm_arrow);
-          cv::arrowedLine(img, from, to, kBlack, 3, cv::LINE_AA, 0, 0.3);
-          cv::arrowedLine(img, from, to, kWhite, 1, cv::LINE_AA, 0, 0.3);
-        }
-      }
-      if (px_per_mm_arrow > 0) {
-        const double key_mm = NiceStep(typical, 1);
-        const int key_px = static_cast<int>(std::lround(key_mm * px_per_mm_arrow));
-        const cv::Point start(left + plot_w - key_px - 70, top + plot_h + 84);
-        cv::arrowedLine(img, start, start + cv::Point(key_px, 0), kBlack, 1, cv::LINE_AA, 0, 0.3);
-        Text(img, "arrow " + Format(key_mm) + " mm", start + cv::Point(key_px + 6, 5), 0.45);
-      }
-    }
-
-    // Ticks in mm along both axes.
-    const double span_h = plot_w / px_per_mm;
-    const double step_h = NiceStep(span_h, 6);
-    for (double t = std::ceil(h0 / step_h) * step_h; t <= h0 + span_h + 1e-9; t += step_h) {
-      const int px = left + static_cast<int>(std::lround((t - h0) * px_per_mm));
-      cv::line(img, {px, top + plot_h}, {px, top + plot_h + 5}, kBlack, 1);
-      Text(img, Format(t), {px, top + plot_h + 20}, 0.42, 1);
-    }
-    Text(img, std::string(1, axis_names[ha]) + " (mm)", {left + plot_w / 2, top + plot_h + 40}, 0.5, 1);
-    const double px_per_mm_v = cell_hgt / cell_v_mm;
-    const double span_v = plot_h / px_per_mm_v;
-    const double step_v = NiceStep(span_v, 6);
-    for (double t = std::ceil(v0 / step_v) * step_v; t <= v0 + span_v + 1e-9; t += step_v) {
-      const int py = top + plot_h - static_cast<int>(std::lround((t - v0) * px_per_mm_v));
-      cv::line(img, {left - 5, py}, {left, py}, kBlack, 1);
-      Text(img, Format(t), {left - 8, py + 5}, 0.42, 2);
-    }
-    Text(img, std::string(1, axis_names[va]) + " (mm)", {8, top - 12}, 0.5);
-
-    // Scale bar.
-    const double bar_mm = NiceStep(span_h / 5, 1);
-    const int bar_px = static_cast<int>(std::lround(bar_mm * px_per_mm));
-    const cv::Point bar(left, top + plot_h + 70);
-    cv::line(img, bar, bar + cv::Point(bar_px, 0), kBlack, 3);
-    cv::line(img, bar + cv::Point(0, -5), bar + cv::Point(0, 5), kBlack, 1);
-    cv::line(img, bar + cv::Point(bar_px, -5), bar + cv::Point(bar_px, 5), kBlack, 1);
-    Text(img, Format(bar_mm) + " mm", bar + cv::Point(bar_px + 8, 5), 0.45);
-
-    // Colour bar with five labelled ticks.
-    const int cb_x = left + plot_w + 24;
-    for (int y = 0; y < plot_h; ++y) {
-      const double t = 1.0 - static_cast<double>(y) / std::max(1, plot_h - 1);
-      cv::line(img, {cb_x, top + y}, {cb_x + 18, top + y}, ColourAt(palette, t), 1);
-    }
-    cv::rectangle(img, cv::Rect(cb_x, top, 18, plot_h), kBlack, 1);
-    for (int k = 0; k <= 4; ++k) {
-      const int py = top + plot_h - 1 - (plot_h - 1) * k / 4;
-      cv::line(img, {cb_x + 18, py}, {cb_x + 23, py}, kBlack, 1);
-      Text(img, Format(lo + (hi - lo) * k / 4.0), {cb_x + 27, py + 5}, 0.42);
-    }
-    Text(img, m.unit, {cb_x, top - 10}, 0.5);
-    cv::rectangle(img, cv::Rect(cb_x, top + plot_h + 12, 18, 12), kInvalid, cv::FILLED);
-    Text(img, "no data", {cb_x + 24, top + plot_h + 23}, 0.4);
-
-    // Title and the section's position.
-    char where[160];
-    std::snprintf(where, sizeof where, "section %s at %c = %.2f mm (voxel %.0f)", ToString(options.section.plane),
-                  axis_names[na], section_voxel * spacing_mm[na], section_voxel);
-    Text(img, options.title_prefix + m.title, {left, 24}, 0.6);
-    Text(img, where, {left, 44}, 0.45);
-
-    const std::string path = (std::filesystem::path(directory) / (prefix + m.name + ".png")).string();
-    detail::AtomicOutput output(path);
-    try {
-      WritePng(output.temp_path(), PngViewOf(img));
-    } catch (const VolumeIoError& e) {
-      throw VolumeIoError(path, e.reason());
-    }
-    output.Commit();
+std::vector<std::string> WriteSectionMaps(const DisplacementField& field, const StrainField& strain,
+                                          const std::array<double, 3>& spacing_mm,
+                                          const SectionMapOptions& options, const std::string& directory,
+                                          const std::string& prefix) {
+  const std::map<std::string, fig::Canvas> figures = SectionMapFigures(field, strain, spacing_mm, options);
+  std::vector<std::string> written;
+  for (const char* name : {"displacement", "shear", "volumetric", "gamma_xz"}) {
+    const std::string path = (std::filesystem::path(directory) / (prefix + name + ".png")).string();
+    fig::WriteFigure(figures.at(name), path);
     written.push_back(path);
   }
   return written;

@@ -16,13 +16,13 @@
 
 #include "cli_common.hpp"
 #include "ctdic/cluster.hpp"
+#include "ctdic/plots.hpp"
+#include "ctdic/render_series.hpp"
+#include "ctdic/simulate_run.hpp"
 #include "dem/conceal.hpp"
 #include "dem/config.hpp"
 #include "dem/observables.hpp"
 #include "dem/render.hpp"
-#include "ctdic/plots.hpp"
-#include "ctdic/render_series.hpp"
-#include "ctdic/simulate_run.hpp"
 
 namespace fs = std::filesystem;
 
@@ -76,16 +76,20 @@ std::vector<std::string> HiddenSets(const ConcealArgs& args) {
 // The arguments checked, before anything runs: the model with and without the hidden physics, the
 // imaging, the output; the work folder made.
 void CheckArguments(const ConcealArgs& args) {
-  if (args.hide.empty()) throw UsageError("conceal: --hide names the physics to hide, e.g. physics.pause_relaxation.tau_ms=2");
+  if (args.hide.empty())
+    throw UsageError("conceal: --hide names the physics to hide, e.g. physics.pause_relaxation.tau_ms=2");
   for (const std::string& h : args.hide) {
-    if (h.find('=') == std::string::npos) throw UsageError("--hide " + h + ": give physics.MODULE.PARAMETER=VALUE or KEY=VALUE");
+    if (h.find('=') == std::string::npos)
+      throw UsageError("--hide " + h + ": give physics.MODULE.PARAMETER=VALUE or KEY=VALUE");
   }
   dem::LoadConfig(args.model, args.overrides);
   dem::LoadConfig(args.model, HiddenSets(args));  // refuses an unknown module or key before anything runs
-  const dem::ImagingModel imaging = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
+  const dem::ImagingModel imaging =
+      args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
   std::string why;
   if (!imaging.IsValid(&why)) throw UsageError("imaging: " + why);
-  if (fs::exists(args.output) && !args.force) throw UsageError(args.output + ": already exists; pass --force to replace it");
+  if (fs::exists(args.output) && !args.force)
+    throw UsageError(args.output + ": already exists; pass --force to replace it");
   std::error_code ec;
   const fs::path work = fs::path(args.output + ".conceal-work");
   fs::create_directories(work, ec);
@@ -117,7 +121,8 @@ void FirstRunsOverRanks(const Cluster& cluster, const ConcealArgs& args, const d
       [&](std::size_t k) {
         const dem::SimulationConfig& c = k == 0 ? base : first.config;
         const std::string sim = k == 0 ? (work / "target").string() : first.folder;
-        std::fprintf(stderr, "conceal: %s on %s\n", k == 0 ? "the target" : "the first try", cluster.Name().c_str());
+        std::fprintf(stderr, "conceal: %s on %s\n", k == 0 ? "the target" : "the first try",
+                     cluster.Name().c_str());
         if (!HoldsSimulationOf(sim, c)) RunSimulation(c, args.model, sim, true);
         return nlohmann::json::object();
       },
@@ -134,7 +139,8 @@ void RunConceal(const ConcealArgs& args) {
     return nlohmann::json::object();
   });
   const dem::SimulationConfig base = dem::LoadConfig(args.model, args.overrides);
-  const dem::ImagingModel imaging = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
+  const dem::ImagingModel imaging =
+      args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
   const fs::path out(args.output);
   const fs::path work = fs::path(args.output + ".conceal-work");
   std::error_code ec;
@@ -235,9 +241,16 @@ void RunConceal(const ConcealArgs& args) {
     j["tries"].push_back({{"friction_moved_deg", t.move_deg}, {"mean_shear_stress_kpa", t.mean_kpa}});
   }
   WriteTextFile((out / "concealed.json").string(), j.dump(2) + "\n");
-  WritePng(DrawLoadCurves({{"model (target)", &target, 1, true}, {"concealed recording", &concealed, 7, false}},
-                          "Shear stress: the hidden physics concealed"),
-           (out / "concealed_curves.png").string());
+  CurveLine model_line, concealed_line;
+  model_line.label = "model (target)";
+  model_line.curve = &target;
+  model_line.colour = 1;
+  model_line.dashed = true;
+  concealed_line.label = "concealed recording";
+  concealed_line.curve = &concealed;
+  concealed_line.colour = 7;
+  fig::WriteFigure(DrawLoadCurves({model_line, concealed_line}, "Shear stress: the hidden physics concealed"),
+                   (out / "concealed_curves.png").string());
   fs::remove_all(work, ec);
   std::fprintf(
       stderr,
@@ -250,17 +263,19 @@ void RunConceal(const ConcealArgs& args) {
 
 Command AddConceal(CLI::App& app) {
   auto args = std::make_shared<ConcealArgs>();
-  CLI::App* cmd = app.add_subcommand(
-      "conceal",
-      "Make a recording with physics the model lacks, its shear-stress curve matched to the model's by the friction");
+  CLI::App* cmd = app.add_subcommand("conceal",
+                                     "Make a recording with physics the model lacks, its shear-stress curve "
+                                     "matched to the model's by the friction");
   cmd->add_option("model", args->model, "simulate configuration (TOML) of the model")->required();
   cmd->add_option("--hide", args->hide,
                   "the hidden physics: physics.MODULE.PARAMETER=VALUE (repeatable); any other config key "
                   "(e.g. sand.grading=0.3) hides an effect outside the catalogue, a negative control")
       ->required();
-  cmd->add_option("--set", args->overrides, "override a config key of both the model and the recording (repeatable)");
-  cmd->add_option("-o,--output", args->output,
-                  "recording folder (as `ct-dic render` writes it) with concealed.json and concealed_curves.png")
+  cmd->add_option("--set", args->overrides,
+                  "override a config key of both the model and the recording (repeatable)");
+  cmd->add_option(
+         "-o,--output", args->output,
+         "recording folder (as `ct-dic render` writes it) with concealed.json and concealed_curves.png")
       ->required();
   cmd->add_option("--imaging", args->imaging, "imaging model (TOML) of the recording");
   cmd->add_option("--tolerance", args->tolerance, "mean shear stress to match, share of the target's")
@@ -271,7 +286,8 @@ Command AddConceal(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--force", args->force, "replace the output folder if it exists");
   cmd->footer(
-      "The recording's packing is the model's unless --set seed=N gives another (a real specimen is never the "
+      "The recording's packing is the model's unless --set seed=N gives another (a real specimen is never "
+      "the "
       "model's packing). The simulations are kept in OUT.conceal-work until the recording is written.");
   return {cmd, [args] { RunConceal(*args); }};
 }

@@ -1,23 +1,20 @@
 // ct-dic series SCAN_A SCAN_B ... -o OUT: incremental (A-B, B-C, ...) and cumulative (A-B, A-C, ...)
 // correlations of a scan series, an overview figure, and series.json; resumable.
-#include <nlohmann/json.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 
 #include "cli_common.hpp"
 #include "ctdic/cluster.hpp"
 #include "ctdic/correlate_pair.hpp"
+#include "ctdic/experiment.hpp"
 #include "dic/field_io.hpp"
-#include "dic/png_io.hpp"
 #include "dic/section_maps.hpp"
 #include "dic/strain.hpp"
-#include "ctdic/experiment.hpp"
 
 namespace ctdic {
 namespace {
@@ -47,11 +44,21 @@ std::vector<Scan> ReadExperiment(const std::string& path, CorrelateSettings* set
   return e.scans;
 }
 
+// One row of the overview: the pair's label and its maps drawn as tiles on the shared colour scales.
+struct OverviewRow {
+  std::string label;
+  std::map<std::string, dic::fig::Canvas> tiles;
+  std::map<std::string, dic::fig::MapLayout> layouts;
+};
+
+constexpr const char* kOverviewColumns[] = {"displacement", "shear", "volumetric"};
+constexpr double kOverviewLabelPt = 52.0;  // the column of row labels
+
 // Redraws each increment's maps into OUT/overview/<pair>/ with one colour range per map across all
 // increments (the union of their own ranges; ranges the user gave stay), so that the rows of the
-// overview compare at a glance. Returns the folders drawn into, by row.
-std::vector<std::pair<std::string, std::string>> DrawSharedMaps(
-    const std::vector<std::pair<std::string, std::string>>& rows, const ExportOptions& exports, const fs::path& out) {
+// overview compare at a glance; returns the overview's rows, their maps drawn as tiles on those ranges.
+std::vector<OverviewRow> DrawSharedMaps(const std::vector<std::pair<std::string, std::string>>& rows,
+                                        const ExportOptions& exports, const fs::path& out) {
   struct Loaded {
     dic::DisplacementField field;
     dic::StrainField strain;
@@ -75,7 +82,10 @@ std::vector<std::pair<std::string, std::string>> DrawSharedMaps(
   }
   dic::SectionMapOptions maps = exports.maps;
   maps.ranges = shared;
-  std::vector<std::pair<std::string, std::string>> drawn;
+  dic::SectionMapOptions tiles = maps;
+  tiles.tile = true;
+  tiles.width_pt = (dic::fig::kPageWidthPt - kOverviewLabelPt) / 3.0;
+  std::vector<OverviewRow> drawn;
   for (std::size_t k = 0; k < rows.size(); ++k) {
     const std::string name = fs::path(rows[k].second).filename().string();
     const fs::path folder = out / "overview" / name;
@@ -83,49 +93,59 @@ std::vector<std::pair<std::string, std::string>> DrawSharedMaps(
     fs::create_directories(folder / "maps", ec);
     if (ec) throw UsageError(folder.string() + ": cannot create the folder: " + ec.message());
     maps.title_prefix = name + ": ";
-    dic::WriteSectionMaps(loaded[k].field, loaded[k].strain, loaded[k].spacing, maps, (folder / "maps").string());
-    drawn.emplace_back(rows[k].first, folder.string());
+    dic::WriteSectionMaps(loaded[k].field, loaded[k].strain, loaded[k].spacing, maps,
+                          (folder / "maps").string());
+    OverviewRow row;
+    row.label = rows[k].first;
+    row.tiles =
+        dic::SectionMapFigures(loaded[k].field, loaded[k].strain, loaded[k].spacing, tiles, &row.layouts);
+    drawn.push_back(std::move(row));
   }
   return drawn;
 }
 
-// The overview figure: one row per increment, columns displacement, shear and volumetric strain.
-// Each row's label is the pair's name and, below it, its shear displacements.
-void WriteOverview(const std::vector<std::pair<std::string, std::string>>& rows, const std::string& path) {
-  constexpr int kTile = 420;
-  constexpr int kLabel = 170;
-  const char* columns[] = {"displacement", "shear", "volumetric"};
-  std::vector<cv::Mat> lines;
-  for (const auto& [label, folder] : rows) {
-    std::vector<cv::Mat> tiles;
-    int height = 0;
-    for (const char* c : columns) {
-      const fs::path map = fs::path(folder) / "maps" / (std::string(c) + ".png");
-      cv::Mat img(kTile, kTile, CV_8UC3, cv::Scalar(255, 255, 255));
-      if (fs::exists(map)) {
-        dic::PngImage png = dic::ReadPng(map.string());
-        img = cv::Mat(png.height, png.width, CV_8UC3, png.pixels.data()).clone();
-      }
-      cv::Mat scaled;
-      cv::resize(img, scaled, cv::Size(kTile, img.rows * kTile / img.cols), 0, 0, cv::INTER_AREA);
-      height = std::max(height, scaled.rows);
-      tiles.push_back(scaled);
-    }
-    cv::Mat line(height, kLabel + kTile * 3, CV_8UC3, cv::Scalar(255, 255, 255));
-    const auto newline = label.find('\n');
-    cv::putText(line, label.substr(0, newline), {8, height / 2}, cv::FONT_HERSHEY_SIMPLEX, 0.7, cv::Scalar(0, 0, 0), 2,
-                cv::LINE_AA);
-    if (newline != std::string::npos) {
-      cv::putText(line, label.substr(newline + 1), {8, height / 2 + 26}, cv::FONT_HERSHEY_SIMPLEX, 0.5,
-                  cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-    }
-    for (int k = 0; k < 3; ++k) tiles[k].copyTo(line(cv::Rect(kLabel + k * kTile, 0, kTile, tiles[k].rows)));
-    lines.push_back(line);
+// The overview figure at page width: one row per increment, columns displacement, shear and
+// volumetric strain, each column's colour scale once under it. Each row's label is the pair's name
+// and, below it, its shear displacements.
+void WriteOverview(const std::vector<OverviewRow>& rows, const std::string& path) {
+  namespace fig = dic::fig;
+  if (rows.empty()) return;
+  const char* headings[] = {"Displacement magnitude", "Maximum shear strain",
+                            "Volumetric strain (+ dilation)"};
+  const double tile_w = (fig::kPageWidthPt - kOverviewLabelPt) / 3.0;
+  fig::Canvas figure(fig::kPageWidthPt, 0.0);
+  double y = 6.0 + fig::CapHeight(fig::kLabelPt);
+  for (int k = 0; k < 3; ++k) {
+    const fig::Box& f = rows.front().layouts.at(kOverviewColumns[k]).frame;
+    figure.Text(headings[k], {kOverviewLabelPt + k * tile_w + 0.5 * (f.x0 + f.x1), y}, fig::kLabelPt,
+                fig::Align::kCentre);
   }
-  if (lines.empty()) return;
-  cv::Mat figure;
-  cv::vconcat(lines, figure);
-  dic::WritePng(path, dic::PngViewOf(figure));
+  y += 3.0;
+  for (const OverviewRow& row : rows) {
+    double height = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const fig::Canvas& tile = row.tiles.at(kOverviewColumns[k]);
+      figure.Place(tile, {kOverviewLabelPt + k * tile_w, y});
+      height = std::max(height, tile.height());
+    }
+    const fig::Box& f = row.layouts.at(kOverviewColumns[0]).frame;
+    const double middle = y + 0.5 * (f.y0 + f.y1);
+    const auto newline = row.label.find('\n');
+    figure.Text(row.label.substr(0, newline), {4.0, middle}, fig::kLabelPt);
+    if (newline != std::string::npos) {
+      figure.Text(row.label.substr(newline + 1), {4.0, middle + fig::kLabelPt + 2.0}, fig::kTickPt);
+    }
+    y += height;
+  }
+  // Each column's colour scale, shared by its rows.
+  for (int k = 0; k < 3; ++k) {
+    const fig::MapLayout& l = rows.back().layouts.at(kOverviewColumns[k]);
+    const double x0 = kOverviewLabelPt + k * tile_w + l.frame.x0;
+    const fig::Box bar{x0, y + 4.0, x0 + 0.8 * l.frame.width(), y + 10.0};
+    fig::ColourBarAcross(figure, bar, l.scale);
+  }
+  figure.Extend(fig::kPageWidthPt, y + 10.0 + 6.0 + fig::CapHeight(fig::kTickPt) + 6.0);
+  fig::WriteFigure(figure, path);
 }
 
 // The scans, checked, with the settings the experiment file gives.
@@ -142,7 +162,8 @@ std::vector<Scan> SeriesScans(SeriesArgs& args, nlohmann::json* info) {
     }
   }
   if (scans.size() < 2) throw UsageError("a series needs at least two scans");
-  if (scans.size() > 26 && args.experiment.empty()) throw UsageError("at most 26 scans on the command line (A-Z)");
+  if (scans.size() > 26 && args.experiment.empty())
+    throw UsageError("at most 26 scans on the command line (A-Z)");
   return scans;
 }
 
@@ -191,7 +212,8 @@ void RunSeries(SeriesArgs& args) {
     for (std::size_t k = 0; k < pairs.size(); ++k) {
       if (HoldsResults(pairs[k].folder) && !args.settings.force) {
         std::fprintf(stderr, "series: [%zu/%zu] %s %s-%s: already done, kept\n", k + 1, pairs.size(),
-                     pairs[k].kind.c_str(), scans[pairs[k].ref].name.c_str(), scans[pairs[k].def].name.c_str());
+                     pairs[k].kind.c_str(), scans[pairs[k].ref].name.c_str(),
+                     scans[pairs[k].def].name.c_str());
       } else {
         to_make.push_back(k);
       }
@@ -212,7 +234,8 @@ void RunSeries(SeriesArgs& args) {
       it = keep ? std::next(it) : loaded.erase(it);
     }
     auto it = loaded.find(k);
-    if (it == loaded.end()) it = loaded.emplace(k, LoadScan(scans[k].path, scans[k].name, args.settings)).first;
+    if (it == loaded.end())
+      it = loaded.emplace(k, LoadScan(scans[k].path, scans[k].name, args.settings)).first;
     return it->second;
   };
   const auto make = [&](std::size_t j) {
@@ -220,13 +243,14 @@ void RunSeries(SeriesArgs& args) {
     const Pair& pair = pairs[index];
     const std::string name = scans[pair.ref].name + "-" + scans[pair.def].name;
     const std::string where = cluster.size() > 1 ? " on " + cluster.Name() : "";
-    std::fprintf(stderr, "series: [%zu/%zu] %s %s%s\n", index + 1, pairs.size(), pair.kind.c_str(), name.c_str(),
-                 where.c_str());
+    std::fprintf(stderr, "series: [%zu/%zu] %s %s%s\n", index + 1, pairs.size(), pair.kind.c_str(),
+                 name.c_str(), where.c_str());
     try {
       const auto t0 = std::chrono::steady_clock::now();
       const dic::Volume& ref = scan(pair.ref, pair);
       const dic::Volume& def = scan(pair.def, pair);
-      if (args.settings.options.mask == nullptr) LoadMask(ref, &args.settings);  // once, at the first pair run
+      if (args.settings.options.mask == nullptr)
+        LoadMask(ref, &args.settings);  // once, at the first pair run
       const PairNames names{scans[pair.ref].path, scans[pair.def].path, SecondsSince(t0)};
       args.settings.exports.maps.title_prefix = name + ": ";
       CorrelatePair(ref, def, names, args.settings, pair.folder);
@@ -260,11 +284,13 @@ void RunSeries(SeriesArgs& args) {
 
   // Cumulative A-B is the first increment.
   std::error_code ec;
-  const fs::path first_cumulative = fs::path(args.output) / "cumulative" / (scans[0].name + "-" + scans[1].name);
+  const fs::path first_cumulative =
+      fs::path(args.output) / "cumulative" / (scans[0].name + "-" + scans[1].name);
   if (!HoldsResults(first_cumulative.string()) || args.settings.force) {
     fs::remove_all(first_cumulative, ec);
     fs::copy(pairs[0].folder, first_cumulative, fs::copy_options::recursive, ec);
-    if (ec) throw UsageError(first_cumulative.string() + ": cannot copy the first increment: " + ec.message());
+    if (ec)
+      throw UsageError(first_cumulative.string() + ": cannot copy the first increment: " + ec.message());
   }
 
   std::vector<std::pair<std::string, std::string>> rows;
@@ -273,7 +299,8 @@ void RunSeries(SeriesArgs& args) {
     std::string label = scans[pair.ref].name + "-" + scans[pair.def].name;
     if (scans[pair.ref].shear_mm && scans[pair.def].shear_mm) {
       char buffer[64];
-      std::snprintf(buffer, sizeof buffer, "\n%.3g-%.3g mm", *scans[pair.ref].shear_mm, *scans[pair.def].shear_mm);
+      std::snprintf(buffer, sizeof buffer, "\n%.3g-%.3g mm", *scans[pair.ref].shear_mm,
+                    *scans[pair.def].shear_mm);
       label += buffer;
     }
     rows.emplace_back(label, pair.folder);
@@ -283,15 +310,17 @@ void RunSeries(SeriesArgs& args) {
   nlohmann::json series = info;
   series["scans"] = nlohmann::json::array();
   for (const Scan& s : scans) {
-    series["scans"].push_back({{"name", s.name},
-                               {"path", s.path},
-                               {"shear_displacement_mm", s.shear_mm ? nlohmann::json(*s.shear_mm) : nullptr}});
+    series["scans"].push_back(
+        {{"name", s.name},
+         {"path", s.path},
+         {"shear_displacement_mm", s.shear_mm ? nlohmann::json(*s.shear_mm) : nullptr}});
   }
   series["pairs"] = done;
   std::ofstream out(fs::path(args.output) / "series.json");
   out << series.dump(2) << "\n";
   if (!out) throw UsageError(args.output + "/series.json: writing failed");
-  std::fprintf(stderr, "series: %zu pairs -> %s (overview.png, series.json)\n", pairs.size(), args.output.c_str());
+  std::fprintf(stderr, "series: %zu pairs -> %s (overview.png, series.json)\n", pairs.size(),
+               args.output.c_str());
 }
 
 }  // namespace
@@ -299,11 +328,15 @@ void RunSeries(SeriesArgs& args) {
 Command AddSeries(CLI::App& app) {
   auto args = std::make_shared<SeriesArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "series", "Correlate a scan series: increments A-B, B-C, ... and cumulative A-C, A-D, ..., with an overview");
+      "series",
+      "Correlate a scan series: increments A-B, B-C, ... and cumulative A-C, A-D, ..., with an overview");
   cmd->add_option("scans", args->scans, "scans in order (A, B, C, ...), or use --experiment");
-  cmd->add_option("--experiment", args->experiment,
-                  "experiment file (TOML): [[scan]] name, path, shear_displacement_mm; [experiment] spacing_mm");
-  cmd->add_option("-o,--output", args->output, "output folder (increments/, cumulative/, overview.png with its maps in overview/, series.json)")
+  cmd->add_option(
+      "--experiment", args->experiment,
+      "experiment file (TOML): [[scan]] name, path, shear_displacement_mm; [experiment] spacing_mm");
+  cmd->add_option(
+         "-o,--output", args->output,
+         "output folder (increments/, cumulative/, overview.png with its maps in overview/, series.json)")
       ->required();
   AddCorrelateOptions(cmd, &args->settings);
   return {cmd, [args] { RunSeries(*args); }};

@@ -2,8 +2,6 @@
 // test (or reuses a simulation), renders its scan points, correlates every increment, computes strain,
 // and holds displacements, strain profiles, the shear band and the box motions against the DEM's exact
 // motion (dem::GroundTruth coarse-grained at the subset's scale).
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -11,20 +9,21 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <numeric>
 
 #include "cli_common.hpp"
 #include "ctdic/cluster.hpp"
 #include "ctdic/correlate_pair.hpp"
+#include "ctdic/plots.hpp"
+#include "ctdic/render_series.hpp"
+#include "ctdic/simulate_run.hpp"
 #include "dem/config.hpp"
 #include "dem/ground_truth.hpp"
 #include "dem/render.hpp"
 #include "dic/field_comparison.hpp"
 #include "dic/field_io.hpp"
 #include "dic/strain.hpp"
-#include "ctdic/plots.hpp"
-#include "ctdic/render_series.hpp"
-#include "ctdic/simulate_run.hpp"
 
 namespace fs = std::filesystem;
 
@@ -61,14 +60,15 @@ struct IncrementResult {
   nlohmann::json json;
   dic::ErrorStats outside, inside, all;
   dic::ShearBand measured, truth;
-  cv::Mat figure;
+  fig::Canvas figure{0.0, 0.0};
   bool box_ok = true;
 };
 
-IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& ref, const dem::ScanState& def,
-                                 const dem::FieldOfView& fov, const std::string& folder, const CorrelateSettings& settings,
-                                 const nlohmann::json& box_config, const nlohmann::json& truth_scans, std::size_t k,
-                                 double band_level, const std::string& truth_folder) {
+IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& ref,
+                                 const dem::ScanState& def, const dem::FieldOfView& fov,
+                                 const std::string& folder, const CorrelateSettings& settings,
+                                 const nlohmann::json& box_config, const nlohmann::json& truth_scans,
+                                 std::size_t k, double band_level, const std::string& truth_folder) {
   IncrementResult r;
   r.name = name;
   const dic::DisplacementField field = dic::ReadPointsCsv((fs::path(folder) / "points.csv").string());
@@ -78,7 +78,8 @@ IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& 
   const dic::DisplacementField truth_field = dem::TruthOnGrid(truth, field, fov, settings.options.subset);
   // Points inside the upper box's footprint (the shear area), where the band is.
   const double width = box_config.value("width_mm", 0.0);
-  const double depth = box_config.value("kind", std::string("square")) == "square" ? box_config.value("depth_mm", 0.0) : width;
+  const double depth =
+      box_config.value("kind", std::string("square")) == "square" ? box_config.value("depth_mm", 0.0) : width;
   std::vector<uint8_t> inside(field.points.size(), 0);
   for (std::size_t i = 0; i < field.points.size(); ++i) {
     const std::array<double, 3> mm = fov.ToMm(field.points[i].position);
@@ -115,16 +116,19 @@ IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& 
     const nlohmann::json& def_truth = truth_scans.at(k);
     std::array<double, 3> lower_true{}, upper_true{};
     for (int a = 0; a < 3; ++a) {
-      lower_true[static_cast<std::size_t>(a)] = def_truth.at("lower_box_voxels")[a].get<double>() - ref_truth.at("lower_box_voxels")[a].get<double>();
-      upper_true[static_cast<std::size_t>(a)] = def_truth.at("upper_box_voxels")[a].get<double>() - ref_truth.at("upper_box_voxels")[a].get<double>();
+      lower_true[static_cast<std::size_t>(a)] = def_truth.at("lower_box_voxels")[a].get<double>() -
+                                                ref_truth.at("lower_box_voxels")[a].get<double>();
+      upper_true[static_cast<std::size_t>(a)] = def_truth.at("upper_box_voxels")[a].get<double>() -
+                                                ref_truth.at("upper_box_voxels")[a].get<double>();
     }
     if (summary.contains("box_motion") && !summary["box_motion"].is_null()) {
       const auto lower = JsonTriple(summary["box_motion"]["lower"]["translation_voxels"]);
       const auto upper = JsonTriple(summary["box_motion"]["upper"]["translation_voxels"]);
       double worst = 0.0;
       for (int a = 0; a < 3; ++a) {
-        worst = std::max({worst, std::abs(lower[static_cast<std::size_t>(a)] - lower_true[static_cast<std::size_t>(a)]),
-                          std::abs(upper[static_cast<std::size_t>(a)] - upper_true[static_cast<std::size_t>(a)])});
+        worst = std::max(
+            {worst, std::abs(lower[static_cast<std::size_t>(a)] - lower_true[static_cast<std::size_t>(a)]),
+             std::abs(upper[static_cast<std::size_t>(a)] - upper_true[static_cast<std::size_t>(a)])});
       }
       boxes = {{"method", summary["box_motion"]["method"]},
                {"lower_voxels", lower},
@@ -147,13 +151,19 @@ IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& 
   r.json = {{"increment", name},
             {"shear_displacement_mm", {ref.shear_disp_mm, def.shear_disp_mm}},
             {"correlation", folder},
-            {"errors", {{"outside_band", StatsJson(r.outside)}, {"inside_band", StatsJson(r.inside)}, {"all", StatsJson(r.all)}}},
-            {"band", {{"measured", band_json(r.measured)},
-                      {"truth", band_json(r.truth)},
-                      {"centre_error_voxels", num(r.measured.centre - r.truth.centre)}}},
+            {"errors",
+             {{"outside_band", StatsJson(r.outside)},
+              {"inside_band", StatsJson(r.inside)},
+              {"all", StatsJson(r.all)}}},
+            {"band",
+             {{"measured", band_json(r.measured)},
+              {"truth", band_json(r.truth)},
+              {"centre_error_voxels", num(r.measured.centre - r.truth.centre)}}},
             {"box_motion", boxes},
-            {"profile", {{"z_voxels", nlohmann::json::array()}, {"gamma_xz_measured", nlohmann::json::array()},
-                         {"gamma_xz_truth", nlohmann::json::array()}}}};
+            {"profile",
+             {{"z_voxels", nlohmann::json::array()},
+              {"gamma_xz_measured", nlohmann::json::array()},
+              {"gamma_xz_truth", nlohmann::json::array()}}}};
   for (std::size_t z = 0; z < profile.size(); ++z) {
     r.json["profile"]["z_voxels"].push_back(field.origin[2] + static_cast<int64_t>(z) * field.step);
     r.json["profile"]["gamma_xz_measured"].push_back(num(profile[z]));
@@ -169,41 +179,52 @@ IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& 
           error_norm[static_cast<std::size_t>(i + field.grid[0] * (j + field.grid[1] * kz))];
     }
   }
-  MapOptions map;
-  map.title = name + ": |DVC - truth| on the section y = " +
-              std::to_string(static_cast<int>(std::lround(fov.ToMm({0, static_cast<double>(field.origin[1] + j * field.step), 0})[1] * 10)) / 10.0).substr(0, 5) + " mm";
-  map.unit = "voxels";
-  map.lo = 0.0;
-  map.hi = 0.2;
-  map.cell_width_mm = field.step * fov.voxel_mm[0];
-  map.cell_height_mm = field.step * fov.voxel_mm[2];
+  // The map's cells span the grid's points, each a step wide, in mm.
+  const double half = 0.5 * field.step;
+  const std::array<double, 3> lo_mm = fov.ToMm({field.origin[0] - half, 0.0, field.origin[2] - half});
+  const std::array<double, 3> hi_mm = fov.ToMm({field.origin[0] + (field.grid[0] - 0.5) * field.step, 0.0,
+                                                field.origin[2] + (field.grid[2] - 0.5) * field.step});
+  char where[64];
+  std::snprintf(where, sizeof where, "%.1f",
+                fov.ToMm({0, static_cast<double>(field.origin[1] + j * field.step), 0})[1]);
+  fig::MapSpec map;
+  map.title = name + ": |DVC - truth| on the section y = " + where + " mm";
+  map.cols = static_cast<int>(field.grid[0]);
+  map.rows = static_cast<int>(field.grid[2]);
+  map.values = section;
+  map.scale = {0.0, 0.2, false, "voxels"};
+  map.x_mm = {lo_mm[0], hi_mm[0]};
+  map.y_mm = {lo_mm[2], hi_mm[2]};
+  map.width_pt = 0.58 * fig::kPageWidthPt;
   if (r.truth.found) {
-    const auto row = [&](double z) { return (z - static_cast<double>(field.origin[2])) / field.step + 0.5; };
-    map.row_marks = {{row(band_lo), "band (truth)"}, {row(band_hi), ""}};
+    map.y_marks = {{fov.ToMm({0, 0, band_lo})[2], "band + margin (errors split here)"},
+                   {fov.ToMm({0, 0, band_hi})[2], ""}};
   }
-  PlotOptions plot;
+  fig::AxesSpec plot;
   plot.title = name + ": gamma_xz profile over the shear area";
   plot.x_label = "gamma_xz";
   plot.y_label = "z (mm)";
-  plot.width = 520;
-  std::vector<PlotLine> lines(2);
+  plot.width_pt = fig::kPageWidthPt - map.width_pt - 6.0;
+  plot.note = "Shaded: the band, from the truth.";
+  std::vector<fig::Series> lines(2);
   lines[0].label = "DVC";
-  lines[0].colour = SeriesColour(0);
+  lines[0].colour = fig::SeriesColour(0);
   lines[0].markers = true;
   lines[1].label = "truth (DEM)";
-  lines[1].colour = SeriesColour(1);
+  lines[1].colour = fig::SeriesColour(1);
   lines[1].dashed = true;
   for (std::size_t z = 0; z < profile.size(); ++z) {
-    const double zmm = fov.ToMm({0, 0, static_cast<double>(field.origin[2] + static_cast<int64_t>(z) * field.step)})[2];
+    const double zmm =
+        fov.ToMm({0, 0, static_cast<double>(field.origin[2] + static_cast<int64_t>(z) * field.step)})[2];
     lines[0].x.push_back(profile[z]);
     lines[0].y.push_back(zmm);
     lines[1].x.push_back(truth_profile[z]);
     lines[1].y.push_back(zmm);
   }
-  if (r.truth.found) plot.y_bands = {{fov.ToMm({0, 0, r.truth.lo})[2], fov.ToMm({0, 0, r.truth.hi})[2]}};
-  const cv::Mat left = DrawScalarMap(section, static_cast<int>(field.grid[0]), static_cast<int>(field.grid[2]), map);
-  plot.height = std::max(360, left.rows);
-  r.figure = Stack({left, DrawLinePlot(lines, plot)}, true);
+  if (r.truth.found) plot.y_shades = {{fov.ToMm({0, 0, r.truth.lo})[2], fov.ToMm({0, 0, r.truth.hi})[2]}};
+  const fig::Canvas left = fig::ScalarMap(map);
+  plot.height_pt = std::max(0.8 * plot.width_pt, left.height());
+  r.figure = fig::Beside({left, fig::LinePlot(lines, plot)});
   return r;
 }
 
@@ -227,9 +248,11 @@ struct Recorded {
 Recorded SimulateAndRender(const ValidateArgs& args, nlohmann::json* timing) {
   const fs::path out(args.output);
   const dem::SimulationConfig config = dem::LoadConfig(args.config, args.overrides);
-  const dem::ImagingModel model = args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
+  const dem::ImagingModel model =
+      args.imaging.empty() ? dem::ImagingModel{} : dem::LoadImagingModel(args.imaging);
   std::error_code ec;
-  if (fs::exists(out, ec) && !fs::is_directory(out, ec)) throw UsageError(args.output + ": exists and is not a folder");
+  if (fs::exists(out, ec) && !fs::is_directory(out, ec))
+    throw UsageError(args.output + ": exists and is not a folder");
   fs::create_directories(out / "increments", ec);
   fs::create_directories(out / "figures", ec);
   if (ec) throw UsageError(args.output + ": cannot create the folder: " + ec.message());
@@ -238,7 +261,8 @@ Recorded SimulateAndRender(const ValidateArgs& args, nlohmann::json* timing) {
   if (r.sim_folder.empty()) {
     r.sim_folder = (out / "simulation").string();
     if (HoldsSimulationOf(r.sim_folder, config)) {
-      std::fprintf(stderr, "validate: reusing the simulation in %s (same configuration)\n", r.sim_folder.c_str());
+      std::fprintf(stderr, "validate: reusing the simulation in %s (same configuration)\n",
+                   r.sim_folder.c_str());
     } else {
       std::fprintf(stderr, "validate: simulating %s -> %s\n", args.config.c_str(), r.sim_folder.c_str());
       const auto ts = std::chrono::steady_clock::now();
@@ -247,7 +271,8 @@ Recorded SimulateAndRender(const ValidateArgs& args, nlohmann::json* timing) {
     }
   }
   r.sim = ReadSimulationOutput(r.sim_folder);
-  if (r.sim.scans.size() < 2) throw UsageError(r.sim_folder + ": a validation needs at least two scan points");
+  if (r.sim.scans.size() < 2)
+    throw UsageError(r.sim_folder + ": a validation needs at least two scan points");
   const auto tr = std::chrono::steady_clock::now();
   r.recording = (out / "recording").string();
   r.series = RenderSeries(r.sim, model, args.imaging, r.recording, true);
@@ -278,7 +303,8 @@ void RunValidate(ValidateArgs& args) {
   const RenderedSeries& series = recorded.series;
   const nlohmann::json& truth_scans = recorded.truth_scans;
   std::vector<ScanRef> scans;
-  for (const nlohmann::json& s : scan_list) scans.push_back({s[0].get<std::string>(), s[1].get<std::string>()});
+  for (const nlohmann::json& s : scan_list)
+    scans.push_back({s[0].get<std::string>(), s[1].get<std::string>()});
   const auto tc = std::chrono::steady_clock::now();
   if (cluster.size() > 1) {
     CorrelateIncrementsOverRanks(scans, args.settings, (out / "increments").string());
@@ -296,7 +322,7 @@ void RunValidate(ValidateArgs& args) {
         IncrementResult r =
             CompareIncrement(name, sim.scans[k - 1], sim.scans[k], series.fov, folder, args.settings,
                              box_config, truth_scans, k, args.band_level, (out / "truth" / name).string());
-        WritePng(r.figure, (out / "figures" / ("increment_" + name + ".png")).string());
+        fig::WriteFigure(r.figure, (out / "figures" / ("increment_" + name + ".png")).string());
         compare_seconds += SecondsSince(tm);
         std::fprintf(stderr,
                      "validate: [%zu/%zu] %s: median error %.4f voxel outside the band (%lld points), "
@@ -318,7 +344,8 @@ void RunValidate(ValidateArgs& args) {
   for (const IncrementResult& r : results) {
     const bool median_ok = r.outside.count > 0 && r.outside.median < kMedianBoundOutside;
     // The band: found where the truth has it, within one grid step.
-    const bool band_ok = !r.truth.found || (r.measured.found && std::abs(r.measured.centre - r.truth.centre) <= step);
+    const bool band_ok =
+        !r.truth.found || (r.measured.found && std::abs(r.measured.centre - r.truth.centre) <= step);
     nlohmann::json j = r.json;
     j["checks"] = {{"median_outside_band_below_voxels", kMedianBoundOutside},
                    {"median_outside_band_ok", median_ok},
@@ -327,53 +354,66 @@ void RunValidate(ValidateArgs& args) {
     pass = pass && median_ok && band_ok;
     increments.push_back(j);
   }
-  const nlohmann::json validation = {{"config", args.config},
-                                     {"simulation", recorded.sim_folder},
-                                     {"recording", recorded.recording},
-                                     {"imaging", {{"voxel_mm", series.fov.voxel_mm},
-                                                  {"dims", {series.fov.dims.nx, series.fov.dims.ny, series.fov.dims.nz}}}},
-                                     {"subset", args.settings.options.subset},
-                                     {"step", args.settings.options.step},
-                                     {"increments", increments},
-                                     {"pass", pass},
-                                     {"seconds", timing}};
+  const nlohmann::json validation = {
+      {"config", args.config},
+      {"simulation", recorded.sim_folder},
+      {"recording", recorded.recording},
+      {"imaging",
+       {{"voxel_mm", series.fov.voxel_mm},
+        {"dims", {series.fov.dims.nx, series.fov.dims.ny, series.fov.dims.nz}}}},
+      {"subset", args.settings.options.subset},
+      {"step", args.settings.options.step},
+      {"increments", increments},
+      {"pass", pass},
+      {"seconds", timing}};
   WriteTextFile((out / "validation.json").string(), validation.dump(2) + "\n");
   std::string md = "# Synthetic validation: " + args.config + "\n\n";
   md += "The DEM test was rendered as CT scans (" + dic::ToString(series.fov.dims) + " voxels of " +
         FormatTriple(series.fov.voxel_mm, 4) + " mm) and every increment correlated with " +
-        std::to_string(args.settings.options.subset) + "^3-voxel subsets every " + std::to_string(args.settings.options.step) +
-        " voxels. The truth at a point is the DEM clumps' rigid motion fitted over the subset (first order, at its "
-        "centre). Errors are |DVC - truth| in voxels over the converged points; the band is where the true mean shear "
-        "strain gamma_xz of a height reaches " + Cell(args.band_level, 2) + " of its peak, widened by half a subset; its "
+        std::to_string(args.settings.options.subset) + "^3-voxel subsets every " +
+        std::to_string(args.settings.options.step) +
+        " voxels. The truth at a point is the DEM clumps' rigid motion fitted over the subset (first order, "
+        "at its "
+        "centre). Errors are |DVC - truth| in voxels over the converged points; the band is where the true "
+        "mean shear "
+        "strain gamma_xz of a height reaches " +
+        Cell(args.band_level, 2) +
+        " of its peak, widened by half a subset; its "
         "centre is the strain-weighted height of the rows above half the peak.\n\n";
-  md += "| increment | shear (mm) | outside band: median | p95 | bias x, y, z | points | inside band: median | p95 | "
-        "points | band centre z, DVC / truth (voxels) | box motion, largest error (voxels) |\n";
+  md +=
+      "| increment | shear (mm) | outside band: median | p95 | bias x, y, z | points | inside band: median | "
+      "p95 | "
+      "points | band centre z, DVC / truth (voxels) | box motion, largest error (voxels) |\n";
   md += "|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (std::size_t k = 0; k < results.size(); ++k) {
     const IncrementResult& r = results[k];
     const auto& j = r.json;
-    const std::string box = j["box_motion"].is_null() ? "-" : Cell(j["box_motion"]["largest_error_voxels"].get<double>());
+    const std::string box =
+        j["box_motion"].is_null() ? "-" : Cell(j["box_motion"]["largest_error_voxels"].get<double>());
     md += "| " + r.name + " | " + Cell(j["shear_displacement_mm"][0].get<double>(), 2) + "-" +
           Cell(j["shear_displacement_mm"][1].get<double>(), 2) + " | " + Cell(r.outside.median, 4) + " | " +
-          Cell(r.outside.p95, 4) + " | " + Cell(r.outside.bias[0], 4) + ", " + Cell(r.outside.bias[1], 4) + ", " +
-          Cell(r.outside.bias[2], 4) + " | " + std::to_string(r.outside.count) + " | " + Cell(r.inside.median, 4) +
-          " | " + Cell(r.inside.p95, 4) + " | " + std::to_string(r.inside.count) + " | " + Cell(r.measured.centre, 1) +
-          " / " + Cell(r.truth.centre, 1) + " | " + box + " |\n";
+          Cell(r.outside.p95, 4) + " | " + Cell(r.outside.bias[0], 4) + ", " + Cell(r.outside.bias[1], 4) +
+          ", " + Cell(r.outside.bias[2], 4) + " | " + std::to_string(r.outside.count) + " | " +
+          Cell(r.inside.median, 4) + " | " + Cell(r.inside.p95, 4) + " | " + std::to_string(r.inside.count) +
+          " | " + Cell(r.measured.centre, 1) + " / " + Cell(r.truth.centre, 1) + " | " + box + " |\n";
   }
-  md += std::string("\nVerdict: ") + (pass ? "**pass**" : "**fail**") + " (median error outside the band below " +
-        Cell(kMedianBoundOutside, 2) + " voxel, and the band centre within one grid step of the truth, in every "
+  md += std::string("\nVerdict: ") + (pass ? "**pass**" : "**fail**") +
+        " (median error outside the band below " + Cell(kMedianBoundOutside, 2) +
+        " voxel, and the band centre within one grid step of the truth, in every "
         "increment).\n\n";
   for (const IncrementResult& r : results) {
     md += "![" + r.name + "](figures/increment_" + r.name + ".png)\n\n";
   }
   char line[256];
   std::snprintf(line, sizeof line, "Time: %.1f s in all (render %.1f s, correlate %.1f s, compare %.1f s).\n",
-                timing["total"].get<double>(), timing["render"].get<double>(), correlate_seconds, compare_seconds);
+                timing["total"].get<double>(), timing["render"].get<double>(), correlate_seconds,
+                compare_seconds);
   md += line;
   WriteTextFile((out / "report.md").string(), md);
   std::fprintf(stderr, "validate: %s -> %s (report.md, validation.json, figures/)\n", pass ? "pass" : "FAIL",
                args.output.c_str());
-  if (args.strict && !pass) throw UsageError("validation failed its bounds (see " + (out / "report.md").string() + ")");
+  if (args.strict && !pass)
+    throw UsageError("validation failed its bounds (see " + (out / "report.md").string() + ")");
 }
 
 }  // namespace
@@ -381,17 +421,19 @@ void RunValidate(ValidateArgs& args) {
 Command AddValidate(CLI::App& app) {
   auto args = std::make_shared<ValidateArgs>();
   args->settings.options.step = 8;
-  CLI::App* cmd = app.add_subcommand(
-      "validate",
-      "Simulate, render, correlate and compare with the DEM's exact motion: error tables, band height, box motion");
+  CLI::App* cmd = app.add_subcommand("validate",
+                                     "Simulate, render, correlate and compare with the DEM's exact motion: "
+                                     "error tables, band height, box motion");
   cmd->add_option("config", args->config, "simulate configuration (TOML)")->required();
   cmd->add_option("-o,--output", args->output,
-                  "output folder: simulation/, recording/, increments/ (DVC), truth/ (the truth on the same grid), figures/, "
+                  "output folder: simulation/, recording/, increments/ (DVC), truth/ (the truth on the same "
+                  "grid), figures/, "
                   "report.md, validation.json")
       ->required();
   cmd->add_option("--set", args->overrides, "override a config key (repeatable), as for simulate");
   cmd->add_option("--imaging", args->imaging, "imaging model (TOML), as for render");
-  cmd->add_option("--simulation", args->simulation, "reuse this `ct-dic simulate` output instead of simulating");
+  cmd->add_option("--simulation", args->simulation,
+                  "reuse this `ct-dic simulate` output instead of simulating");
   cmd->add_flag("--strict", args->strict, "exit with an error when a bound is not met");
   cmd->add_option("--band-level", args->band_level,
                   "the shear band: heights where the true |gamma_xz| reaches this share of its peak")

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "ctdic/explain_job.hpp"
+#include "dic/plot.hpp"
 
 namespace ctdic::explain_job {
 
@@ -18,8 +19,9 @@ namespace fs = std::filesystem;
 // 25 %, the misfit at least halved, or "not explained" for an effect outside the catalogue. The answer
 // itself is run on the baseline's packings (when they all ran) and measured as the model was: what the
 // truth scores.
-nlohmann::json AnswerJson(const std::string& path, const dem::ExplainResult& r, const dem::ExplainOptions& options,
-                          const dem::MeasureModel& measure, dem::RunExecutor& executor);
+nlohmann::json AnswerJson(const std::string& path, const dem::ExplainResult& r,
+                          const dem::ExplainOptions& options, const dem::MeasureModel& measure,
+                          dem::RunExecutor& executor);
 
 // The residuals before and after the fit, by observable name and increment: RMS z and count, the
 // largest before first.
@@ -30,7 +32,20 @@ struct ResidualGroup {
 };
 std::vector<ResidualGroup> ResidualGroups(const dem::Misfit& before, const dem::Misfit& after);
 
-// Writes figures/*.png into `figures_dir` and returns their names in the order the report shows them.
+// One of explain's figures: its file name, its drawing, and the layouts of its plots (for tests).
+struct Figure {
+  std::string name;
+  dic::fig::Canvas canvas;
+  std::vector<dic::fig::PlotLayout> plots;
+};
+// explain's figures, in the order the report shows them. The models are drawn as the mean over their
+// packings (the baseline's label and its "seed+K" runs, likewise the fitted run's) with a band of one
+// standard deviation where there are two packings or more; the recording with its sigma as bars.
+std::vector<Figure> Figures(const dem::ExplainResult& r, const Measured& recording,
+                            const std::map<std::string, Measured>& runs, const Experiment& e,
+                            bool platen_tilts);
+
+// Writes the figures into `figures_dir`, each as PNG and SVG, and returns the PNGs' names.
 std::vector<std::string> WriteFigures(const dem::ExplainResult& r, const Measured& recording,
                                       const std::map<std::string, Measured>& runs, const Experiment& e,
                                       bool platen_tilts, const fs::path& figures_dir);
@@ -43,8 +58,8 @@ struct ReportContext {
   const dem::ExplainOptions& options;
   const ScanObservables& scans;
   const ExplainTiming& time;
-  double seconds = 0.0;    // the whole explain's
-  double jitter_mm = 0.0;  // the packings' jitter, when the model starts from the recording's grains
+  double seconds = 0.0;          // the whole explain's
+  double jitter_mm = 0.0;        // the packings' jitter, when the model starts from the recording's grains
   const nlohmann::json& answer;  // its score (AnswerJson), or null
   std::vector<std::string> figures;
 };

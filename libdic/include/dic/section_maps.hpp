@@ -1,6 +1,6 @@
 // PNG maps of a section through a correlation grid: displacement magnitude with quiver arrows, shear
 // strain and volumetric strain, each with a colour bar, units, a scale bar in mm and the section's
-// position (drawn with OpenCV, which stays inside the implementation).
+// position, drawn with dic/plot.hpp and written as PNG and SVG.
 #pragma once
 
 #include <array>
@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "dic/correlation.hpp"
+#include "dic/plot.hpp"
 #include "dic/strain.hpp"
 
 namespace dic {
@@ -42,16 +43,25 @@ struct SectionMapOptions {
   SectionSpec section;
   // By map name: "displacement" (mm), "shear" (max shear), "volumetric", "gamma_xz".
   std::map<std::string, MapRange> ranges;
-  int width_px = 900;  // width of the plot area
-  std::string title_prefix;  // e.g. "A-B: "
+  double width_pt = fig::kPageWidthPt;  // the figure's width at print size
+  std::string title_prefix;             // e.g. "A-B: "
+  // A tile of a larger figure (the series overview): no title, position, scale bar, colour bar or
+  // no-data key, which the larger figure gives once.
+  bool tile = false;
 };
 
+// The four maps as figures, by map name; `layouts`, when given, gets where each put its map.
+std::map<std::string, fig::Canvas> SectionMapFigures(
+    const DisplacementField& field, const StrainField& strain, const std::array<double, 3>& spacing_mm,
+    const SectionMapOptions& options, std::map<std::string, fig::MapLayout>* layouts = nullptr);
+
 // Writes <prefix>displacement.png, <prefix>shear.png, <prefix>volumetric.png and <prefix>gamma_xz.png
-// into `directory` (atomically, each); returns their paths. Throws std::invalid_argument for a
-// section outside the grid, VolumeIoError if a file cannot be written.
+// into `directory`, each with its SVG beside it (atomically, each); returns the PNGs' paths. Throws
+// std::invalid_argument for a section outside the grid, VolumeIoError if a file cannot be written.
 std::vector<std::string> WriteSectionMaps(const DisplacementField& field, const StrainField& strain,
-                                          const std::array<double, 3>& spacing_mm, const SectionMapOptions& options,
-                                          const std::string& directory, const std::string& prefix = "");
+                                          const std::array<double, 3>& spacing_mm,
+                                          const SectionMapOptions& options, const std::string& directory,
+                                          const std::string& prefix = "");
 
 // The colour ranges WriteSectionMaps would use for this field (display units: mm, %), with the
 // given ranges applied: for colour scales shared across several results (a series overview).
