@@ -383,6 +383,20 @@ Box PlaceLegend(const std::vector<const Series*>& entries, const std::vector<Ser
   return b;
 }
 
+// The title's and the subtitle's lines from the top left; returns where they end.
+double DrawHeading(Canvas& c, const std::vector<std::string>& title, const std::vector<std::string>& subtitle) {
+  double y = 6.0;
+  for (const std::string& line : title) {
+    c.Text(line, {6.0, y + CapHeight(kTitlePt)}, kTitlePt);
+    y += kTitlePt + 1.5;
+  }
+  for (const std::string& line : subtitle) {
+    c.Text(line, {6.0, y + CapHeight(kNotePt)}, kNotePt, Align::kLeft, {70, 70, 70});
+    y += kNotePt + 1.5;
+  }
+  return y;
+}
+
 void DrawLegend(Canvas& c, const std::vector<const Series*>& entries, const Box& b, bool outside) {
   if (!outside) {
     c.FillBox(b, kWhite, 0.85);
@@ -496,9 +510,7 @@ Canvas LinePlot(const std::vector<Series>& series, const AxesSpec& spec, PlotLay
   DrawSeries(c, series, m, &layout);
   c.Frame(m.f);
   if (!entries.empty()) DrawLegend(c, entries, layout.legend, layout.legend_outside);
-  for (std::size_t k = 0; k < title.size(); ++k) {
-    c.Text(title[k], {6.0, 6.0 + CapHeight(kTitlePt) + k * (kTitlePt + 1.5)}, kTitlePt);
-  }
+  DrawHeading(c, title, {});
   for (std::size_t k = 0; k < note.size(); ++k) {
     c.Text(note[k], {6.0, spec.height_pt - 4.0 - (note.size() - 1 - k) * (kNotePt + 1.5)}, kNotePt,
            Align::kLeft, {90, 90, 90});
@@ -632,15 +644,7 @@ Canvas ScalarMap(const MapSpec& spec, MapLayout* layout_out) {
     ColourBar(c, layout.colour_bar, spec.scale, spec.no_data_key);
   }
   if (spec.scale_bar) ScaleBar(c, {f.x0, f.y1 + below + 4.0}, frame_w / span_x, span_x);
-  double y = 6.0;
-  for (const std::string& line : title) {
-    c.Text(line, {6.0, y + CapHeight(kTitlePt)}, kTitlePt);
-    y += kTitlePt + 1.5;
-  }
-  for (const std::string& line : subtitle) {
-    c.Text(line, {6.0, y + CapHeight(kNotePt)}, kNotePt, Align::kLeft, {70, 70, 70});
-    y += kNotePt + 1.5;
-  }
+  DrawHeading(c, title, subtitle);
   if (layout_out) *layout_out = layout;
   return c;
 }
@@ -701,15 +705,7 @@ Canvas BarChart(const std::vector<BarRow>& rows, const BarSpec& spec) {
     c.Line({{rx, f.y0}, {rx, f.y1}}, {200, 0, 0}, 0.6, true);
     c.Text(spec.reference->label, {rx + 2.0, f.y0 - 2.0}, kNotePt, Align::kLeft, {200, 0, 0});
   }
-  double y = 6.0;
-  for (const std::string& line : title) {
-    c.Text(line, {6.0, y + CapHeight(kTitlePt)}, kTitlePt);
-    y += kTitlePt + 1.5;
-  }
-  for (const std::string& line : subtitle) {
-    c.Text(line, {6.0, y + CapHeight(kNotePt)}, kNotePt, Align::kLeft, {70, 70, 70});
-    y += kNotePt + 1.5;
-  }
+  double y = DrawHeading(c, title, subtitle);
   if (!spec.series.empty()) {
     double at = f.x0;
     y += kLegendRow - 1.5;

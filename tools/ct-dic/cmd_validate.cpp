@@ -64,6 +64,66 @@ struct IncrementResult {
   bool box_ok = true;
 };
 
+// The increment's figure: the error map on the middle x-z section beside the gamma_xz profiles.
+fig::Canvas IncrementFigure(const std::string& name, const dic::DisplacementField& field,
+                            const dem::FieldOfView& fov, const dic::FieldComparison& c) {
+  const int64_t j = field.grid[1] / 2;
+  std::vector<double> section(static_cast<std::size_t>(field.grid[0] * field.grid[2]), NAN);
+  for (int64_t kz = 0; kz < field.grid[2]; ++kz) {
+    for (int64_t i = 0; i < field.grid[0]; ++i) {
+      section[static_cast<std::size_t>(i + field.grid[0] * kz)] =
+          c.error_norm[static_cast<std::size_t>(i + field.grid[0] * (j + field.grid[1] * kz))];
+    }
+  }
+  // The map's cells span the grid's points, each a step wide, in mm.
+  const double half = 0.5 * field.step;
+  const std::array<double, 3> lo_mm = fov.ToMm({field.origin[0] - half, 0.0, field.origin[2] - half});
+  const std::array<double, 3> hi_mm = fov.ToMm({field.origin[0] + (field.grid[0] - 0.5) * field.step, 0.0,
+                                                field.origin[2] + (field.grid[2] - 0.5) * field.step});
+  char where[64];
+  std::snprintf(where, sizeof where, "%.1f",
+                fov.ToMm({0, static_cast<double>(field.origin[1] + j * field.step), 0})[1]);
+  fig::MapSpec map;
+  map.title = name + ": |DVC - truth| on the section y = " + where + " mm";
+  map.cols = static_cast<int>(field.grid[0]);
+  map.rows = static_cast<int>(field.grid[2]);
+  map.values = section;
+  map.scale = {0.0, 0.2, false, "voxels"};
+  map.x_mm = {lo_mm[0], hi_mm[0]};
+  map.y_mm = {lo_mm[2], hi_mm[2]};
+  map.width_pt = 0.58 * fig::kPageWidthPt;
+  if (c.truth_band.found) {
+    map.y_marks = {{fov.ToMm({0, 0, c.band_lo})[2], "band + margin (errors split here)"},
+                   {fov.ToMm({0, 0, c.band_hi})[2], ""}};
+  }
+  fig::AxesSpec plot;
+  plot.title = name + ": gamma_xz profile over the shear area";
+  plot.x_label = "gamma_xz";
+  plot.y_label = "z (mm)";
+  plot.width_pt = fig::kPageWidthPt - map.width_pt - 6.0;
+  plot.note = "Shaded: the band, from the truth.";
+  std::vector<fig::Series> lines(2);
+  lines[0].label = "DVC";
+  lines[0].colour = fig::SeriesColour(0);
+  lines[0].markers = true;
+  lines[1].label = "truth (DEM)";
+  lines[1].colour = fig::SeriesColour(1);
+  lines[1].dashed = true;
+  for (std::size_t z = 0; z < c.profile.size(); ++z) {
+    const double zmm =
+        fov.ToMm({0, 0, static_cast<double>(field.origin[2] + static_cast<int64_t>(z) * field.step)})[2];
+    lines[0].x.push_back(c.profile[z]);
+    lines[0].y.push_back(zmm);
+    lines[1].x.push_back(c.truth_profile[z]);
+    lines[1].y.push_back(zmm);
+  }
+  if (c.truth_band.found)
+    plot.y_shades = {{fov.ToMm({0, 0, c.truth_band.lo})[2], fov.ToMm({0, 0, c.truth_band.hi})[2]}};
+  const fig::Canvas left = fig::ScalarMap(map);
+  plot.height_pt = std::max(0.8 * plot.width_pt, left.height());
+  return fig::Beside({left, fig::LinePlot(lines, plot)});
+}
+
 IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& ref,
                                  const dem::ScanState& def, const dem::FieldOfView& fov,
                                  const std::string& folder, const CorrelateSettings& settings,
@@ -104,8 +164,6 @@ IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& 
   r.outside = c.outside;
   r.inside = c.inside_band;
   r.all = c.all;
-  const std::vector<double>& error_norm = c.error_norm;
-  const double band_lo = c.band_lo, band_hi = c.band_hi;
 
   // Box motions: the correlation's (from the walls, or the soil) against the DEM's.
   nlohmann::json boxes = nullptr;
@@ -170,61 +228,7 @@ IncrementResult CompareIncrement(const std::string& name, const dem::ScanState& 
     r.json["profile"]["gamma_xz_truth"].push_back(num(truth_profile[z]));
   }
 
-  // Figure: the error map on the middle x-z section, and the shear-strain profiles.
-  const int64_t j = field.grid[1] / 2;
-  std::vector<double> section(static_cast<std::size_t>(field.grid[0] * field.grid[2]), NAN);
-  for (int64_t kz = 0; kz < field.grid[2]; ++kz) {
-    for (int64_t i = 0; i < field.grid[0]; ++i) {
-      section[static_cast<std::size_t>(i + field.grid[0] * kz)] =
-          error_norm[static_cast<std::size_t>(i + field.grid[0] * (j + field.grid[1] * kz))];
-    }
-  }
-  // The map's cells span the grid's points, each a step wide, in mm.
-  const double half = 0.5 * field.step;
-  const std::array<double, 3> lo_mm = fov.ToMm({field.origin[0] - half, 0.0, field.origin[2] - half});
-  const std::array<double, 3> hi_mm = fov.ToMm({field.origin[0] + (field.grid[0] - 0.5) * field.step, 0.0,
-                                                field.origin[2] + (field.grid[2] - 0.5) * field.step});
-  char where[64];
-  std::snprintf(where, sizeof where, "%.1f",
-                fov.ToMm({0, static_cast<double>(field.origin[1] + j * field.step), 0})[1]);
-  fig::MapSpec map;
-  map.title = name + ": |DVC - truth| on the section y = " + where + " mm";
-  map.cols = static_cast<int>(field.grid[0]);
-  map.rows = static_cast<int>(field.grid[2]);
-  map.values = section;
-  map.scale = {0.0, 0.2, false, "voxels"};
-  map.x_mm = {lo_mm[0], hi_mm[0]};
-  map.y_mm = {lo_mm[2], hi_mm[2]};
-  map.width_pt = 0.58 * fig::kPageWidthPt;
-  if (r.truth.found) {
-    map.y_marks = {{fov.ToMm({0, 0, band_lo})[2], "band + margin (errors split here)"},
-                   {fov.ToMm({0, 0, band_hi})[2], ""}};
-  }
-  fig::AxesSpec plot;
-  plot.title = name + ": gamma_xz profile over the shear area";
-  plot.x_label = "gamma_xz";
-  plot.y_label = "z (mm)";
-  plot.width_pt = fig::kPageWidthPt - map.width_pt - 6.0;
-  plot.note = "Shaded: the band, from the truth.";
-  std::vector<fig::Series> lines(2);
-  lines[0].label = "DVC";
-  lines[0].colour = fig::SeriesColour(0);
-  lines[0].markers = true;
-  lines[1].label = "truth (DEM)";
-  lines[1].colour = fig::SeriesColour(1);
-  lines[1].dashed = true;
-  for (std::size_t z = 0; z < profile.size(); ++z) {
-    const double zmm =
-        fov.ToMm({0, 0, static_cast<double>(field.origin[2] + static_cast<int64_t>(z) * field.step)})[2];
-    lines[0].x.push_back(profile[z]);
-    lines[0].y.push_back(zmm);
-    lines[1].x.push_back(truth_profile[z]);
-    lines[1].y.push_back(zmm);
-  }
-  if (r.truth.found) plot.y_shades = {{fov.ToMm({0, 0, r.truth.lo})[2], fov.ToMm({0, 0, r.truth.hi})[2]}};
-  const fig::Canvas left = fig::ScalarMap(map);
-  plot.height_pt = std::max(0.8 * plot.width_pt, left.height());
-  r.figure = fig::Beside({left, fig::LinePlot(lines, plot)});
+  r.figure = IncrementFigure(name, field, fov, c);
   return r;
 }
 
