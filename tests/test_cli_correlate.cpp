@@ -76,6 +76,7 @@ TEST(CtDicCorrelate, WritesPointsAndSummaryForTheBundledPair) {
   for (double b : bias) EXPECT_LT(std::abs(b / static_cast<double>(errors.size())), 0.005);
   for (const char* map : {"displacement", "shear", "volumetric", "gamma_xz"}) {
     EXPECT_TRUE(std::filesystem::exists(out + "/maps/" + map + ".png")) << map;
+    EXPECT_TRUE(std::filesystem::exists(out + "/maps/" + map + ".svg")) << map;
   }
   // Maps are redrawn from the saved results, with another section and range, plus TIFF stacks.
   const auto e = RunCtDic("export " + Q(out) + " --section yz@40 --range volumetric=-0.5:0.5 --tiff");

@@ -222,7 +222,8 @@ TEST(CtDicConceal, HidesAModuleInTheStressCurveByTheFrictionAndWritesTheAnswer) 
   EXPECT_NEAR(concealed, target, 0.05 * target);
   // Rolling resistance makes the sand stronger: hiding it takes less friction.
   EXPECT_LT(Number(answer, "friction_moved_deg"), -1.0);
-  for (const char* f : {"experiment.toml", "imaging.json", "curves.csv", "concealed_curves.png", "A", "B", "C"}) {
+  for (const char* f :
+       {"experiment.toml", "imaging.json", "curves.csv", "concealed_curves.png", "concealed_curves.svg", "A", "B", "C"}) {
     EXPECT_TRUE(fs::exists(rec + "/" + f)) << f;
   }
   EXPECT_FALSE(fs::exists(rec + ".conceal-work"));
@@ -272,6 +273,7 @@ TEST(CtDicExplain, APlatenFreeToTiltIsNamedAndItsStiffnessFittedFromTheScansTilt
   EXPECT_LT(after, 0.5 * before);
   EXPECT_NE(j.find("\"measured\": true"), std::string::npos);
   EXPECT_TRUE(fs::exists(tmp.file("out") + "/figures/platen_tilt.png"));
+  EXPECT_TRUE(fs::exists(tmp.file("out") + "/figures/platen_tilt.svg"));
   // The interval states its level, and report.md what it is made of; each module has its weight.
   EXPECT_DOUBLE_EQ(fit["interval_level"].get<double>(), dem::kIntervalLevel);
   ASSERT_TRUE(fit["interval"].is_array());

@@ -57,6 +57,7 @@ TEST(CtDicSeries, GivesIncrementsAndCumulativePairsAndResumes) {
   EXPECT_NEAR(MeanUx(out + "/cumulative/A-B/points.csv"), 0.5, 0.01);
   EXPECT_NEAR(MeanUx(out + "/cumulative/A-D/points.csv"), 2.0, 0.01);
   EXPECT_TRUE(std::filesystem::exists(out + "/overview.png"));
+  EXPECT_TRUE(std::filesystem::exists(out + "/overview.svg"));
   // The overview's rows are drawn again with shared colour ranges.
   EXPECT_TRUE(std::filesystem::exists(out + "/overview/A-B/maps/shear.png"));
   EXPECT_TRUE(std::filesystem::exists(out + "/overview/C-D/maps/volumetric.png"));
