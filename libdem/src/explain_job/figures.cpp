@@ -124,7 +124,10 @@ Ensemble EnsembleOf(const std::map<std::string, Measured>& runs, const std::stri
     e.stress_sd.push_back(a.sd);
     e.vertical_sd.push_back(b.sd);
   }
-  if (e.packings < 2) e.stress_sd.clear(), e.vertical_sd.clear();
+  if (e.packings < 2) {
+    e.stress_sd.clear();
+    e.vertical_sd.clear();
+  }
   return e;
 }
 
@@ -135,8 +138,6 @@ struct Drawn {
   int colour = 0;
   bool dashed = false;
 };
-
-std::string LegendName(const Drawn& d) { return d.name; }
 
 // What the lines, bands and bars are, for the figures' notes.
 std::string SpreadNote(const std::vector<Drawn>& models) {
@@ -170,7 +171,7 @@ fig::Canvas ObservableFigure(const std::vector<dem::Observable>& recording, cons
   }
   for (const Drawn& d : models) {
     fig::Series s;
-    s.label = LegendName(d);
+    s.label = d.name;
     s.colour = fig::SeriesColour(d.colour);
     s.dashed = d.dashed;
     s.markers = true;
@@ -240,7 +241,7 @@ Figure CurvesFigure(const Measured& recording, const std::vector<Drawn>& models)
   }
   for (const Drawn& d : models) {
     if (!d.ensemble.curve) continue;
-    lines.push_back({LegendName(d),
+    lines.push_back({d.name,
                      &*d.ensemble.curve,
                      d.ensemble.stress_sd,
                      d.ensemble.vertical_sd,
