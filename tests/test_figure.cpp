@@ -255,6 +255,23 @@ TEST(Figure, BarChartsAndMapsKeepTheirTextInsideAndAtPrintSize) {
   const fig::Canvas m = fig::ScalarMap(map, &layout);
   EXPECT_NEAR(layout.frame.height() / layout.frame.width(), 12.0 / 30.0, 1e-9);
   EXPECT_LE(layout.colour_bar.x1, m.width());
+  // The map's cells and its colour bar's, high values at the top; and a colour bar across.
+  std::vector<const fig::Shape*> cells;
+  for (const fig::Shape& s : m.shapes()) {
+    if (s.kind == fig::Shape::Kind::kCells) cells.push_back(&s);
+  }
+  ASSERT_EQ(cells.size(), 2u);
+  EXPECT_EQ(cells[1]->cols, 1);
+  EXPECT_GT(cells[1]->rows, 16);
+  // Each step of the bar is the colour at its middle.
+  const double step = (map.scale.hi - map.scale.lo) / cells[1]->rows;
+  EXPECT_EQ(cells[1]->cells.front(), fig::ColourOf(map.scale, map.scale.hi - 0.5 * step));
+  EXPECT_EQ(cells[1]->cells.back(), fig::ColourOf(map.scale, map.scale.lo + 0.5 * step));
+  fig::Canvas across(200.0, 40.0);
+  fig::ColourBarAcross(across, {10.0, 10.0, 150.0, 16.0}, map.scale);
+  ASSERT_EQ(across.shapes().front().kind, fig::Shape::Kind::kCells);
+  EXPECT_EQ(across.shapes().front().rows, 1);
+  EXPECT_EQ(across.shapes().front().cells.front(), fig::ColourOf(map.scale, map.scale.lo + 0.5 * step));
   for (const fig::Canvas* c : {&chart, &m}) {
     for (const fig::Shape& s : c->shapes()) {
       if (s.kind != fig::Shape::Kind::kText) continue;

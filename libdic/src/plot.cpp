@@ -161,14 +161,20 @@ double NiceStep(double span, int count) {
 
 namespace {
 
+// The multiples of `step` within [lo, hi].
+std::vector<double> Ticks(double lo, double hi, double step) {
+  std::vector<double> out;
+  for (double t = std::ceil(lo / step - 1e-9) * step; t <= hi + 1e-9 * step; t += step) out.push_back(t);
+  return out;
+}
+
 // A tick step for [lo, hi]: NiceStep's, made finer (5, 2, 1, 0.5, ...) until at least three ticks
 // fall inside the range.
 double AxisStep(double lo, double hi, int count) {
   double step = NiceStep(hi - lo, count);
-  const auto ticks = [&](double s) { return std::floor(hi / s + 1e-9) - std::ceil(lo / s - 1e-9) + 1; };
-  for (int k = 0; k < 6 && ticks(step) < 3; ++k) {
+  for (int k = 0; k < 6 && Ticks(lo, hi, step).size() < 3; ++k) {
     const double mantissa = step / std::pow(10.0, std::floor(std::log10(step) + 1e-9));
-    step *= mantissa < 1.5 ? 0.5 : mantissa < 3 ? 0.5 : 0.4;  // 1 -> 0.5, 2 -> 1, 5 -> 2
+    step *= mantissa < 3 ? 0.5 : 0.4;  // 1 -> 0.5, 2 -> 1, 5 -> 2
   }
   return step;
 }
@@ -213,7 +219,7 @@ namespace {
 void XAxis(Canvas& c, const Box& f, Interval x, const std::string& label, bool grid) {
   const auto px = [&](double v) { return f.x0 + (v - x.lo) / (x.hi - x.lo) * f.width(); };
   const double xs = AxisStep(x.lo, x.hi, std::max(3, static_cast<int>(f.width() / 36.0)));
-  for (double t = std::ceil(x.lo / xs - 1e-9) * xs; t <= x.hi + 1e-9 * xs; t += xs) {
+  for (const double t : Ticks(x.lo, x.hi, xs)) {
     if (grid) c.Line({{px(t), f.y0}, {px(t), f.y1}}, kGridLine, 0.4);
     c.Line({{px(t), f.y1}, {px(t), f.y1 + 2.5}}, kBlack, 0.5);
     c.Text(TickLabel(t, xs), {px(t), f.y1 + 3.5 + CapHeight(kTickPt)}, kTickPt, Align::kCentre);
@@ -226,7 +232,7 @@ void YAxis(Canvas& c, const Box& f, Interval y, const std::string& label, bool g
   const auto py = [&](double v) { return f.y1 - (v - y.lo) / (y.hi - y.lo) * f.height(); };
   const double ys = AxisStep(y.lo, y.hi, std::max(3, static_cast<int>(f.height() / 28.0)));
   double widest = 0.0;
-  for (double t = std::ceil(y.lo / ys - 1e-9) * ys; t <= y.hi + 1e-9 * ys; t += ys) {
+  for (const double t : Ticks(y.lo, y.hi, ys)) {
     if (grid) c.Line({{f.x0, py(t)}, {f.x1, py(t)}}, kGridLine, 0.4);
     c.Line({{f.x0 - 2.5, py(t)}, {f.x0, py(t)}}, kBlack, 0.5);
     const std::string text = TickLabel(t, ys);
@@ -240,7 +246,7 @@ void YAxis(Canvas& c, const Box& f, Interval y, const std::string& label, bool g
 double YTickWidth(Interval y, double height) {
   const double ys = AxisStep(y.lo, y.hi, std::max(3, static_cast<int>(height / 28.0)));
   double widest = 0.0;
-  for (double t = std::ceil(y.lo / ys - 1e-9) * ys; t <= y.hi + 1e-9 * ys; t += ys) {
+  for (const double t : Ticks(y.lo, y.hi, ys)) {
     widest = std::max(widest, TextWidth(TickLabel(t, ys), kTickPt));
   }
   return widest;
@@ -384,7 +390,8 @@ Box PlaceLegend(const std::vector<const Series*>& entries, const std::vector<Ser
 }
 
 // The title's and the subtitle's lines from the top left; returns where they end.
-double DrawHeading(Canvas& c, const std::vector<std::string>& title, const std::vector<std::string>& subtitle) {
+double DrawHeading(Canvas& c, const std::vector<std::string>& title,
+                   const std::vector<std::string>& subtitle) {
   double y = 6.0;
   for (const std::string& line : title) {
     c.Text(line, {6.0, y + CapHeight(kTitlePt)}, kTitlePt);
@@ -530,22 +537,36 @@ PlotLayout Shifted(PlotLayout l, Pt by) {
   return l;
 }
 
-Rgb ColourOf(const ColourScale& scale, double value) {
-  if (!std::isfinite(value)) return kNoData;
-  return Interpolate(scale.diverging ? kBlueRed : kViridis, (value - scale.lo) / (scale.hi - scale.lo));
-}
+namespace {
 
-void ColourBar(Canvas& c, const Box& bar, const ColourScale& scale, bool no_data_key) {
+const std::vector<Rgb>& PaletteOf(const ColourScale& scale) { return scale.diverging ? kBlueRed : kViridis; }
+
+// The scale's colours from its low end to its high end, in the steps a colour bar draws.
+std::vector<Rgb> Gradient(const ColourScale& scale) {
   constexpr int kSteps = 128;
   std::vector<Rgb> cells(kSteps);
   for (int k = 0; k < kSteps; ++k) {
     cells[static_cast<std::size_t>(k)] =
-        Interpolate(scale.diverging ? kBlueRed : kViridis, 1.0 - (k + 0.5) / static_cast<double>(kSteps));
+        Interpolate(PaletteOf(scale), (k + 0.5) / static_cast<double>(kSteps));
   }
-  c.Cells(bar, 1, kSteps, cells);
+  return cells;
+}
+
+}  // namespace
+
+Rgb ColourOf(const ColourScale& scale, double value) {
+  if (!std::isfinite(value)) return kNoData;
+  return Interpolate(PaletteOf(scale), (value - scale.lo) / (scale.hi - scale.lo));
+}
+
+void ColourBar(Canvas& c, const Box& bar, const ColourScale& scale, bool no_data_key) {
+  std::vector<Rgb> cells = Gradient(scale);
+  std::reverse(cells.begin(), cells.end());  // the top cell first: high values up
+  const int steps = static_cast<int>(cells.size());
+  c.Cells(bar, 1, steps, std::move(cells));
   c.Frame(bar, kBlack, 0.5);
   const double step = AxisStep(scale.lo, scale.hi, std::max(3, static_cast<int>(bar.height() / 28.0)));
-  for (double t = std::ceil(scale.lo / step - 1e-9) * step; t <= scale.hi + 1e-9 * step; t += step) {
+  for (const double t : Ticks(scale.lo, scale.hi, step)) {
     const double y = bar.y1 - (t - scale.lo) / (scale.hi - scale.lo) * bar.height();
     c.Line({{bar.x1, y}, {bar.x1 + 2.5, y}}, kBlack, 0.5);
     c.Text(TickLabel(t, step), {bar.x1 + 4.0, y + 0.5 * CapHeight(kTickPt)}, kTickPt);
@@ -559,16 +580,12 @@ void ColourBar(Canvas& c, const Box& bar, const ColourScale& scale, bool no_data
 }
 
 void ColourBarAcross(Canvas& c, const Box& bar, const ColourScale& scale) {
-  constexpr int kSteps = 128;
-  std::vector<Rgb> cells(kSteps);
-  for (int k = 0; k < kSteps; ++k) {
-    cells[static_cast<std::size_t>(k)] =
-        Interpolate(scale.diverging ? kBlueRed : kViridis, (k + 0.5) / static_cast<double>(kSteps));
-  }
-  c.Cells(bar, kSteps, 1, cells);
+  std::vector<Rgb> cells = Gradient(scale);
+  const int steps = static_cast<int>(cells.size());
+  c.Cells(bar, steps, 1, std::move(cells));
   c.Frame(bar, kBlack, 0.5);
   const double step = AxisStep(scale.lo, scale.hi, std::max(2, static_cast<int>(bar.width() / 30.0)));
-  for (double t = std::ceil(scale.lo / step - 1e-9) * step; t <= scale.hi + 1e-9 * step; t += step) {
+  for (const double t : Ticks(scale.lo, scale.hi, step)) {
     const double x = bar.x0 + (t - scale.lo) / (scale.hi - scale.lo) * bar.width();
     c.Line({{x, bar.y1}, {x, bar.y1 + 2.5}}, kBlack, 0.5);
     c.Text(TickLabel(t, step), {x, bar.y1 + 3.5 + CapHeight(kTickPt)}, kTickPt, Align::kCentre);
