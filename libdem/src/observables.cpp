@@ -31,18 +31,6 @@ std::string Mm(double v) {
   return b;
 }
 
-// Linear interpolation of y(x) at a, x never decreasing; NaN outside.
-double Interpolate(const std::vector<double>& x, const std::vector<double>& y, double a) {
-  if (x.empty() || a < x.front() || a > x.back()) return NAN;
-  const auto it = std::lower_bound(x.begin(), x.end(), a);
-  const auto k = static_cast<std::size_t>(it - x.begin());
-  if (k == 0) return y[0];
-  const double x0 = x[k - 1], x1 = x[k];
-  if (x1 <= x0) return y[k];
-  const double t = (a - x0) / (x1 - x0);
-  return y[k - 1] + t * (y[k] - y[k - 1]);
-}
-
 // RMS of the samples about their running mean over `half` neighbours on each side.
 double Scatter(const std::vector<double>& y, int half) {
   if (y.size() < 3) return 0.0;
@@ -79,7 +67,8 @@ LoadCurve ReadLoadCurve(const std::string& path) {
   const int cv = column({"vertical_disp_mm", "vertical_displacement_mm"});
   const int cp = column({"paused"});
   if (cs < 0 || ct < 0 || cv < 0) {
-    throw ObservableError(path + ": the header must name shear_disp_mm (or shear_displacement_mm), shear_stress_kpa "
+    throw ObservableError(path +
+                          ": the header must name shear_disp_mm (or shear_displacement_mm), shear_stress_kpa "
                           "and vertical_disp_mm (or vertical_displacement_mm)");
   }
   LoadCurve c;
@@ -114,6 +103,17 @@ LoadCurve ReadLoadCurve(const std::string& path) {
   }
   if (c.shear_mm.size() < 3) throw ObservableError(path + ": fewer than 3 rows");
   return c;
+}
+
+double Interpolate(const std::vector<double>& x, const std::vector<double>& y, double a) {
+  if (x.empty() || a < x.front() || a > x.back()) return NAN;
+  const auto it = std::lower_bound(x.begin(), x.end(), a);
+  const auto k = static_cast<std::size_t>(it - x.begin());
+  if (k == 0) return y[0];
+  const double x0 = x[k - 1], x1 = x[k];
+  if (x1 <= x0) return y[k];
+  const double t = (a - x0) / (x1 - x0);
+  return y[k - 1] + t * (y[k] - y[k - 1]);
 }
 
 std::vector<Observable> CurveObservables(const LoadCurve& curve, const std::vector<double>& at_mm) {
@@ -170,7 +170,8 @@ std::vector<Observable> CurveObservables(const LoadCurve& curve, const std::vect
   }
   std::vector<double> spacing;
   for (std::size_t k = 1; k < s.size(); ++k) spacing.push_back(s[k] - s[k - 1]);
-  std::nth_element(spacing.begin(), spacing.begin() + static_cast<std::ptrdiff_t>(spacing.size() / 2), spacing.end());
+  std::nth_element(spacing.begin(), spacing.begin() + static_cast<std::ptrdiff_t>(spacing.size() / 2),
+                   spacing.end());
   const double step = spacing[spacing.size() / 2];
   out.push_back({"peak_stress", "global", "", "kPa", s[peak], peak_value, sigma_t});
   out.push_back({"peak_at", "global", "", "mm", s[peak], s[peak], std::max(2.0 * step, 0.02)});
@@ -188,7 +189,8 @@ std::vector<Observable> CurveObservables(const LoadCurve& curve, const std::vect
         // The drop is a share of the stress the pause began at: a specimen that carries more stress
         // (another packing, a higher friction) loses more, and the share is what the contacts' creep
         // sets. A stress near zero would make any share; it counts as ten times the curve's noise.
-        const double sigma_p = held.size() >= 5 ? std::max(Scatter(held, 2), 0.005 * largest + 1e-6) : sigma_t;
+        const double sigma_p =
+            held.size() >= 5 ? std::max(Scatter(held, 2), 0.005 * largest + 1e-6) : sigma_t;
         const double start = std::max(std::abs(curve.stress_kpa[k]), 10.0 * sigma_t);
         out.push_back({"pause_drop", "pause at " + Mm(curve.shear_mm[k]) + " mm", "", "%", curve.shear_mm[k],
                        100.0 * (curve.stress_kpa[k] - curve.stress_kpa[end]) / start,
@@ -290,15 +292,17 @@ std::vector<Observable> FieldObservables(const dic::DisplacementField& field, co
     return std::sqrt(s / static_cast<double>(ps.size()));
   };
   if (wall.size() >= 4 && centre.size() >= 4) {
-    const double sigma = std::max(std::sqrt(rms_u(wall) * rms_u(wall) / wall.size() + rms_u(centre) * rms_u(centre) / centre.size()), 1e-3);
-    out.push_back({"wall_contrast", "near walls", increment, "voxels", 0.0, mean(wall, &P::ux) - mean(centre, &P::ux),
-                   sigma});
+    const double sigma = std::max(
+        std::sqrt(rms_u(wall) * rms_u(wall) / wall.size() + rms_u(centre) * rms_u(centre) / centre.size()),
+        1e-3);
+    out.push_back({"wall_contrast", "near walls", increment, "voxels", 0.0,
+                   mean(wall, &P::ux) - mean(centre, &P::ux), sigma});
   }
   if (left.size() >= 4 && right.size() >= 4) {
     const double sl = std::sqrt(3.0) * grad_sigma(left) / std::sqrt(std::max(1.0, left.size() / 9.0));
     const double sr = std::sqrt(3.0) * grad_sigma(right) / std::sqrt(std::max(1.0, right.size() / 9.0));
-    out.push_back({"asymmetry", "right - left", increment, "", 0.0, mean(right, &P::vol) - mean(left, &P::vol),
-                   std::max(std::hypot(sl, sr), 1e-5)});
+    out.push_back({"asymmetry", "right - left", increment, "", 0.0,
+                   mean(right, &P::vol) - mean(left, &P::vol), std::max(std::hypot(sl, sr), 1e-5)});
   }
   return out;
 }
@@ -447,7 +451,8 @@ PlatenTilt MeasurePlatenTilt(const dic::Volume& scan, const FieldFrame& f) {
   return out;
 }
 
-Misfit CompareObservables(const std::vector<Observable>& recording, const std::vector<Observable>& simulation) {
+Misfit CompareObservables(const std::vector<Observable>& recording,
+                          const std::vector<Observable>& simulation) {
   std::map<std::string, const Observable*> sim;
   const auto key = [](const Observable& o) { return o.name + "|" + o.region + "|" + o.increment; };
   for (const Observable& o : simulation) sim[key(o)] = &o;
@@ -519,7 +524,8 @@ std::vector<MisfitShare> RankMisfit(const Misfit& misfit) {
     g.share = total > 0.0 ? g.share / total : 0.0;
     out.push_back(g);
   }
-  std::stable_sort(out.begin(), out.end(), [](const MisfitShare& a, const MisfitShare& b) { return a.share > b.share; });
+  std::stable_sort(out.begin(), out.end(),
+                   [](const MisfitShare& a, const MisfitShare& b) { return a.share > b.share; });
   return out;
 }
 

@@ -40,7 +40,7 @@ class ObservableError : public std::runtime_error {
 };
 
 struct LoadCurve {
-  std::vector<double> shear_mm;     // never decreasing
+  std::vector<double> shear_mm;  // never decreasing
   std::vector<double> stress_kpa;
   std::vector<double> vertical_mm;  // up positive
   std::vector<uint8_t> paused;      // 1 while the drive waits for a scan
@@ -61,21 +61,24 @@ struct Observable {
   std::string region;     // where: "global", "at 1.5 mm", "pause C", "z 4.0-4.5 mm", "near walls", ...
   std::string increment;  // "" for the curves, else "A-B", ...
   std::string unit;
-  double at = 0.0;        // where along its axis: the shear displacement (mm) or the bin's height (mm)
+  double at = 0.0;  // where along its axis: the shear displacement (mm) or the bin's height (mm)
   double value = 0.0;
-  double sigma = 0.0;     // the recording's uncertainty of it (> 0)
+  double sigma = 0.0;  // the recording's uncertainty of it (> 0)
 };
 
 std::vector<Observable> CurveObservables(const LoadCurve& curve, const std::vector<double>& at_mm);
+
+// Linear interpolation of y(x) at a, x never decreasing; NaN outside [x.front(), x.back()].
+double Interpolate(const std::vector<double>& x, const std::vector<double>& y, double a);
 
 // Where the field lies in the simulation's frame, and the bins of its profiles (mm).
 struct FieldFrame {
   std::array<double, 3> origin_mm{};  // centre of voxel (0, 0, 0)
   std::array<double, 3> voxel_mm{1.0, 1.0, 1.0};
-  std::array<double, 2> x_mm{};       // the shear area
+  std::array<double, 2> x_mm{};  // the shear area
   std::array<double, 2> y_mm{};
-  std::vector<double> z_edges_mm;     // profile bins, increasing
-  double wall_strip_mm = 1.0;         // the near-wall strip's width
+  std::vector<double> z_edges_mm;  // profile bins, increasing
+  double wall_strip_mm = 1.0;      // the near-wall strip's width
 };
 
 // The observables of one increment. Points that did not converge are left out; a bin with fewer than
@@ -110,13 +113,14 @@ struct MisfitTerm {
 
 struct Misfit {
   std::vector<MisfitTerm> terms;
-  double chi2 = 0.0;        // sum of weight z^2: the mean of z^2 per name, averaged over the names
-  int64_t unmatched = 0;    // observables only one side has
+  double chi2 = 0.0;      // sum of weight z^2: the mean of z^2 per name, averaged over the names
+  int64_t unmatched = 0;  // observables only one side has
 };
 
 // Pairs the observables by name, region and increment and weighs each residual by the recording's sigma;
 // each name (a curve, a profile kind) counts the same, however many observables it has.
-Misfit CompareObservables(const std::vector<Observable>& recording, const std::vector<Observable>& simulation);
+Misfit CompareObservables(const std::vector<Observable>& recording,
+                          const std::vector<Observable>& simulation);
 
 struct MisfitShare {
   std::string name;

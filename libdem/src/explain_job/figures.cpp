@@ -10,6 +10,7 @@
 #include <tuple>
 
 #include "ctdic/plots.hpp"
+#include "explain/linear.hpp"
 #include "explain_job/report.hpp"
 
 namespace ctdic::explain_job {
@@ -71,24 +72,11 @@ struct Ensemble {
   std::vector<double> stress_sd, vertical_sd;
 };
 
-Stats StatsOf(const std::vector<double>& v) {
-  Stats s;
-  if (v.empty()) return s;
-  for (double x : v) s.mean += x / static_cast<double>(v.size());
-  if (v.size() < 2) return s;
-  double ss = 0.0;
-  for (double x : v) ss += (x - s.mean) * (x - s.mean);
-  s.sd = std::sqrt(ss / static_cast<double>(v.size() - 1));
-  return s;
-}
-
-double Interpolated(const std::vector<double>& x, const std::vector<double>& y, double at) {
-  if (x.empty()) return NAN;
-  if (at <= x.front()) return y.front();
-  if (at >= x.back()) return y.back();
-  const auto k = static_cast<std::size_t>(std::upper_bound(x.begin(), x.end(), at) - x.begin());
-  const double t = (at - x[k - 1]) / std::max(x[k] - x[k - 1], 1e-300);
-  return y[k - 1] + t * (y[k] - y[k - 1]);
+// The mean and the sample standard deviation of the finite values; no spread from fewer than two.
+Stats StatsOf(std::vector<double> v) {
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }), v.end());
+  if (v.empty()) return {};
+  return {dem::explain::Mean(v), v.size() < 2 ? NAN : dem::explain::StandardDeviation(v)};
 }
 
 // The runs of `label` on every packing: the label itself and its "label seed+K".
@@ -115,8 +103,8 @@ Ensemble EnsembleOf(const std::map<std::string, Measured>& runs, const std::stri
     std::vector<double> stress, vertical;
     for (const Measured* m : members) {
       if (!m->curve) continue;
-      stress.push_back(Interpolated(m->curve->shear_mm, m->curve->stress_kpa, e.curve->shear_mm[k]));
-      vertical.push_back(Interpolated(m->curve->shear_mm, m->curve->vertical_mm, e.curve->shear_mm[k]));
+      stress.push_back(dem::Interpolate(m->curve->shear_mm, m->curve->stress_kpa, e.curve->shear_mm[k]));
+      vertical.push_back(dem::Interpolate(m->curve->shear_mm, m->curve->vertical_mm, e.curve->shear_mm[k]));
     }
     const Stats a = StatsOf(stress), b = StatsOf(vertical);
     e.curve->stress_kpa[k] = a.mean;
