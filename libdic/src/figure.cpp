@@ -162,9 +162,15 @@ cv::Mat RasterBgr(const Canvas& canvas, double dpi) {
         if (shape.opacity >= 1.0) {
           cv::fillPoly(image, polygon, Bgr(shape.colour), cv::LINE_AA, kShift);
         } else {
-          cv::Mat mask(image.size(), CV_8U, cv::Scalar(0));
-          cv::fillPoly(mask, polygon, cv::Scalar(255), cv::LINE_AA, kShift);
-          BlendMask(image, mask, {0, 0}, shape.colour, shape.opacity);
+          // The mask covers the polygon's bounding box only, moved by whole pixels (the same coverage).
+          cv::Rect box = cv::boundingRect(polygon[0]);
+          box = cv::Rect((box.x >> kShift) - 2, (box.y >> kShift) - 2, (box.width >> kShift) + 6,
+                         (box.height >> kShift) + 6);
+          std::vector<std::vector<cv::Point>> moved = polygon;
+          for (cv::Point& p : moved[0]) p -= cv::Point(box.x << kShift, box.y << kShift);
+          cv::Mat mask(box.size(), CV_8U, cv::Scalar(0));
+          cv::fillPoly(mask, moved, cv::Scalar(255), cv::LINE_AA, kShift);
+          BlendMask(image, mask, box.tl(), shape.colour, shape.opacity);
         }
         break;
       }
